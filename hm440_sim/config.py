@@ -1,0 +1,134 @@
+"""Loading and validating the parameter file and scenario files.
+
+Every leaf of the parameter file is ``{value: ..., unit: ..., source: ...}``.
+Errors are :class:`ConfigError` with the file and the dotted field name, so the
+command line can print one line and exit 2.
+"""
+from __future__ import annotations
+
+import math
+import os
+import re
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import yaml
+
+PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
+DEFAULT_PARAMS = os.path.join(PACKAGE_DIR, "params", "hm440.yaml")
+
+
+class ConfigError(ValueError):
+    """A bad parameter or scenario file: names the file and the field."""
+
+    def __init__(self, path: str, field: str, message: str):
+        self.path, self.field, self.message = path, field, message
+        super().__init__(f"{path}: {field}: {message}" if field else f"{path}: {message}")
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that reads 1e6 and 5.4e3 as numbers (YAML 1.2), as people write them."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+    |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+
+
+def load_yaml(path: str) -> Any:
+    try:
+        with open(path, "r", encoding="utf-8") as handle:
+            return yaml.load(handle, Loader=_Loader)
+    except FileNotFoundError:
+        raise ConfigError(path, "", "file not found") from None
+    except IsADirectoryError:
+        raise ConfigError(path, "", "is a directory, expected a YAML file") from None
+    except UnicodeDecodeError:
+        raise ConfigError(path, "", "not a text file") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or "invalid YAML"
+        raise ConfigError(path, where, f"invalid YAML: {problem}") from None
+
+
+@dataclass(frozen=True)
+class ParamTree:
+    """Read access to a validated parameter file, by dotted path."""
+
+    path: str
+    raw: Mapping[str, Any]
+
+    def section(self, name: str) -> "ParamSection":
+        node = self.raw.get(name)
+        if not isinstance(node, Mapping):
+            raise ConfigError(self.path, name, "missing section")
+        return ParamSection(self.path, name, node)
+
+
+@dataclass(frozen=True)
+class ParamSection:
+    path: str
+    prefix: str
+    node: Mapping[str, Any]
+
+    def _leaf(self, name: str) -> Mapping[str, Any]:
+        field = f"{self.prefix}.{name}"
+        leaf = self.node.get(name)
+        if leaf is None:
+            raise ConfigError(self.path, field, "missing parameter")
+        if not isinstance(leaf, Mapping) or "value" not in leaf:
+            raise ConfigError(self.path, field, "expected {value, unit, source}")
+        for key in ("unit", "source"):
+            if not isinstance(leaf.get(key), str) or not leaf.get(key):
+                raise ConfigError(self.path, field, f"missing '{key}'")
+        return leaf
+
+    def number(self, name: str, minimum: float | None = None, maximum: float | None = None,
+               positive: bool = False) -> float:
+        field = f"{self.prefix}.{name}"
+        value = self._leaf(name)["value"]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(self.path, field, f"expected a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(self.path, field, f"must be finite, got {value}")
+        if positive and value <= 0.0:
+            raise ConfigError(self.path, field, f"must be > 0, got {value}")
+        if minimum is not None and value < minimum:
+            raise ConfigError(self.path, field, f"must be >= {minimum}, got {value}")
+        if maximum is not None and value > maximum:
+            raise ConfigError(self.path, field, f"must be <= {maximum}, got {value}")
+        return value
+
+    def integer(self, name: str, minimum: int = 1) -> int:
+        value = self.number(name, minimum=minimum)
+        if value != int(value):
+            raise ConfigError(self.path, f"{self.prefix}.{name}", f"expected an integer, got {value}")
+        return int(value)
+
+    def choice(self, name: str, options: tuple[str, ...]) -> str:
+        value = self._leaf(name)["value"]
+        if value not in options:
+            raise ConfigError(self.path, f"{self.prefix}.{name}",
+                              f"expected one of {', '.join(options)}, got {value!r}")
+        return value
+
+    def sub(self, name: str) -> "ParamSection":
+        node = self.node.get(name)
+        if not isinstance(node, Mapping):
+            raise ConfigError(self.path, f"{self.prefix}.{name}", "missing section")
+        return ParamSection(self.path, f"{self.prefix}.{name}", node)
+
+
+def load_params(path: str | None = None) -> ParamTree:
+    path = path or DEFAULT_PARAMS
+    raw = load_yaml(path)
+    if not isinstance(raw, Mapping):
+        raise ConfigError(path, "", "expected a mapping of sections at the top level")
+    return ParamTree(path, raw)

@@ -1,0 +1,168 @@
+"""Mean-value engine model (seed section 3.1, Table 3.1).
+
+States: m_a (air mass in the intake manifold, kg), omega_e (engine + pump speed,
+rad/s), m_dot_fi (fuel flow entering the cylinders, kg/s).
+
+The indicated torque (3.13) reads the air flow per radian and the A/F influence
+at t - dt_it and the spark influence at t - dt_st, with dt_it = 5.48/omega_e and
+dt_st = 1.30/omega_e (3.16-3.17). The composition (powertrain.py) keeps the time
+history in a ring buffer (delay.py) and passes the delayed values in here.
+
+Curve fits (3.3), (3.14), (3.15) take their arguments in degrees: with radians
+(3.3) would give TC = 0.51 at a closed throttle and (3.14) a negative torque at a
+stoichiometric 14.7 A/F.  The A/F that (3.14) sees is the cylinder's actual
+ratio m_dot_ao / m_dot_fi, which is where the fuel lag (3.9) acts.
+"""
+from __future__ import annotations
+
+import math
+
+from .config import ParamSection
+from .jit import make_record, njit
+
+FIELDS = (
+    "max_air_flow", "pressure_atmospheric", "temperature_manifold", "volume_manifold",
+    "gas_constant_air", "displacement", "fuel_time_constant", "inertia_engine", "inertia_pump",
+    "torque_constant", "throttle_gain", "throttle_offset", "throttle_full_open",
+    "pressure_ratio_gain", "volumetric_a1", "volumetric_a0", "volumetric_b1", "volumetric_b0",
+    "volumetric_c1", "volumetric_c0", "friction_viscous", "friction_static", "air_fuel_best",
+    "air_fuel_gain", "spark_exponent", "delay_intake_to_torque", "delay_spark_to_torque",
+    "omega_min_for_delay",
+)
+POSITIVE = {"max_air_flow", "pressure_atmospheric", "temperature_manifold", "volume_manifold",
+            "gas_constant_air", "displacement", "fuel_time_constant", "inertia_engine",
+            "torque_constant", "throttle_gain", "throttle_full_open", "delay_intake_to_torque",
+            "delay_spark_to_torque", "omega_min_for_delay"}
+
+
+def params_from_config(sec: ParamSection):
+    values = [(name, sec.number(name, positive=name in POSITIVE)) for name in FIELDS]
+    derived = dict(values)
+    # (3.7) c_1 = V_e / (4 pi V_m); (3.5) P_m = (R T_m / V_m) m_a
+    values.append(("c1", derived["displacement"] / (4.0 * math.pi * derived["volume_manifold"])))
+    values.append(("pressure_per_mass", derived["gas_constant_air"] * derived["temperature_manifold"]
+                   / derived["volume_manifold"]))
+    values.append(("inertia_total", derived["inertia_engine"] + derived["inertia_pump"]))
+    return make_record(values)
+
+
+@njit
+def throttle_characteristic(ep, throttle_deg):
+    """TC, normalized throttle area (3.3); throttle angle in degrees."""
+    if throttle_deg > ep.throttle_full_open:
+        return 1.0
+    angle = ep.throttle_gain * throttle_deg - ep.throttle_offset
+    return 1.0 - math.cos(math.radians(angle))
+
+
+@njit
+def manifold_pressure(ep, mass_air):
+    return ep.pressure_per_mass * mass_air
+
+
+@njit
+def pressure_ratio_influence(ep, mass_air):
+    """PRI (3.4); zero (no flow) once the manifold reaches ambient pressure."""
+    ratio = manifold_pressure(ep, mass_air) / ep.pressure_atmospheric
+    if ratio >= 1.0:
+        return 0.0
+    return 1.0 - math.exp(ep.pressure_ratio_gain * (ratio - 1.0))
+
+
+@njit
+def volumetric_efficiency(ep, mass_air, omega_engine):
+    """eta_vol (3.8)."""
+    a = ep.volumetric_a1 * omega_engine + ep.volumetric_a0
+    b = ep.volumetric_b1 * omega_engine + ep.volumetric_b0
+    c = ep.volumetric_c1 * omega_engine + ep.volumetric_c0
+    return a * mass_air * mass_air + b * mass_air + c
+
+
+@njit
+def air_flow_in(ep, mass_air, throttle_deg):
+    """m_dot_ai (3.2)."""
+    return ep.max_air_flow * throttle_characteristic(ep, throttle_deg) * pressure_ratio_influence(ep, mass_air)
+
+
+@njit
+def air_flow_out(ep, mass_air, omega_engine):
+    """m_dot_ao (3.6), into the cylinders; no flow with the engine stopped."""
+    if omega_engine <= 0.0:
+        return 0.0
+    return ep.c1 * volumetric_efficiency(ep, mass_air, omega_engine) * mass_air * omega_engine
+
+
+@njit
+def air_fuel_influence(ep, air_fuel):
+    """AFI (3.14), argument in degrees; no torque outside the fit's first lobe."""
+    angle = ep.air_fuel_gain * (air_fuel - ep.air_fuel_best)
+    if abs(angle) >= 90.0:
+        return 0.0
+    return math.cos(math.radians(angle))
+
+
+@njit
+def spark_influence(ep, spark_deg):
+    """SI (3.15), spark advance from MBT in degrees."""
+    if abs(spark_deg) >= 90.0:
+        return 0.0
+    return math.cos(math.radians(spark_deg)) ** ep.spark_exponent
+
+
+@njit
+def friction_torque(ep, omega_engine):
+    """T_f (3.12); zero at standstill (the static part holds, it does not reverse)."""
+    if omega_engine <= 0.0:
+        return 0.0
+    return ep.friction_viscous * omega_engine + ep.friction_static
+
+
+@njit
+def cylinder_air_fuel(ep, mass_air, omega_engine, fuel_flow, commanded_air_fuel):
+    """Actual A/F in the cylinders, m_dot_ao / m_dot_fi; the command while no fuel flows."""
+    flow = air_flow_out(ep, mass_air, omega_engine)
+    if fuel_flow <= 1e-12 or flow <= 0.0:
+        return commanded_air_fuel
+    return flow / fuel_flow
+
+
+@njit
+def torque_production_terms(ep, mass_air, omega_engine, fuel_flow, commanded_air_fuel):
+    """The intake-delayed factor of (3.13): c_T * m_dot_ao/omega_e * AFI, at the present time."""
+    if omega_engine <= 0.0:
+        return 0.0
+    flow = air_flow_out(ep, mass_air, omega_engine)
+    afi = air_fuel_influence(ep, cylinder_air_fuel(ep, mass_air, omega_engine, fuel_flow, commanded_air_fuel))
+    return ep.torque_constant * flow / omega_engine * afi
+
+
+@njit
+def delays(ep, omega_engine):
+    """(dt_it, dt_st) of (3.16)-(3.17)."""
+    w = max(omega_engine, ep.omega_min_for_delay)
+    return ep.delay_intake_to_torque / w, ep.delay_spark_to_torque / w
+
+
+@njit
+def engine_derivatives(ep, mass_air, omega_engine, fuel_flow, throttle_deg, air_fuel,
+                       torque_indicated, torque_pump):
+    """(m_a, omega_e, m_dot_fi) rates from (3.1), (3.9)-(3.11); T_a = 0 as in the seed."""
+    flow_out = air_flow_out(ep, mass_air, omega_engine)
+    d_mass = air_flow_in(ep, mass_air, throttle_deg) - flow_out
+    d_fuel = (flow_out / air_fuel - fuel_flow) / ep.fuel_time_constant
+    net = torque_indicated - friction_torque(ep, omega_engine) - torque_pump
+    if omega_engine <= 0.0 and net < 0.0:
+        net = 0.0  # a stalled engine does not turn backwards
+    return d_mass, net / ep.inertia_total, d_fuel
+
+
+def steady_manifold_mass(ep, omega_engine: float, throttle_deg: float) -> float:
+    """m_a at which (3.1) balances for a fixed speed and throttle (bisection)."""
+    lo, hi = 0.0, ep.pressure_atmospheric / ep.pressure_per_mass
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if air_flow_in(ep, mid, throttle_deg) - air_flow_out(ep, mid, omega_engine) > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
