@@ -282,14 +282,16 @@ def _evaluate(forces, limits, derivs, sysp, mech, t, x, u, ws, prof_t, prof_v, p
             for j in range(nv):
                 g[j] -= J[k, j] * tk
     if ns > 0:
+        for j in range(nv):
+            s = 0.0
+            for l in range(nv):
+                s += Minv[j, l] * g[l]
+            vdot[j] = s   # free accelerations, before the captured rows' torques
         for i in range(ns):
             k = sidx[i]
             s = 0.0
             for j in range(nv):
-                aj = 0.0
-                for l in range(nv):
-                    aj += Minv[j, l] * g[l]
-                s += J[k, j] * aj
+                s += J[k, j] * vdot[j]
             rhs[i] = s
         _cholesky_solve(L, ns, rhs, sol)
         for i in range(ns):
@@ -503,13 +505,7 @@ def advance(forces, limits, derivs, grid_hook, record, sysp, mech, x, modes, fla
         eval_inputs(prof_t, prof_v, prof_n, t, u)
         grid_hook(sysp, t, x, u, ws)
         if out_every > 0 and (step + 1) % out_every == 0 and out_first_row + rows < out.shape[0]:
-            for k in range(m):
-                event[k] = flags[k]
-            ns = _classify(forces, limits, sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, flags,
-                           modes, side, sidx, L, f, g, slip, lo, hi, a, cand, state, lam, rhs,
-                           sol, stats)
-            for k in range(m):
-                flags[k] = event[k]  # the next step classifies afresh, with the same events
+            # the step's modes still hold at its end (new events are classified next step)
             _evaluate(forces, limits, derivs, sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n,
                       modes, side, sidx, ns, L, f, g, slip, lo, hi, torque, vdot, rhs, sol, k1)
             record(sysp, t, x, u, ws, slip, torque, vdot, modes, stats, out[out_first_row + rows])

@@ -75,8 +75,8 @@ def stroke_at_pressure(hp, pressure):
 def orifice_flow(hp, area, pressure_drop):
     """Q = C_d A sqrt(2|dP|/rho) sign(dP), laminar below ``laminar_pressure``."""
     scale = hp.discharge_coefficient * area * math.sqrt(2.0 / hp.fluid_density)
-    return scale * pressure_drop / (pressure_drop * pressure_drop
-                                    + hp.laminar_pressure * hp.laminar_pressure) ** 0.25
+    root = math.sqrt(math.sqrt(pressure_drop * pressure_drop + hp.laminar_pressure * hp.laminar_pressure))
+    return scale * pressure_drop / root
 
 
 @njit

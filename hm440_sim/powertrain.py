@@ -102,12 +102,15 @@ def _limits(sp, t, x, u, ws, slip, lo, hi):
     actuator = int(misc.actuator)
     for k in range(N_ELEMENTS):
         e = sp.elems[k]
-        mu = friction_coefficient(misc.mu_a, misc.mu_b, misc.mu_c, slip[k]) \
-            if misc.friction_model == MODEL_WOODS else mu0
         force = hydraulics.clamp_force(sp.hp, actuator, x[X_ACTUATOR + k])
         if force < 0.0:   # capacity variant: the state is the capacity at zero slip
             force = clamp_force_for_capacity(e.kind, e.radius, e.surfaces, e.wrap_angle,
                                              max(x[X_ACTUATOR + k], 0.0), mu0)
+        if force <= 0.0:
+            lo[k], hi[k] = 0.0, 0.0
+            continue
+        mu = friction_coefficient(misc.mu_a, misc.mu_b, misc.mu_c, slip[k]) \
+            if misc.friction_model == MODEL_WOODS else mu0
         lo[k], hi[k] = torque_box(e.kind, e.radius, e.surfaces, e.wrap_angle, e.energizing, force, mu)
     lo[ROW_ROAD], hi[ROW_ROAD] = -sp.dp.rolling_torque, sp.dp.rolling_torque
     if misc.stiff != 0.0:

@@ -157,5 +157,5 @@ driveline:
   road_load_quadratic: {value: 4.479e-2, unit: N/(km/h)^2, source: "(3.27)"}
 
 solver:
-  time_step:   {value: 5.0e-4, unit: s, source: "assumed: RK4 step; the fastest mode (hydraulic laminar region, ~7 ms; shaft with a slipping clutch, ~40 Hz) is resolved with margin; docs/model.md has the convergence check"}
+  time_step:   {value: 1.0e-3, unit: s, source: "assumed: RK4 step, one per 1 kHz control step; the fastest modes (hydraulic laminar region ~9 ms, shaft with a slipping clutch ~40 Hz) are resolved, and against 0.25 ms the seed-5.3 output torque differs by 0.5 % of its peak (docs/model.md)"}
   output_step: {value: 1.0e-3, unit: s, source: "assumed: trace sample period (1 kHz, the ROS control rate)"}

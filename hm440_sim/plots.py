@@ -1,0 +1,315 @@
+"""PNG figures of a simulation result, in the style of the seed's chapter 5.
+
+``write_figures(result, out_dir)`` writes
+
+* whole-run overview figures like Figs. 5.1-5.9 / 5.59-5.64 (``overview_*.png``):
+  actuation (pressures, or torque capacities for the "capacity" actuator variant),
+  pump and turbine torque, engine/turbine/vehicle speed, friction torques, planetary
+  member speeds, output shaft torque, vehicle acceleration, jerk, friction modes;
+* one detail figure per commanded shift like Figs. 5.10-5.18 / 5.66-5.73
+  (``shift_<from>-<to>.png``): six stacked panels over the shift window.
+
+Every time axis carries a dashed line at each shift start, labelled "1-2" etc.
+Units as in the seed: pressures in kPa, speeds in rad/s, vehicle speed in km/h.
+The result only needs ``.columns``, ``.data``, ``.column(name)`` and ``.scenario``
+(with ``.shifts``, ``.name``, ``.variants``), so tests can pass a small fake.
+"""
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass, field
+from typing import Optional
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402  (after the backend choice)
+import numpy as np  # noqa: E402
+
+from .friction import ELEMENTS, MODE_NAMES  # noqa: E402
+from .gearset import GEAR_ELEMENTS  # noqa: E402
+
+# --------------------------------------------------------------------------- constants
+
+DPI = 120
+OVERVIEW_SIZE = (10.0, 5.0)          # inches, one-panel overview figure
+PANEL_HEIGHT = 2.6                   # inches per panel in stacked figures
+STACK_WIDTH = 10.0                   # inches, stacked figures
+MODE_PANEL_HEIGHT = 1.25             # inches per element in the friction-mode figure
+WINDOW_BEFORE = 0.3                  # s of a shift window before the shift start
+WINDOW_AFTER = 1.7                   # s of a shift window after the shift start
+LOCKUP_MARGIN = 0.3                  # s kept after the last mode change of a shift
+PA_PER_KPA = 1.0e3
+KMH_PER_MS = 3.6
+LEGEND_FONT = "small"
+LEGEND_COLUMNS = 3
+SHIFT_LINE = {"color": "0.3", "linestyle": "--", "linewidth": 0.9}
+SHIFT_LABEL_Y = 0.98                 # axes fraction of the shift label
+SECOND_AXIS_COLOR = "tab:green"
+
+ELEMENT_LABELS = {"c1": "$C_1$", "c2": "$C_2$", "c3": "$C_3$", "c4": "$C_4$",
+                  "b12": "$B_{12}$", "br": "$B_R$"}
+MODE_TICK_LABELS = {0: "open", 1: "in-motion", 2: "capt.-acc.", 3: "capt.-static"}
+MEMBER_SPEEDS = (("omega_turbine", "turbine"), ("omega_sun1", "sun-1"),
+                 ("omega_carrier1_ring2", "carrier-1 / ring-2"),
+                 ("omega_sun2", "sun-2"), ("omega_carrier2_ring1", "carrier-2 / ring-1"))
+CONVERTER_TORQUES = (("torque_pump", "pump $T_p$"), ("torque_turbine", "turbine $T_t$"))
+ENGINE_SPEEDS = (("omega_engine", "engine"), ("omega_turbine", "turbine"))
+
+assert set(MODE_TICK_LABELS) == set(MODE_NAMES)
+
+
+# --------------------------------------------------------------------------- data model
+
+@dataclass
+class Series:
+    label: str
+    values: np.ndarray
+    step: bool = False
+
+
+@dataclass
+class Panel:
+    title: str
+    ylabel: str
+    series: list
+    twin: Optional["Panel"] = None       # drawn on a second y axis
+    yticks: dict = field(default_factory=dict)
+
+
+class _View:
+    """A result restricted to a row range; ``column`` returns the sliced column."""
+
+    def __init__(self, result, rows: slice = slice(None)):
+        self._result = result
+        self._rows = rows
+
+    def column(self, name: str) -> np.ndarray:
+        return np.asarray(self._result.column(name))[self._rows]
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.column("t")
+
+
+# --------------------------------------------------------------------------- panels
+
+def _series(view: _View, pairs, scale: float = 1.0, step: bool = False) -> list:
+    return [Series(label, view.column(col) * scale, step) for col, label in pairs]
+
+
+def _element_pairs(prefix: str, elements) -> list:
+    return [(f"{prefix}_{e}", ELEMENT_LABELS[e]) for e in elements]
+
+
+def actuation_panel(view: _View, elements, actuator: str) -> Panel:
+    if actuator == "capacity":
+        return Panel("Torque capacities", "capacity [N·m]",
+                     _series(view, _element_pairs("capacity", elements)))
+    return Panel("Pressure at clutches and bands", "pressure [kPa]",
+                 _series(view, _element_pairs("pressure", elements), 1.0 / PA_PER_KPA))
+
+
+def friction_torque_panel(view: _View, elements) -> Panel:
+    return Panel("Clutch and band torques", "torque [N·m]",
+                 _series(view, _element_pairs("torque", elements)))
+
+
+def converter_torque_panel(view: _View) -> Panel:
+    return Panel("Pump and turbine torque", "torque [N·m]", _series(view, CONVERTER_TORQUES))
+
+
+def engine_speed_panel(view: _View) -> Panel:
+    vehicle = Panel("", "vehicle speed [km/h]",
+                    _series(view, [("vehicle_speed", "vehicle speed")], KMH_PER_MS))
+    return Panel("Engine speed, turbine speed and vehicle speed", "speed [rad/s]",
+                 _series(view, ENGINE_SPEEDS), twin=vehicle)
+
+
+def member_speed_panel(view: _View) -> Panel:
+    return Panel("Speed of planetary gear sets and turbine", "speed [rad/s]",
+                 _series(view, MEMBER_SPEEDS))
+
+
+def output_torque_panel(view: _View) -> Panel:
+    return Panel("Output torque of final drive (drive shaft)", "torque [N·m]",
+                 _series(view, [("torque_output_shaft", "drive shaft $T_s$")]))
+
+
+def accel_panel(view: _View) -> Panel:
+    return Panel("Vehicle acceleration", "acceleration [m/s²]",
+                 _series(view, [("vehicle_accel", "acceleration")]))
+
+
+def jerk_panel(view: _View) -> Panel:
+    return Panel("Derivative of acceleration (jerk)", "jerk [m/s³]",
+                 _series(view, [("jerk", "jerk")]))
+
+
+def mode_panel(view: _View, element: str) -> Panel:
+    return Panel(f"{ELEMENT_LABELS[element]} friction mode", "",
+                 _series(view, [(f"mode_{element}", ELEMENT_LABELS[element])], step=True),
+                 yticks=MODE_TICK_LABELS)
+
+
+# --------------------------------------------------------------------------- drawing
+
+def shift_label(shift) -> str:
+    return f"{shift.from_gear}-{shift.to_gear}"
+
+
+def _mark_shifts(ax, shifts) -> None:
+    lo, hi = ax.get_xlim()
+    for shift in shifts:
+        if lo <= shift.t <= hi:
+            ax.axvline(shift.t, **SHIFT_LINE)
+            ax.text(shift.t, SHIFT_LABEL_Y, f" {shift_label(shift)}", transform=ax.get_xaxis_transform(),
+                    va="top", ha="left", fontsize=LEGEND_FONT, color=SHIFT_LINE["color"])
+
+
+def _plot_series(ax, t, series, color=None) -> list:
+    handles = []
+    for s in series:
+        plot = ax.step if s.step else ax.plot
+        kwargs = {"where": "post"} if s.step else {}
+        handles += plot(t, s.values, label=s.label, color=color, **kwargs)
+    return handles
+
+
+def draw_panel(ax, t, panel: Panel, shifts) -> None:
+    """One time-series subplot: curves, labels, grid, legend, shift markers."""
+    handles = _plot_series(ax, t, panel.series)
+    ax.set_xlim(t[0], t[-1])
+    ax.set_title(panel.title)
+    ax.set_ylabel(panel.ylabel)
+    ax.grid(True, alpha=0.4)
+    if panel.yticks:
+        ax.set_yticks(list(panel.yticks), list(panel.yticks.values()))
+        ax.set_ylim(min(panel.yticks) - 0.3, max(panel.yticks) + 0.3)
+    if panel.twin is not None:
+        handles += _draw_twin(ax, t, panel.twin)
+    if len(handles) > 1:
+        ax.legend(handles=handles, fontsize=LEGEND_FONT, ncol=LEGEND_COLUMNS, loc="best")
+    _mark_shifts(ax, shifts)
+
+
+def _draw_twin(ax, t, panel: Panel) -> list:
+    twin = ax.twinx()
+    handles = _plot_series(twin, t, panel.series, color=SECOND_AXIS_COLOR)
+    twin.set_ylabel(panel.ylabel, color=SECOND_AXIS_COLOR)
+    twin.tick_params(axis="y", colors=SECOND_AXIS_COLOR)
+    return handles
+
+
+def save_stack(path: str, title: str, t, panels, shifts, size, dpi: int = DPI) -> str:
+    """Panels stacked vertically on a shared time axis, saved as a PNG."""
+    fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=size, squeeze=False)
+    for ax, panel in zip(axes[:, 0], panels):
+        draw_panel(ax, t, panel, shifts)
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
+# --------------------------------------------------------------------------- figures
+
+def _variant(result, name: str) -> str:
+    variants = result.scenario.variants
+    return variants.get(name, "") if isinstance(variants, dict) else getattr(variants, name, "")
+
+
+def _run_title(result) -> str:
+    model = ", ".join(f"{_variant(result, k)} {k}" for k in ("friction", "shaft", "actuator"))
+    return f"{result.scenario.name} ({model})"
+
+
+def overview_panels(view: _View, actuator: str) -> dict:
+    """File stem -> single panel, the whole-run figures like Figs. 5.1-5.9."""
+    return {
+        "overview_actuation": actuation_panel(view, ELEMENTS, actuator),
+        "overview_pump_turbine_torque": converter_torque_panel(view),
+        "overview_engine_turbine_vehicle_speed": engine_speed_panel(view),
+        "overview_friction_torques": friction_torque_panel(view, ELEMENTS),
+        "overview_planetary_speeds": member_speed_panel(view),
+        "overview_output_torque": output_torque_panel(view),
+        "overview_acceleration": accel_panel(view),
+        "overview_jerk": jerk_panel(view),
+    }
+
+
+def write_overview(result, out_dir: str, dpi: int = DPI) -> list:
+    view = _View(result)
+    title, shifts = _run_title(result), result.scenario.shifts
+    paths = [save_stack(os.path.join(out_dir, f"{stem}.png"), title, view.t, [panel], shifts,
+                        OVERVIEW_SIZE, dpi)
+             for stem, panel in overview_panels(view, _variant(result, "actuator")).items()]
+    modes = [mode_panel(view, e) for e in ELEMENTS]
+    size = (STACK_WIDTH, MODE_PANEL_HEIGHT * len(modes) + 1.0)
+    paths.append(save_stack(os.path.join(out_dir, "overview_friction_modes.png"), title, view.t,
+                            modes, shifts, size, dpi))
+    return paths
+
+
+def shift_elements(shift) -> tuple:
+    """Elements applied in the gear before or after the shift, in ELEMENTS order."""
+    involved = set(GEAR_ELEMENTS.get(shift.from_gear, ())) | set(GEAR_ELEMENTS.get(shift.to_gear, ()))
+    return tuple(e for e in ELEMENTS if e in involved) or ELEMENTS
+
+
+def shift_window(result, index: int) -> tuple:
+    """[t - WINDOW_BEFORE, t + WINDOW_AFTER], stretched to LOCKUP_MARGIN past the last
+    friction-mode change of the shift's elements (before the next shift), clipped to the run."""
+    t = np.asarray(result.column("t"))
+    shifts = result.scenario.shifts
+    start = shifts[index].t
+    limit = shifts[index + 1].t if index + 1 < len(shifts) else t[-1]
+    end = start + WINDOW_AFTER
+    span = (t > start) & (t < limit)
+    for e in shift_elements(shifts[index]):
+        changed = np.flatnonzero(np.diff(np.asarray(result.column(f"mode_{e}"))) != 0) + 1
+        changed = changed[span[changed]]
+        if changed.size:
+            end = max(end, min(t[changed[-1]] + LOCKUP_MARGIN, limit))
+    return max(start - WINDOW_BEFORE, t[0]), min(end, t[-1])
+
+
+def shift_panels(view: _View, elements, actuator: str) -> list:
+    return [actuation_panel(view, elements, actuator), member_speed_panel(view),
+            friction_torque_panel(view, elements), output_torque_panel(view),
+            accel_panel(view), jerk_panel(view)]
+
+
+def _shift_file(out_dir: str, shift, taken: set) -> str:
+    stem = "shift_" + re.sub(r"[^A-Za-z0-9-]", "_", shift_label(shift))
+    name, n = stem, 1
+    while name in taken:
+        n += 1
+        name = f"{stem}_{n}"
+    taken.add(name)
+    return os.path.join(out_dir, f"{name}.png")
+
+
+def write_shift_figures(result, out_dir: str, dpi: int = DPI) -> list:
+    t = np.asarray(result.column("t"))
+    actuator, taken, paths = _variant(result, "actuator"), set(), []
+    for index, shift in enumerate(result.scenario.shifts):
+        lo, hi = shift_window(result, index)
+        view = _View(result, slice(int(np.searchsorted(t, lo)), int(np.searchsorted(t, hi, "right"))))
+        if view.t.size < 2:
+            continue
+        panels = shift_panels(view, shift_elements(shift), actuator)
+        title = f"{_run_title(result)}: {shift_label(shift)} shift at {shift.t:g} s"
+        size = (STACK_WIDTH, PANEL_HEIGHT * len(panels))
+        paths.append(save_stack(_shift_file(out_dir, shift, taken), title, view.t, panels,
+                                result.scenario.shifts, size, dpi))
+    return paths
+
+
+def write_figures(result, out_dir: str, dpi: int = DPI) -> list[str]:
+    """Write the overview and per-shift PNGs into out_dir; return their paths."""
+    os.makedirs(out_dir, exist_ok=True)
+    return write_overview(result, out_dir, dpi) + write_shift_figures(result, out_dir, dpi)

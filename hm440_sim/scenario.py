@@ -1,0 +1,176 @@
+"""Scenario files: driver inputs over time, initial state, model variants, actuator profiles.
+
+A scenario is YAML::
+
+    name: seed-5.3
+    description: free text
+    duration: 20.0                 # s
+    model: {friction: woods, shaft: compliant, actuator: valve}
+    initial: {omega_engine: 60.0, throttle: 90.0, air_fuel: 13.5,
+              vehicle_speed: 0.0, gear: N}
+    driver:                        # [t, value] breakpoints, linear in between,
+      throttle: [[0, 90]]          # a repeated time makes a step; held after the last
+      air_fuel: [[0, 13.5]]
+      spark: [[0, 0]]              # SA - MBT, deg
+    actuators:                     # one profile per element (missing: always 0);
+      c1: [[0, 1.0]]               # unit by model.actuator: valve opening in [-1, 1],
+      b12: [[0, 1.0]]              # pressure in Pa (fast), torque capacity in N*m (capacity)
+    shifts:                        # optional: what the profiles do, for plots and checks
+      - {t: 2.5, from: "1", to: "2"}
+
+Every error names the file and the field.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from .config import PACKAGE_DIR, ConfigError, load_yaml
+from .friction import ELEMENTS
+from .gearset import GEAR_ELEMENTS
+from .powertrain import InitialConditions, Variants
+
+SCENARIO_DIR = os.path.join(PACKAGE_DIR, "scenarios")
+DRIVER_CHANNELS = ("throttle", "air_fuel", "spark")
+DRIVER_DEFAULTS = {"throttle": 90.0, "air_fuel": 13.5, "spark": 0.0}
+DRIVER_LIMITS = {"throttle": (0.0, 90.0), "air_fuel": (1.0, 30.0), "spark": (-60.0, 60.0)}
+ACTUATOR_LIMITS = {"valve": (-1.0, 1.0), "fast": (0.0, 5.0e6), "capacity": (0.0, 1.0e5)}
+TOP_KEYS = {"name", "description", "duration", "model", "initial", "driver", "actuators", "shifts"}
+
+
+@dataclass(frozen=True)
+class Shift:
+    t: float
+    from_gear: str
+    to_gear: str
+
+
+@dataclass
+class Scenario:
+    name: str
+    path: str
+    duration: float
+    variants: Variants
+    initial: InitialConditions
+    driver: dict            # channel -> (times, values)
+    actuators: dict         # element -> (times, values)
+    description: str = ""
+    shifts: list = field(default_factory=list)
+
+    def channels(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Input channels in the plant's order: throttle, A/F, spark, then C1..BR."""
+        return [self.driver[c] for c in DRIVER_CHANNELS] + [self.actuators[e] for e in ELEMENTS]
+
+
+def scenario_names() -> list[str]:
+    return sorted(f[:-5] for f in os.listdir(SCENARIO_DIR) if f.endswith(".yaml"))
+
+
+def resolve(name_or_path: str) -> str:
+    if os.path.exists(name_or_path):
+        return name_or_path
+    candidate = os.path.join(SCENARIO_DIR, f"{name_or_path}.yaml")
+    if os.path.exists(candidate):
+        return candidate
+    raise ConfigError(name_or_path, "", f"no such scenario file or name (named scenarios: "
+                                        f"{', '.join(scenario_names())})")
+
+
+def _number(path: str, field_name: str, value: Any, lo: float | None = None, hi: float | None = None) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(path, field_name, f"expected a finite number, got {value!r}")
+    if lo is not None and value < lo or hi is not None and value > hi:
+        raise ConfigError(path, field_name, f"{value} is outside [{lo}, {hi}]")
+    return float(value)
+
+
+def _mapping(path: str, field_name: str, value: Any, allowed: set | tuple) -> Mapping:
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ConfigError(path, field_name, "expected a mapping")
+    for key in value:
+        if key not in allowed:
+            raise ConfigError(path, f"{field_name}.{key}" if field_name else str(key),
+                              f"unknown field (allowed: {', '.join(sorted(allowed))})")
+    return value
+
+
+def _profile(path: str, field_name: str, value: Any, limits: tuple[float, float]):
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = [[0.0, value]]
+    if not isinstance(value, list) or not value:
+        raise ConfigError(path, field_name, "expected a list of [t, value] pairs")
+    times, values = [], []
+    for i, pair in enumerate(value):
+        where = f"{field_name}[{i}]"
+        if not isinstance(pair, (list, tuple)) or len(pair) != 2:
+            raise ConfigError(path, where, f"expected [t, value], got {pair!r}")
+        t = _number(path, where, pair[0], 0.0)
+        v = _number(path, where, pair[1], *limits)
+        if times and t < times[-1]:
+            raise ConfigError(path, where, f"time {t} goes backwards (previous {times[-1]})")
+        times.append(t)
+        values.append(v)
+    return np.array(times), np.array(values)
+
+
+def load_scenario(name_or_path: str) -> Scenario:
+    path = resolve(name_or_path)
+    raw = load_yaml(path)
+    if not isinstance(raw, Mapping):
+        raise ConfigError(path, "", "expected a mapping at the top level")
+    _mapping(path, "", raw, TOP_KEYS)
+    name = raw.get("name", os.path.splitext(os.path.basename(path))[0])
+    if not isinstance(name, str):
+        raise ConfigError(path, "name", "expected a string")
+    duration = _number(path, "duration", raw.get("duration"), 1e-3, 3600.0)
+
+    model = _mapping(path, "model", raw.get("model"), {"friction", "shaft", "actuator"})
+    variants = Variants(friction=model.get("friction", "woods"), shaft=model.get("shaft", "compliant"),
+                        actuator=model.get("actuator", "fast"))
+    variants.check(path)
+
+    init = _mapping(path, "initial", raw.get("initial"),
+                    {"omega_engine", "throttle", "air_fuel", "vehicle_speed", "gear", "omega_turbine"})
+    gear = str(init.get("gear", "N"))
+    if gear not in GEAR_ELEMENTS:
+        raise ConfigError(path, "initial.gear", f"expected one of {', '.join(GEAR_ELEMENTS)}, got {gear!r}")
+    turbine = init.get("omega_turbine")
+    initial = InitialConditions(
+        omega_engine=_number(path, "initial.omega_engine", init.get("omega_engine", 60.0), 0.0, 1000.0),
+        throttle=_number(path, "initial.throttle", init.get("throttle", 90.0), 0.0, 90.0),
+        air_fuel=_number(path, "initial.air_fuel", init.get("air_fuel", 13.5), 1.0, 30.0),
+        vehicle_speed=_number(path, "initial.vehicle_speed", init.get("vehicle_speed", 0.0), -20.0, 80.0),
+        gear=gear,
+        omega_turbine=None if turbine is None else _number(path, "initial.omega_turbine", turbine, -1000.0, 1000.0),
+    )
+
+    drv = _mapping(path, "driver", raw.get("driver"), set(DRIVER_CHANNELS))
+    driver = {c: _profile(path, f"driver.{c}", drv.get(c, DRIVER_DEFAULTS[c]), DRIVER_LIMITS[c])
+              for c in DRIVER_CHANNELS}
+    act = _mapping(path, "actuators", raw.get("actuators"), set(ELEMENTS))
+    limits = ACTUATOR_LIMITS[variants.actuator]
+    actuators = {e: _profile(path, f"actuators.{e}", act.get(e, 0.0), limits) for e in ELEMENTS}
+
+    shifts = []
+    raw_shifts = raw.get("shifts") or []
+    if not isinstance(raw_shifts, list):
+        raise ConfigError(path, "shifts", "expected a list")
+    for i, s in enumerate(raw_shifts):
+        where = f"shifts[{i}]"
+        s = _mapping(path, where, s, {"t", "from", "to"})
+        gears = []
+        for key in ("from", "to"):
+            g = str(s.get(key))
+            if g not in GEAR_ELEMENTS:
+                raise ConfigError(path, f"{where}.{key}", f"expected a gear ({', '.join(GEAR_ELEMENTS)})")
+            gears.append(g)
+        shifts.append(Shift(_number(path, f"{where}.t", s.get("t"), 0.0), gears[0], gears[1]))
+    description = raw.get("description", "")
+    return Scenario(name=name, path=path, duration=duration, variants=variants, initial=initial,
+                    driver=driver, actuators=actuators, description=str(description), shifts=shifts)

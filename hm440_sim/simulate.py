@@ -1,0 +1,115 @@
+"""Run a scenario through the plant library and write trace.csv and summary.json."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import ParamTree, load_params
+from .friction import ELEMENTS, MODE_NAMES
+from .hybrid import STAT_EVENTS, STAT_LCP_FALLBACKS, STAT_RESET_ENERGY, STAT_STEPS, make_profiles
+from .powertrain import COLUMNS, Powertrain
+from .scenario import Scenario
+
+# column -> unit, for the README and the CSV's companion units file
+UNITS = {
+    "t": "s", "vehicle_speed": "m/s", "vehicle_accel": "m/s^2", "jerk": "m/s^3",
+    "throttle": "deg", "manifold_pressure": "Pa", "kinetic_energy": "J", "energy_reset": "J",
+}
+for _c in COLUMNS:
+    if _c.startswith("omega_") or _c.startswith("slip_"):
+        UNITS[_c] = "rad/s"
+    elif _c.startswith("torque_") or _c.startswith("capacity_"):
+        UNITS[_c] = "N*m"
+    elif _c.startswith("pressure_"):
+        UNITS[_c] = "Pa"
+    elif _c.startswith("mode_"):
+        UNITS[_c] = "0 open, 1 in-motion, 2 captured-accelerating, 3 captured-static"
+    elif _c.startswith("work_"):
+        UNITS[_c] = "J"
+TRACE_COLUMNS = COLUMNS[:10] + ["jerk"] + COLUMNS[10:]
+
+
+@dataclass
+class SimResult:
+    scenario: Scenario
+    columns: list
+    data: np.ndarray           # rows x columns (TRACE_COLUMNS)
+    stats: dict
+    wall_integration_s: float
+
+    def column(self, name: str) -> np.ndarray:
+        return self.data[:, self.columns.index(name)]
+
+
+def build_plant(scenario: Scenario, params: ParamTree | None = None) -> Powertrain:
+    return Powertrain(params or load_params(), scenario.variants)
+
+
+def run(scenario: Scenario, params: ParamTree | None = None, plant: Powertrain | None = None) -> SimResult:
+    plant = plant or build_plant(scenario, params)
+    state = plant.initial_state(scenario.initial)
+    n_steps = int(round(scenario.duration / plant.time_step))
+    profiles = make_profiles(scenario.channels())
+    out = np.zeros((n_steps // plant.output_every + 1, len(COLUMNS)))
+    start = time.perf_counter()
+    rows = plant.advance(state, n_steps, profiles, out)
+    wall = time.perf_counter() - start
+    raw = out[:rows]
+    t = raw[:, 0]
+    accel = raw[:, COLUMNS.index("vehicle_accel")]
+    jerk = np.gradient(accel, t) if rows > 2 else np.zeros(rows)
+    data = np.column_stack([raw[:, :10], jerk, raw[:, 10:]])
+    stats = {
+        "steps": int(state.stats[STAT_STEPS]),
+        "events": int(state.stats[STAT_EVENTS]),
+        "lcp_fallbacks": int(state.stats[STAT_LCP_FALLBACKS]),
+        "energy_reset_J": float(state.stats[STAT_RESET_ENERGY]),
+        "time_step_s": plant.time_step,
+    }
+    if not np.all(np.isfinite(data)):
+        bad = sorted({TRACE_COLUMNS[j] for j in np.where(~np.isfinite(data))[1]})
+        raise FloatingPointError(f"scenario {scenario.name}: non-finite values in {', '.join(bad)}")
+    return SimResult(scenario, list(TRACE_COLUMNS), data, stats, wall)
+
+
+def summary(result: SimResult) -> dict:
+    d = result.data
+    cols = result.columns
+    final = {c: float(d[-1, cols.index(c)]) for c in cols if not c.startswith("work_")}
+    for e in ELEMENTS:
+        final[f"mode_{e}"] = MODE_NAMES[int(final[f"mode_{e}"])]
+    t = result.column("t")
+    v = result.column("vehicle_speed")
+    seconds = {}
+    for s in range(0, int(math.floor(t[-1] + 1e-9)) + 1):
+        seconds[str(s)] = float(np.interp(s, t, v)) if s >= t[0] else 0.0
+    return {
+        "scenario": result.scenario.name,
+        "model": vars(result.scenario.variants),
+        "duration_s": result.scenario.duration,
+        "final": final,
+        "vehicle_speed_at_second_m_s": seconds,
+        "vehicle_speed_at_second_km_h": {k: val * 3.6 for k, val in seconds.items()},
+        "solver": result.stats,
+        "wall_integration_s": result.wall_integration_s,
+        "realtime_factor": result.scenario.duration / max(result.wall_integration_s, 1e-12),
+    }
+
+
+def write_outputs(result: SimResult, out_dir: str) -> dict:
+    os.makedirs(out_dir, exist_ok=True)
+    with open(os.path.join(out_dir, "trace.csv"), "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(result.columns)
+        for row in result.data:
+            writer.writerow([f"{v:.9g}" for v in row])
+    summ = summary(result)
+    with open(os.path.join(out_dir, "summary.json"), "w") as handle:
+        json.dump(summ, handle, indent=2)
+    return summ
