@@ -45,6 +45,7 @@ record(sysp, t, x, u, ws, slip, torque, vdot, modes, stats, row).
 """
 from __future__ import annotations
 
+import types
 from collections import namedtuple
 
 import numpy as np
@@ -511,3 +512,35 @@ def advance(forces, limits, derivs, grid_hook, record, sysp, mech, x, modes, fla
             record(sysp, t, x, u, ws, slip, torque, vdot, modes, stats, out[out_first_row + rows])
             rows += 1
     return rows
+
+
+# --------------------------------------------------------------------------- other systems
+
+_FUNCTION_TYPED = ("_evaluate", "_classify", "advance")
+_uncached_advance = None
+
+
+def advance_uncached():
+    """``advance`` compiled afresh for systems other than the vehicle plant.
+
+    numba's on-disk cache keeps one index per function; an index that holds
+    overloads for two different sets of system functions (function-typed
+    arguments) cannot be re-saved ("underlying object has vanished"). So the
+    cached ``advance`` serves the vehicle plant only, and any other system (the
+    seed's two- and three-shaft examples, tests) uses this copy, compiled in
+    memory per process. The leaf functions (linear algebra, LCP) stay cached.
+    """
+    global _uncached_advance
+    if _uncached_advance is not None:
+        return _uncached_advance
+    if not hasattr(advance, "py_func"):      # HM440_NO_JIT: plain Python already
+        _uncached_advance = advance
+        return advance
+    from numba import njit as numba_njit
+    scope = dict(globals())
+    for name in _FUNCTION_TYPED:
+        py = globals()[name].py_func
+        fresh = types.FunctionType(py.__code__, scope, name, py.__defaults__, py.__closure__)
+        scope[name] = numba_njit(cache=False, nogil=True)(fresh)
+    _uncached_advance = scope["advance"]
+    return _uncached_advance
