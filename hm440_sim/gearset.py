@@ -17,8 +17,9 @@ Everything here is derived from the parameter file:
 
 One deliberate difference from the seed: a pinion's spin kinetic energy uses its
 absolute angular velocity (spin relative to the carrier plus the carrier's
-rotation), where (4.46)/(4.49) use the relative spin gamma. The difference in E_G
-is below 0.1 % (tests/test_gearset.py shows it against the seed's closed form).
+rotation), where (4.46)/(4.49) use the relative spin gamma. That changes the
+entries of E_G by 0.3-0.6 % (n I_P A_3 and n I_P A_6 terms; tests/test_gearset.py
+compares it with the seed's closed form).
 """
 from __future__ import annotations
 

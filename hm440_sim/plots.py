@@ -47,6 +47,8 @@ LEGEND_COLUMNS = 3
 SHIFT_LINE = {"color": "0.3", "linestyle": "--", "linewidth": 0.9}
 SHIFT_LABEL_Y = 0.98                 # axes fraction of the shift label
 SECOND_AXIS_COLOR = "tab:green"
+LINE_STYLES = ("-", "--", "-.", ":")  # cycled per curve, so coinciding curves stay visible
+LINE_WIDTH = 1.3
 
 ELEMENT_LABELS = {"c1": "$C_1$", "c2": "$C_2$", "c3": "$C_3$", "c4": "$C_4$",
                   "b12": "$B_{12}$", "br": "$B_R$"}
@@ -164,16 +166,18 @@ def _mark_shifts(ax, shifts) -> None:
     for shift in shifts:
         if lo <= shift.t <= hi:
             ax.axvline(shift.t, **SHIFT_LINE)
-            ax.text(shift.t, SHIFT_LABEL_Y, f" {shift_label(shift)}", transform=ax.get_xaxis_transform(),
-                    va="top", ha="left", fontsize=LEGEND_FONT, color=SHIFT_LINE["color"])
+            ax.text(shift.t, SHIFT_LABEL_Y, f" {shift_label(shift)}",
+                    transform=ax.get_xaxis_transform(), va="top", ha="left",
+                    fontsize=LEGEND_FONT, color=SHIFT_LINE["color"])
 
 
 def _plot_series(ax, t, series, color=None) -> list:
     handles = []
-    for s in series:
+    for i, s in enumerate(series):
         plot = ax.step if s.step else ax.plot
         kwargs = {"where": "post"} if s.step else {}
-        handles += plot(t, s.values, label=s.label, color=color, **kwargs)
+        handles += plot(t, s.values, label=s.label, color=color, linewidth=LINE_WIDTH,
+                        linestyle=LINE_STYLES[i % len(LINE_STYLES)], **kwargs)
     return handles
 
 
@@ -204,12 +208,12 @@ def _draw_twin(ax, t, panel: Panel) -> list:
 
 def save_stack(path: str, title: str, t, panels, shifts, size, dpi: int = DPI) -> str:
     """Panels stacked vertically on a shared time axis, saved as a PNG."""
-    fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=size, squeeze=False)
+    fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=size, squeeze=False,
+                             layout="constrained")
     for ax, panel in zip(axes[:, 0], panels):
         draw_panel(ax, t, panel, shifts)
     axes[-1, 0].set_xlabel("time [s]")
     fig.suptitle(title)
-    fig.tight_layout()
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
@@ -256,7 +260,7 @@ def write_overview(result, out_dir: str, dpi: int = DPI) -> list:
 
 def shift_elements(shift) -> tuple:
     """Elements applied in the gear before or after the shift, in ELEMENTS order."""
-    involved = set(GEAR_ELEMENTS.get(shift.from_gear, ())) | set(GEAR_ELEMENTS.get(shift.to_gear, ()))
+    involved = {e for gear in (shift.from_gear, shift.to_gear) for e in GEAR_ELEMENTS.get(gear, ())}
     return tuple(e for e in ELEMENTS if e in involved) or ELEMENTS
 
 
@@ -298,7 +302,8 @@ def write_shift_figures(result, out_dir: str, dpi: int = DPI) -> list:
     actuator, taken, paths = _variant(result, "actuator"), set(), []
     for index, shift in enumerate(result.scenario.shifts):
         lo, hi = shift_window(result, index)
-        view = _View(result, slice(int(np.searchsorted(t, lo)), int(np.searchsorted(t, hi, "right"))))
+        rows = slice(int(np.searchsorted(t, lo)), int(np.searchsorted(t, hi, "right")))
+        view = _View(result, rows)
         if view.t.size < 2:
             continue
         panels = shift_panels(view, shift_elements(shift), actuator)

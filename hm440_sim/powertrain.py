@@ -251,6 +251,7 @@ class InitialConditions:
     gear: str = "N"                     # speeds consistent with this gear
     omega_turbine: float | None = None  # rad/s; default: locked to the gear (0 in N)
     actuator_states: tuple = field(default_factory=lambda: (0.0,) * N_ELEMENTS)
+    prefilled: tuple = ()               # valve actuators stroked to the touch point at t0
 
 
 class Powertrain:
@@ -357,6 +358,9 @@ class Powertrain:
             if ic.omega_turbine is not None:
                 x[X_OMEGA_TURBINE] = ic.omega_turbine
         x[X_ACTUATOR:X_ACTUATOR + N_ELEMENTS] = ic.actuator_states
+        if self.variants.actuator == "valve":
+            for name in ic.prefilled:
+                x[X_ACTUATOR + ELEMENTS.index(name)] = self.hp.return_spring_stroke
         intake = engine.torque_production_terms(ep, x[X_MASS_AIR], ic.omega_engine, x[X_FUEL_FLOW],
                                                 ic.air_fuel)
         ws = make_history(2, self.history_capacity, t0, [intake, 1.0])

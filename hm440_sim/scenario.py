@@ -7,7 +7,8 @@ A scenario is YAML::
     duration: 20.0                 # s
     model: {friction: woods, shaft: compliant, actuator: valve}
     initial: {omega_engine: 60.0, throttle: 90.0, air_fuel: 13.5,
-              vehicle_speed: 0.0, gear: N}
+              vehicle_speed: 0.0, gear: N,
+              prefilled: [c1, b12]}  # valve pistons at the touch point at t = 0
     driver:                        # [t, value] breakpoints, linear in between,
       throttle: [[0, 90]]          # a repeated time makes a step; held after the last
       air_fuel: [[0, 13.5]]
@@ -136,7 +137,11 @@ def load_scenario(name_or_path: str) -> Scenario:
     variants.check(path)
 
     init = _mapping(path, "initial", raw.get("initial"),
-                    {"omega_engine", "throttle", "air_fuel", "vehicle_speed", "gear", "omega_turbine"})
+                    {"omega_engine", "throttle", "air_fuel", "vehicle_speed", "gear", "omega_turbine",
+                     "prefilled"})
+    prefilled = init.get("prefilled", []) or []
+    if not isinstance(prefilled, list) or any(e not in ELEMENTS for e in prefilled):
+        raise ConfigError(path, "initial.prefilled", f"expected a list of elements from {', '.join(ELEMENTS)}")
     gear = str(init.get("gear", "N"))
     if gear not in GEAR_ELEMENTS:
         raise ConfigError(path, "initial.gear", f"expected one of {', '.join(GEAR_ELEMENTS)}, got {gear!r}")
@@ -148,6 +153,7 @@ def load_scenario(name_or_path: str) -> Scenario:
         vehicle_speed=_number(path, "initial.vehicle_speed", init.get("vehicle_speed", 0.0), -20.0, 80.0),
         gear=gear,
         omega_turbine=None if turbine is None else _number(path, "initial.omega_turbine", turbine, -1000.0, 1000.0),
+        prefilled=tuple(prefilled),
     )
 
     drv = _mapping(path, "driver", raw.get("driver"), set(DRIVER_CHANNELS))

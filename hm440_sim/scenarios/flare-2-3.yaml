@@ -4,7 +4,9 @@ description: >
 # B12 dumped (u = -1) at 6.0 s; C3 starts filling 0.4 s late with a fast apply.
 duration: 9.0
 model: {friction: woods, shaft: compliant, actuator: valve}
-initial: {omega_engine: 60.0, throttle: 90.0, air_fuel: 13.5, vehicle_speed: 0.0, gear: N}
+# 'Immediate engagement of 1st': C1 and B12 start filled to the touch point (return
+# spring stroked), so their pressure builds from t = 0 instead of after a 0.36 s fill.
+initial: {omega_engine: 60.0, throttle: 90.0, air_fuel: 13.5, vehicle_speed: 0.0, gear: N, prefilled: [c1, b12]}
 driver:
   throttle: [[0, 90]]
   air_fuel: [[0, 13.5]]

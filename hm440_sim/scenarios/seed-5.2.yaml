@@ -14,7 +14,9 @@ description: >
 #  3-4: C4 fills from 14.0 s (0.34 s at u = 1, then u = 0.1); C3's sprag over-runs.
 duration: 20.0
 model: {friction: woods, shaft: stiff, actuator: valve}
-initial: {omega_engine: 60.0, throttle: 90.0, air_fuel: 13.5, vehicle_speed: 0.0, gear: N}
+# 'Immediate engagement of 1st': C1 and B12 start filled to the touch point (return
+# spring stroked), so their pressure builds from t = 0 instead of after a 0.36 s fill.
+initial: {omega_engine: 60.0, throttle: 90.0, air_fuel: 13.5, vehicle_speed: 0.0, gear: N, prefilled: [c1, b12]}
 driver:
   throttle: [[0, 90]]
   air_fuel: [[0, 13.5]]

@@ -1,0 +1,43 @@
+"""Shared helpers: build scenarios in code and run them through the plant."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hm440_sim.friction import ELEMENTS
+from hm440_sim.powertrain import InitialConditions, Powertrain, Variants
+from hm440_sim.scenario import DRIVER_CHANNELS, DRIVER_DEFAULTS, Scenario, load_scenario
+from hm440_sim.simulate import run
+
+
+def constant(value: float):
+    return np.array([0.0]), np.array([float(value)])
+
+
+def make_scenario(duration: float, variants: Variants, initial: InitialConditions,
+                  actuators: dict | None = None, driver: dict | None = None, name: str = "test") -> Scenario:
+    actuators = actuators or {}
+    driver = driver or {}
+    return Scenario(
+        name=name, path="<test>", duration=duration, variants=variants, initial=initial,
+        driver={c: driver.get(c, constant(DRIVER_DEFAULTS[c])) for c in DRIVER_CHANNELS},
+        actuators={e: actuators.get(e, constant(0.0)) for e in ELEMENTS},
+    )
+
+
+_RESULTS = {}
+
+
+@pytest.fixture(scope="session")
+def seed_run():
+    """Run a named scenario once per test session."""
+    def get(name: str):
+        if name not in _RESULTS:
+            _RESULTS[name] = run(load_scenario(name))
+        return _RESULTS[name]
+    return get
+
+
+@pytest.fixture(scope="session")
+def plant():
+    return Powertrain()

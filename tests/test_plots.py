@@ -1,0 +1,90 @@
+"""write_figures on a small synthetic result (no simulation): every PNG is written."""
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+
+import numpy as np
+
+from hm440_sim.friction import ELEMENTS
+from hm440_sim.plots import (LOCKUP_MARGIN, _shift_file, _View, actuation_panel,
+                             shift_elements, shift_window, write_figures)
+from hm440_sim.scenario import Shift
+
+SAMPLES = 400
+DPI = 40                      # small images keep the test fast
+DURATION = 4.0
+SHIFTS = [Shift(1.0, "1", "2"), Shift(2.5, "2", "3")]
+BASE_COLUMNS = ["t", "omega_engine", "omega_turbine", "omega_sun1", "omega_carrier1_ring2",
+                "omega_sun2", "omega_carrier2_ring1", "omega_wheel", "vehicle_speed",
+                "vehicle_accel", "jerk", "torque_output_shaft", "torque_transmission_output",
+                "torque_turbine", "torque_pump", "torque_indicated", "throttle",
+                "manifold_pressure"]
+ELEMENT_QUANTITIES = ("pressure", "capacity", "torque", "mode", "slip")
+
+
+@dataclass
+class FakeResult:
+    scenario: SimpleNamespace
+    columns: list = field(default_factory=list)
+    data: np.ndarray = None
+
+    def column(self, name):
+        return self.data[:, self.columns.index(name)]
+
+
+def fake_result(actuator="valve"):
+    columns = BASE_COLUMNS + [f"{q}_{e}" for q in ELEMENT_QUANTITIES for e in ELEMENTS]
+    t = np.linspace(0.0, DURATION, SAMPLES)
+    rng = np.random.default_rng(0)
+    data = rng.normal(size=(SAMPLES, len(columns))) * 100.0
+    data[:, 0] = t
+    for j, name in enumerate(columns):
+        if name.startswith("mode_"):
+            data[:, j] = np.floor(t + j) % 4      # steps through all four modes
+    scenario = SimpleNamespace(name="fake", shifts=SHIFTS,
+                               variants=SimpleNamespace(friction="woods", shaft="compliant",
+                                                        actuator=actuator))
+    return FakeResult(scenario, columns, data)
+
+
+def check_pngs(paths):
+    assert paths
+    for path in paths:
+        with open(path, "rb") as handle:
+            assert handle.read(8).startswith(b"\x89PNG")
+
+
+def test_write_figures_pngs_and_one_per_shift(tmp_path):
+    paths = write_figures(fake_result(), str(tmp_path), dpi=DPI)
+    check_pngs(paths)
+    names = {p.rsplit("/", 1)[-1] for p in paths}
+    assert {"shift_1-2.png", "shift_2-3.png"} <= names
+    assert sum(n.startswith("shift_") for n in names) == len(SHIFTS)
+    assert "overview_friction_modes.png" in names
+    assert all((tmp_path / n).exists() for n in names)
+
+
+def test_capacity_variant_and_repeated_shift_names(tmp_path):
+    """No rendering here: the capacity actuator plots capacities, repeated shifts get suffixes."""
+    view = _View(fake_result("capacity"))
+    panel = actuation_panel(view, ELEMENTS, "capacity")
+    assert "N·m" in panel.ylabel and len(panel.series) == len(ELEMENTS)
+    np.testing.assert_array_equal(panel.series[0].values, view.column("capacity_c1"))
+    taken = set()
+    names = [_shift_file(str(tmp_path), s, taken) for s in (SHIFTS[0], SHIFTS[0], SHIFTS[1])]
+    assert [n.rsplit("/", 1)[-1] for n in names] == ["shift_1-2.png", "shift_1-2_2.png",
+                                                      "shift_2-3.png"]
+
+
+def test_shift_window_stretches_to_lockup_and_clips():
+    result = fake_result()
+    result.scenario.shifts = [Shift(0.2, "1", "2"), Shift(3.5, "2", "3")]
+    mode_c2 = result.column("mode_c2")
+    mode_c2[:] = 0.0
+    mode_c2[result.column("t") >= 2.4] = 3.0          # C2 locks up 2.2 s after the 1-2 start
+    for e in ("c1", "b12"):
+        result.column(f"mode_{e}")[:] = 3.0
+    lo, hi = shift_window(result, 0)
+    assert lo == 0.0                                   # clipped to the run's start
+    assert abs(hi - (2.4 + LOCKUP_MARGIN)) < 2 * DURATION / SAMPLES
+    assert shift_window(result, 1)[1] == DURATION      # clipped to the run's end
+    assert shift_elements(SHIFTS[1]) == ("c2", "c3", "b12")
