@@ -260,6 +260,63 @@ def _kinetic_energy(M, x, off):
 
 
 @njit
+def _break_away(mech, sidx, ns, lo, hi, g, a_free, rhs, sol):
+    """Captured rows whose torque reaches its box inside a step: hold them at the bound.
+
+    The modes are settled at step starts; between them a captured row's
+    throughput may pass its capacity (break-away) or a sprag's zero. From that
+    instant the row carries its bound and the other captured rows are solved
+    again, so no torque ever leaves its box and a sprag never pulls the wrong
+    way. The next mode decision then finds the row captured-accelerating.
+    ``sol`` holds the unconstrained solution on entry and the result on exit.
+    """
+    J, W = mech.J, mech.W
+    nv = J.shape[1]
+    fixed = np.zeros(ns, dtype=np.int64)
+    free_idx = np.empty(ns, dtype=np.int64)
+    L2 = np.empty((ns, ns))
+    rhs2 = np.empty(ns)
+    sol2 = np.empty(ns)
+    for _ in range(ns):
+        worst, worst_excess = -1, 0.0
+        for i in range(ns):
+            if fixed[i] != 0:
+                continue
+            k = sidx[i]
+            excess = max(sol[i] - hi[k], lo[k] - sol[i])
+            if excess > worst_excess:
+                worst, worst_excess = i, excess
+        if worst < 0:
+            return
+        k = sidx[worst]
+        sol[worst] = hi[k] if sol[worst] > hi[k] else lo[k]
+        fixed[worst] = 1
+        nf = 0
+        for i in range(ns):
+            if fixed[i] == 0:
+                free_idx[nf] = sidx[i]
+                nf += 1
+        if nf == 0:
+            return
+        _cholesky(W, free_idx, nf, mech.eps, L2)
+        for ii in range(nf):
+            kk = free_idx[ii]
+            acc = 0.0
+            for j in range(nv):
+                acc += J[kk, j] * a_free[j]
+            for i in range(ns):
+                if fixed[i] != 0:
+                    acc -= W[kk, sidx[i]] * sol[i]
+            rhs2[ii] = acc
+        _cholesky_solve(L2, nf, rhs2, sol2)
+        ii = 0
+        for i in range(ns):
+            if fixed[i] == 0:
+                sol[i] = sol2[ii]
+                ii += 1
+
+
+@njit
 def _evaluate(forces, limits, derivs, sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n,
               modes, side, sidx, ns, L, f, g, slip, lo, hi, torque, vdot, rhs, sol, dx):
     """Derivative dx at (t, x) with the modes frozen; also leaves slip, torque, vdot."""
@@ -275,7 +332,7 @@ def _evaluate(forces, limits, derivs, sysp, mech, t, x, u, ws, prof_t, prof_v, p
     for k in range(m):
         if modes[k] == MODE_CAPTURED_STATIC:
             continue
-        tk = hi[k] if side[k] > 0 else lo[k]
+        tk = 0.0 if side[k] == 0 else (hi[k] if side[k] > 0 else lo[k])
         if tk > 1e300 or tk < -1e300:
             tk = 0.0
         torque[k] = tk
@@ -295,6 +352,12 @@ def _evaluate(forces, limits, derivs, sysp, mech, t, x, u, ws, prof_t, prof_v, p
                 s += J[k, j] * vdot[j]
             rhs[i] = s
         _cholesky_solve(L, ns, rhs, sol)
+        clipped = False
+        for i in range(ns):
+            if sol[i] > hi[sidx[i]] or sol[i] < lo[sidx[i]]:
+                clipped = True
+        if clipped:
+            _break_away(mech, sidx, ns, lo, hi, g, vdot, rhs, sol)
         for i in range(ns):
             k = sidx[i]
             torque[k] = sol[i]
@@ -332,8 +395,10 @@ def _classify(forces, limits, sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, f
             cand[nc] = k
             nc += 1
             continue
-        side[k] = 1 if slip[k] > 0.0 else -1
-        tk = hi[k] if side[k] > 0 else lo[k]
+        # an open row at zero slip gets no torque until the next mode decision,
+        # whatever its capacity does inside this step (its slip sign is unknown)
+        side[k] = 0 if abs(slip[k]) <= tol else (1 if slip[k] > 0.0 else -1)
+        tk = 0.0 if side[k] == 0 else (hi[k] if side[k] > 0 else lo[k])
         modes[k] = MODE_IN_MOTION if tk != 0.0 else MODE_OPEN
         for j in range(nv):
             g[j] -= J[k, j] * tk
