@@ -7,7 +7,7 @@ description: >
 # (sweeps of fill time and ramp opening, picking shifts of ~1 s with the smallest jerk):
 #  1-2: C2 fills at u = 1 for 0.30 s (return-spring stroke), then u = 0.3 ramps its
 #       pressure; C1's sprag over-runs by itself.
-#  2-3: swap. B12 bleeds at u = -0.3 from 6.0 s; C3 fills from 6.2 s (0.30 s at
+#  2-3: swap. B12 bleeds at u = -0.3 from 6.0 s (exhausted at u = -1 once C3 holds, 7.1 s); C3 fills from 6.2 s (0.30 s at
 #       u = 1, then u = 0.3). C1 is exhausted at 6.0 s (it free-wheels in 2nd and must
 #       be off before 4th, where its sprag would drive sun-1).
 #  3-4: C4 fills from 14.0 s (0.34 s at u = 1, then u = 0.1); C3's sprag over-runs.
@@ -25,7 +25,7 @@ actuators:
   c2:  [[0, 0.0], [2.5, 0.0], [2.5, 1.0], [2.8, 1.0], [2.8, 0.3]]
   c3:  [[0, 0.0], [6.2, 0.0], [6.2, 1.0], [6.5, 1.0], [6.5, 0.3]]
   c4:  [[0, 0.0], [14.0, 0.0], [14.0, 1.0], [14.34, 1.0], [14.34, 0.1]]
-  b12: [[0, 1.0], [6.0, 1.0], [6.0, -0.3]]
+  b12: [[0, 1.0], [6.0, 1.0], [6.0, -0.3], [7.1, -0.3], [7.1, -1.0]]
   br:  [[0, 0.0]]
 shifts:
   - {t: 2.5, from: "1", to: "2"}
