@@ -6,8 +6,9 @@ The seed is silent on the turbine over-running the pump (coasting, omega_t >
 omega_p). There the stator free-wheels and the unit is a fluid coupling driven
 from the turbine side, so we use the same fits with the roles of the two
 members swapped and the sign reversed: T_p = T_t = -T(omega_t, omega_p). This is
-continuous with (3.19) at omega_t = omega_p (both are zero there) and even has
-the same slope, so a coasting car sees no kink; the reverse-driven fit follows
+continuous with (3.19) at omega_t = omega_p (both vanish there, up to the fit's
+residual (c_ee + c_et + c_tt) w^2 = -1e-7 w^2, a 0.02 N*m seam at 300 rad/s) and
+has the same slope, so a coasting car sees no kink; the reverse-driven fit follows
 (3.19) down to a reverse speed ratio of 0.9 and (3.18)'s pump law below it.
 A turbine turning backwards against a forward pump is treated at stall (speed
 ratio clamped at 0), which is the fits' edge of validity.

@@ -38,7 +38,7 @@ becomes a capture candidate and the rest of the step is taken afresh. Nothing
 chatters: a row's torque never flips sign inside a step, and a row can only
 leave capture through the complementarity test.
 
-The system plugs in five functions (all compiled):
+A system plugs in five compiled functions through ``make_stepper``:
 forces(sysp, t, x, u, ws, f), limits(sysp, t, x, u, ws, slip, lo, hi),
 derivs(sysp, t, x, u, ws, slip, torque, vdot, dx), grid_hook(sysp, t, x, u, ws),
 record(sysp, t, x, u, ws, slip, torque, vdot, modes, stats, row).
@@ -316,8 +316,7 @@ def _break_away(mech, sidx, ns, lo, hi, g, a_free, rhs, sol):
                 ii += 1
 
 
-@njit
-def _evaluate(forces, limits, derivs, sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n,
+def _evaluate(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n,
               modes, side, sidx, ns, L, f, g, slip, lo, hi, torque, vdot, rhs, sol, dx):
     """Derivative dx at (t, x) with the modes frozen; also leaves slip, torque, vdot."""
     J, Minv = mech.J, mech.Minv
@@ -373,8 +372,7 @@ def _evaluate(forces, limits, derivs, sysp, mech, t, x, u, ws, prof_t, prof_v, p
         dx[off + j] = vdot[j]
 
 
-@njit
-def _classify(forces, limits, sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, flags, modes, side,
+def _classify(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, flags, modes, side,
               sidx, L, f, g, slip, lo, hi, a, cand, state, lam, rhs, sol, stats):
     """Settle the modes at (t, x), project captured velocities; returns the static count."""
     J, Minv, W = mech.J, mech.Minv, mech.W
@@ -444,8 +442,7 @@ def _classify(forces, limits, sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, f
     return ns
 
 
-@njit
-def advance(forces, limits, derivs, grid_hook, record, sysp, mech, x, modes, flags, ws, stats,
+def _advance(sysp, mech, x, modes, flags, ws, stats,
             t0, dt, n_steps, prof_t, prof_v, prof_n, out, out_every, out_first_row):
     """Integrate n_steps grid steps of length dt from t0; returns rows written to ``out``.
 
@@ -488,7 +485,7 @@ def advance(forces, limits, derivs, grid_hook, record, sysp, mech, x, modes, fla
         n_sub = 0
         while t < t_end - 1e-9 * dt:
             h = t_end - t
-            ns = _classify(forces, limits, sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, flags,
+            ns = _classify(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, flags,
                            modes, side, sidx, L, f, g, slip, lo, hi, a, cand, state, lam, rhs,
                            sol, stats)
             for k in range(m):
@@ -500,22 +497,22 @@ def advance(forces, limits, derivs, grid_hook, record, sysp, mech, x, modes, fla
             frac = 1.0
             for attempt in range(2):
                 hh = h * frac
-                _evaluate(forces, limits, derivs, sysp, mech, t, x_start, u, ws, prof_t, prof_v,
+                _evaluate(sysp, mech, t, x_start, u, ws, prof_t, prof_v,
                           prof_n, modes, side, sidx, ns, L, f, g, slip, lo, hi, torque, vdot, rhs,
                           sol, k1)
                 for i in range(nx):
                     xs[i] = x_start[i] + 0.5 * hh * k1[i]
-                _evaluate(forces, limits, derivs, sysp, mech, t + 0.5 * hh, xs, u, ws, prof_t,
+                _evaluate(sysp, mech, t + 0.5 * hh, xs, u, ws, prof_t,
                           prof_v, prof_n, modes, side, sidx, ns, L, f, g, slip, lo, hi, torque,
                           vdot, rhs, sol, k2)
                 for i in range(nx):
                     xs[i] = x_start[i] + 0.5 * hh * k2[i]
-                _evaluate(forces, limits, derivs, sysp, mech, t + 0.5 * hh, xs, u, ws, prof_t,
+                _evaluate(sysp, mech, t + 0.5 * hh, xs, u, ws, prof_t,
                           prof_v, prof_n, modes, side, sidx, ns, L, f, g, slip, lo, hi, torque,
                           vdot, rhs, sol, k3)
                 for i in range(nx):
                     xs[i] = x_start[i] + hh * k3[i]
-                _evaluate(forces, limits, derivs, sysp, mech, t + hh, xs, u, ws, prof_t, prof_v,
+                _evaluate(sysp, mech, t + hh, xs, u, ws, prof_t, prof_v,
                           prof_n, modes, side, sidx, ns, L, f, g, slip, lo, hi, torque, vdot, rhs,
                           sol, k4)
                 for i in range(nx):
@@ -572,40 +569,34 @@ def advance(forces, limits, derivs, grid_hook, record, sysp, mech, x, modes, fla
         grid_hook(sysp, t, x, u, ws)
         if out_every > 0 and (step + 1) % out_every == 0 and out_first_row + rows < out.shape[0]:
             # the step's modes still hold at its end (new events are classified next step)
-            _evaluate(forces, limits, derivs, sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n,
+            _evaluate(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n,
                       modes, side, sidx, ns, L, f, g, slip, lo, hi, torque, vdot, rhs, sol, k1)
             record(sysp, t, x, u, ws, slip, torque, vdot, modes, stats, out[out_first_row + rows])
             rows += 1
     return rows
 
 
-# --------------------------------------------------------------------------- other systems
+# --------------------------------------------------------------------------- per-system steppers
 
-_FUNCTION_TYPED = ("_evaluate", "_classify", "advance")
-_uncached_advance = None
+_SYSTEM_FUNCTIONS = ("forces", "limits", "derivs", "grid_hook", "record")
+_STEPPER_FUNCTIONS = ("_evaluate", "_classify", "_advance")
 
 
-def advance_uncached():
-    """``advance`` compiled afresh for systems other than the vehicle plant.
+def make_stepper(forces, limits, derivs, grid_hook, record):
+    """Compile ``advance`` for one system's five functions; returns it.
 
-    numba's on-disk cache keeps one index per function; an index that holds
-    overloads for two different sets of system functions (function-typed
-    arguments) cannot be re-saved ("underlying object has vanished"). So the
-    cached ``advance`` serves the vehicle plant only, and any other system (the
-    seed's two- and three-shaft examples, tests) uses this copy, compiled in
-    memory per process. The leaf functions (linear algebra, LCP) stay cached.
+    The stepper's code is shared, but each system gets its own compiled copy in
+    which ``forces`` ... ``record`` are global constants (numba inlines them).
+    Passing them as first-class function arguments instead would key numba's
+    on-disk cache by the dispatchers' identity: nothing would ever be reused and
+    the index would break ("underlying object has vanished"). Systems differ in
+    their parameter types, so their cache entries never collide.
+    Signature of the result: advance(sysp, mech, x, modes, flags, ws, stats, t0,
+    dt, n_steps, prof_t, prof_v, prof_n, out, out_every, out_first_row) -> rows.
     """
-    global _uncached_advance
-    if _uncached_advance is not None:
-        return _uncached_advance
-    if not hasattr(advance, "py_func"):      # HM440_NO_JIT: plain Python already
-        _uncached_advance = advance
-        return advance
-    from numba import njit as numba_njit
     scope = dict(globals())
-    for name in _FUNCTION_TYPED:
-        py = globals()[name].py_func
-        fresh = types.FunctionType(py.__code__, scope, name, py.__defaults__, py.__closure__)
-        scope[name] = numba_njit(cache=False, nogil=True)(fresh)
-    _uncached_advance = scope["advance"]
-    return _uncached_advance
+    scope.update(zip(_SYSTEM_FUNCTIONS, (forces, limits, derivs, grid_hook, record)))
+    for name in _STEPPER_FUNCTIONS:
+        py = globals()[name]
+        scope[name] = njit(types.FunctionType(py.__code__, scope, name, py.__defaults__, py.__closure__))
+    return scope["_advance"]

@@ -30,7 +30,7 @@ from .delay import history_push, history_read, make_history
 from .friction import (ELEMENTS, FRICTION_MODELS, MEMBERS, MODEL_WOODS, clamp_force_for_capacity,
                        elements_from_config, friction_coefficient, torque_box)
 from .gearset import GEAR_ELEMENTS, GearsetParams, build_gearset, gear_null_space
-from .hybrid import N_STATS, STAT_RESET_ENERGY, Mechanism, advance, make_mechanism
+from .hybrid import N_STATS, STAT_RESET_ENERGY, Mechanism, make_mechanism, make_stepper
 from .jit import make_record, njit
 
 # state layout
@@ -224,6 +224,9 @@ def _record(sp, t, x, u, ws, slip, torque, vdot, modes, stats, row):
     row[base + 7] = ke
 
 
+_advance = make_stepper(_forces, _limits, _derivs, _grid_hook, _record)
+
+
 # --------------------------------------------------------------------------- Python side
 
 @dataclass
@@ -376,7 +379,7 @@ class Powertrain:
         elif out_every is None:
             out_every = self.output_every
         prof_t, prof_v, prof_n = profiles
-        rows = advance(_forces, _limits, _derivs, _grid_hook, _record, self.system, self.mech,
+        rows = _advance(self.system, self.mech,
                        state.x, state.modes, state.flags, state.ws, state.stats, state.t,
                        self.time_step, int(n_steps), prof_t, prof_v, prof_n, out, int(out_every), 0)
         state.t = state.t + n_steps * self.time_step
