@@ -260,6 +260,24 @@ def _kinetic_energy(M, x, off):
 
 
 @njit
+def _reported_modes(modes, torque, lo, hi, slip, tol, out):
+    """Modes as seen at the end of a step, for the trace.
+
+    A captured row that reached its bound inside the step is captured-
+    accelerating; a slipping row shows in-motion or open by the torque it carries.
+    """
+    for k in range(modes.shape[0]):
+        mode = modes[k]
+        tk = torque[k]
+        if mode == MODE_CAPTURED_STATIC:
+            if (tk >= hi[k] or tk <= lo[k]) and tk != 0.0:
+                mode = MODE_CAPTURED_ACCELERATING
+        elif mode != MODE_CAPTURED_ACCELERATING or abs(slip[k]) > tol:
+            mode = MODE_IN_MOTION if tk != 0.0 else MODE_OPEN
+        out[k] = mode
+
+
+@njit
 def _break_away(mech, sidx, ns, lo, hi, g, a_free, rhs, sol):
     """Captured rows whose torque reaches its box inside a step: hold them at the bound.
 
@@ -568,10 +586,12 @@ def _advance(sysp, mech, x, modes, flags, ws, stats,
         eval_inputs(prof_t, prof_v, prof_n, t, u)
         grid_hook(sysp, t, x, u, ws)
         if out_every > 0 and (step + 1) % out_every == 0 and out_first_row + rows < out.shape[0]:
-            # the step's modes still hold at its end (new events are classified next step)
+            # the step's modes still hold at its end (new events are classified next step);
+            # the reported modes say what each row is doing there
             _evaluate(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n,
                       modes, side, sidx, ns, L, f, g, slip, lo, hi, torque, vdot, rhs, sol, k1)
-            record(sysp, t, x, u, ws, slip, torque, vdot, modes, stats, out[out_first_row + rows])
+            _reported_modes(modes, torque, lo, hi, slip, tol, state)
+            record(sysp, t, x, u, ws, slip, torque, vdot, state, stats, out[out_first_row + rows])
             rows += 1
     return rows
 
