@@ -90,17 +90,13 @@ def eval_inputs(prof_t, prof_v, prof_n, t, u):
     """Linear interpolation, held constant outside; equal times make a step (right-continuous)."""
     for c in range(prof_n.shape[0]):
         n = prof_n[c]
-        if t <= prof_t[c, 0]:
-            # last sample at the first time (right-continuous step at t0)
-            i = 0
-            while i + 1 < n and prof_t[c, i + 1] <= t:
-                i += 1
-            u[c] = prof_v[c, i]
-            continue
         if t >= prof_t[c, n - 1]:
             u[c] = prof_v[c, n - 1]
             continue
-        lo, hi = 0, n - 1
+        if t < prof_t[c, 0]:
+            u[c] = prof_v[c, 0]
+            continue
+        lo, hi = 0, n - 1          # prof_t[c, lo] <= t < prof_t[c, hi]
         while hi - lo > 1:
             mid = (lo + hi) // 2
             if prof_t[c, mid] <= t:
@@ -240,6 +236,34 @@ def solve_box_lcp(W, a, cand, nc, lo, hi, eps, state, lam, sidx, L, rhs, sol):
 # --------------------------------------------------------------------------- stepping
 
 @njit
+def _matvec(A, v, out):
+    n, k = A.shape
+    for i in range(n):
+        s = 0.0
+        for j in range(k):
+            s += A[i, j] * v[j]
+        out[i] = s
+
+
+@njit
+def _row_dot(A, i, v):
+    s = 0.0
+    for j in range(A.shape[1]):
+        s += A[i, j] * v[j]
+    return s
+
+
+def _prologue(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, f, g, slip, lo, hi):
+    """Inputs, slips, applied forces and torque boxes at (t, x); g starts as f."""
+    eval_inputs(prof_t, prof_v, prof_n, t, u)
+    _slips(mech.J, x, mech.vel_offset, slip)
+    forces(sysp, t, x, u, ws, f)
+    limits(sysp, t, x, u, ws, slip, lo, hi)
+    for j in range(f.shape[0]):
+        g[j] = f[j]
+
+
+@njit
 def _slips(J, x, off, slip):
     m, nv = J.shape
     for k in range(m):
@@ -340,12 +364,7 @@ def _evaluate(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n,
     J, Minv = mech.J, mech.Minv
     m, nv = J.shape
     off = mech.vel_offset
-    eval_inputs(prof_t, prof_v, prof_n, t, u)
-    _slips(J, x, off, slip)
-    forces(sysp, t, x, u, ws, f)
-    limits(sysp, t, x, u, ws, slip, lo, hi)
-    for j in range(nv):
-        g[j] = f[j]
+    _prologue(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, f, g, slip, lo, hi)
     for k in range(m):
         if modes[k] == MODE_CAPTURED_STATIC:
             continue
@@ -357,17 +376,9 @@ def _evaluate(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n,
             for j in range(nv):
                 g[j] -= J[k, j] * tk
     if ns > 0:
-        for j in range(nv):
-            s = 0.0
-            for l in range(nv):
-                s += Minv[j, l] * g[l]
-            vdot[j] = s   # free accelerations, before the captured rows' torques
+        _matvec(Minv, g, vdot)   # free accelerations, before the captured rows' torques
         for i in range(ns):
-            k = sidx[i]
-            s = 0.0
-            for j in range(nv):
-                s += J[k, j] * vdot[j]
-            rhs[i] = s
+            rhs[i] = _row_dot(J, sidx[i], vdot)
         _cholesky_solve(L, ns, rhs, sol)
         clipped = False
         for i in range(ns):
@@ -380,11 +391,7 @@ def _evaluate(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n,
             torque[k] = sol[i]
             for j in range(nv):
                 g[j] -= J[k, j] * sol[i]
-    for j in range(nv):
-        s = 0.0
-        for l in range(nv):
-            s += Minv[j, l] * g[l]
-        vdot[j] = s
+    _matvec(Minv, g, vdot)
     derivs(sysp, t, x, u, ws, slip, torque, vdot, dx)
     for j in range(nv):
         dx[off + j] = vdot[j]
@@ -397,12 +404,7 @@ def _classify(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, flags, modes, sid
     m, nv = J.shape
     off = mech.vel_offset
     tol = mech.capture_tolerance
-    eval_inputs(prof_t, prof_v, prof_n, t, u)
-    _slips(J, x, off, slip)
-    forces(sysp, t, x, u, ws, f)
-    limits(sysp, t, x, u, ws, slip, lo, hi)
-    for j in range(nv):
-        g[j] = f[j]
+    _prologue(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, f, g, slip, lo, hi)
     nc = 0
     for k in range(m):
         bilateral = lo[k] < -1e300 and hi[k] > 1e300
@@ -422,15 +424,9 @@ def _classify(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, flags, modes, sid
         flags[k] = 0
     if nc == 0:
         return 0
+    _matvec(Minv, g, rhs)     # free accelerations (rhs is scratch here)
     for i in range(nc):
-        k = cand[i]
-        s = 0.0
-        for j in range(nv):
-            aj = 0.0
-            for l in range(nv):
-                aj += Minv[j, l] * g[l]
-            s += J[k, j] * aj
-        a[k] = s
+        a[cand[i]] = _row_dot(J, cand[i], rhs)
     stats[STAT_LCP_FALLBACKS] += solve_box_lcp(W, a, cand, nc, lo, hi, mech.eps, state, lam,
                                                sidx, L, rhs, sol)
     ns = 0
@@ -477,6 +473,7 @@ def _advance(sysp, mech, x, modes, flags, ws, stats,
     vdot = np.zeros(nv)
     slip = np.zeros(m)
     slip0 = np.zeros(m)
+    slip1 = np.zeros(m)
     lo = np.zeros(m)
     hi = np.zeros(m)
     a = np.zeros(m)
@@ -506,10 +503,7 @@ def _advance(sysp, mech, x, modes, flags, ws, stats,
             ns = _classify(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, flags,
                            modes, side, sidx, L, f, g, slip, lo, hi, a, cand, state, lam, rhs,
                            sol, stats)
-            for k in range(m):
-                slip0[k] = 0.0
-                for j in range(nv):
-                    slip0[k] += mech.J[k, j] * x[off + j]
+            _slips(mech.J, x, off, slip0)
             for i in range(nx):
                 x_start[i] = x[i]
             frac = 1.0
@@ -540,16 +534,14 @@ def _advance(sysp, mech, x, modes, flags, ws, stats,
                 # zero crossings of slipping rows that can carry torque
                 frac = 1.0
                 n_event = 0
+                _slips(mech.J, x, off, slip1)
                 for k in range(m):
                     event[k] = 0
                     if modes[k] == MODE_CAPTURED_STATIC or modes[k] == MODE_CAPTURED_ACCELERATING:
                         continue
                     if not (hi[k] - lo[k] > 0.0):
                         continue
-                    s0 = slip0[k]
-                    s1 = 0.0
-                    for j in range(nv):
-                        s1 += mech.J[k, j] * x[off + j]
+                    s0, s1 = slip0[k], slip1[k]
                     if s0 * s1 < 0.0:
                         fk = s0 / (s0 - s1)
                     elif abs(s1) <= tol:
@@ -572,10 +564,7 @@ def _advance(sysp, mech, x, modes, flags, ws, stats,
                 # cut the step at the earliest crossing and flag those rows
                 for k in range(m):
                     if event[k] != 0:
-                        s0 = slip0[k]
-                        s1 = 0.0
-                        for j in range(nv):
-                            s1 += mech.J[k, j] * x[off + j]
+                        s0, s1 = slip0[k], slip1[k]
                         fk = s0 / (s0 - s1) if s0 * s1 < 0.0 else 1.0
                         if fk <= frac * (1.0 + 1e-6) + 1e-12:
                             flags[k] = 1
@@ -599,7 +588,7 @@ def _advance(sysp, mech, x, modes, flags, ws, stats,
 # --------------------------------------------------------------------------- per-system steppers
 
 _SYSTEM_FUNCTIONS = ("forces", "limits", "derivs", "grid_hook", "record")
-_STEPPER_FUNCTIONS = ("_evaluate", "_classify", "_advance")
+_STEPPER_FUNCTIONS = ("_prologue", "_evaluate", "_classify", "_advance")
 
 
 def make_stepper(forces, limits, derivs, grid_hook, record):

@@ -83,6 +83,8 @@ def orifice_flow(hp, area, pressure_drop):
 def valve_stroke_rate(hp, stroke, opening):
     """x_C dot = Q / A_C (4.73), Q from (4.71) for u >= 0 or (4.72) for u < 0."""
     u = min(max(opening, -1.0), 1.0)
+    if u == 0.0:
+        return 0.0          # both ports closed: the piston holds
     pressure = pressure_at_stroke(hp, stroke)
     if u >= 0.0:
         flow = orifice_flow(hp, hp.orifice_area * u, hp.line_pressure - pressure)

@@ -21,6 +21,9 @@ else:
     def njit(*args, **kwargs):
         kwargs.setdefault("cache", True)
         kwargs.setdefault("nogil", True)
+        # divisions compile without zero checks (IEEE inf/nan); simulate.run rejects
+        # any non-finite result, so nothing silent gets through
+        kwargs.setdefault("error_model", "numpy")
         if len(args) == 1 and callable(args[0]):
             return _njit(**kwargs)(args[0])
         return _njit(*args, **kwargs)

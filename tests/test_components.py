@@ -132,3 +132,14 @@ def test_line_pressure_beyond_the_piston_stop_is_rejected():
     raw["hydraulics"]["line_pressure"] = {"value": 2.0e6, "unit": "Pa", "source": "test"}
     with pytest.raises(ConfigError, match="hydraulics.line_pressure"):
         Powertrain(ParamTree("p.yaml", raw))
+
+
+def test_profiles_interpolate_linearly_and_step_at_repeated_times():
+    from hm440_sim.hybrid import eval_inputs, make_profiles
+    prof = make_profiles([(np.array([0.0, 1.0, 1.0, 2.0]), np.array([0.0, 1.0, 5.0, 7.0])),
+                          (np.array([0.0]), np.array([3.0]))])
+    u = np.zeros(2)
+    expected = {-1.0: 0.0, 0.5: 0.5, 0.999: 0.999, 1.0: 5.0, 1.5: 6.0, 2.0: 7.0, 9.0: 7.0}
+    for t, value in expected.items():
+        eval_inputs(*prof, t, u)
+        assert u[0] == pytest.approx(value) and u[1] == 3.0
