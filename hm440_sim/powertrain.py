@@ -370,6 +370,18 @@ class Powertrain:
         return PlantState(t0, x, np.zeros(N_ROWS, dtype=np.int64), np.zeros(N_ROWS, dtype=np.int64),
                           ws, np.zeros(N_STATS))
 
+    def step(self, state: PlantState, n_steps: int, driver, commands, out: np.ndarray | None = None) -> int:
+        """Advance ``n_steps`` with inputs held (a control step): driver = (throttle deg,
+        A/F, spark deg), commands = six actuator commands in C1..BR order."""
+        values = list(driver) + list(commands)
+        if len(values) != N_INPUTS:
+            raise ValueError(f"expected 3 driver inputs and {N_ELEMENTS} commands, got {len(values)}")
+        times = np.zeros((N_INPUTS, 1))
+        times[:, 0] = state.t
+        profiles = (times, np.asarray(values, dtype=float).reshape(N_INPUTS, 1),
+                    np.ones(N_INPUTS, dtype=np.int64))
+        return self.advance(state, n_steps, profiles, out, 1 if out is not None else None)
+
     def advance(self, state: PlantState, n_steps: int, profiles, out: np.ndarray | None = None,
                 out_every: int | None = None) -> int:
         """Integrate ``n_steps`` time steps in place; returns the number of rows written."""

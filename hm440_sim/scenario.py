@@ -8,7 +8,8 @@ A scenario is YAML::
     model: {friction: woods, shaft: compliant, actuator: valve}
     initial: {omega_engine: 60.0, throttle: 90.0, air_fuel: 13.5,
               vehicle_speed: 0.0, gear: N,
-              prefilled: [c1, b12]}  # valve pistons at the touch point at t = 0
+              prefilled: [c1, b12],  # valve pistons at the touch point at t = 0
+              actuators: {c2: 1.0e6}}  # initial actuator states (stroke m / pressure Pa / N*m)
     driver:                        # [t, value] breakpoints, linear in between,
       throttle: [[0, 90]]          # a repeated time makes a step; held after the last
       air_fuel: [[0, 13.5]]
@@ -16,8 +17,9 @@ A scenario is YAML::
     actuators:                     # one profile per element (missing: always 0);
       c1: [[0, 1.0]]               # unit by model.actuator: valve opening in [-1, 1],
       b12: [[0, 1.0]]              # pressure in Pa (fast), torque capacity in N*m (capacity)
-    shifts:                        # optional: what the profiles do, for plots and checks
+    shifts:                        # optional: shifts the profiles make / the TCU is told to make
       - {t: 2.5, from: "1", to: "2"}
+    tcu: {controller: profile, schedule: false}   # ROS stack only: profile | open | pid
 
 Every error names the file and the field.
 """
@@ -40,7 +42,8 @@ DRIVER_CHANNELS = ("throttle", "air_fuel", "spark")
 DRIVER_DEFAULTS = {"throttle": 90.0, "air_fuel": 13.5, "spark": 0.0}
 DRIVER_LIMITS = {"throttle": (0.0, 90.0), "air_fuel": (1.0, 30.0), "spark": (-60.0, 60.0)}
 ACTUATOR_LIMITS = {"valve": (-1.0, 1.0), "fast": (0.0, 5.0e6), "capacity": (0.0, 1.0e5)}
-TOP_KEYS = {"name", "description", "duration", "model", "initial", "driver", "actuators", "shifts"}
+TOP_KEYS = {"name", "description", "duration", "model", "initial", "driver", "actuators", "shifts", "tcu"}
+TCU_CONTROLLERS = ("profile", "open", "pid")
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,19 @@ class Shift:
     t: float
     from_gear: str
     to_gear: str
+
+
+@dataclass(frozen=True)
+class TcuSettings:
+    """How the ROS stack's TCU drives this scenario.
+
+    controller: ``profile`` replays the scenario's ``actuators`` profiles (the seed's
+    open-loop experiments), ``open`` uses the TCU's calibrated open-loop shift
+    profiles, ``pid`` the PID controllers of Table 6.1. schedule: shift by the
+    throttle/speed schedule; the scenario's ``shifts`` are commanded either way.
+    """
+    controller: str = "profile"
+    schedule: bool = False
 
 
 @dataclass
@@ -61,6 +77,7 @@ class Scenario:
     actuators: dict         # element -> (times, values)
     description: str = ""
     shifts: list = field(default_factory=list)
+    tcu: "TcuSettings" = None
 
     def channels(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """Input channels in the plant's order: throttle, A/F, spark, then C1..BR."""
@@ -138,7 +155,8 @@ def load_scenario(name_or_path: str) -> Scenario:
 
     init = _mapping(path, "initial", raw.get("initial"),
                     {"omega_engine", "throttle", "air_fuel", "vehicle_speed", "gear", "omega_turbine",
-                     "prefilled"})
+                     "prefilled", "actuators"})
+    init_act = _mapping(path, "initial.actuators", init.get("actuators"), set(ELEMENTS))
     prefilled = init.get("prefilled", []) or []
     if not isinstance(prefilled, list) or any(e not in ELEMENTS for e in prefilled):
         raise ConfigError(path, "initial.prefilled", f"expected a list of elements from {', '.join(ELEMENTS)}")
@@ -154,6 +172,8 @@ def load_scenario(name_or_path: str) -> Scenario:
         gear=gear,
         omega_turbine=None if turbine is None else _number(path, "initial.omega_turbine", turbine, -1000.0, 1000.0),
         prefilled=tuple(prefilled),
+        actuator_states=tuple(_number(path, f"initial.actuators.{e}", init_act.get(e, 0.0), 0.0, 1e7)
+                              for e in ELEMENTS),
     )
 
     drv = _mapping(path, "driver", raw.get("driver"), set(DRIVER_CHANNELS))
@@ -177,6 +197,14 @@ def load_scenario(name_or_path: str) -> Scenario:
                 raise ConfigError(path, f"{where}.{key}", f"expected a gear ({', '.join(GEAR_ELEMENTS)})")
             gears.append(g)
         shifts.append(Shift(_number(path, f"{where}.t", s.get("t"), 0.0), gears[0], gears[1]))
+    tcu_raw = _mapping(path, "tcu", raw.get("tcu"), {"controller", "schedule"})
+    controller = tcu_raw.get("controller", "profile")
+    if controller not in TCU_CONTROLLERS:
+        raise ConfigError(path, "tcu.controller", f"expected one of {', '.join(TCU_CONTROLLERS)}, got {controller!r}")
+    schedule = tcu_raw.get("schedule", False)
+    if not isinstance(schedule, bool):
+        raise ConfigError(path, "tcu.schedule", f"expected true or false, got {schedule!r}")
     description = raw.get("description", "")
     return Scenario(name=name, path=path, duration=duration, variants=variants, initial=initial,
-                    driver=driver, actuators=actuators, description=str(description), shifts=shifts)
+                    driver=driver, actuators=actuators, description=str(description), shifts=shifts,
+                    tcu=TcuSettings(controller, schedule))

@@ -1,0 +1,37 @@
+"""The ROS topic contract, without importing ROS (names, element and joint order, units).
+
+Every message that carries a list of values is a ``sensor_msgs/JointState``
+whose ``name`` says what each entry is; the header stamp is simulated time.
+
+| topic | type | from | content |
+|---|---|---|---|
+| /clock | rosgraph_msgs/Clock | plant | simulated time, every control step |
+| /hm440/speeds | sensor_msgs/JointState | plant | velocity[i] of SPEED_NAMES[i], rad/s |
+| /hm440/driver | sensor_msgs/JointState | plant | position[i] of DRIVER_NAMES[i] (deg, -, deg) |
+| /hm440/truth | sensor_msgs/JointState | plant | position[i] = value of trace column name[i] (TRUTH_NAMES, SI units as trace.csv) |
+| /hm440/pressure_command | sensor_msgs/JointState | TCU | position[i] = command for ELEMENTS[i] (Pa for the fast actuator); header.stamp = stamp of the speeds it answers |
+| /hm440/gear | sensor_msgs/JointState | TCU | position of GEAR_NAMES: gear, target gear (R = -1, N = 0), shift phase code |
+| /hm440/torque_estimate | sensor_msgs/JointState | observer | effort[i] = estimated torque of ELEMENTS[i], N*m |
+| /hm440/shift_quality | diagnostic_msgs/DiagnosticArray | metrics | one status per finished shift, metrics as KeyValue |
+| /diagnostics | diagnostic_msgs/DiagnosticArray | all | node health, ~1 Hz |
+"""
+from __future__ import annotations
+
+from .friction import ELEMENTS
+
+CLOCK = "/clock"
+SPEEDS = "/hm440/speeds"
+DRIVER = "/hm440/driver"
+TRUTH = "/hm440/truth"
+PRESSURE_COMMAND = "/hm440/pressure_command"
+GEAR = "/hm440/gear"
+TORQUE_ESTIMATE = "/hm440/torque_estimate"
+SHIFT_QUALITY = "/hm440/shift_quality"
+DIAGNOSTICS = "/diagnostics"
+
+SPEED_NAMES = ("engine", "turbine", "sun1", "carrier1_ring2", "sun2", "carrier2_ring1", "wheel")
+SPEED_COLUMNS = tuple(f"omega_{n}" for n in SPEED_NAMES)
+DRIVER_NAMES = ("throttle", "air_fuel", "spark")
+GEAR_NAMES = ("gear", "target_gear", "phase")
+GEAR_CODES = {"R": -1, "N": 0, "1": 1, "2": 2, "3": 3, "4": 4}
+COMMAND_NAMES = ELEMENTS
