@@ -302,8 +302,8 @@ def _chain_record(sp, t, x, u, ws, slip, torque, vdot, modes, stats, row):
 
 
 # hybrid's advance bound to the chain's functions (sysp type ChainSystem is unique to it)
-_chain_advance = make_stepper(_chain_forces, _chain_limits, _chain_derivs, _grid_hook_none,
-                              _chain_record)
+_chain_advance, _chain_observe = make_stepper(
+    _chain_forces, _chain_limits, _chain_derivs, _grid_hook_none, _chain_record)
 
 
 def _valve_profile(open_time: float, release_time: float | None):

@@ -585,14 +585,35 @@ def _advance(sysp, mech, x, modes, flags, ws, stats,
     return rows
 
 
+def _observe(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, row):
+    """Settle the modes at (t, x) and record one output row there, without stepping."""
+    m, nv = mech.J.shape
+    nx = x.shape[0]
+    u = np.zeros(prof_n.shape[0])
+    f, g, vdot = np.zeros(nv), np.zeros(nv), np.zeros(nv)
+    slip, lo, hi, a, lam, torque = (np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m),
+                                    np.zeros(m))
+    rhs, sol = np.zeros(m), np.zeros(m)
+    state, side = np.zeros(m, dtype=np.int64), np.ones(m, dtype=np.int64)
+    cand, sidx = np.zeros(m, dtype=np.int64), np.zeros(m, dtype=np.int64)
+    L = np.zeros((m, m))
+    dx = np.zeros(nx)
+    ns = _classify(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, flags, modes, side, sidx, L, f, g,
+                   slip, lo, hi, a, cand, state, lam, rhs, sol, stats)
+    _evaluate(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, modes, side, sidx, ns, L, f, g, slip, lo,
+              hi, torque, vdot, rhs, sol, dx)
+    _reported_modes(modes, torque, lo, hi, slip, mech.capture_tolerance, state)
+    record(sysp, t, x, u, ws, slip, torque, vdot, state, stats, row)
+
+
 # --------------------------------------------------------------------------- per-system steppers
 
 _SYSTEM_FUNCTIONS = ("forces", "limits", "derivs", "grid_hook", "record")
-_STEPPER_FUNCTIONS = ("_prologue", "_evaluate", "_classify", "_advance")
+_STEPPER_FUNCTIONS = ("_prologue", "_evaluate", "_classify", "_advance", "_observe")
 
 
 def make_stepper(forces, limits, derivs, grid_hook, record):
-    """Compile ``advance`` for one system's five functions; returns it.
+    """Compile ``advance`` and ``observe`` for one system's five functions.
 
     The stepper's code is shared, but each system gets its own compiled copy in
     which ``forces`` ... ``record`` are global constants (numba inlines them).
@@ -600,12 +621,15 @@ def make_stepper(forces, limits, derivs, grid_hook, record):
     on-disk cache by the dispatchers' identity: nothing would ever be reused and
     the index would break ("underlying object has vanished"). Systems differ in
     their parameter types, so their cache entries never collide.
-    Signature of the result: advance(sysp, mech, x, modes, flags, ws, stats, t0,
-    dt, n_steps, prof_t, prof_v, prof_n, out, out_every, out_first_row) -> rows.
+    Returns (advance, observe):
+    advance(sysp, mech, x, modes, flags, ws, stats, t0, dt, n_steps, prof_t, prof_v, prof_n,
+    out, out_every, out_first_row) -> rows written;
+    observe(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, row) records the
+    present state into ``row``.
     """
     scope = dict(globals())
     scope.update(zip(_SYSTEM_FUNCTIONS, (forces, limits, derivs, grid_hook, record)))
     for name in _STEPPER_FUNCTIONS:
         py = globals()[name]
         scope[name] = njit(types.FunctionType(py.__code__, scope, name, py.__defaults__, py.__closure__))
-    return scope["_advance"]
+    return scope["_advance"], scope["_observe"]

@@ -224,7 +224,7 @@ def _record(sp, t, x, u, ws, slip, torque, vdot, modes, stats, row):
     row[base + 7] = ke
 
 
-_advance = make_stepper(_forces, _limits, _derivs, _grid_hook, _record)
+_advance, _observe = make_stepper(_forces, _limits, _derivs, _grid_hook, _record)
 
 
 # --------------------------------------------------------------------------- Python side
@@ -370,17 +370,26 @@ class Powertrain:
         return PlantState(t0, x, np.zeros(N_ROWS, dtype=np.int64), np.zeros(N_ROWS, dtype=np.int64),
                           ws, np.zeros(N_STATS))
 
-    def step(self, state: PlantState, n_steps: int, driver, commands, out: np.ndarray | None = None) -> int:
-        """Advance ``n_steps`` with inputs held (a control step): driver = (throttle deg,
-        A/F, spark deg), commands = six actuator commands in C1..BR order."""
+    @staticmethod
+    def held_inputs(t: float, driver, commands):
+        """Profiles that hold driver = (throttle deg, A/F, spark deg) and six commands."""
         values = list(driver) + list(commands)
         if len(values) != N_INPUTS:
             raise ValueError(f"expected 3 driver inputs and {N_ELEMENTS} commands, got {len(values)}")
-        times = np.zeros((N_INPUTS, 1))
-        times[:, 0] = state.t
-        profiles = (times, np.asarray(values, dtype=float).reshape(N_INPUTS, 1),
-                    np.ones(N_INPUTS, dtype=np.int64))
-        return self.advance(state, n_steps, profiles, out, 1 if out is not None else None)
+        return (np.full((N_INPUTS, 1), t), np.asarray(values, dtype=float).reshape(N_INPUTS, 1),
+                np.ones(N_INPUTS, dtype=np.int64))
+
+    def step(self, state: PlantState, n_steps: int, driver, commands, out: np.ndarray | None = None) -> int:
+        """Advance ``n_steps`` with the inputs held (a control step); one row per step into out."""
+        return self.advance(state, n_steps, self.held_inputs(state.t, driver, commands), out,
+                            1 if out is not None else None)
+
+    def observe(self, state: PlantState, driver, commands) -> np.ndarray:
+        """The trace row (COLUMNS) of the present state, without stepping."""
+        row = np.zeros(len(COLUMNS))
+        _observe(self.system, self.mech, state.x, state.modes, state.flags, state.ws, state.stats, state.t,
+                 *self.held_inputs(state.t, driver, commands), row)
+        return row
 
     def advance(self, state: PlantState, n_steps: int, profiles, out: np.ndarray | None = None,
                 out_every: int | None = None) -> int:

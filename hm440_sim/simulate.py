@@ -60,7 +60,12 @@ def run(scenario: Scenario, params: ParamTree | None = None, plant: Powertrain |
     start = time.perf_counter()
     rows = plant.advance(state, n_steps, profiles, out)
     wall = time.perf_counter() - start
-    raw = out[:rows]
+    return make_result(scenario, plant, state, out[:rows], wall)
+
+
+def make_result(scenario: Scenario, plant: Powertrain, state, raw: np.ndarray, wall: float) -> SimResult:
+    """Trace rows from Powertrain.advance/step (COLUMNS) -> a SimResult with jerk added."""
+    rows = raw.shape[0]
     t = raw[:, 0]
     accel = raw[:, COLUMNS.index("vehicle_accel")]
     jerk = np.gradient(accel, t) if rows > 2 else np.zeros(rows)

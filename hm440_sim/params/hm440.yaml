@@ -156,6 +156,15 @@ driveline:
   road_load_constant:  {value: 158.2,    unit: N,          source: "(3.27) T_L = (158.2 + 4.479e-2*V_kmh^2)*r"}
   road_load_quadratic: {value: 4.479e-2, unit: N/(km/h)^2, source: "(3.27)"}
 
+observer:
+  # Modified Thau observer (6.69)-(6.77): the mechanism's velocities and the drive-shaft
+  # torque, driven by the classical friction model f_2 (4.77) with capacities from the
+  # TCU's own pressure commands, corrected by the measured speeds.
+  speed_tolerance:  {value: 1.0,   unit: rad/s, source: "assumed: the linear band of f_2 (4.77); the seed's 1e-3 rad/s band is far too stiff to integrate at the observer's rate (slope T_cap/tol over the turbine inertia)"}
+  velocity_gain:    {value: 200.0, unit: 1/s,   source: "assumed: output injection K on each measured velocity (eigenvalues of A - KC near -200 1/s, 6.67)"}
+  shaft_torque_gain: {value: 2.0e4, unit: N*m/rad, source: "assumed: correction of the drive-shaft torque estimate from the wheel-speed error"}
+  substeps:         {value: 10,    unit: "1",   source: "assumed: explicit Euler substeps per update; keeps (T_cap/tol) dt / I_t below 1"}
+
 solver:
   time_step:   {value: 1.0e-3, unit: s, source: "assumed: RK4 step, one per 1 kHz control step; the fastest modes (hydraulic laminar region ~9 ms, shaft with a slipping clutch ~40 Hz) are resolved, and against 0.25 ms the seed-5.3 output torque differs by 0.5 % of its peak (docs/model.md)"}
   output_step: {value: 1.0e-3, unit: s, source: "assumed: trace sample period (1 kHz, the ROS control rate)"}

@@ -1,0 +1,203 @@
+"""``hm440-metrics``: records every topic into a rosbag2 MCAP bag and scores every shift.
+
+Recording: subscribes (serialized, no decoding) to every topic in the graph --
+the hm440 topics at once, anything else as it appears -- and writes each message
+as it arrives into ``bag_dir`` (hm440_metrics.bag: chunks flushed as they fill,
+so a killed recorder loses at most the last chunk). The log time is the
+message's own stamp (header stamp, or /clock's time), so lockstep bags are the
+same run after run; messages without a stamp get the node's (simulated) clock.
+
+Scoring: shifts are detected from the TCU's target gear (/hm440/gear) and the
+measured speed ratio turbine / carrier-2-ring-1 (/hm440/speeds); when a shift
+has settled its quality (hm440_metrics.quality.shift_quality: duration, peak
+jerk, output-torque overshoot, MAP, VDV, ...) computed on the plant's truth
+(vehicle acceleration, output-shaft torque) is published on
+/hm440/shift_quality as one DiagnosticStatus with every metric as a KeyValue,
+and all of them are written to ``bag_dir``/shift_quality.json at shutdown.
+"""
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import os
+import struct
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+
+from hm440_sim import topics
+from hm440_sim.powertrain import COLUMNS
+from hm440_sim.ros_common import OK, WARN, Health, declare, publisher, steady_clock, subscription, with_sim_time
+
+from .bag import BagWriter
+from .quality import GEAR_RATIOS, SETTLE_S, detect_shifts, shift_quality
+
+KNOWN_TOPICS = {
+    topics.CLOCK: "rosgraph_msgs/msg/Clock",
+    topics.SPEEDS: "sensor_msgs/msg/JointState",
+    topics.DRIVER: "sensor_msgs/msg/JointState",
+    topics.TRUTH: "sensor_msgs/msg/JointState",
+    topics.PRESSURE_COMMAND: "sensor_msgs/msg/JointState",
+    topics.GEAR: "sensor_msgs/msg/JointState",
+    topics.TORQUE_ESTIMATE: "sensor_msgs/msg/JointState",
+    topics.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+}
+# types whose CDR starts with a builtin_interfaces/Time (directly or as header.stamp)
+STAMPED_FIRST = {"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock", "diagnostic_msgs/msg/DiagnosticArray"}
+DISCOVERY_PERIOD_S = 0.5
+SCORE_PERIOD_S = 0.5
+GEAR_NAMES_BY_CODE = {v: k for k, v in topics.GEAR_CODES.items()}
+I_ACCEL = COLUMNS.index("vehicle_accel") - 1          # truth carries COLUMNS[1:]
+I_TORQUE = COLUMNS.index("torque_output_shaft") - 1
+N_TRUTH = len(COLUMNS) - 1
+
+
+def message_class(type_name: str):
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+def leading_stamp_ns(data: bytes) -> int | None:
+    """Time at the start of a CDR message (after the 4-byte encapsulation header)."""
+    if len(data) < 12:
+        return None
+    sec, nanosec = struct.unpack_from("<iI", data, 4) if data[1] == 1 else struct.unpack_from(">iI", data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+class MetricsNode(Node):
+    def __init__(self, **node_kwargs):
+        super().__init__("hm440_metrics", **with_sim_time(node_kwargs))
+        self.bag_dir = declare(self, "bag_dir", "", "folder for the MCAP bag ('' = do not record)")
+        self.health = Health(self, "hm440_metrics")
+        self.bag = BagWriter(self.bag_dir) if self.bag_dir else None
+        self.subscribed: dict[str, str] = {}
+        self.published = 0
+        self.samples = {"t": [], "ratio": [], "accel": [], "torque": [], "t_gear": [], "gear": []}
+        self.scored: dict[float, dict] = {}
+        self.pub_quality = publisher(self, DiagnosticArray, topics.SHIFT_QUALITY)
+        # its own output is written straight into the bag, not received back
+        self.subscribed[topics.SHIFT_QUALITY] = "diagnostic_msgs/msg/DiagnosticArray"
+        if self.bag:
+            self.bag.add_topic(topics.SHIFT_QUALITY, "diagnostic_msgs/msg/DiagnosticArray")
+        for name, type_name in KNOWN_TOPICS.items():
+            self.subscribe(name, type_name)
+        self.create_timer(DISCOVERY_PERIOD_S, self.discover, clock=steady_clock())
+        self.create_timer(SCORE_PERIOD_S, self.score, clock=steady_clock())
+        self.closed = False
+        self.health.set(OK, "recording" if self.bag else "scoring (no bag)", bag_dir=self.bag_dir)
+
+    # ------------------------------------------------------------------ recording
+    def subscribe(self, name: str, type_name: str):
+        if name in self.subscribed:
+            return
+        try:
+            cls = message_class(type_name)
+        except (ImportError, AttributeError, ValueError):
+            self.health.problem(WARN, f"cannot record {name}: unknown type {type_name}")
+            self.subscribed[name] = type_name
+            return
+        self.subscribed[name] = type_name
+        if self.bag:
+            self.bag.add_topic(name, type_name)
+        subscription(self, cls, name, lambda data, n=name, tn=type_name: self.on_message(n, tn, data), raw=True)
+
+    def discover(self):
+        for name, types in self.get_topic_names_and_types():
+            if name not in self.subscribed and types:
+                self.subscribe(name, types[0])
+        if self.bag:
+            self.health.set(OK, "recording", messages=self.bag.message_count)
+
+    def on_message(self, name: str, type_name: str, data: bytes):
+        t_ns = leading_stamp_ns(data) if type_name in STAMPED_FIRST else None
+        if t_ns is None:
+            t_ns = self.get_clock().now().nanoseconds
+        if self.bag and not self.closed:
+            self.bag.write(name, bytes(data), t_ns)
+        if name == topics.SPEEDS:
+            msg = deserialize_message(data, message_class(type_name))
+            self.on_speeds(t_ns, msg.velocity if len(msg.velocity) == len(topics.SPEED_NAMES) else None)
+        elif name == topics.TRUTH:
+            msg = deserialize_message(data, message_class(type_name))
+            self.on_truth(msg.position if len(msg.position) == N_TRUTH else None)
+        elif name == topics.GEAR:
+            msg = deserialize_message(data, message_class(type_name))
+            if len(msg.position) >= 2 and math.isfinite(msg.position[1]):
+                self.samples["t_gear"].append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+                self.samples["gear"].append(GEAR_NAMES_BY_CODE.get(int(msg.position[1]), ""))
+
+    def on_speeds(self, t_ns, velocity):
+        if velocity is None:
+            return
+        out = velocity[topics.SPEED_NAMES.index("carrier2_ring1")]
+        turbine = velocity[topics.SPEED_NAMES.index("turbine")]
+        self.samples["t"].append(t_ns * 1e-9)
+        self.samples["ratio"].append(turbine / out if abs(out) > 1.0 else float("nan"))
+
+    def on_truth(self, position):
+        if position is not None:
+            self.samples["accel"].append(float(position[I_ACCEL]))
+            self.samples["torque"].append(float(position[I_TORQUE]))
+
+    # ------------------------------------------------------------------ scoring
+    def series(self):
+        n = min(len(self.samples["t"]), len(self.samples["accel"]), len(self.samples["torque"]))
+        t = np.array(self.samples["t"][:n])
+        gear = np.array([""] * n, dtype=object)
+        if self.samples["t_gear"]:
+            idx = np.searchsorted(np.array(self.samples["t_gear"]), t, side="right") - 1
+            known = idx >= 0
+            gear[known] = np.array(self.samples["gear"], dtype=object)[idx[known]]
+        return (t, gear, np.array(self.samples["ratio"][:n]), np.array(self.samples["accel"][:n]),
+                np.array(self.samples["torque"][:n]))
+
+    def score(self, final: bool = False):
+        t, gear, ratio, accel, torque = self.series()
+        if len(t) < 3:
+            return
+        for shift in detect_shifts(t, gear, ratio, GEAR_RATIOS):
+            if shift.t_command in self.scored:
+                continue
+            settled = shift.complete and t[-1] >= shift.t_end + SETTLE_S
+            if not settled and not final:
+                continue
+            quality = shift_quality(t, accel, torque, shift)
+            self.scored[shift.t_command] = quality
+            self.publish_quality(quality)
+
+    def publish_quality(self, quality: dict):
+        name = f"shift {quality['from_gear']}-{quality['to_gear']} at {quality['t_command']:.3f} s"
+        level = OK if quality.get("complete") else WARN
+        status = DiagnosticStatus(level=level, name=name, hardware_id="hm440",
+                                  message="complete" if quality.get("complete") else "incomplete",
+                                  values=[KeyValue(key=k, value=str(v)) for k, v in quality.items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.pub_quality.publish(msg)
+        if self.bag:
+            self.bag.write(topics.SHIFT_QUALITY, msg, self.get_clock().now().nanoseconds)
+        self.published += 1
+
+    def close(self):
+        if self.closed:
+            return
+        self.score(final=True)
+        self.closed = True
+        if self.bag:
+            self.bag.close()
+            with open(os.path.join(self.bag_dir, "shift_quality.json"), "w") as handle:
+                json.dump(list(self.scored.values()), handle, indent=2, default=float)
+
+
+def main(argv=None):
+    from hm440_sim.ros_main import run_node
+    return run_node(MetricsNode, argv)
+
+
+if __name__ == "__main__":
+    import sys
+    sys.exit(main())

@@ -1,0 +1,266 @@
+"""``hm440-plant``: the powertrain as a ROS 2 node (a thin adapter around Powertrain).
+
+Publishes /clock and, every control step, the measured shaft speeds, the driver
+inputs and the ground truth (topics.py); applies /hm440/pressure_command.
+
+Timing modes:
+
+* ``lockstep`` -- the plant publishes the state at t_k and advances to t_k+1
+  only with the TCU's command stamped t_k. Deterministic: the same scenario
+  gives the same messages, in one process or many.
+* ``realtime`` -- a steady-clock timer advances one control step per period
+  (``realtime_factor`` 1.0 = wall speed, 0 = as fast as possible) with the
+  latest valid command held (zero-order hold), as a TCU on a vehicle bus sees it.
+
+Bad commands (NaN/inf, negative, wrong length, other element order) are
+rejected with a WARN on /diagnostics and the last good command is held. If no
+valid command arrives for ``command_timeout_s`` (wall time), the plant applies
+its fail-safe -- every element released (neutral: no tie-up is possible, the
+car coasts) -- and reports ERROR on /diagnostics until commands return.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import rclpy
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from . import topics
+from .config import load_params
+from .friction import ELEMENTS
+from .hybrid import STAT_EVENTS
+from .powertrain import COLUMNS, Powertrain
+from .ros_common import (ERROR, OK, WARN, Health, declare, joint_state, publisher, stamp_from_seconds, stamp_ns,
+                         steady_clock, subscription, validate_vector, wall_time)
+from .scenario import DRIVER_CHANNELS, load_scenario
+from .simulate import make_result, write_outputs
+
+MODES = ("lockstep", "realtime")
+COMMAND_LIMITS = {"valve": (-1.0, 1.0), "fast": (0.0, 5.0e6), "capacity": (0.0, 1.0e5)}
+TRUTH_NAMES = tuple(COLUMNS[1:])
+SPEED_INDEX = [COLUMNS.index(c) for c in topics.SPEED_COLUMNS]
+START_POLL_S = 0.02
+START_SETTLE_S = 0.3
+
+
+class PlantNode(Node):
+    def __init__(self, **node_kwargs):
+        super().__init__("hm440_plant", **node_kwargs)
+        p = self.parameters = {
+            "scenario": declare(self, "scenario", "seed-5.3", "scenario name or YAML path"),
+            "params_file": declare(self, "params_file", "", "physics parameter YAML ('' = packaged hm440.yaml)"),
+            "mode": declare(self, "mode", "lockstep", "timing mode", choices=MODES),
+            "rate_hz": declare(self, "rate_hz", 1000.0, "control/publish rate, Hz", 1.0, 5000.0),
+            "realtime_factor": declare(self, "realtime_factor", 1.0,
+                                       "realtime mode: simulated s per wall s (0 = as fast as possible)", 0.0, 1000.0),
+            "command_timeout_s": declare(self, "command_timeout_s", 1.0,
+                                         "wall seconds without a valid command before the fail-safe", 0.001, 3600.0),
+            "wait_for_subscribers": declare(self, "wait_for_subscribers", 1,
+                                            "start once this many nodes subscribe to the speeds", 0, 100),
+            "wait_for_recorders": declare(self, "wait_for_recorders", 0,
+                                          "...and this many recorders to the commands, gear and estimates", 0, 100),
+            "trace_out": declare(self, "trace_out", "", "folder for trace.csv and summary.json ('' = none)"),
+        }
+        self.health = Health(self, "hm440_plant")
+        self.scenario = load_scenario(p["scenario"])
+        self.plant = Powertrain(load_params(p["params_file"] or None), self.scenario.variants)
+        steps = 1.0 / (p["rate_hz"] * self.plant.time_step)
+        if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+            raise ValueError(f"parameter rate_hz: {p['rate_hz']} Hz is not a whole number of "
+                             f"{self.plant.time_step * 1e3:g} ms plant steps")
+        self.substeps = int(round(steps))
+        self.control_period = self.substeps * self.plant.time_step
+        self.n_control = int(round(self.scenario.duration / self.control_period))
+        self.state = self.plant.initial_state(self.scenario.initial)
+        # compile (or load) the plant's code now, not inside the first timed step
+        warm = self.state.copy()
+        self.plant.observe(warm, self.driver_inputs(warm.t), self.scenario.initial.actuator_states)
+        self.plant.step(warm, 1, self.driver_inputs(warm.t), self.scenario.initial.actuator_states,
+                        np.zeros((1, len(COLUMNS))))
+        self.trace = np.zeros((self.n_control * self.substeps, len(COLUMNS)))
+        self.rows = 0
+        self.k = 0                                  # control steps taken
+        self.command = np.array(self.scenario.initial.actuator_states, dtype=float)
+        self.command_limits = COMMAND_LIMITS[self.scenario.variants.actuator]
+        self.rejected = 0
+        self.failsafe = False
+        self.started = False
+        self.done = False
+        self.last_valid_wall = None
+        self.published_wall: dict[int, float] = {}
+        self.latencies: list[float] = []
+        self.publish_walls: list[float] = []
+        self.wall_start = None
+
+        self.pub_clock = publisher(self, ClockMsg, topics.CLOCK)
+        self.pub_speeds = publisher(self, JointState, topics.SPEEDS)
+        self.pub_driver = publisher(self, JointState, topics.DRIVER)
+        self.pub_truth = publisher(self, JointState, topics.TRUTH)
+        subscription(self, JointState, topics.PRESSURE_COMMAND, self.on_command)
+        self.start_timer = self.create_timer(START_POLL_S, self.try_start, clock=steady_clock())
+        self.watchdog = self.create_timer(0.05, self.check_command_timeout, clock=steady_clock())
+        self.step_timer = None
+        self.ready_since = None
+        self.health.set(OK, "waiting for subscribers", mode=p["mode"], scenario=self.scenario.name)
+
+    # ------------------------------------------------------------------ start
+    def graph_ready(self) -> bool:
+        p = self.parameters
+        recorders = p["wait_for_recorders"]
+        return (self.count_subscribers(topics.SPEEDS) >= p["wait_for_subscribers"]
+                and self.count_subscribers(topics.PRESSURE_COMMAND) >= 1 + recorders
+                and self.count_subscribers(topics.GEAR) >= recorders
+                and self.count_subscribers(topics.TORQUE_ESTIMATE) >= recorders
+                and (p["wait_for_subscribers"] == 0 or self.count_publishers(topics.PRESSURE_COMMAND) >= 1))
+
+    def try_start(self):
+        if self.started:
+            return
+        if not self.graph_ready():
+            self.ready_since = None
+            return
+        now = wall_time()
+        if self.ready_since is None:
+            self.ready_since = now
+        if now - self.ready_since < START_SETTLE_S and self.parameters["wait_for_subscribers"] > 0:
+            return
+        self.start_timer.cancel()
+        self.started = True
+        self.wall_start = now
+        self.last_valid_wall = now
+        self.health.set(OK, "running")
+        self.publish_state()
+        if self.parameters["mode"] == "realtime":
+            rtf = self.parameters["realtime_factor"]
+            period = self.control_period / rtf if rtf > 0 else 0.0
+            self.step_timer = self.create_timer(period, self.realtime_tick, clock=steady_clock())
+
+    # ------------------------------------------------------------------ stepping
+    def driver_inputs(self, t: float) -> list[float]:
+        return [float(np.interp(t, *self.scenario.driver[c])) for c in DRIVER_CHANNELS]
+
+    def advance(self):
+        if self.done:
+            return
+        t = self.state.t
+        out = self.trace[self.rows:self.rows + self.substeps]
+        self.rows += self.plant.step(self.state, self.substeps, self.driver_inputs(t), self.command, out)
+        self.k += 1
+        if not np.all(np.isfinite(self.state.x)):
+            self.health.problem(ERROR, f"plant state became non-finite at t = {self.state.t:.3f} s")
+            self.finish()
+            return
+        self.publish_state()
+        if self.k >= self.n_control:
+            self.finish()
+
+    def publish_state(self):
+        t = self.state.t
+        row = self.trace[self.rows - 1] if self.rows else \
+            self.plant.observe(self.state, self.driver_inputs(t), self.command)
+        self.pub_clock.publish(ClockMsg(clock=stamp_from_seconds(t)))
+        self.pub_driver.publish(joint_state(t, topics.DRIVER_NAMES, position=self.driver_inputs(t)))
+        self.pub_truth.publish(joint_state(t, TRUTH_NAMES, position=row[1:]))
+        now = wall_time()
+        self.published_wall[stamp_ns(stamp_from_seconds(t))] = now
+        self.publish_walls.append(now)
+        self.pub_speeds.publish(joint_state(t, topics.SPEED_NAMES, velocity=row[SPEED_INDEX]))
+
+    def realtime_tick(self):
+        if self.done:
+            return
+        self.advance()
+
+    # ------------------------------------------------------------------ commands
+    def on_command(self, msg: JointState):
+        values, reason = validate_vector(msg, "position", ELEMENTS, *self.command_limits)
+        if values is None:
+            self.rejected += 1
+            self.health.problem(WARN, f"rejected {topics.PRESSURE_COMMAND}: {reason}; holding the last good command",
+                                rejected=self.rejected)
+        else:
+            self.command = values
+            self.last_valid_wall = wall_time()
+            if self.failsafe:
+                self.failsafe = False
+                self.health.set(OK, "running (commands are back)", publish_now=True)
+        stamp = stamp_ns(msg.header.stamp)
+        sent = self.published_wall.pop(stamp, None)
+        if sent is not None and values is not None:
+            self.latencies.append(wall_time() - sent)
+        if (self.parameters["mode"] == "lockstep" and self.started and not self.done
+                and stamp == stamp_ns(stamp_from_seconds(self.state.t))):
+            self.advance()
+
+    def check_command_timeout(self):
+        if not self.started or self.done or self.last_valid_wall is None:
+            return
+        silent = wall_time() - self.last_valid_wall
+        if silent < self.parameters["command_timeout_s"]:
+            return
+        if not self.failsafe:
+            self.failsafe = True
+            self.command = np.zeros(len(ELEMENTS))
+            self.health.problem(ERROR, f"TCU silent for {silent:.2f} s: fail-safe, all elements released",
+                                failsafe="neutral")
+        if self.parameters["mode"] == "lockstep":
+            # nobody answers: run on under the fail-safe so the scenario still ends
+            while not self.done and self.failsafe and wall_time() - self.last_valid_wall >= \
+                    self.parameters["command_timeout_s"]:
+                self.advance()
+                if self.k % 100 == 0:
+                    break
+
+    # ------------------------------------------------------------------ end
+    def timing(self) -> dict:
+        walls = np.array(self.publish_walls)
+        nominal = self.control_period / self.parameters["realtime_factor"] \
+            if self.parameters["realtime_factor"] > 0 else 0.0
+        jitter = np.abs(np.diff(walls) - nominal) if len(walls) > 2 else np.zeros(1)
+        lat = np.array(self.latencies) if self.latencies else np.zeros(1)
+        elapsed = (walls[-1] - walls[0]) if len(walls) > 1 else float("nan")
+        return {
+            "mode": self.parameters["mode"], "rate_hz": self.parameters["rate_hz"],
+            "steps": self.k, "wall_s": elapsed,
+            "achieved_rate_hz": (len(walls) - 1) / elapsed if elapsed and elapsed > 0 else float("nan"),
+            "jitter_p50_ms": 1e3 * float(np.percentile(jitter, 50)),
+            "jitter_p99_ms": 1e3 * float(np.percentile(jitter, 99)),
+            "latency_p50_ms": 1e3 * float(np.percentile(lat, 50)),
+            "latency_p99_ms": 1e3 * float(np.percentile(lat, 99)),
+            "rejected_commands": self.rejected,
+        }
+
+    def finish(self):
+        if self.done:
+            return
+        self.done = True
+        if self.step_timer is not None:
+            self.step_timer.cancel()
+        timing = self.timing()
+        self.health.set(OK if not self.failsafe else ERROR, "scenario complete", publish_now=True,
+                        **{k: f"{v:.4g}" if isinstance(v, float) else v for k, v in timing.items()})
+        out_dir = self.parameters["trace_out"]
+        if out_dir:
+            result = make_result(self.scenario, self.plant, self.state, self.trace[:self.rows],
+                                 float(timing["wall_s"]))
+            summary = write_outputs(result, out_dir)
+            summary["timing"] = timing
+            import json
+            import os
+            with open(os.path.join(out_dir, "summary.json"), "w") as handle:
+                json.dump(summary, handle, indent=2)
+        self.get_logger().info(f"scenario {self.scenario.name} complete at t = {self.state.t:.3f} s "
+                               f"({self.k} control steps, {int(self.state.stats[STAT_EVENTS])} friction events)")
+
+
+def main(argv=None):
+    from .ros_main import run_node
+    return run_node(PlantNode, argv, until_done=True)
+
+
+if __name__ == "__main__":
+    import sys
+    sys.exit(main())

@@ -1,0 +1,154 @@
+"""rclpy plumbing shared by the hm440 nodes: parameters, QoS, messages, diagnostics.
+
+The physics never imports this module; the nodes are thin adapters around
+plain Python objects (Powertrain, TransmissionControlUnit, observers, metrics).
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+from typing import Iterable, Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+# Reliable and deep enough that a lockstep run never drops a message and a
+# recorder that lags a little still gets everything.
+STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000, reliability=ReliabilityPolicy.RELIABLE)
+DIAGNOSTICS_PERIOD_S = 1.0
+NS_PER_S = 1_000_000_000
+
+OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
+
+
+def publisher(node: Node, msg_type, topic: str, qos=STREAM_QOS):
+    """A publisher without rclpy's default QoS-event handlers: each one is a waitable
+    that every executor wait would otherwise rebuild (most of the in-process cost)."""
+    return node.create_publisher(msg_type, topic, qos,
+                                 event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+
+
+def subscription(node: Node, msg_type, topic: str, callback, qos=STREAM_QOS, raw: bool = False):
+    return node.create_subscription(msg_type, topic, callback, qos, raw=raw,
+                                    event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+
+
+def stamp_from_seconds(t: float) -> Time:
+    ns = int(round(t * NS_PER_S))
+    return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
+
+
+def stamp_ns(stamp: Time) -> int:
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+
+
+def joint_state(t: float, names: Sequence[str], position=None, velocity=None, effort=None) -> JointState:
+    msg = JointState()
+    msg.header.stamp = stamp_from_seconds(t)
+    msg.name = list(names)
+    if position is not None:
+        msg.position = [float(v) for v in position]
+    if velocity is not None:
+        msg.velocity = [float(v) for v in velocity]
+    if effort is not None:
+        msg.effort = [float(v) for v in effort]
+    return msg
+
+
+def declare(node: Node, name: str, default, description: str, lo=None, hi=None, choices=None):
+    """Declare a ROS parameter with a descriptor (and range); returns its value."""
+    desc = ParameterDescriptor(description=description)
+    if choices:
+        desc.additional_constraints = "one of: " + ", ".join(choices)
+    if lo is not None and isinstance(default, float):
+        desc.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+    elif lo is not None and isinstance(default, int) and not isinstance(default, bool):
+        desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+    value = node.declare_parameter(name, default, desc).value
+    if choices and value not in choices:
+        raise ValueError(f"parameter {name}: expected one of {', '.join(choices)}, got {value!r}")
+    return value
+
+
+def with_sim_time(node_kwargs: dict) -> dict:
+    """Nodes other than the plant follow /clock: use_sim_time defaults to true."""
+    from rclpy.parameter import Parameter
+    overrides = list(node_kwargs.get("parameter_overrides", []))
+    if not any(p.name == "use_sim_time" for p in overrides):
+        overrides.append(Parameter("use_sim_time", Parameter.Type.BOOL, True))
+    return {**node_kwargs, "parameter_overrides": overrides}
+
+
+def steady_clock() -> Clock:
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+class Health:
+    """A node's /diagnostics status: level, message and key values, published ~1 Hz
+    and at once when something goes wrong."""
+
+    def __init__(self, node: Node, name: str, hardware_id: str = "hm440"):
+        self.node, self.name, self.hardware_id = node, name, hardware_id
+        self.level, self.message = OK, "starting"
+        self.values: dict[str, str] = {}
+        self.publisher = publisher(node, DiagnosticArray, "/diagnostics", 10)
+        self.timer = node.create_timer(DIAGNOSTICS_PERIOD_S, self.publish, clock=steady_clock())
+
+    def set(self, level: int, message: str, publish_now: bool = False, **values):
+        self.level, self.message = level, message
+        self.values.update({k: str(v) for k, v in values.items()})
+        if publish_now:
+            self.publish()
+
+    def problem(self, level: int, message: str, **values):
+        """Log and publish a problem at once; the status stays until set() again."""
+        log = self.node.get_logger()
+        (log.error if level == ERROR else log.warning)(message)
+        self.set(level, message, publish_now=True, **values)
+
+    def publish(self):
+        status = DiagnosticStatus(level=self.level, name=self.name, message=self.message,
+                                  hardware_id=self.hardware_id,
+                                  values=[KeyValue(key=k, value=v) for k, v in sorted(self.values.items())])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        self.publisher.publish(msg)
+
+
+def finite(values: Iterable[float]) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def validate_vector(msg: JointState, field: str, expected_names: Sequence[str], lo: float, hi: float):
+    """Check a JointState command: names, length, finite values in [lo, hi].
+
+    Returns (values, None) or (None, reason)."""
+    names = list(msg.name)
+    values = list(getattr(msg, field))
+    if names != list(expected_names):
+        return None, f"element order {names} is not {list(expected_names)}"
+    if len(values) != len(expected_names):
+        return None, f"{field} has {len(values)} values, expected {len(expected_names)}"
+    if not finite(values):
+        return None, f"{field} has non-finite values {values}"
+    if any(v < lo or v > hi for v in values):
+        return None, f"{field} outside [{lo}, {hi}]: {values}"
+    return np.array(values, dtype=float), None
+
+
+def wall_time() -> float:
+    return time.perf_counter()
+
+
+def ros_env_summary() -> str:
+    return (f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')} "
+            f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET')}")

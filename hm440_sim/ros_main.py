@@ -1,0 +1,47 @@
+"""Process entry points for the nodes: rclpy init, spin, clean shutdown on SIGINT/SIGTERM."""
+from __future__ import annotations
+
+import signal
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+from .config import ConfigError
+
+SPIN_TIMEOUT_S = 0.1
+
+
+def run_node(node_class, argv=None, until_done: bool = False) -> int:
+    """Run one node in its own process until it is done (plant) or told to stop."""
+    argv = sys.argv if argv is None else argv
+    context = rclpy.Context()
+    rclpy.init(args=argv, context=context)
+    stop = {"flag": False}
+
+    def on_signal(signum, frame):
+        stop["flag"] = True
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    try:
+        node = node_class(context=context)
+    except (ConfigError, ValueError) as exc:
+        print(f"{node_class.__name__}: {exc}", file=sys.stderr)
+        rclpy.shutdown(context=context)
+        return 2
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        while context.ok() and not stop["flag"] and not (until_done and getattr(node, "done", False)):
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        close = getattr(node, "close", None)
+        if close is not None:
+            close()
+        executor.remove_node(node)
+        node.destroy_node()
+        if context.ok():
+            rclpy.shutdown(context=context)
+    return 0

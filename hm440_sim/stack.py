@@ -1,0 +1,189 @@
+"""The four nodes of the stack, in one process (``hm440 sim``) or as separate processes
+(``hm440 launch``), on the same node code."""
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+
+from .config import ConfigError
+
+NODES = ("metrics", "observer", "tcu", "plant")
+CONSOLE_SCRIPTS = {"plant": "hm440-plant", "tcu": "hm440-tcu", "observer": "hm440-observer",
+                   "metrics": "hm440-metrics"}
+MODULES = {"plant": "hm440_sim.plant_node", "tcu": "hm440_tcu.node", "observer": "hm440_observer.node",
+           "metrics": "hm440_metrics.node"}
+STOP_GRACE_S = 10.0
+POLL_S = 0.05
+
+
+@dataclass
+class StackOptions:
+    scenario: str
+    mode: str = "lockstep"
+    out_dir: str = ""
+    bag_dir: str = ""
+    params_file: str = ""          # ROS --params-file for every node
+    physics_params: str = ""       # physics/TCU YAML (hm440.yaml format)
+    controller: str = ""
+    rate_hz: float = 1000.0
+    realtime_factor: float = 1.0
+    command_timeout_s: float = 1.0
+
+
+def node_parameters(options: StackOptions) -> dict:
+    """ROS parameters per node for a run."""
+    common = {"scenario": options.scenario, "params_file": options.physics_params}
+    return {
+        "plant": {**common, "mode": options.mode, "rate_hz": options.rate_hz,
+                  "realtime_factor": options.realtime_factor, "command_timeout_s": options.command_timeout_s,
+                  "wait_for_subscribers": 3, "wait_for_recorders": 1 if options.bag_dir else 0,
+                  "trace_out": options.out_dir},
+        "tcu": {**common, "controller": options.controller, "rate_hz": options.rate_hz, "mode": options.mode},
+        "observer": dict(common),
+        "metrics": {"bag_dir": options.bag_dir},
+    }
+
+
+def run_in_process(options: StackOptions, timeout_s: float = 3600.0) -> dict:
+    """All four nodes on one SingleThreadedExecutor in this process; returns the plant's timing."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from hm440_metrics.node import MetricsNode
+    from hm440_observer.node import ObserverNode
+    from hm440_tcu.node import TcuNode
+
+    from .plant_node import PlantNode
+    classes = {"plant": PlantNode, "tcu": TcuNode, "observer": ObserverNode, "metrics": MetricsNode}
+    params = node_parameters(options)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    nodes = {}
+    try:
+        for name in NODES:
+            overrides = [Parameter(k, value=v) for k, v in params[name].items()]
+            # in one process nobody calls the parameter or type-description services:
+            # leaving them out keeps the executor's wait set small (it is rebuilt often)
+            overrides.append(Parameter("start_type_description_service", value=False))
+            nodes[name] = classes[name](context=context, parameter_overrides=overrides,
+                                        start_parameter_services=False, enable_rosout=False)
+        executor = SingleThreadedExecutor(context=context)
+        for node in nodes.values():
+            executor.add_node(node)
+        plant = nodes["plant"]
+        deadline = time.monotonic() + timeout_s
+        while not plant.done and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=POLL_S)
+        # let the last messages reach the recorder and the scorer
+        for _ in range(20):
+            executor.spin_once(timeout_sec=0.0)
+        if not plant.done:
+            raise TimeoutError(f"scenario {options.scenario} did not finish in {timeout_s:.0f} s")
+        return plant.timing()
+    finally:
+        for node in reversed(list(nodes.values())):
+            close = getattr(node, "close", None)
+            if close:
+                close()
+            node.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+def ros_environment() -> dict:
+    """Localhost-only discovery and, unless the caller chose one, a domain of our own."""
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("ROS_DOMAIN_ID", str(random.randint(1, 200)))
+    return env
+
+
+def node_command(name: str, params: dict, params_file: str) -> list[str]:
+    cmd = [sys.executable, "-m", MODULES[name], "--ros-args"]
+    for key, value in params.items():
+        text = str(value).lower() if isinstance(value, bool) else str(value)
+        cmd += ["-p", f"{key}:={text if text != '' else chr(39) * 2}"]
+    if params_file:
+        cmd += ["--params-file", params_file]
+    return cmd
+
+
+def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr) -> int:
+    """Start the four nodes as separate processes, wait for the scenario's end, stop them.
+
+    Ctrl-C or SIGTERM stops every child (SIGINT, then SIGKILL after a grace
+    period); each child runs in its own process group so nothing is left behind.
+    Returns the plant's exit code.
+    """
+    if options.params_file and not os.path.isfile(options.params_file):
+        raise ConfigError(options.params_file, "", "no such ROS parameter file")
+    env = ros_environment()
+    params = node_parameters(options)
+    children: dict[str, subprocess.Popen] = {}
+    interrupted = {"signal": None}
+
+    def on_signal(signum, frame):
+        interrupted["signal"] = signum
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        for name in NODES:
+            children[name] = subprocess.Popen(node_command(name, params[name], options.params_file), env=env,
+                                              start_new_session=True)
+        deadline = time.monotonic() + timeout_s
+        plant = children["plant"]
+        while plant.poll() is None and interrupted["signal"] is None and time.monotonic() < deadline:
+            dead = [n for n, p in children.items() if n != "plant" and p.poll() is not None]
+            if dead:
+                print(f"hm440 launch: {', '.join(dead)} exited early", file=stream)
+                break
+            time.sleep(POLL_S)
+        return plant.returncode if plant.returncode is not None else 1
+    finally:
+        stop_all(children)
+        for s, handler in old.items():
+            signal.signal(s, handler)
+
+
+def stop_all(children: dict):
+    for proc in children.values():
+        if proc.poll() is None:
+            try:
+                os.killpg(proc.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+    deadline = time.monotonic() + STOP_GRACE_S
+    for proc in children.values():
+        remaining = max(deadline - time.monotonic(), 0.1)
+        try:
+            proc.wait(timeout=remaining)
+        except subprocess.TimeoutExpired:
+            pass
+    for proc in children.values():
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)   # the group: anything the node started too
+        except ProcessLookupError:
+            pass
+        proc.wait()
+
+
+def shift_table(bag_dir: str) -> str:
+    path = os.path.join(bag_dir, "shift_quality.json")
+    if not os.path.exists(path):
+        return "no shift-quality results (no bag recorded)"
+    with open(path) as handle:
+        rows = json.load(handle)
+    if not rows:
+        return "no shifts detected"
+    head = f"{'shift':>6} {'t_cmd s':>8} {'dur s':>6} {'peak jerk':>10} {'T_out ovs %':>11} {'MAP':>8} {'VDV':>7}"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(f"{r['from_gear'] + '-' + r['to_gear']:>6} {r['t_command']:8.3f} {r['duration_s']:6.3f} "
+                     f"{r['peak_jerk']:10.2f} {r['output_torque_overshoot_pct']:11.1f} {r['map']:8.4f} "
+                     f"{r['vdv']:7.4f}")
+    return "\n".join(lines)

@@ -1,0 +1,1 @@
+"""Transmission control unit: shift schedule, shift sequencing, open-loop and PID shift control."""
