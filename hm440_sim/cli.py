@@ -5,6 +5,7 @@ import argparse
 import json
 import os
 import sys
+import time
 
 from .config import ConfigError, load_params
 
@@ -23,16 +24,19 @@ def _cmd_ratios(args) -> int:
 
 
 def _cmd_sim(args) -> int:
+    if args.plant_only:
+        return _sim_plant_only(args)
+    return _run_stack(args, in_process=True)
+
+
+def _sim_plant_only(args) -> int:
     from .scenario import load_scenario
     from .simulate import run, write_outputs
     scenario = load_scenario(args.scenario)
     params = load_params(args.params)
     result = run(scenario, params)
     summ = write_outputs(result, args.out)
-    figures = []
-    if not args.no_plots:
-        from .plots import write_figures
-        figures = write_figures(result, args.out)
+    figures = [] if args.no_plots else _figures(result, args.out)
     speed = summ["vehicle_speed_at_second_km_h"]
     print(f"{scenario.name}: {scenario.duration:g} s simulated in {result.wall_integration_s:.2f} s "
           f"({summ['realtime_factor']:.0f}x real time); final vehicle speed "
@@ -42,6 +46,61 @@ def _cmd_sim(args) -> int:
     print(f"wrote {os.path.join(args.out, 'trace.csv')}, summary.json"
           + (f" and {len(figures)} figures" if figures else ""))
     return 0
+
+
+def _figures(result, out_dir: str) -> list:
+    from .plots import write_figures
+    return write_figures(result, out_dir)
+
+
+def _default_dir(root: str, scenario: str) -> str:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return os.path.join(root, f"{os.path.splitext(os.path.basename(scenario))[0]}_{stamp}")
+
+
+def _run_stack(args, in_process: bool) -> int:
+    from .scenario import load_scenario
+    from .stack import StackOptions, launch, run_in_process, shift_table
+    scenario = load_scenario(args.scenario)          # fail early, with exit code 2
+    out_dir = args.out or _default_dir("out", args.scenario)
+    bag_dir = args.bag or _default_dir("bags", args.scenario)
+    if args.physics:
+        load_params(args.physics)
+    options = StackOptions(scenario=args.scenario, mode=args.mode, out_dir=out_dir, bag_dir=bag_dir,
+                           params_file=args.ros_params or "", physics_params=args.physics or "",
+                           controller=args.controller or "", rate_hz=args.rate, realtime_factor=args.rtf)
+    if in_process:
+        run_in_process(options)
+    else:
+        code = launch(options)
+        if code != 0:
+            print(f"hm440 launch: the plant exited with code {code}", file=sys.stderr)
+            return code
+    result = _stack_result(scenario, out_dir)
+    figures = [] if args.no_plots or result is None else _figures(result, out_dir)
+    print(shift_table(bag_dir))
+    print(f"wrote {out_dir}/trace.csv, summary.json" + (f", {len(figures)} figures" if figures else "")
+          + f"; bag {bag_dir}")
+    return 0
+
+
+def _stack_result(scenario, out_dir: str):
+    """The plant node's trace.csv read back for the figures."""
+    import numpy as np
+    from .simulate import SimResult
+    path = os.path.join(out_dir, "trace.csv")
+    if not os.path.exists(path):
+        return None
+    with open(path) as handle:
+        columns = handle.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return SimResult(scenario, columns, data, {}, 0.0)
+
+
+def _cmd_launch(args) -> int:
+    if args.ros_params_alias and not args.ros_params:
+        args.ros_params = args.ros_params_alias
+    return _run_stack(args, in_process=False)
 
 
 def _cmd_bench(args) -> int:
@@ -63,12 +122,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.add_argument("--params", help="parameter YAML (default: the packaged hm440.yaml)")
     p.set_defaults(func=_cmd_ratios)
-    p = sub.add_parser("sim", help="simulate a scenario (name or YAML path)")
-    p.add_argument("scenario")
-    p.add_argument("--out", required=True, help="output folder for trace.csv, summary.json, figures")
-    p.add_argument("--params", help="parameter YAML (default: the packaged hm440.yaml)")
-    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
-    p.set_defaults(func=_cmd_sim)
+    for name, helptext in (("sim", "the stack's four nodes in this process (in-process executor)"),
+                           ("launch", "the stack's four nodes as separate processes")):
+        p = sub.add_parser(name, help=helptext)
+        p.add_argument("scenario", help="scenario name or YAML path")
+        p.add_argument("--out", help="folder for trace.csv, summary.json, figures (default out/NAME_TIME)")
+        p.add_argument("--bag", help="bag folder (default bags/NAME_TIME)")
+        p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+        p.add_argument("--controller", choices=("profile", "open", "pid"),
+                       help="shift control (default: the scenario's)")
+        p.add_argument("--ros-params", "--params-file", dest="ros_params",
+                       help="ROS parameter file (--ros-args --params-file) for every node")
+        p.add_argument("--physics", help="physics/TCU parameter YAML (default: the packaged hm440.yaml)")
+        p.add_argument("--rate", type=float, default=1000.0, help="control rate, Hz")
+        p.add_argument("--rtf", type=float, default=1.0, help="realtime mode: real-time factor (0 = flat out)")
+        p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+        if name == "sim":
+            p.add_argument("--plant-only", action="store_true",
+                           help="the plant library alone on the scenario's profiles (no ROS)")
+            p.add_argument("--params", help="with --plant-only: the physics parameter YAML")
+            p.set_defaults(func=_cmd_sim)
+        else:
+            p.add_argument("--params", dest="ros_params_alias", help="same as --ros-params")
+            p.set_defaults(func=_cmd_launch)
     p = sub.add_parser("bench", help="real-time factor and where the time goes")
     p.add_argument("--json", action="store_true")
     p.add_argument("--scenario", default="seed-5.3")

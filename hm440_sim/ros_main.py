@@ -5,7 +5,8 @@ import signal
 import sys
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 
 from .config import ConfigError
 
@@ -29,7 +30,7 @@ def run_node(node_class, argv=None, until_done: bool = False) -> int:
         print(f"{node_class.__name__}: {exc}", file=sys.stderr)
         rclpy.shutdown(context=context)
         return 2
-    executor = SingleThreadedExecutor(context=context)
+    executor = EventsExecutor(context=context)
     executor.add_node(node)
     try:
         while context.ok() and not stop["flag"] and not (until_done and getattr(node, "done", False)):

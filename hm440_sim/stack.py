@@ -50,10 +50,37 @@ def node_parameters(options: StackOptions) -> dict:
     }
 
 
+NODE_NAMES = {"plant": "hm440_plant", "tcu": "hm440_tcu", "observer": "hm440_observer", "metrics": "hm440_metrics"}
+
+
+def params_file_values(path: str, node: str) -> dict:
+    """ros__parameters for ``node`` from a ROS parameter file ("/**" applies to all)."""
+    if not path:
+        return {}
+    from .config import load_yaml
+    raw = load_yaml(path) or {}
+    if not isinstance(raw, dict):
+        raise ConfigError(path, "", "expected node sections with ros__parameters")
+    values = {}
+    for key in ("/**", NODE_NAMES[node], "/" + NODE_NAMES[node]):
+        section = raw.get(key)
+        if section is None:
+            continue
+        params = section.get("ros__parameters") if isinstance(section, dict) else None
+        if not isinstance(params, dict):
+            raise ConfigError(path, f"{key}.ros__parameters", "expected a mapping")
+        values.update(params)
+    return values
+
+
 def run_in_process(options: StackOptions, timeout_s: float = 3600.0) -> dict:
-    """All four nodes on one SingleThreadedExecutor in this process; returns the plant's timing."""
+    """All four nodes on one executor in this process; returns the plant's timing.
+
+    rclpy's EventsExecutor (C++ event queue) runs the lockstep loop ~2x faster than
+    the SingleThreadedExecutor, which rebuilds its wait set for every callback.
+    """
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
 
     from hm440_metrics.node import MetricsNode
@@ -68,13 +95,14 @@ def run_in_process(options: StackOptions, timeout_s: float = 3600.0) -> dict:
     nodes = {}
     try:
         for name in NODES:
-            overrides = [Parameter(k, value=v) for k, v in params[name].items()]
+            values = {**params_file_values(options.params_file, name), **params[name]}
+            overrides = [Parameter(k, value=v) for k, v in values.items()]
             # in one process nobody calls the parameter or type-description services:
             # leaving them out keeps the executor's wait set small (it is rebuilt often)
             overrides.append(Parameter("start_type_description_service", value=False))
             nodes[name] = classes[name](context=context, parameter_overrides=overrides,
                                         start_parameter_services=False, enable_rosout=False)
-        executor = SingleThreadedExecutor(context=context)
+        executor = EventsExecutor(context=context)
         for node in nodes.values():
             executor.add_node(node)
         plant = nodes["plant"]

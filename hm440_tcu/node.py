@@ -34,6 +34,8 @@ class ProfileController:
     def __init__(self, scenario):
         self.scenario = scenario
         self.gear = scenario.initial.gear
+        if self.gear == "N" and scenario.shifts:
+            self.gear = scenario.shifts[0].from_gear     # the seed's "immediate engagement of 1st"
         self.target_gear = self.gear
         self.phase = "idle"
 

@@ -4,4 +4,4 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-.venv/bin/hm440 sim seed-5.3 --out out/seed-5.3
+.venv/bin/hm440 sim seed-5.3 --out out/seed-5.3 --plant-only

@@ -27,7 +27,7 @@ def test_ratios_json():
 
 
 def test_sim_writes_trace_and_summary(tmp_path):
-    out = hm440("sim", "seed-5.3", "--out", str(tmp_path), "--no-plots")
+    out = hm440("sim", "seed-5.3", "--out", str(tmp_path), "--no-plots", "--plant-only")
     assert out.returncode == 0, out.stderr
     with open(tmp_path / "trace.csv") as handle:
         rows = list(csv.reader(handle))
@@ -61,7 +61,7 @@ def write(tmp_path, name, text):
 ])
 def test_bad_scenario_gives_one_line_and_exit_2(tmp_path, text, field):
     path = write(tmp_path, "bad.yaml", text)
-    out = hm440("sim", path, "--out", str(tmp_path / "o"), "--no-plots")
+    out = hm440("sim", path, "--out", str(tmp_path / "o"), "--no-plots", "--plant-only")
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and path in lines[0] and field in lines[0], out.stderr
@@ -79,7 +79,7 @@ def test_bad_parameter_file_gives_one_line_and_exit_2(tmp_path):
 
 @pytest.mark.parametrize("target", ["does-not-exist", "/nonexistent/x.yaml"])
 def test_unknown_scenario_gives_exit_2(tmp_path, target):
-    out = hm440("sim", target, "--out", str(tmp_path), "--no-plots")
+    out = hm440("sim", target, "--out", str(tmp_path), "--no-plots", "--plant-only")
     assert out.returncode == 2 and "no such scenario" in out.stderr
 
 

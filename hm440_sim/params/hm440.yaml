@@ -168,3 +168,180 @@ observer:
 solver:
   time_step:   {value: 1.0e-3, unit: s, source: "assumed: RK4 step, one per 1 kHz control step; the fastest modes (hydraulic laminar region ~9 ms, shaft with a slipping clutch ~40 Hz) are resolved, and against 0.25 ms the seed-5.3 output torque differs by 0.5 % of its peak (docs/model.md)"}
   output_step: {value: 1.0e-3, unit: s, source: "assumed: trace sample period (1 kHz, the ROS control rate)"}
+
+# --------------------------------------------------------------------------- TCU
+# Transmission control unit (hm440_tcu): schedule, sequencer, Table 6.1 PIDs,
+# calibrated open-loop profiles. Pressures are desired pressures for the fast
+# actuator (6.2), Pa; the actuator clamps them to [0, line pressure].
+tcu:
+  holding_pressure:
+    c1:  {value: 1.0e6, unit: Pa, source: "assumed: line pressure (hydraulics.line_pressure); chapter 6 locks C2 at ~1000 kPa (Fig. 6.4)"}
+    c2:  {value: 1.0e6, unit: Pa, source: "assumed: line pressure, as Fig. 6.4 after lock-up"}
+    c3:  {value: 1.0e6, unit: Pa, source: "assumed: line pressure (Fig. 6.10 reaches ~800 kPa at lock-up and keeps rising)"}
+    c4:  {value: 1.0e6, unit: Pa, source: "assumed: line pressure; C4 needs ~150 kPa in 4th at WOT (friction.elements.c4), a 6x margin"}
+    b12: {value: 1.0e6, unit: Pa, source: "assumed: line pressure, as the seed-5.x scenarios keep B12 applied"}
+    br:  {value: 1.0e6, unit: Pa, source: "assumed: line pressure"}
+  gear_elements:
+    "1": {value: [c1, b12], unit: "-", source: "Table 4.1"}
+    "2": {value: [c1, c2, b12], unit: "-", source: "Table 4.1 (C2, B12) plus C1, which free-wheels in 2nd and is kept applied so that 2-1 is a single release (6.1.6: C1 engages by itself), as seed-5.3 keeps it until the 2-3"}
+    "3": {value: [c2, c3], unit: "-", source: "Table 4.1; C1 is off from the 2-3 on, since in 4th its sprag would drag (slip w_t - w_S1 > 0)"}
+    "4": {value: [c2, c3, c4], unit: "-", source: "Table 4.1 (C2, C4) plus C3, whose sprag over-runs in 4th (6.1.3) and catches 3rd by itself in a 4-3 (6.1.4)"}
+    R:   {value: [c1, br], unit: "-", source: "Table 4.1 / (4.70)"}
+  power_on_throttle: {value: 15.0, unit: deg, source: "assumed: a shift is power-on at this throttle or more with the engine faster than the turbine (the converter drives)"}
+  release_ramp: {value: 0.3, unit: s, source: "assumed: power-off, a released element ramps to zero over this time (nothing to hold back: the engine is driven)"}
+  schedule:
+    # sf_car-style tables: vehicle speed (m/s) at which to shift, over throttle (deg).
+    throttle:  {value: [0.0, 10.0, 30.0, 50.0, 70.0, 90.0], unit: deg, source: "assumed: breakpoints in the style of MathWorks' automatic transmission example (sf_car)"}
+    up_12:     {value: [4.0, 4.0, 4.2, 4.5, 4.8, 4.75], unit: m/s, source: "assumed: WOT value puts the 1-2 near 2.5 s of the chapter-5 launch (Fig. 5.3); part throttle earlier"}
+    up_23:     {value: [7.5, 7.5, 7.8, 8.2, 8.7, 8.85], unit: m/s, source: "assumed: WOT value puts the 2-3 near 6 s (Fig. 5.3)"}
+    up_34:     {value: [12.0, 12.0, 12.3, 12.8, 13.5, 13.95], unit: m/s, source: "assumed: WOT value puts the 3-4 near 14 s (Fig. 5.3)"}
+    down_21:   {value: [3.0, 3.0, 3.0, 3.2, 3.5, 3.5], unit: m/s, source: "assumed: closed throttle at 3 m/s (turbine 80 rad/s in 1st, above the ~68 rad/s idle)"}
+    down_32:   {value: [6.0, 6.0, 6.0, 6.5, 7.0, 7.2], unit: m/s, source: "assumed: closed throttle at 6 m/s (turbine 86 rad/s in 2nd)"}
+    down_43:   {value: [10.0, 10.0, 10.0, 10.5, 11.5, 11.9], unit: m/s, source: "assumed: closed throttle at 10 m/s (turbine 65 rad/s in 4th, near idle: engine braking ends)"}
+    min_hysteresis: {value: 1.0, unit: m/s, source: "assumed: every downshift line lies at least this far below the upshift line of the same pair"}
+    debounce:  {value: 0.2, unit: s, source: "assumed: a schedule request must hold this long before it becomes a shift"}
+  sequencer:
+    inertia_start_progress: {value: 0.03, unit: "1", source: "assumed: the inertia phase starts when the ratio w_t/w_out has moved 3 % of the way to the target gear"}
+    lock_slip:       {value: 0.5, unit: rad/s, source: "assumed: the oncoming element counts as held when its measured slip stays within this"}
+    lock_hold:       {value: 0.02, unit: s, source: "assumed: ... for this long (20 control periods)"}
+    min_output_speed: {value: 2.0, unit: rad/s, source: "assumed: below it the speed ratio is not evaluated"}
+    torque_timeout:  {value: 1.5, unit: s, source: "assumed: longest torque phase before the sequencer moves on"}
+    inertia_timeout: {value: 2.5, unit: s, source: "assumed: longest inertia phase before lock-up is forced"}
+    release_hold:    {value: 0.1, unit: s, source: "assumed: a free-wheel (power-off sprag) downshift completes when the released element has been commanded to 0 this long"}
+  pid:
+    # Table 6.1, gains in SI (1 kPa = 1000 Pa). Every controller of a shift also gets
+    # gain_scale: with the seed's gains as printed, the derivative loop gain
+    # K_D * (dT/dP) / I_eff (I_eff the inertia the element's slip sees at once, from
+    # J M^-1 J^T) is 375-761 (3.75e5 for 2-1); a 1 kHz loop through the 20 ms
+    # actuator (6.2) is stable only below 2 tau / T - 1 = 39 and rings (limit cycle
+    # 0 <-> line pressure at ~25 Hz) above. The scale keeps Table 6.1's gain ratios and
+    # puts K_D dT/dP / I_eff near 2 (3-2's gains are already there: scale 1).
+    derivative_filter: {value: 0.005, unit: s, source: "assumed: first-order filter on de/dt; the seed gives none"}
+    "1-2":
+      gain_scale:  {value: 0.005, unit: "1", source: "assumed: K_D dT/dP / I_eff = 1.9 (I_eff 0.0121 kg m^2 for the C2 slip with B12 held, dT/dP = 4.5e-4 N m/Pa at mu(0))"}
+      delay:       {value: 0.08, unit: s, source: "assumed: progress plan starts once C2 has taken the torque (fill_time)"}
+      duration:    {value: 0.5, unit: s, source: "assumed: plan length; with the delay and lock-up ~0.6 s, Monte Carlo 1-2 shifts take 0.68 s (section 6.2)"}
+      fill_time:   {value: 0.08, unit: s, source: "assumed: torque phase; C2's feedforward ramps to the turbine torque over this time"}
+      handover_progress: {value: 0.0, unit: "1", source: "upshift: feedforward by time, not by progress"}
+      hold_margin: {value: 0.0, unit: "1", source: "no released element"}
+      lockup_ramp: {value: 0.2, unit: s, source: "assumed: C2 to holding pressure after lock-up (Fig. 6.4 rises to ~1000 kPa)"}
+      c2:
+        role:      {value: apply, unit: "-", source: "6.1.1: C2 engages, C1 over-runs"}
+        reference: {value: carrier1_ring2, unit: "-", source: "Table 6.1 reference speed w_C1R2"}
+        desired:   {value: turbine, unit: "-", source: "Table 6.1 desired speed w_t; e_12 = w_t - w_C1R2 (6.3) is positive in 1st: used with its sign, about the plan"}
+        desired_factor: {value: 1.0, unit: "1", source: "Table 6.1"}
+        kp: {value: 1.0e5, unit: Pa/(rad/s), source: "Table 6.1 K_P 100 kPa/(rad/s)"}
+        ki: {value: 4.0e5, unit: Pa/rad, source: "Table 6.1 K_I 400 kPa/rad"}
+        kd: {value: 1.0e4, unit: Pa/(rad/s^2), source: "Table 6.1 K_D 10 kPa/(rad/s^2)"}
+    "2-3":
+      gain_scale:  {value: 0.003, unit: "1", source: "assumed: K_D dT/dP / I_eff = 1.8 for C3 (I_eff 0.0077 kg m^2), 2.0 for B12"}
+      delay:       {value: 0.08, unit: s, source: "assumed: = fill_time"}
+      duration:    {value: 0.5, unit: s, source: "assumed"}
+      fill_time:   {value: 0.08, unit: s, source: "assumed: torque phase, C3 takes the torque from B12"}
+      handover_progress: {value: 0.0, unit: "1", source: "upshift"}
+      hold_margin: {value: 0.0, unit: "1", source: "assumed: B12 hands over exactly what C3 takes (Fig. 6.10: B12 at zero by the end of the torque phase)"}
+      lockup_ramp: {value: 0.2, unit: s, source: "assumed"}
+      c3:
+        role:      {value: apply, unit: "-", source: "6.1.2: C3 engages"}
+        reference: {value: sun1, unit: "-", source: "Table 6.1 reference w_S1"}
+        desired:   {value: turbine, unit: "-", source: "Table 6.1 desired w_t; e_23,C3 = w_t - w_S1 (6.4) is negative in 2nd (w_S1 = 1.863 w_t): oriented so that lag means more pressure"}
+        desired_factor: {value: 1.0, unit: "1", source: "Table 6.1"}
+        kp: {value: 1.0e5, unit: Pa/(rad/s), source: "Table 6.1 K_P 100 kPa/(rad/s)"}
+        ki: {value: 1.0e4, unit: Pa/rad, source: "Table 6.1 K_I 10 kPa/rad"}
+        kd: {value: 1.0e4, unit: Pa/(rad/s^2), source: "Table 6.1 K_D 10 kPa/(rad/s^2)"}
+      b12:
+        role:      {value: release, unit: "-", source: "6.1.2: B12 disengages; reduced to zero by the end of the torque phase (Fig. 6.10)"}
+        reference: {value: sun2, unit: "-", source: "Table 6.1 reference w_S2"}
+        desired:   {value: turbine, unit: "-", source: "Table 6.1 desired w_t; e_23,B12 = w_t - w_S2 (6.5), release role: pressure rises only if the shift runs ahead of its plan (or flares back)"}
+        desired_factor: {value: 1.0, unit: "1", source: "Table 6.1"}
+        kp: {value: 1.0e5, unit: Pa/(rad/s), source: "Table 6.1 K_P 100 kPa/(rad/s)"}
+        ki: {value: 1.0e4, unit: Pa/rad, source: "Table 6.1 K_I 10 kPa/rad"}
+        kd: {value: 1.0e4, unit: Pa/(rad/s^2), source: "Table 6.1 K_D 10 kPa/(rad/s^2)"}
+    "3-4":
+      gain_scale:  {value: 0.03, unit: "1", source: "assumed: K_D dT/dP / I_eff = 2.3 (I_eff 0.0060 kg m^2 for the C4 slip with C2 held)"}
+      delay:       {value: 0.08, unit: s, source: "assumed: = fill_time"}
+      duration:    {value: 0.5, unit: s, source: "assumed"}
+      fill_time:   {value: 0.08, unit: s, source: "assumed: torque phase"}
+      handover_progress: {value: 0.0, unit: "1", source: "upshift"}
+      hold_margin: {value: 0.0, unit: "1", source: "no released element"}
+      lockup_ramp: {value: 0.2, unit: s, source: "assumed"}
+      c4:
+        role:      {value: apply, unit: "-", source: "6.1.3: C4 engages, C3 over-runs"}
+        reference: {value: sun1, unit: "-", source: "Table 6.1 reference w_S1"}
+        desired:   {value: case, unit: "-", source: "Table 6.1 desired 0; e_34 = -w_S1 (6.6) is negative in 3rd: oriented so that lag means more pressure"}
+        desired_factor: {value: 1.0, unit: "1", source: "Table 6.1"}
+        kp: {value: 10.0, unit: Pa/(rad/s), source: "Table 6.1 K_P 0.01 kPa/(rad/s)"}
+        ki: {value: 1.0e3, unit: Pa/rad, source: "Table 6.1 K_I 1 kPa/rad"}
+        kd: {value: 1.0e3, unit: Pa/(rad/s^2), source: "Table 6.1 K_D 1 kPa/(rad/s^2)"}
+    "4-3":
+      gain_scale:  {value: 0.003, unit: "1", source: "assumed: K_D dT/dP / I_eff = 2.3"}
+      delay:       {value: 0.05, unit: s, source: "assumed: C4 settles at its release feedforward first"}
+      duration:    {value: 0.4, unit: s, source: "assumed"}
+      fill_time:   {value: 0.0, unit: s, source: "no controlled oncoming element (C3's sprag)"}
+      handover_progress: {value: 0.0, unit: "1", source: "-"}
+      hold_margin: {value: 0.1, unit: "1", source: "assumed: C4 let down to 110 % of what holds 4th, then below as the plan starts (Fig. 6.23: ~300 kPa, then ~40 kPa)"}
+      lockup_ramp: {value: 0.02, unit: s, source: "assumed: C3 is applied already; C4 is dumped"}
+      c4:
+        role:      {value: release, unit: "-", source: "6.1.4: C4 disengages, C3's sprag engages by itself"}
+        reference: {value: sun1, unit: "-", source: "Table 6.1 reference w_S1"}
+        desired:   {value: turbine, unit: "-", source: "Table 6.1 desired w_t; e_43 = w_t - w_S1 (6.7) > 0 in 4th would hold C4 at line pressure: release role about the plan"}
+        desired_factor: {value: 1.0, unit: "1", source: "Table 6.1"}
+        kp: {value: 1.0e5, unit: Pa/(rad/s), source: "Table 6.1 K_P 100 kPa/(rad/s)"}
+        ki: {value: 1.0e4, unit: Pa/rad, source: "Table 6.1 K_I 10 kPa/rad"}
+        kd: {value: 1.0e4, unit: Pa/(rad/s^2), source: "Table 6.1 K_D 10 kPa/(rad/s^2)"}
+    "3-2":
+      gain_scale:  {value: 1.0, unit: "1", source: "Table 6.1 as printed: K_D dT/dP / I_eff = 6.8 (B12), 5.9 (C3)"}
+      delay:       {value: 0.05, unit: s, source: "assumed"}
+      duration:    {value: 0.4, unit: s, source: "assumed"}
+      fill_time:   {value: 0.0, unit: s, source: "-"}
+      handover_progress: {value: 0.8, unit: "1", source: "assumed: B12's feedforward builds from 80 % progress, so it holds at the 2nd-gear sync point"}
+      hold_margin: {value: 0.1, unit: "1", source: "assumed: C3 let down to 110 % of what holds 3rd"}
+      lockup_ramp: {value: 0.2, unit: s, source: "assumed"}
+      b12:
+        role:      {value: apply, unit: "-", source: "6.1.5: B12 engages"}
+        reference: {value: sun2, unit: "-", source: "Table 6.1 reference w_S2"}
+        desired:   {value: case, unit: "-", source: "Table 6.1 desired 0; e_32,B12 = -w_S2 (6.8) is negative in 3rd: oriented so that lag means more pressure"}
+        desired_factor: {value: 1.0, unit: "1", source: "Table 6.1"}
+        kp: {value: 300.0, unit: Pa/(rad/s), source: "Table 6.1 K_P 0.3 kPa/(rad/s)"}
+        ki: {value: 400.0, unit: Pa/rad, source: "Table 6.1 K_I 0.4 kPa/rad"}
+        kd: {value: 100.0, unit: Pa/(rad/s^2), source: "Table 6.1 K_D 0.1 kPa/(rad/s^2)"}
+      c3:
+        role:      {value: release, unit: "-", source: "6.1.5: C3 disengages, reduced to zero by the end of the inertia phase (Fig. 6.29)"}
+        reference: {value: sun1, unit: "-", source: "Table 6.1 reference w_S1"}
+        desired:   {value: turbine, unit: "-", source: "Table 6.1 desired 1.863 w_t; e_32,C3 = 1.863 w_t - w_S1 (6.9), release role about the plan"}
+        desired_factor: {value: 1.863, unit: "1", source: "Table 6.1: sun-1/turbine in 2nd (1.8634 from the tooth counts)"}
+        kp: {value: 100.0, unit: Pa/(rad/s), source: "Table 6.1 K_P 0.1 kPa/(rad/s)"}
+        ki: {value: 1.0e3, unit: Pa/rad, source: "Table 6.1 K_I 1 kPa/rad"}
+        kd: {value: 100.0, unit: Pa/(rad/s^2), source: "Table 6.1 K_D 0.1 kPa/(rad/s^2)"}
+    "2-1":
+      gain_scale:  {value: 5.0e-6, unit: "1", source: "assumed: K_D dT/dP / I_eff = 1.9 (I_eff 0.0121 kg m^2)"}
+      delay:       {value: 0.05, unit: s, source: "assumed"}
+      duration:    {value: 0.4, unit: s, source: "assumed"}
+      fill_time:   {value: 0.0, unit: s, source: "no controlled oncoming element (C1's sprag)"}
+      handover_progress: {value: 0.0, unit: "1", source: "-"}
+      hold_margin: {value: 0.1, unit: "1", source: "assumed: C2 let down to 110 % of what holds 2nd (Fig. 6.35: from ~1000 to ~200 kPa)"}
+      lockup_ramp: {value: 0.02, unit: s, source: "assumed: C1 is applied already; C2 is dumped"}
+      c2:
+        role:      {value: release, unit: "-", source: "6.1.6: C2 disengages, C1's sprag engages by itself"}
+        reference: {value: sun1, unit: "-", source: "Table 6.1 reference w_S1"}
+        desired:   {value: turbine, unit: "-", source: "Table 6.1 desired w_t; e_21 = w_t - w_S1 (6.10), release role about the plan"}
+        desired_factor: {value: 1.0, unit: "1", source: "Table 6.1"}
+        kp: {value: 1.0e7, unit: Pa/(rad/s), source: "Table 6.1 K_P 10,000 kPa/(rad/s)"}
+        ki: {value: 4.0e7, unit: Pa/rad, source: "Table 6.1 K_I 40,000 kPa/rad"}
+        kd: {value: 1.0e7, unit: Pa/(rad/s^2), source: "Table 6.1 K_D 10,000 kPa/(rad/s^2)"}
+  open_loop:
+    # [t after the command (s), desired pressure (Pa)], linear in between, held after the last point.
+    "1-2":
+      c2:  {value: [[0.0, 0.0], [0.05, 4.0e5], [0.6, 5.0e5], [0.8, 1.0e6]], unit: "[s, Pa]", source: "calibrated by hand on shift-12 (fast actuator)"}
+    "2-3":
+      c3:  {value: [[0.0, 0.0], [0.05, 4.0e5], [0.6, 5.0e5], [0.8, 1.0e6]], unit: "[s, Pa]", source: "calibrated by hand on shift-23"}
+      b12: {value: [[0.0, 3.0e5], [0.1, 0.0]], unit: "[s, Pa]", source: "calibrated by hand on shift-23"}
+    "3-4":
+      c4:  {value: [[0.0, 0.0], [0.05, 2.0e5], [0.6, 3.0e5], [0.8, 1.0e6]], unit: "[s, Pa]", source: "calibrated by hand on shift-34"}
+    "4-3":
+      c4:  {value: [[0.0, 3.0e5], [0.1, 1.0e5], [0.5, 0.0]], unit: "[s, Pa]", source: "calibrated by hand on shift-43"}
+    "3-2":
+      b12: {value: [[0.0, 0.0], [0.05, 1.3e5], [0.5, 2.0e5], [0.8, 1.0e6]], unit: "[s, Pa]", source: "calibrated by hand on shift-32"}
+      c3:  {value: [[0.0, 2.0e5], [0.1, 0.0]], unit: "[s, Pa]", source: "calibrated by hand on shift-32"}
+    "2-1":
+      c2:  {value: [[0.0, 2.0e5], [0.3, 0.0]], unit: "[s, Pa]", source: "calibrated by hand on shift-21"}

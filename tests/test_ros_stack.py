@@ -1,0 +1,267 @@
+"""The ROS 2 stack: lockstep determinism, in-process = multi-process, bags, bad input,
+fail-safe, and no process left behind.
+
+Every test runs on its own DDS domain (localhost only) and its own rclpy Context,
+with timeouts; tests that start processes kill what they started.
+"""
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+
+import numpy as np
+import pytest
+import yaml
+
+from hm440_sim import topics
+from hm440_sim.friction import ELEMENTS
+
+ROS_TIMEOUT_S = 240
+
+
+@pytest.fixture(autouse=True)
+def own_domain(monkeypatch):
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(100 + (os.getpid() + int(time.time() * 1000)) % 100))
+
+
+@pytest.fixture(scope="module")
+def short_seed(tmp_path_factory):
+    """seed-5.3 cut to 3 s (engagement of 1st and the start of the 1-2 shift)."""
+    from hm440_sim.scenario import resolve
+    raw = yaml.safe_load(open(resolve("seed-5.3")))
+    raw["duration"] = 3.0
+    path = tmp_path_factory.mktemp("scn") / "short.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def short_fast(tmp_path_factory):
+    """A 3 s start in 1st with the fast (pressure-commanded) actuator."""
+    raw = {"name": "short-fast", "duration": 3.0, "model": {"friction": "woods", "shaft": "compliant",
+                                                           "actuator": "fast"},
+           "initial": {"gear": "1", "vehicle_speed": 5.0, "omega_engine": 200.0,
+                       "actuators": {"c1": 1.0e6, "b12": 1.0e6}},
+           "driver": {"throttle": [[0, 30]]}, "actuators": {"c1": [[0, 1.0e6]], "b12": [[0, 1.0e6]]}}
+    path = tmp_path_factory.mktemp("scn") / "short_fast.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return str(path)
+
+
+def run_stack(scenario, tmp_path, tag, **kw):
+    from hm440_sim.stack import StackOptions, run_in_process
+    out, bag = str(tmp_path / f"{tag}_out"), str(tmp_path / f"{tag}_bag")
+    timing = run_in_process(StackOptions(scenario=scenario, out_dir=out, bag_dir=bag, **kw), timeout_s=ROS_TIMEOUT_S)
+    return out, bag, timing
+
+
+def bag_messages(bag, topic):
+    from hm440_metrics.bag import read_bag
+    return [m for m in read_bag(bag) if m.topic == topic]
+
+
+def test_lockstep_is_deterministic_and_every_topic_is_recorded(short_seed, tmp_path):
+    _, bag1, timing = run_stack(short_seed, tmp_path, "a")
+    _, bag2, _ = run_stack(short_seed, tmp_path, "b")
+    speeds1, speeds2 = bag_messages(bag1, topics.SPEEDS), bag_messages(bag2, topics.SPEEDS)
+    assert len(speeds1) == timing["steps"] + 1 == 3001          # t = 0 .. 3 s at 1 kHz
+    assert [m.data for m in speeds1] == [m.data for m in speeds2]
+    assert [m.t_ns for m in speeds1] == [m.t_ns for m in speeds2]
+    assert [m.data for m in bag_messages(bag1, topics.PRESSURE_COMMAND)] == \
+        [m.data for m in bag_messages(bag2, topics.PRESSURE_COMMAND)]
+    from hm440_metrics.bag import read_metadata
+    meta = read_metadata(bag1)
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    for topic in (topics.CLOCK, topics.SPEEDS, topics.DRIVER, topics.TRUTH):
+        assert counts[topic] == 3001, topic                     # one per published state
+    for topic in (topics.PRESSURE_COMMAND, topics.GEAR, topics.TORQUE_ESTIMATE):
+        assert counts[topic] == 3001, topic                     # one answer per state
+    assert counts[topics.DIAGNOSTICS] > 0
+
+
+def test_launch_equals_sim(short_seed, tmp_path):
+    """Separate processes (hm440 launch) and one process (hm440 sim) publish the same speeds."""
+    _, bag_sim, _ = run_stack(short_seed, tmp_path, "sim")
+    bag_launch = str(tmp_path / "launch_bag")
+    out = subprocess.run([sys.executable, "-m", "hm440_sim.cli", "launch", short_seed, "--bag", bag_launch,
+                          "--out", str(tmp_path / "launch_out"), "--no-plots"],
+                         capture_output=True, text=True, timeout=ROS_TIMEOUT_S)
+    assert out.returncode == 0, out.stderr[-2000:]
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    a = [deserialize_message(m.data, JointState) for m in bag_messages(bag_sim, topics.SPEEDS)]
+    b = [deserialize_message(m.data, JointState) for m in bag_messages(bag_launch, topics.SPEEDS)]
+    assert len(a) == len(b) == 3001
+    np.testing.assert_allclose([m.velocity for m in a], [m.velocity for m in b], rtol=0, atol=1e-9)
+
+
+class Probe:
+    """A bare node on its own context: publish commands, collect diagnostics."""
+
+    def __init__(self):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from sensor_msgs.msg import JointState
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("probe", context=self.context)
+        self.diagnostics = []
+        self.speeds = []
+        from hm440_sim.ros_common import STREAM_QOS
+        self.pub = self.node.create_publisher(JointState, topics.PRESSURE_COMMAND, STREAM_QOS)
+        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.diagnostics.append, 50)
+        self.node.create_subscription(JointState, topics.SPEEDS, self.speeds.append, STREAM_QOS)
+
+    def close(self):
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.context)
+
+
+def plant_in_process(scenario, **params):
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from hm440_sim.plant_node import PlantNode
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    overrides = [Parameter(k, value=v) for k, v in {"scenario": scenario, **params}.items()]
+    node = PlantNode(context=context, parameter_overrides=overrides)
+    return context, node
+
+
+def spin(executor, seconds, until=lambda: False):
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline and not until():
+        executor.spin_once(timeout_sec=0.01)
+
+
+def statuses(probe, name):
+    """(level 0/1/2, message) of every status of ``name`` received (level is a byte in the msg)."""
+    return [(ord(s.level) if isinstance(s.level, bytes) else s.level, s.message)
+            for d in probe.diagnostics for s in d.status if s.name == name]
+
+
+@pytest.mark.parametrize("bad", [
+    {"position": [float("nan")] * 6},
+    {"position": [float("inf")] + [0.0] * 5},
+    {"position": [-1.0e5] + [0.0] * 5},
+    {"position": [0.0] * 5},
+    {"names": list(reversed(ELEMENTS)), "position": [0.0] * 6},
+])
+def test_bad_commands_are_rejected_and_the_last_good_one_held(bad, short_fast):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from hm440_sim.ros_common import joint_state
+    context, plant = plant_in_process(short_fast, mode="realtime", wait_for_subscribers=0, realtime_factor=0.2,
+                                      command_timeout_s=30.0)
+    probe = Probe()
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(plant)
+    other = SingleThreadedExecutor(context=probe.context)
+    other.add_node(probe.node)
+    try:
+        spin(executor, 10.0, until=lambda: plant.started)
+        deadline = time.monotonic() + 20
+        while probe.pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+            spin(other, 0.01)
+            spin(executor, 0.01)
+        good = np.array([1.0e6, 2.0e5, 0.0, 0.0, 1.0e6, 0.0])
+        probe.pub.publish(joint_state(0.0, ELEMENTS, position=good))
+        for _ in range(100):
+            spin(other, 0.01)
+            spin(executor, 0.01)
+        np.testing.assert_array_equal(plant.command, good)
+        msg = joint_state(0.0, bad.get("names", ELEMENTS), position=bad["position"])
+        probe.pub.publish(msg)
+        for _ in range(150):
+            spin(other, 0.01)
+            spin(executor, 0.01)
+        assert plant.rejected == 1
+        np.testing.assert_array_equal(plant.command, good)     # the last good command is held
+        assert not plant.done and np.all(np.isfinite(plant.state.x))
+        warned = [m for level, m in statuses(probe, "hm440_plant") if level == 1]
+        assert any("rejected" in m for m in warned), statuses(probe, "hm440_plant")
+    finally:
+        executor.shutdown()
+        plant.destroy_node()
+        rclpy.shutdown(context=context)
+        probe.close()
+
+
+def test_silent_tcu_triggers_the_fail_safe(short_fast):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    context, plant = plant_in_process(short_fast, mode="realtime", wait_for_subscribers=0, command_timeout_s=0.2,
+                                      realtime_factor=0.2)
+    probe = Probe()
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(plant)
+    other = SingleThreadedExecutor(context=probe.context)
+    other.add_node(probe.node)
+    try:
+        spin(executor, 10.0, until=lambda: plant.started)
+        start = time.monotonic()
+        while time.monotonic() - start < 3.0 and not plant.failsafe:
+            spin(executor, 0.02)
+            spin(other, 0.01)
+        assert plant.failsafe
+        noticed = time.monotonic() - start
+        assert noticed < 1.0                                    # timeout 0.2 s, watchdog at 20 Hz
+        np.testing.assert_array_equal(plant.command, 0.0)       # every element released
+        for _ in range(50):
+            spin(executor, 0.01)
+            spin(other, 0.01)
+        errors = [m for level, m in statuses(probe, "hm440_plant") if level == 2]
+        assert any("fail-safe" in m for m in errors)
+    finally:
+        executor.shutdown()
+        plant.destroy_node()
+        rclpy.shutdown(context=context)
+        probe.close()
+
+
+def processes_with(marker: str) -> list[int]:
+    found = []
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            with open(f"/proc/{pid}/environ", "rb") as handle:
+                if marker.encode() in handle.read():
+                    found.append(int(pid))
+        except OSError:
+            continue
+    return found
+
+
+@pytest.mark.parametrize("how", ["end", signal.SIGINT, signal.SIGTERM])
+def test_no_process_survives_launch(how, short_seed, tmp_path):
+    marker = f"HM440_TEST_MARKER={uuid.uuid4().hex}"
+    env = dict(os.environ, HM440_TEST_MARKER=marker.split("=", 1)[1])
+    cmd = [sys.executable, "-m", "hm440_sim.cli", "launch", short_seed, "--bag", str(tmp_path / "bag"),
+           "--out", str(tmp_path / "out"), "--no-plots"]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        if how == "end":
+            proc.wait(timeout=ROS_TIMEOUT_S)
+            assert proc.returncode == 0
+        else:
+            deadline = time.monotonic() + 60
+            while len(processes_with(marker)) < 5 and time.monotonic() < deadline:
+                time.sleep(0.1)
+            assert len(processes_with(marker)) >= 5          # the launcher and its four nodes
+            time.sleep(1.0)
+            proc.send_signal(how)
+            proc.wait(timeout=30)
+        time.sleep(0.5)
+        assert processes_with(marker) == []
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for pid in processes_with(marker):
+            os.kill(pid, signal.SIGKILL)
