@@ -74,6 +74,60 @@ def bench_plant(scenario_name: str = "seed-5.3", repeats: int = 3) -> dict:
     }
 
 
+ROS_SECONDS = 3.0
+REALTIME_RATES_HZ = (500.0, 1000.0)
+
+
+def _short_scenario(name: str, seconds: float, folder: str) -> str:
+    import yaml
+    from .scenario import resolve
+    with open(resolve(name)) as handle:
+        raw = yaml.safe_load(handle)
+    raw["duration"] = min(float(raw["duration"]), seconds)
+    path = os.path.join(folder, "bench_scenario.yaml")
+    with open(path, "w") as handle:
+        yaml.safe_dump(raw, handle)
+    return path
+
+
+def bench_ros(scenario_name: str, seconds: float = ROS_SECONDS) -> dict:
+    """The stack as separate processes (hm440 launch): lockstep rate, realtime timing."""
+    from .stack import StackOptions, launch
+
+    def run(folder: str, tag: str, **kw) -> dict:
+        out = os.path.join(folder, tag)
+        code = launch(StackOptions(scenario=scenario, out_dir=out, bag_dir=os.path.join(folder, tag + "_bag"),
+                                   **kw))
+        if code != 0:
+            raise RuntimeError(f"bench run {tag} failed (plant exit code {code})")
+        with open(os.path.join(out, "summary.json")) as handle:
+            return json.load(handle)["timing"]
+    with tempfile.TemporaryDirectory() as tmp:
+        scenario = _short_scenario(scenario_name, seconds, tmp)
+        lockstep = run(tmp, "lockstep", mode="lockstep")
+        realtime = []
+        for rate in REALTIME_RATES_HZ:
+            t = run(tmp, f"realtime_{rate:.0f}", mode="realtime", rate_hz=rate, realtime_factor=1.0)
+            realtime.append({"rate_hz": rate, "achieved_rate_hz": t["achieved_rate_hz"],
+                             "jitter_p50_ms": t["jitter_p50_ms"], "jitter_p99_ms": t["jitter_p99_ms"],
+                             "latency_p50_ms": t["latency_p50_ms"], "latency_p99_ms": t["latency_p99_ms"]})
+    return {"scenario": scenario_name, "simulated_s": seconds,
+            "lockstep_steps_per_s": lockstep["achieved_rate_hz"], "lockstep_rate_hz": 1000.0,
+            "lockstep_latency_p50_ms": lockstep["latency_p50_ms"], "realtime": realtime}
+
+
+def format_ros_report(r: dict) -> str:
+    lines = [f"hm440 bench: ROS stack as separate processes on {r['scenario']} ({r['simulated_s']:.0f} s)",
+             f"  lockstep plant<->TCU at 1 kHz control: {r['lockstep_steps_per_s']:8.0f} steps/s "
+             f"({r['lockstep_steps_per_s'] / r['lockstep_rate_hz']:.2f}x real time; target >= 1x)",
+             "  realtime (factor 1.0):  rate Hz   achieved   jitter p50/p99 ms   latency p50/p99 ms"]
+    for x in r["realtime"]:
+        lines.append(f"                         {x['rate_hz']:7.0f} {x['achieved_rate_hz']:10.1f}"
+                     f"   {x['jitter_p50_ms']:7.3f} / {x['jitter_p99_ms']:6.3f}"
+                     f"     {x['latency_p50_ms']:7.3f} / {x['latency_p99_ms']:6.3f}")
+    return "\n".join(lines)
+
+
 def format_report(r: dict) -> str:
     s = r["seconds"]
     lines = [
@@ -90,11 +144,21 @@ def format_report(r: dict) -> str:
     return "\n".join(lines)
 
 
-def main(as_json: bool = False, scenario: str = "seed-5.3") -> int:
+def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = "shift-12",
+         ros: bool = True) -> int:
     report = {"plant": bench_plant(scenario)}
     report["realtime_factor"] = report["plant"]["realtime_factor"]
+    if ros:
+        from .scenario import scenario_names
+        name = ros_scenario if ros_scenario in scenario_names() else "seed-5.3"
+        ros_report = bench_ros(name)
+        report["ros"] = ros_report
+        report["lockstep_steps_per_s"] = ros_report["lockstep_steps_per_s"]
+        report["realtime"] = ros_report["realtime"]
     if as_json:
         print(json.dumps(report, indent=2))
     else:
         print(format_report(report["plant"]))
+        if ros:
+            print(format_ros_report(report["ros"]))
     return 0

@@ -105,7 +105,7 @@ def _cmd_launch(args) -> int:
 
 def _cmd_bench(args) -> int:
     from .bench import main
-    return main(as_json=args.json, scenario=args.scenario)
+    return main(as_json=args.json, scenario=args.scenario, ros_scenario=args.ros_scenario, ros=not args.plant_only)
 
 
 def _cmd_scenarios(args) -> int:
@@ -147,7 +147,9 @@ def build_parser() -> argparse.ArgumentParser:
             p.set_defaults(func=_cmd_launch)
     p = sub.add_parser("bench", help="real-time factor and where the time goes")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--scenario", default="seed-5.3")
+    p.add_argument("--scenario", default="seed-5.3", help="plant real-time factor scenario")
+    p.add_argument("--ros-scenario", default="shift-12", help="ROS stack rates scenario (first 3 s)")
+    p.add_argument("--plant-only", action="store_true", help="skip the ROS stack measurements")
     p.set_defaults(func=_cmd_bench)
     p = sub.add_parser("scenarios", help="list the named scenarios")
     p.set_defaults(func=_cmd_scenarios)

@@ -44,6 +44,7 @@ TRUTH_NAMES = tuple(COLUMNS[1:])
 SPEED_INDEX = [COLUMNS.index(c) for c in topics.SPEED_COLUMNS]
 START_POLL_S = 0.02
 START_SETTLE_S = 0.3
+MAX_CATCH_UP_STEPS = 5
 
 
 class PlantNode(Node):
@@ -170,9 +171,19 @@ class PlantNode(Node):
         self.pub_speeds.publish(joint_state(t, topics.SPEED_NAMES, velocity=row[SPEED_INDEX]))
 
     def realtime_tick(self):
+        """Advance to where the wall clock says simulated time should be (a few steps
+        at most per tick, so a late tick catches up instead of stretching time)."""
         if self.done:
             return
-        self.advance()
+        rtf = self.parameters["realtime_factor"]
+        if rtf <= 0.0:
+            self.advance()
+            return
+        due = int((wall_time() - self.wall_start) * rtf / self.control_period)
+        for _ in range(MAX_CATCH_UP_STEPS):
+            if self.k >= due or self.done:
+                break
+            self.advance()
 
     # ------------------------------------------------------------------ commands
     def on_command(self, msg: JointState):
@@ -217,9 +228,13 @@ class PlantNode(Node):
     # ------------------------------------------------------------------ end
     def timing(self) -> dict:
         walls = np.array(self.publish_walls)
-        nominal = self.control_period / self.parameters["realtime_factor"] \
-            if self.parameters["realtime_factor"] > 0 else 0.0
-        jitter = np.abs(np.diff(walls) - nominal) if len(walls) > 2 else np.zeros(1)
+        rtf = self.parameters["realtime_factor"]
+        if self.parameters["mode"] == "realtime" and rtf > 0 and len(walls) > 2:
+            # publish jitter: how far each state went out from its scheduled wall time
+            schedule = walls[0] + np.arange(len(walls)) * self.control_period / rtf
+            jitter = np.abs(walls - schedule)
+        else:
+            jitter = np.abs(np.diff(walls) - np.median(np.diff(walls))) if len(walls) > 2 else np.zeros(1)
         lat = np.array(self.latencies) if self.latencies else np.zeros(1)
         elapsed = (walls[-1] - walls[0]) if len(walls) > 1 else float("nan")
         return {

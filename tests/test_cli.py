@@ -84,7 +84,7 @@ def test_unknown_scenario_gives_exit_2(tmp_path, target):
 
 
 def test_bench_json_reports_the_realtime_factor():
-    out = hm440("bench", "--json")
+    out = hm440("bench", "--json", "--plant-only")
     assert out.returncode == 0, out.stderr
     report = json.loads(out.stdout)
     assert report["realtime_factor"] > 0
