@@ -43,6 +43,7 @@ KNOWN_TOPICS = {
     topics.PRESSURE_COMMAND: "sensor_msgs/msg/JointState",
     topics.GEAR: "sensor_msgs/msg/JointState",
     topics.TORQUE_ESTIMATE: "sensor_msgs/msg/JointState",
+    topics.SHIFT_EVENT: "std_msgs/msg/String",
     topics.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }
 # types whose CDR starts with a builtin_interfaces/Time (directly or as header.stamp)

@@ -11,6 +11,7 @@ whose ``name`` says what each entry is; the header stamp is simulated time.
 | /hm440/truth | sensor_msgs/JointState | plant | position[i] = value of trace column name[i] (TRUTH_NAMES, SI units as trace.csv) |
 | /hm440/pressure_command | sensor_msgs/JointState | TCU | position[i] = command for ELEMENTS[i] (Pa for the fast actuator); header.stamp = stamp of the speeds it answers |
 | /hm440/gear | sensor_msgs/JointState | TCU | position of GEAR_NAMES: gear, target gear (R = -1, N = 0), shift phase code |
+| /hm440/shift_event | std_msgs/String | TCU | JSON {t, gear, target_gear, phase} whenever one of them changes |
 | /hm440/torque_estimate | sensor_msgs/JointState | observer | effort[i] = estimated torque of ELEMENTS[i], N*m |
 | /hm440/shift_quality | diagnostic_msgs/DiagnosticArray | metrics | one status per finished shift, metrics as KeyValue |
 | /diagnostics | diagnostic_msgs/DiagnosticArray | all | node health, ~1 Hz |
@@ -25,6 +26,7 @@ DRIVER = "/hm440/driver"
 TRUTH = "/hm440/truth"
 PRESSURE_COMMAND = "/hm440/pressure_command"
 GEAR = "/hm440/gear"
+SHIFT_EVENT = "/hm440/shift_event"
 TORQUE_ESTIMATE = "/hm440/torque_estimate"
 SHIFT_QUALITY = "/hm440/shift_quality"
 DIAGNOSTICS = "/diagnostics"

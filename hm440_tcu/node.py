@@ -13,9 +13,12 @@ open-loop shift profiles, ``pid`` the PID controllers of Table 6.1.
 """
 from __future__ import annotations
 
+import json
+
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 from hm440_sim import topics
 from hm440_sim.config import load_params
@@ -24,8 +27,9 @@ from hm440_sim.ros_common import (OK, WARN, Health, declare, joint_state, publis
                                   validate_vector, with_sim_time)
 from hm440_sim.scenario import TCU_CONTROLLERS, TcuSettings, load_scenario
 
+from .sequencer import PHASE_CODES
+
 SPEED_LIMIT = 5000.0
-PHASE_CODES = {"idle": 0, "fill": 1, "torque": 2, "inertia": 3, "lockup": 4, "complete": 5}
 
 
 class ProfileController:
@@ -76,6 +80,8 @@ class TcuNode(Node):
         self.answered = 0
         self.pub_command = publisher(self, JointState, topics.PRESSURE_COMMAND)
         self.pub_gear = publisher(self, JointState, topics.GEAR)
+        self.pub_event = publisher(self, String, topics.SHIFT_EVENT)
+        self.last_state = None
         subscription(self, JointState, topics.SPEEDS, self.on_speeds)
         subscription(self, JointState, topics.DRIVER, self.on_driver)
         self.health.set(OK, "running", controller=settings.controller, schedule=settings.schedule)
@@ -128,6 +134,11 @@ class TcuNode(Node):
             PHASE_CODES.get(self.logic.phase, -1)])
         gear.header.stamp = msg.header.stamp
         self.pub_gear.publish(gear)
+        state = (self.logic.gear, self.logic.target_gear, self.logic.phase)
+        if state != self.last_state:
+            self.last_state = state
+            self.pub_event.publish(String(data=json.dumps(
+                {"t": round(t, 9), "gear": state[0], "target_gear": state[1], "phase": state[2]})))
         self.answered += 1
 
 

@@ -265,3 +265,67 @@ def test_no_process_survives_launch(how, short_seed, tmp_path):
             proc.kill()
         for pid in processes_with(marker):
             os.kill(pid, signal.SIGKILL)
+
+
+def test_shift_12_under_pid_completes(tmp_path):
+    """Chapter 6: the PID 1-2 upshift ends in 2nd. Band: 0.3-1.0 s from command to lock-up
+    (Fig. 6.5 locks about 0.5 s after the torque phase starts; the seed's Monte Carlo
+    gives 0.68 s mean, 0.71 s max)."""
+    import json
+    out, bag, _ = run_stack("shift-12", tmp_path, "s12")
+    with open(os.path.join(bag, "shift_quality.json")) as handle:
+        shifts = json.load(handle)
+    assert [(s["from_gear"], s["to_gear"]) for s in shifts] == [("1", "2")]
+    assert shifts[0]["complete"] and 0.3 < shifts[0]["duration_s"] < 1.0
+    trace = np.genfromtxt(os.path.join(out, "trace.csv"), delimiter=",", names=True)
+    late = trace["t"] > trace["t"][-1] - 0.3
+    from hm440_sim.powertrain import Powertrain
+    ratio = trace["omega_turbine"][late] / trace["omega_carrier2_ring1"][late]
+    np.testing.assert_allclose(ratio, Powertrain().ratios()["2"], rtol=1e-6)   # 2nd held
+    assert np.all(trace["mode_c2"][late] == 3)
+    from hm440_metrics.bag import read_metadata
+    counts = {t["topic_metadata"]["name"]: t["message_count"]
+              for t in read_metadata(bag)["topics_with_message_count"]}
+    assert counts[topics.SHIFT_QUALITY] == 1 and counts[topics.SHIFT_EVENT] >= 3
+
+
+def test_tcu_and_observer_survive_bad_speeds(short_fast):
+    """NaN, wrong-length and wrong-order speeds: a WARN each, the nodes keep running."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+
+    from hm440_observer.node import ObserverNode
+    from hm440_sim.ros_common import STREAM_QOS, joint_state
+    from hm440_tcu.node import TcuNode
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    overrides = [Parameter("scenario", value=short_fast), Parameter("mode", value="realtime")]
+    tcu = TcuNode(context=context, parameter_overrides=overrides)
+    observer = ObserverNode(context=context, parameter_overrides=[Parameter("scenario", value=short_fast)])
+    probe = rclpy.create_node("probe_speeds", context=context)
+    pub = probe.create_publisher(JointState, topics.SPEEDS, STREAM_QOS)
+    executor = SingleThreadedExecutor(context=context)
+    for n in (tcu, observer, probe):
+        executor.add_node(n)
+    try:
+        deadline = time.monotonic() + 20
+        while pub.get_subscription_count() < 2 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        bad = [joint_state(0.001, topics.SPEED_NAMES, velocity=[float("nan")] * 7),
+               joint_state(0.002, topics.SPEED_NAMES[:5], velocity=[1.0] * 5),
+               joint_state(0.003, list(reversed(topics.SPEED_NAMES)), velocity=[1.0] * 7)]
+        for msg in bad:
+            pub.publish(msg)
+        spin(executor, 2.0, until=lambda: tcu.rejected >= 3 and observer.rejected >= 3)
+        assert tcu.rejected == 3 and observer.rejected == 3
+        pub.publish(joint_state(0.004, topics.SPEED_NAMES, velocity=[200, 60, 60, 32, 0, 20, 7]))
+        spin(executor, 2.0, until=lambda: tcu.answered >= 4)
+        assert tcu.answered == 4           # it answered every message, the bad ones with the last command
+        assert np.all(np.isfinite(tcu.last_command))
+    finally:
+        executor.shutdown()
+        for n in (tcu, observer, probe):
+            n.destroy_node()
+        rclpy.shutdown(context=context)
