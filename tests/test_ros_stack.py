@@ -145,6 +145,35 @@ def statuses(probe, name):
             for d in probe.diagnostics for s in d.status if s.name == name]
 
 
+class PlantBench:
+    """A plant node (own context) and a probe node (own context), pumped together."""
+
+    def __init__(self, scenario, **params):
+        from rclpy.executors import SingleThreadedExecutor
+        self.context, self.plant = plant_in_process(scenario, mode="realtime", wait_for_subscribers=0,
+                                                    realtime_factor=0.2, **params)
+        self.probe = Probe()
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.plant)
+        self.other = SingleThreadedExecutor(context=self.probe.context)
+        self.other.add_node(self.probe.node)
+        spin(self.executor, 10.0, until=lambda: self.plant.started)
+
+    def pump(self, rounds: int, until=lambda: False):
+        for _ in range(rounds):
+            if until():
+                return
+            spin(self.other, 0.01)
+            spin(self.executor, 0.01)
+
+    def close(self):
+        import rclpy
+        self.executor.shutdown()
+        self.plant.destroy_node()
+        rclpy.shutdown(context=self.context)
+        self.probe.close()
+
+
 @pytest.mark.parametrize("bad", [
     {"position": [float("nan")] * 6},
     {"position": [float("inf")] + [0.0] * 5},
@@ -153,76 +182,41 @@ def statuses(probe, name):
     {"names": list(reversed(ELEMENTS)), "position": [0.0] * 6},
 ])
 def test_bad_commands_are_rejected_and_the_last_good_one_held(bad, short_fast):
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-
     from hm440_sim.ros_common import joint_state
-    context, plant = plant_in_process(short_fast, mode="realtime", wait_for_subscribers=0, realtime_factor=0.2,
-                                      command_timeout_s=30.0)
-    probe = Probe()
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(plant)
-    other = SingleThreadedExecutor(context=probe.context)
-    other.add_node(probe.node)
+    bench = PlantBench(short_fast, command_timeout_s=30.0)
+    plant, probe = bench.plant, bench.probe
     try:
-        spin(executor, 10.0, until=lambda: plant.started)
-        deadline = time.monotonic() + 20
-        while probe.pub.get_subscription_count() < 1 and time.monotonic() < deadline:
-            spin(other, 0.01)
-            spin(executor, 0.01)
+        bench.pump(2000, until=lambda: probe.pub.get_subscription_count() >= 1)
         good = np.array([1.0e6, 2.0e5, 0.0, 0.0, 1.0e6, 0.0])
         probe.pub.publish(joint_state(0.0, ELEMENTS, position=good))
-        for _ in range(100):
-            spin(other, 0.01)
-            spin(executor, 0.01)
+        bench.pump(100)
         np.testing.assert_array_equal(plant.command, good)
-        msg = joint_state(0.0, bad.get("names", ELEMENTS), position=bad["position"])
-        probe.pub.publish(msg)
-        for _ in range(150):
-            spin(other, 0.01)
-            spin(executor, 0.01)
+        probe.pub.publish(joint_state(0.0, bad.get("names", ELEMENTS), position=bad["position"]))
+        bench.pump(150)
         assert plant.rejected == 1
         np.testing.assert_array_equal(plant.command, good)     # the last good command is held
         assert not plant.done and np.all(np.isfinite(plant.state.x))
         warned = [m for level, m in statuses(probe, "hm440_plant") if level == 1]
         assert any("rejected" in m for m in warned), statuses(probe, "hm440_plant")
     finally:
-        executor.shutdown()
-        plant.destroy_node()
-        rclpy.shutdown(context=context)
-        probe.close()
+        bench.close()
 
 
 def test_silent_tcu_triggers_the_fail_safe(short_fast):
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    context, plant = plant_in_process(short_fast, mode="realtime", wait_for_subscribers=0, command_timeout_s=0.2,
-                                      realtime_factor=0.2)
-    probe = Probe()
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(plant)
-    other = SingleThreadedExecutor(context=probe.context)
-    other.add_node(probe.node)
+    bench = PlantBench(short_fast, command_timeout_s=0.2)
+    plant, probe = bench.plant, bench.probe
     try:
-        spin(executor, 10.0, until=lambda: plant.started)
         start = time.monotonic()
-        while time.monotonic() - start < 3.0 and not plant.failsafe:
-            spin(executor, 0.02)
-            spin(other, 0.01)
+        bench.pump(300, until=lambda: plant.failsafe)
         assert plant.failsafe
         noticed = time.monotonic() - start
         assert noticed < 1.0                                    # timeout 0.2 s, watchdog at 20 Hz
         np.testing.assert_array_equal(plant.command, 0.0)       # every element released
-        for _ in range(50):
-            spin(executor, 0.01)
-            spin(other, 0.01)
+        bench.pump(50)
         errors = [m for level, m in statuses(probe, "hm440_plant") if level == 2]
         assert any("fail-safe" in m for m in errors)
     finally:
-        executor.shutdown()
-        plant.destroy_node()
-        rclpy.shutdown(context=context)
-        probe.close()
+        bench.close()
 
 
 def processes_with(marker: str) -> list[int]:
