@@ -189,21 +189,22 @@ tcu:
     R:   {value: [c1, br], unit: "-", source: "Table 4.1 / (4.70)"}
   power_on_throttle: {value: 15.0, unit: deg, source: "assumed: a shift is power-on at this throttle or more with the engine faster than the turbine (the converter drives)"}
   release_ramp: {value: 0.3, unit: s, source: "assumed: power-off, a released element ramps to zero over this time (nothing to hold back: the engine is driven)"}
+  output_speed_filter: {value: 0.05, unit: s, source: "assumed: first-order low-pass of the output (and, for the speed ratio, the turbine) speed used by the schedule, the shift progress and the PID plans; attenuates the ~12 Hz drive-shaft mode ~4x"}
   schedule:
     # sf_car-style tables: vehicle speed (m/s) at which to shift, over throttle (deg).
     throttle:  {value: [0.0, 10.0, 30.0, 50.0, 70.0, 90.0], unit: deg, source: "assumed: breakpoints in the style of MathWorks' automatic transmission example (sf_car)"}
-    up_12:     {value: [4.0, 4.0, 4.2, 4.5, 4.8, 4.75], unit: m/s, source: "assumed: WOT value puts the 1-2 near 2.5 s of the chapter-5 launch (Fig. 5.3); part throttle earlier"}
-    up_23:     {value: [7.5, 7.5, 7.8, 8.2, 8.7, 8.85], unit: m/s, source: "assumed: WOT value puts the 2-3 near 6 s (Fig. 5.3)"}
-    up_34:     {value: [12.0, 12.0, 12.3, 12.8, 13.5, 13.95], unit: m/s, source: "assumed: WOT value puts the 3-4 near 14 s (Fig. 5.3)"}
-    down_21:   {value: [3.0, 3.0, 3.0, 3.2, 3.5, 3.5], unit: m/s, source: "assumed: closed throttle at 3 m/s (turbine 80 rad/s in 1st, above the ~68 rad/s idle)"}
-    down_32:   {value: [6.0, 6.0, 6.0, 6.5, 7.0, 7.2], unit: m/s, source: "assumed: closed throttle at 6 m/s (turbine 86 rad/s in 2nd)"}
-    down_43:   {value: [10.0, 10.0, 10.0, 10.5, 11.5, 11.9], unit: m/s, source: "assumed: closed throttle at 10 m/s (turbine 65 rad/s in 4th, near idle: engine braking ends)"}
+    up_12:     {value: [4.0, 4.0, 4.1, 4.2, 4.4, 4.57], unit: m/s, source: "assumed: WOT value puts the 1-2 near 2.5 s of the chapter-5 launch (Fig. 5.3); part throttle earlier"}
+    up_23:     {value: [8.0, 8.0, 8.0, 8.1, 8.3, 8.51], unit: m/s, source: "assumed: WOT value puts the 2-3 near 6 s (Fig. 5.3)"}
+    up_34:     {value: [11.5, 11.5, 12.0, 12.5, 13.0, 13.5], unit: m/s, source: "assumed: WOT value puts the 3-4 near 14 s (Fig. 5.3)"}
+    down_21:   {value: [3.0, 3.0, 3.0, 3.1, 3.2, 3.4], unit: m/s, source: "assumed: closed throttle at 3 m/s (turbine 80 rad/s in 1st, above the ~68 rad/s idle)"}
+    down_32:   {value: [7.0, 7.0, 7.0, 7.0, 7.0, 7.0], unit: m/s, source: "assumed: 7 m/s at every throttle (25 km/h; turbine 100 rad/s in 2nd), which keeps the closed-throttle 3rd, a free-wheel on C3's sprag, short"}
+    down_43:   {value: [9.5, 9.5, 10.0, 10.5, 11.0, 11.5], unit: m/s, source: "assumed: closed throttle at 9.5 m/s (turbine 61 rad/s in 4th, below the ~68 rad/s idle: engine braking has ended)"}
     min_hysteresis: {value: 1.0, unit: m/s, source: "assumed: every downshift line lies at least this far below the upshift line of the same pair"}
     debounce:  {value: 0.2, unit: s, source: "assumed: a schedule request must hold this long before it becomes a shift"}
   sequencer:
     inertia_start_progress: {value: 0.03, unit: "1", source: "assumed: the inertia phase starts when the ratio w_t/w_out has moved 3 % of the way to the target gear"}
-    lock_slip:       {value: 0.5, unit: rad/s, source: "assumed: the oncoming element counts as held when its measured slip stays within this"}
-    lock_hold:       {value: 0.02, unit: s, source: "assumed: ... for this long (20 control periods)"}
+    lock_slip:       {value: 1.0, unit: rad/s, source: "assumed: the oncoming element counts as synchronised when its measured slip stays within this"}
+    lock_hold:       {value: 0.005, unit: s, source: "assumed: ... for this long (5 control periods); then it ramps to holding pressure, which makes it hold"}
     min_output_speed: {value: 2.0, unit: rad/s, source: "assumed: below it the speed ratio is not evaluated"}
     torque_timeout:  {value: 1.5, unit: s, source: "assumed: longest torque phase before the sequencer moves on"}
     inertia_timeout: {value: 2.5, unit: s, source: "assumed: longest inertia phase before lock-up is forced"}
@@ -217,11 +218,15 @@ tcu:
     # 0 <-> line pressure at ~25 Hz) above. The scale keeps Table 6.1's gain ratios and
     # puts K_D dT/dP / I_eff near 2 (3-2's gains are already there: scale 1).
     derivative_filter: {value: 0.005, unit: s, source: "assumed: first-order filter on de/dt; the seed gives none"}
+    shaft_damping: {value: 15.0, unit: N*m*s/rad, source: "assumed: active damping of the drive-shaft mode while an element slips: the slipping element's torque is modulated to put -D (w_out - R_FD w_wheel) on the output, led by the actuator's tau. The seed's mu(dw) (6.11) falls with slip, so a slipping element damps that mode negatively (~ -6 N*m*s/rad at the end of a 1-2 at WOT): the oscillation that grows before every lock-up in seed-5.3"}
+    shaft_damping_filter: {value: 0.003, unit: s, source: "assumed: low-pass on the twist-rate derivative used for the lead"}
+    sync_slip: {value: 2.0, unit: rad/s, source: "assumed: once the oncoming element's slip has come this close to zero (past half the shift), its pressure may only rise until lock-up: it must not let go at sync"}
     "1-2":
       gain_scale:  {value: 0.005, unit: "1", source: "assumed: K_D dT/dP / I_eff = 1.9 (I_eff 0.0121 kg m^2 for the C2 slip with B12 held, dT/dP = 4.5e-4 N m/Pa at mu(0))"}
-      delay:       {value: 0.08, unit: s, source: "assumed: progress plan starts once C2 has taken the torque (fill_time)"}
+      delay:       {value: 0.15, unit: s, source: "assumed: progress plan starts once C2 has taken the torque (fill_time)"}
       duration:    {value: 0.5, unit: s, source: "assumed: plan length; with the delay and lock-up ~0.6 s, Monte Carlo 1-2 shifts take 0.68 s (section 6.2)"}
-      fill_time:   {value: 0.08, unit: s, source: "assumed: torque phase; C2's feedforward ramps to the turbine torque over this time"}
+      fill_time:   {value: 0.15, unit: s, source: "assumed: torque phase; C2's feedforward ramps to the turbine torque over this time (about two periods of the ~12 Hz shaft mode, so the torque-phase drop excites it little)"}
+      fill_delay:  {value: 0.0, unit: s, source: "the oncoming feedforward starts at the command"}
       handover_progress: {value: 0.0, unit: "1", source: "upshift: feedforward by time, not by progress"}
       hold_margin: {value: 0.0, unit: "1", source: "no released element"}
       lockup_ramp: {value: 0.2, unit: s, source: "assumed: C2 to holding pressure after lock-up (Fig. 6.4 rises to ~1000 kPa)"}
@@ -235,9 +240,10 @@ tcu:
         kd: {value: 1.0e4, unit: Pa/(rad/s^2), source: "Table 6.1 K_D 10 kPa/(rad/s^2)"}
     "2-3":
       gain_scale:  {value: 0.003, unit: "1", source: "assumed: K_D dT/dP / I_eff = 1.8 for C3 (I_eff 0.0077 kg m^2), 2.0 for B12"}
-      delay:       {value: 0.08, unit: s, source: "assumed: = fill_time"}
+      delay:       {value: 0.13, unit: s, source: "assumed: = fill_delay + fill_time"}
       duration:    {value: 0.5, unit: s, source: "assumed"}
       fill_time:   {value: 0.08, unit: s, source: "assumed: torque phase, C3 takes the torque from B12"}
+      fill_delay:  {value: 0.05, unit: s, source: "assumed: B12 first comes down from holding to its feedforward (2.5 actuator time constants), then C3 takes over; without it B12 still holds while C3 fills, the output torque dips below 3rd gear's and the turbine flares ~4 rad/s"}
       handover_progress: {value: 0.0, unit: "1", source: "upshift"}
       hold_margin: {value: 0.0, unit: "1", source: "assumed: B12 hands over exactly what C3 takes (Fig. 6.10: B12 at zero by the end of the torque phase)"}
       lockup_ramp: {value: 0.2, unit: s, source: "assumed"}
@@ -262,6 +268,7 @@ tcu:
       delay:       {value: 0.08, unit: s, source: "assumed: = fill_time"}
       duration:    {value: 0.5, unit: s, source: "assumed"}
       fill_time:   {value: 0.08, unit: s, source: "assumed: torque phase"}
+      fill_delay:  {value: 0.0, unit: s, source: "the oncoming feedforward starts at the command"}
       handover_progress: {value: 0.0, unit: "1", source: "upshift"}
       hold_margin: {value: 0.0, unit: "1", source: "no released element"}
       lockup_ramp: {value: 0.2, unit: s, source: "assumed"}
@@ -278,9 +285,10 @@ tcu:
       delay:       {value: 0.05, unit: s, source: "assumed: C4 settles at its release feedforward first"}
       duration:    {value: 0.4, unit: s, source: "assumed"}
       fill_time:   {value: 0.0, unit: s, source: "no controlled oncoming element (C3's sprag)"}
+      fill_delay:  {value: 0.0, unit: s, source: "the oncoming feedforward starts at the command"}
       handover_progress: {value: 0.0, unit: "1", source: "-"}
-      hold_margin: {value: 0.1, unit: "1", source: "assumed: C4 let down to 110 % of what holds 4th, then below as the plan starts (Fig. 6.23: ~300 kPa, then ~40 kPa)"}
-      lockup_ramp: {value: 0.02, unit: s, source: "assumed: C3 is applied already; C4 is dumped"}
+      hold_margin: {value: 0.1, unit: "1", source: "assumed: C4's feedforward goes from 110 % of what holds 4th (less the planned turbine acceleration) at the command to 90 % at the plan's end, so the sprag's sync is always reached (Fig. 6.23: ~300 kPa, then ~40 kPa)"}
+      lockup_ramp: {value: 0.1, unit: s, source: "assumed: once C3's sprag holds, C4 ramps to zero over this time (the downshift's torque phase, after the inertia phase)"}
       c4:
         role:      {value: release, unit: "-", source: "6.1.4: C4 disengages, C3's sprag engages by itself"}
         reference: {value: sun1, unit: "-", source: "Table 6.1 reference w_S1"}
@@ -294,9 +302,10 @@ tcu:
       delay:       {value: 0.05, unit: s, source: "assumed"}
       duration:    {value: 0.4, unit: s, source: "assumed"}
       fill_time:   {value: 0.0, unit: s, source: "-"}
+      fill_delay:  {value: 0.0, unit: s, source: "the oncoming feedforward starts at the command"}
       handover_progress: {value: 0.8, unit: "1", source: "assumed: B12's feedforward builds from 80 % progress, so it holds at the 2nd-gear sync point"}
-      hold_margin: {value: 0.1, unit: "1", source: "assumed: C3 let down to 110 % of what holds 3rd"}
-      lockup_ramp: {value: 0.2, unit: s, source: "assumed"}
+      hold_margin: {value: 0.1, unit: "1", source: "assumed: C3's feedforward from 110 % to 90 % of what holds 3rd (less the planned acceleration and what B12 takes)"}
+      lockup_ramp: {value: 0.15, unit: s, source: "assumed: B12 to holding and C3 to zero over this time once sun-2 has stopped"}
       b12:
         role:      {value: apply, unit: "-", source: "6.1.5: B12 engages"}
         reference: {value: sun2, unit: "-", source: "Table 6.1 reference w_S2"}
@@ -314,13 +323,14 @@ tcu:
         ki: {value: 1.0e3, unit: Pa/rad, source: "Table 6.1 K_I 1 kPa/rad"}
         kd: {value: 100.0, unit: Pa/(rad/s^2), source: "Table 6.1 K_D 0.1 kPa/(rad/s^2)"}
     "2-1":
-      gain_scale:  {value: 5.0e-6, unit: "1", source: "assumed: K_D dT/dP / I_eff = 1.9 (I_eff 0.0121 kg m^2)"}
+      gain_scale:  {value: 1.5e-5, unit: "1", source: "assumed: K_P dT/dP / I_eff = K_D dT/dP / I_eff = 5.6 /s (Table 6.1's K_P = K_D here: the K_D-based scale of the other shifts would leave K_P at 2 /s, too weak to pull the turbine to the sprag's sync)"}
       delay:       {value: 0.05, unit: s, source: "assumed"}
       duration:    {value: 0.4, unit: s, source: "assumed"}
       fill_time:   {value: 0.0, unit: s, source: "no controlled oncoming element (C1's sprag)"}
+      fill_delay:  {value: 0.0, unit: s, source: "the oncoming feedforward starts at the command"}
       handover_progress: {value: 0.0, unit: "1", source: "-"}
-      hold_margin: {value: 0.1, unit: "1", source: "assumed: C2 let down to 110 % of what holds 2nd (Fig. 6.35: from ~1000 to ~200 kPa)"}
-      lockup_ramp: {value: 0.02, unit: s, source: "assumed: C1 is applied already; C2 is dumped"}
+      hold_margin: {value: 0.1, unit: "1", source: "assumed: C2's feedforward from 110 % to 90 % of what holds 2nd (Fig. 6.35: from ~1000 to ~200 kPa)"}
+      lockup_ramp: {value: 0.1, unit: s, source: "assumed: once C1's sprag holds, C2 ramps to zero over this time (the downshift's torque phase)"}
       c2:
         role:      {value: release, unit: "-", source: "6.1.6: C2 disengages, C1's sprag engages by itself"}
         reference: {value: sun1, unit: "-", source: "Table 6.1 reference w_S1"}
@@ -330,18 +340,24 @@ tcu:
         ki: {value: 4.0e7, unit: Pa/rad, source: "Table 6.1 K_I 40,000 kPa/rad"}
         kd: {value: 1.0e7, unit: Pa/(rad/s^2), source: "Table 6.1 K_D 10,000 kPa/(rad/s^2)"}
   open_loop:
-    # [t after the command (s), desired pressure (Pa)], linear in between, held after the last point.
+    # [t after the command (s), desired pressure (Pa)], linear in between, held after the last
+    # point. Calibrated on the shift-xy scenarios (fast actuator, WOT upshifts, 50 deg power-on
+    # downshifts): the PID runs' command traces, smoothed over 20 ms and reduced to a few
+    # breakpoints by hand, so open loop and PID differ only in the feedback (no correction for
+    # another throttle, speed or friction, no shaft damping). Each ends at the target gear's
+    # holding pressure (oncoming) or 0 (off-going); the TCU completes the shift at the profile's
+    # end once the oncoming element has synchronised.
     "1-2":
-      c2:  {value: [[0.0, 0.0], [0.05, 4.0e5], [0.6, 5.0e5], [0.8, 1.0e6]], unit: "[s, Pa]", source: "calibrated by hand on shift-12 (fast actuator)"}
+      c2:  {value: [[0.0, 0.0], [0.15, 4.0e5], [0.28, 5.0e5], [0.45, 5.0e5], [0.55, 4.0e5], [0.75, 1.0e6]], unit: "[s, Pa]", source: "calibrated on shift-12 (see above); Fig. 6.4's shape: ~400 kPa in the torque phase, a dip, then ~1000 kPa"}
     "2-3":
-      c3:  {value: [[0.0, 0.0], [0.05, 4.0e5], [0.6, 5.0e5], [0.8, 1.0e6]], unit: "[s, Pa]", source: "calibrated by hand on shift-23"}
-      b12: {value: [[0.0, 3.0e5], [0.1, 0.0]], unit: "[s, Pa]", source: "calibrated by hand on shift-23"}
+      c3:  {value: [[0.0, 0.0], [0.08, 2.3e5], [0.40, 2.4e5], [0.49, 1.6e5], [0.69, 1.0e6]], unit: "[s, Pa]", source: "calibrated on shift-23"}
+      b12: {value: [[0.0, 1.5e5], [0.08, 0.0]], unit: "[s, Pa]", source: "calibrated on shift-23: B12 at zero by the end of the torque phase (Fig. 6.10)"}
     "3-4":
-      c4:  {value: [[0.0, 0.0], [0.05, 2.0e5], [0.6, 3.0e5], [0.8, 1.0e6]], unit: "[s, Pa]", source: "calibrated by hand on shift-34"}
+      c4:  {value: [[0.0, 0.0], [0.13, 1.6e5], [0.36, 1.65e5], [0.47, 1.1e5], [0.67, 1.0e6]], unit: "[s, Pa]", source: "calibrated on shift-34 (Fig. 6.17: ~140 kPa, a dip, then up)"}
     "4-3":
-      c4:  {value: [[0.0, 3.0e5], [0.1, 1.0e5], [0.5, 0.0]], unit: "[s, Pa]", source: "calibrated by hand on shift-43"}
+      c4:  {value: [[0.0, 1.0e5], [0.35, 1.05e5], [0.50, 0.0]], unit: "[s, Pa]", source: "calibrated on shift-43 (Fig. 6.23: C4 let down, then to 0)"}
     "3-2":
-      b12: {value: [[0.0, 0.0], [0.05, 1.3e5], [0.5, 2.0e5], [0.8, 1.0e6]], unit: "[s, Pa]", source: "calibrated by hand on shift-32"}
-      c3:  {value: [[0.0, 2.0e5], [0.1, 0.0]], unit: "[s, Pa]", source: "calibrated by hand on shift-32"}
+      c3:  {value: [[0.0, 1.4e5], [0.40, 1.3e5], [0.55, 0.0]], unit: "[s, Pa]", source: "calibrated on shift-32 (Fig. 6.29: C3 to zero by the end of the inertia phase)"}
+      b12: {value: [[0.0, 0.0], [0.40, 3.0e4], [0.55, 1.0e6]], unit: "[s, Pa]", source: "calibrated on shift-32"}
     "2-1":
-      c2:  {value: [[0.0, 2.0e5], [0.3, 0.0]], unit: "[s, Pa]", source: "calibrated by hand on shift-21"}
+      c2:  {value: [[0.0, 3.3e5], [0.18, 2.9e5], [0.50, 3.2e5], [0.60, 0.0]], unit: "[s, Pa]", source: "calibrated on shift-21 (Fig. 6.35: C2 from ~1000 to a few hundred kPa, then 0)"}

@@ -1,0 +1,384 @@
+"""The transmission control unit: schedule + sequencer + shift controllers, one call per control step.
+
+::
+
+    tcu = TransmissionControlUnit(params, settings, commanded_shifts, initial_gear="1",
+                                  control_period=1e-3)
+    command = tcu.step(t, speeds, throttle_deg)   # speeds: 7 values, SPEED_NAMES order, rad/s
+    # command: 6 desired pressures, Pa, ELEMENTS order (c1 c2 c3 c4 b12 br)
+    tcu.gear, tcu.target_gear, tcu.phase, tcu.events, tcu.shifts
+
+``step`` is deterministic (same inputs, same outputs), keeps all its state in
+the object, uses only the measured speeds, the throttle and its own commands,
+and costs ~5-10 us in CPython (p99 below 50 us). A step whose inputs are not
+finite or not 7 speeds (a NaN speed, a dropped sample) changes nothing and
+returns the previous command (``bad_inputs`` counts them).
+
+The output (carrier-2/ring-1) and turbine speeds also pass a first-order
+low-pass (``tcu.output_speed_filter``) below the ~12 Hz drive-shaft mode: the
+filtered output speed gives the vehicle speed for the schedule, both give the
+speed ratio for the sequencer's progress, and the PID plans use it.
+
+Commanded shifts (the scenario's ``shifts``) start at their time when the TCU
+is in their from-gear and not shifting (else they wait; one that finds another
+gear is skipped with an event); with ``settings.schedule`` the schedule shifts
+too. Forward shifts go one gear at a time.
+
+What the elements get
+---------------------
+Outside a shift each element of the current gear's *apply set*
+(``tcu.gear_elements``; Table 4.1 plus the sprags that may stay applied
+because they free-wheel in that gear: C1 in 2nd, C3 in 4th) is at its holding
+pressure (``tcu.holding_pressure``), every other element at 0.
+
+In a shift from gear a to gear b:
+
+* elements in both apply sets hold;
+* the shift's controlled elements (the Table 6.1 PIDs, or the open-loop
+  profiles) follow their controller until lock-up; then an element of b ramps
+  linearly to its holding pressure over ``lockup_ramp`` and an element not in
+  b is exhausted;
+* other elements of a (C1 in 2-3) are exhausted at the command, other
+  elements of b (C1 in 3-2) are applied at lock-up.
+
+Power-on / power-off is decided at the command: power-on when the throttle is
+at least ``tcu.power_on_throttle`` and the engine turns at least as fast as the
+turbine (the converter drives). Power-off, a released element cannot hold the
+shift back (the turbine would fall, not rise), so its command ramps to zero
+over ``tcu.release_ramp``; a power-off downshift onto a sprag (4-3, 2-1) then
+free-wheels (see sequencer.py).
+
+A commanded shift from N applies the target gear's elements at once (the
+chapter-5 "immediate engagement of 1st").
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hm440_sim.config import ConfigError, ParamTree, load_params
+from hm440_sim.friction import ELEMENTS
+from hm440_sim.gearset import GEAR_ELEMENTS
+from hm440_sim.scenario import TcuSettings
+
+from .controllers import PidShiftController, load_open_loop, load_pid_designs
+from .model import ElementModel, Kinematics, ShiftModel, TurbineTorqueEstimator
+from .params import (ALL_GEARS, GEARS, I_ENGINE, I_OUTPUT, I_TURBINE, element_list, line_pressure, number,
+                     tcu_section)
+from .schedule import ScheduleTracker, ShiftSchedule
+from .sequencer import (COMPLETE, IDLE, INERTIA, LOCKUP, PHASE_CODES, TORQUE, SequencerSettings,
+                        ShiftSequencer)
+
+N_ELEMENTS = len(ELEMENTS)
+N_SPEEDS = 7
+EIDX = {e: k for k, e in enumerate(ELEMENTS)}
+
+
+@dataclass(frozen=True)
+class ShiftEvent:
+    """A phase change of a shift: ``phase`` is the phase entered at time ``t``."""
+
+    t: float
+    from_gear: str
+    to_gear: str
+    phase: str
+    note: str = ""
+
+
+@dataclass
+class ShiftRecord:
+    """One shift, from command to completion (times in s; nan while not reached)."""
+
+    from_gear: str
+    to_gear: str
+    t_command: float
+    power_on: bool
+    source: str                       # "commanded" | "schedule"
+    t_inertia: float = math.nan
+    t_lockup: float = math.nan
+    t_complete: float = math.nan
+    note: str = ""
+
+    @property
+    def duration(self) -> float:
+        """Command to lock-up (oncoming element held), s."""
+        return self.t_lockup - self.t_command
+
+
+class _ActiveShift:
+    __slots__ = ("record", "t_cmd", "controlled", "hold", "aux_release", "aux_apply", "release_elems",
+                 "pid", "open", "lock_values", "t_lock", "power_on", "ramp", "rel_start")
+
+
+class TransmissionControlUnit:
+    """Shift schedule, sequencer and controllers of the HM440 (pure Python, no ROS)."""
+
+    def __init__(self, params: ParamTree | None = None, settings: TcuSettings | None = None,
+                 commanded_shifts: list | tuple = (), initial_gear: str = "1",
+                 control_period: float = 1.0e-3):
+        params = params or load_params()
+        settings = settings or TcuSettings(controller="pid")
+        if settings.controller not in ("open", "pid"):
+            raise ValueError(f"TCU controller must be 'open' or 'pid' (got {settings.controller!r}; "
+                             f"'profile' replays the scenario's actuators and needs no TCU)")
+        if initial_gear not in ALL_GEARS:
+            raise ValueError(f"initial gear must be one of {', '.join(ALL_GEARS)}")
+        if not control_period > 0.0:
+            raise ValueError("control period must be > 0")
+        self.params, self.settings = params, settings
+        self.dt = float(control_period)
+        self.kin = Kinematics.from_params(params)
+        self.p_line = line_pressure(params)
+        sec = tcu_section(params)
+        hold = sec.sub("holding_pressure")
+        self.holding = {e: number(hold, e, minimum=0.0, maximum=self.p_line) for e in ELEMENTS}
+        gsec = sec.sub("gear_elements")
+        self.gear_elements = {"N": ()}
+        for g in ("1", "2", "3", "4", "R"):
+            elems = element_list(gsec, g)
+            missing = set(GEAR_ELEMENTS[g]) - set(elems)
+            if missing:
+                raise ConfigError(gsec.path, f"{gsec.prefix}.{g}",
+                                  f"must include the gear's elements {', '.join(GEAR_ELEMENTS[g])} (Table 4.1)")
+            self.gear_elements[g] = elems
+        self.power_on_throttle = number(sec, "power_on_throttle", minimum=0.0, maximum=90.0)
+        self.release_ramp = number(sec, "release_ramp", minimum=0.0)
+        self.derivative_filter = number(sec.sub("pid"), "derivative_filter", minimum=0.0)
+        self.sync_slip = number(sec.sub("pid"), "sync_slip", minimum=0.0)
+        self.damping = number(sec.sub("pid"), "shaft_damping", minimum=0.0)
+        self.damping_filter = number(sec.sub("pid"), "shaft_damping_filter", minimum=0.0)
+        self.actuator_lag = params.section("hydraulics").number("fast_time_constant", positive=True)
+        self.output_filter = number(sec, "output_speed_filter", minimum=0.0)
+        self.element_model = ElementModel(params)
+        self.torque_estimator = TurbineTorqueEstimator(params)
+        self.pid_designs = load_pid_designs(params)
+        self.shift_models = {k: ShiftModel.build(self.kin, *k) for k in self.pid_designs}
+        self.open_profiles = load_open_loop(params)
+        self.schedule = ShiftSchedule.from_params(params)
+        self.tracker = ScheduleTracker(self.schedule) if settings.schedule else None
+        self.sequencer = ShiftSequencer(SequencerSettings.from_params(params), self.kin)
+        for s in commanded_shifts:
+            for g in (s.from_gear, s.to_gear):
+                if g not in ALL_GEARS:
+                    raise ValueError(f"commanded shift {s}: unknown gear {g!r}")
+            if s.from_gear in GEARS and s.to_gear in GEARS and abs(int(s.to_gear) - int(s.from_gear)) != 1:
+                raise ValueError(f"commanded shift {s.from_gear}-{s.to_gear}: the TCU shifts one gear "
+                                 f"at a time (command each step)")
+        self._queue = sorted(commanded_shifts, key=lambda s: s.t)
+        self._gear = initial_gear
+        self._target = initial_gear
+        self._active: _ActiveShift | None = None
+        self._cmd = [0.0] * N_ELEMENTS
+        self._apply_holding()
+        self.events: list[ShiftEvent] = []
+        self.shifts: list[ShiftRecord] = []
+        self.bad_inputs = 0
+        self.vehicle_speed = 0.0
+        self.output_speed = None         # low-passed output speed, rad/s
+        self.turbine_speed = None        # low-passed turbine speed, rad/s
+
+    # ---------------------------------------------------------------- read-only state
+    @property
+    def gear(self) -> str:
+        return self._gear
+
+    @property
+    def target_gear(self) -> str:
+        return self._target
+
+    @property
+    def phase(self) -> str:
+        return self.sequencer.phase
+
+    @property
+    def phase_code(self) -> int:
+        return PHASE_CODES[self.sequencer.phase]
+
+    @property
+    def command(self) -> np.ndarray:
+        return np.array(self._cmd)
+
+    # ---------------------------------------------------------------- helpers
+    def _apply_holding(self):
+        elems = self.gear_elements[self._gear]
+        for k, e in enumerate(ELEMENTS):
+            self._cmd[k] = self.holding[e] if e in elems else 0.0
+
+    def _event(self, t: float, phase: str, note: str = ""):
+        a = self._active
+        self.events.append(ShiftEvent(t, a.record.from_gear, a.record.to_gear, phase, note))
+
+    # ---------------------------------------------------------------- shifts
+    def _start(self, t: float, to_gear: str, speeds, throttle: float, source: str):
+        a_gear, b_gear = self._gear, to_gear
+        power_on = throttle >= self.power_on_throttle and speeds[I_ENGINE] >= speeds[I_TURBINE]
+        rec = ShiftRecord(a_gear, b_gear, t, power_on, source)
+        self.shifts.append(rec)
+        if self.tracker is not None:
+            self.tracker.reset()
+        act = _ActiveShift()
+        act.record = rec
+        act.t_cmd = t
+        self._active = act
+        self._target = b_gear
+        if a_gear not in GEARS or b_gear not in GEARS or (a_gear, b_gear) not in self.pid_designs:
+            # garage shift (N -> 1 etc.): the target gear's elements at once
+            self.events.append(ShiftEvent(t, a_gear, b_gear, COMPLETE, "engage"))
+            rec.t_inertia = rec.t_lockup = rec.t_complete = t
+            self._gear = b_gear
+            self._active = None
+            self._apply_holding()
+            return
+        src, dst = self.gear_elements[a_gear], self.gear_elements[b_gear]
+        act.power_on = power_on
+        if self.settings.controller == "pid":
+            design = self.pid_designs[(a_gear, b_gear)]
+            act.pid = PidShiftController(design, self.kin, self.shift_models[(a_gear, b_gear)],
+                                         self.element_model, self.torque_estimator, self.p_line, self.dt,
+                                         self.derivative_filter, self.sync_slip, self.damping,
+                                         self.actuator_lag, self.damping_filter, power_on)
+            act.open = None
+            act.controlled = tuple(c.element for c in design.channels)
+            ramp = design.lockup_ramp
+        else:
+            act.pid = None
+            act.open = self.open_profiles[(a_gear, b_gear)]
+            act.controlled = tuple(act.open.profiles)
+            ramp = 1e9           # the profile itself ramps; completion waits for its end
+        act.ramp = ramp
+        act.hold = tuple(e for e in src if e in dst and e not in act.controlled)
+        act.aux_release = tuple(e for e in src if e not in dst and e not in act.controlled)
+        act.aux_apply = tuple(e for e in dst if e not in src and e not in act.controlled)
+        act.release_elems = tuple(e for e in act.controlled if e not in dst)
+        act.lock_values = {}
+        act.t_lock = math.nan
+        act.rel_start = {e: self._cmd[EIDX[e]] for e in act.release_elems}
+        oncoming = [e for e in GEAR_ELEMENTS[b_gear] if e not in GEAR_ELEMENTS[a_gear]][0]
+        downshift = int(b_gear) < int(a_gear)
+        freewheel = (not power_on) and downshift and self.kin.is_sprag(oncoming)
+        self.sequencer.begin(t, a_gear, b_gear, oncoming, freewheel, ramp)
+        self._event(t, TORQUE, ("power-on" if power_on else "power-off") + (", free-wheel" if freewheel else ""))
+        for e in act.aux_release:
+            self._cmd[EIDX[e]] = 0.0
+        for e in ELEMENTS:
+            if e not in src and e not in dst:
+                self._cmd[EIDX[e]] = 0.0
+
+    def _finish(self, t: float, note: str):
+        act = self._active
+        act.record.t_complete = t
+        if note:
+            act.record.note = (act.record.note + "; " + note).strip("; ")
+        self._gear = act.record.to_gear
+        self._active = None
+        self.sequencer.finish()
+        self._apply_holding()
+        if self.tracker is not None:
+            self.tracker.reset()
+
+    def _shift_commands(self, t: float, speeds):
+        act = self._active
+        seq = self.sequencer
+        tau = t - act.t_cmd
+        phase = seq.phase
+        cmd = self._cmd
+        if phase in (TORQUE, INERTIA):
+            if act.pid is not None:
+                out = act.pid.update(tau, speeds, self.output_speed, seq.progress, {})
+            else:
+                out = act.open.pressures(tau)
+            if not act.power_on:
+                # power-off: released elements ramp to zero, nothing to hold back
+                for e in act.release_elems:
+                    p0 = act.rel_start[e]
+                    out[e] = p0 * max(0.0, 1.0 - tau / self.release_ramp) if self.release_ramp > 0 else 0.0
+            for e, p in out.items():
+                cmd[EIDX[e]] = p
+        elif phase == LOCKUP:
+            if not act.lock_values:
+                act.lock_values = {e: cmd[EIDX[e]] for e in act.controlled}
+                act.t_lock = t
+            if act.open is not None:
+                for e, p in act.open.pressures(tau).items():
+                    cmd[EIDX[e]] = p
+            else:
+                x = 1.0 if act.ramp <= 0.0 else min(1.0, (t - act.t_lock) / act.ramp)
+                for e, p0 in act.lock_values.items():
+                    # oncoming up to holding, off-going down to zero, both over the ramp
+                    target = 0.0 if e in act.release_elems else self.holding[e]
+                    cmd[EIDX[e]] = p0 + (target - p0) * x
+            for e in act.aux_apply:
+                cmd[EIDX[e]] = self.holding[e]
+        for e in act.hold:
+            cmd[EIDX[e]] = self.holding[e]
+
+    def _update_shift(self, t: float, speeds):
+        act = self._active
+        seq = self.sequencer
+        released = all(self._cmd[EIDX[e]] <= 0.0 for e in act.release_elems)
+        if seq.update(t, speeds, self.turbine_speed, self.output_speed, released):
+            self._event(t, seq.phase, seq.note)
+            rec = act.record
+            if seq.phase == INERTIA:
+                rec.t_inertia = t
+            elif seq.phase == LOCKUP:
+                rec.t_lockup = t
+                if math.isnan(rec.t_inertia):
+                    rec.t_inertia = t
+            if seq.note:
+                rec.note = (rec.note + "; " + f"{seq.phase}: {seq.note}").strip("; ")
+        if act.open is not None and seq.phase in (TORQUE, INERTIA, LOCKUP):
+            # open loop: complete when the profile has ended and the oncoming element holds
+            tau = t - act.t_cmd
+            if tau >= act.open.end and (seq.phase == LOCKUP
+                                        or tau >= act.open.end + seq.settings.inertia_timeout):
+                seq._enter(COMPLETE, t, "" if seq.phase == LOCKUP else "timeout")
+                self._event(t, COMPLETE, seq.note)
+        if seq.phase == COMPLETE:
+            if seq.note == "free-wheel":
+                act.record.t_lockup = act.record.t_lockup if not math.isnan(act.record.t_lockup) else t
+            self._finish(t, seq.note)
+            return
+        self._shift_commands(t, speeds)
+
+    # ---------------------------------------------------------------- the control step
+    def step(self, t: float, speeds, throttle_deg: float) -> np.ndarray:
+        """Pressure commands (Pa, ELEMENTS order) for the measured ``speeds`` at time ``t``."""
+        try:
+            sp = [float(x) for x in speeds]
+            t = float(t)
+            throttle = float(throttle_deg)
+        except (TypeError, ValueError):
+            self.bad_inputs += 1
+            return np.array(self._cmd)
+        if len(sp) != N_SPEEDS or not all(map(math.isfinite, sp)) or not math.isfinite(throttle) \
+                or not math.isfinite(t):
+            self.bad_inputs += 1
+            return np.array(self._cmd)
+        kin = self.kin
+        w_out = sp[I_OUTPUT]
+        if self.output_speed is None or self.output_filter <= 0.0:
+            self.output_speed, self.turbine_speed = w_out, sp[I_TURBINE]
+        else:
+            a = self.dt / (self.output_filter + self.dt)
+            self.output_speed += (w_out - self.output_speed) * a
+            self.turbine_speed += (sp[I_TURBINE] - self.turbine_speed) * a
+        self.vehicle_speed = self.output_speed / kin.final_drive_ratio * kin.wheel_radius
+        if self._active is None:
+            queue = self._queue
+            while queue and t >= queue[0].t - 1e-12:
+                s = queue.pop(0)
+                if s.from_gear == self._gear and s.to_gear != self._gear:
+                    self._start(t, s.to_gear, sp, throttle, "commanded")
+                    break
+                self.events.append(ShiftEvent(t, s.from_gear, s.to_gear, IDLE,
+                                              f"skipped: in gear {self._gear}"))
+            if self._active is None and self.tracker is not None and self._gear in GEARS:
+                want = self.tracker.update(t, self._gear, throttle, self.vehicle_speed)
+                if want is not None:
+                    self._start(t, want, sp, throttle, "schedule")
+        if self._active is not None:
+            self._update_shift(t, sp)
+        return np.array(self._cmd)
