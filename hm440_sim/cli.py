@@ -34,7 +34,12 @@ def _sim_plant_only(args) -> int:
     from .simulate import run, write_outputs
     scenario = load_scenario(args.scenario)
     params = load_params(args.params)
-    result = run(scenario, params)
+    controller = args.controller or (scenario.tcu.controller if scenario.tcu else "profile")
+    if controller == "profile":
+        result = run(scenario, params)
+    else:   # the TCU's logic in the loop, without ROS (hm440_tcu.closed_loop)
+        from hm440_tcu.closed_loop import run_closed_loop
+        result = run_closed_loop(scenario, params, controller=controller)
     summ = write_outputs(result, args.out)
     figures = [] if args.no_plots else _figures(result, args.out)
     speed = summ["vehicle_speed_at_second_km_h"]
@@ -139,7 +144,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
         if name == "sim":
             p.add_argument("--plant-only", action="store_true",
-                           help="the plant library alone on the scenario's profiles (no ROS)")
+                           help="no ROS: the plant library on the scenario's profiles, or with the TCU's "
+                                "logic in the loop for open/pid scenarios")
             p.add_argument("--params", help="with --plant-only: the physics parameter YAML")
             p.set_defaults(func=_cmd_sim)
         else:

@@ -43,7 +43,7 @@ COMMAND_LIMITS = {"valve": (-1.0, 1.0), "fast": (0.0, 5.0e6), "capacity": (0.0, 
 TRUTH_NAMES = tuple(COLUMNS[1:])
 SPEED_INDEX = [COLUMNS.index(c) for c in topics.SPEED_COLUMNS]
 START_POLL_S = 0.02
-START_SETTLE_S = 0.3
+START_SETTLE_S = 0.5
 MAX_CATCH_UP_STEPS = 5
 
 
@@ -109,9 +109,14 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ start
     def graph_ready(self) -> bool:
+        """Everyone who must hear the first state is matched: our own publishers by their
+        writer-side match counts, the TCU's topics by the graph."""
         p = self.parameters
         recorders = p["wait_for_recorders"]
-        return (self.count_subscribers(topics.SPEEDS) >= p["wait_for_subscribers"]
+        own = (self.pub_speeds.get_subscription_count() >= p["wait_for_subscribers"]
+               and all(pub.get_subscription_count() >= recorders
+                       for pub in (self.pub_clock, self.pub_driver, self.pub_truth)))
+        return (own and self.count_subscribers(topics.SPEEDS) >= p["wait_for_subscribers"]
                 and self.count_subscribers(topics.PRESSURE_COMMAND) >= 1 + recorders
                 and self.count_subscribers(topics.GEAR) >= recorders
                 and self.count_subscribers(topics.TORQUE_ESTIMATE) >= recorders
