@@ -167,13 +167,15 @@ class PlantNode(Node):
         t = self.state.t
         row = self.trace[self.rows - 1] if self.rows else \
             self.plant.observe(self.state, self.driver_inputs(t), self.command)
+        # the TCU answers once it has this instant's driver input and speeds: those go
+        # first, the (large) truth message for the recorder last
         self.pub_clock.publish(ClockMsg(clock=stamp_from_seconds(t)))
         self.pub_driver.publish(joint_state(t, topics.DRIVER_NAMES, position=self.driver_inputs(t)))
-        self.pub_truth.publish(joint_state(t, TRUTH_NAMES, position=row[1:]))
         now = wall_time()
         self.published_wall[stamp_ns(stamp_from_seconds(t))] = now
         self.publish_walls.append(now)
         self.pub_speeds.publish(joint_state(t, topics.SPEED_NAMES, velocity=row[SPEED_INDEX]))
+        self.pub_truth.publish(joint_state(t, TRUTH_NAMES, position=row[1:]))
 
     def realtime_tick(self):
         """Advance to where the wall clock says simulated time should be (a few steps

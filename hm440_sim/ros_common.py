@@ -23,6 +23,7 @@ from sensor_msgs.msg import JointState
 # Reliable and deep enough that a lockstep run never drops a message and a
 # recorder that lags a little still gets everything.
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000, reliability=ReliabilityPolicy.RELIABLE)
+LATEST_ONLY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
 DIAGNOSTICS_PERIOD_S = 1.0
 NS_PER_S = 1_000_000_000
 

@@ -23,8 +23,8 @@ from std_msgs.msg import String
 from hm440_sim import topics
 from hm440_sim.config import load_params
 from hm440_sim.friction import ELEMENTS
-from hm440_sim.ros_common import (OK, WARN, Health, declare, joint_state, publisher, stamp_ns, subscription,
-                                  validate_vector, with_sim_time)
+from hm440_sim.ros_common import (LATEST_ONLY_QOS, OK, STREAM_QOS, WARN, Health, declare, joint_state, publisher,
+                                  stamp_ns, subscription, validate_vector, with_sim_time)
 from hm440_sim.scenario import TCU_CONTROLLERS, TcuSettings, load_scenario
 
 from .sequencer import PHASE_CODES
@@ -82,8 +82,11 @@ class TcuNode(Node):
         self.pub_gear = publisher(self, JointState, topics.GEAR)
         self.pub_event = publisher(self, String, topics.SHIFT_EVENT)
         self.last_state = None
-        subscription(self, JointState, topics.SPEEDS, self.on_speeds)
-        subscription(self, JointState, topics.DRIVER, self.on_driver)
+        # lockstep answers every state (deep, reliable queue); realtime controls from the
+        # newest state only, like a TCU reading its sensors, so no backlog builds up
+        qos = LATEST_ONLY_QOS if self.realtime else STREAM_QOS
+        subscription(self, JointState, topics.SPEEDS, self.on_speeds, qos)
+        subscription(self, JointState, topics.DRIVER, self.on_driver, qos)
         self.health.set(OK, "running", controller=settings.controller, schedule=settings.schedule)
 
     def on_driver(self, msg: JointState):
