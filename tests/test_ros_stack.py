@@ -310,9 +310,9 @@ def test_tcu_and_observer_survive_bad_speeds(short_fast):
         bad = [joint_state(0.001, topics.SPEED_NAMES, velocity=[float("nan")] * 7),
                joint_state(0.002, topics.SPEED_NAMES[:5], velocity=[1.0] * 5),
                joint_state(0.003, list(reversed(topics.SPEED_NAMES)), velocity=[1.0] * 7)]
-        for msg in bad:
+        for i, msg in enumerate(bad, start=1):    # one at a time: realtime keeps only the newest
             pub.publish(msg)
-        spin(executor, 2.0, until=lambda: tcu.rejected >= 3 and observer.rejected >= 3)
+            spin(executor, 2.0, until=lambda: tcu.rejected >= i and observer.rejected >= i)
         assert tcu.rejected == 3 and observer.rejected == 3
         pub.publish(joint_state(0.004, topics.SPEED_NAMES, velocity=[200, 60, 60, 32, 0, 20, 7]))
         spin(executor, 2.0, until=lambda: tcu.answered >= 4)
