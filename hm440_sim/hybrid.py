@@ -235,6 +235,10 @@ def solve_box_lcp(W, a, cand, nc, lo, hi, eps, state, lam, sidx, L, rhs, sol):
 
 # --------------------------------------------------------------------------- stepping
 
+# The system's five functions: the stepper below calls them as globals, bound per
+# system by make_stepper (these placeholders are never called).
+forces = limits = derivs = grid_hook = record = None
+
 @njit
 def _matvec(A, v, out):
     n, k = A.shape

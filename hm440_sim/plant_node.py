@@ -20,10 +20,10 @@ car coasts) -- and reports ERROR on /diagnostics until commands return.
 """
 from __future__ import annotations
 
-import math
+import json
+import os
 
 import numpy as np
-import rclpy
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -45,6 +45,8 @@ SPEED_INDEX = [COLUMNS.index(c) for c in topics.SPEED_COLUMNS]
 START_POLL_S = 0.02
 START_SETTLE_S = 0.5
 MAX_CATCH_UP_STEPS = 5
+WATCHDOG_PERIOD_S = 0.05
+FAILSAFE_STEPS_PER_TICK = 50
 
 
 class PlantNode(Node):
@@ -102,7 +104,7 @@ class PlantNode(Node):
         self.pub_truth = publisher(self, JointState, topics.TRUTH)
         subscription(self, JointState, topics.PRESSURE_COMMAND, self.on_command)
         self.start_timer = self.create_timer(START_POLL_S, self.try_start, clock=steady_clock())
-        self.watchdog = self.create_timer(0.05, self.check_command_timeout, clock=steady_clock())
+        self.watchdog = self.create_timer(WATCHDOG_PERIOD_S, self.check_command_timeout, clock=steady_clock())
         self.step_timer = None
         self.ready_since = None
         self.health.set(OK, "waiting for subscribers", mode=p["mode"], scenario=self.scenario.name)
@@ -225,12 +227,12 @@ class PlantNode(Node):
             self.health.problem(ERROR, f"TCU silent for {silent:.2f} s: fail-safe, all elements released",
                                 failsafe="neutral")
         if self.parameters["mode"] == "lockstep":
-            # nobody answers: run on under the fail-safe so the scenario still ends
-            while not self.done and self.failsafe and wall_time() - self.last_valid_wall >= \
-                    self.parameters["command_timeout_s"]:
-                self.advance()
-                if self.k % 100 == 0:
+            # nobody answers: run on under the fail-safe (about real time, a watchdog
+            # period's worth of steps per tick) so the scenario still ends
+            for _ in range(FAILSAFE_STEPS_PER_TICK):
+                if self.done or not self.failsafe:
                     break
+                self.advance()
 
     # ------------------------------------------------------------------ end
     def timing(self) -> dict:
@@ -269,9 +271,7 @@ class PlantNode(Node):
             result = make_result(self.scenario, self.plant, self.state, self.trace[:self.rows],
                                  float(timing["wall_s"]))
             summary = write_outputs(result, out_dir)
-            summary["timing"] = timing
-            import json
-            import os
+            summary["timing"] = timing            # the node's own: rates, jitter, latency
             with open(os.path.join(out_dir, "summary.json"), "w") as handle:
                 json.dump(summary, handle, indent=2)
         self.get_logger().info(f"scenario {self.scenario.name} complete at t = {self.state.t:.3f} s "

@@ -6,7 +6,6 @@ plain Python objects (Powertrain, TransmissionControlUnit, observers, metrics).
 from __future__ import annotations
 
 import math
-import os
 import time
 from typing import Iterable, Sequence
 
@@ -28,7 +27,6 @@ DIAGNOSTICS_PERIOD_S = 1.0
 NS_PER_S = 1_000_000_000
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
-LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
 
 
 def publisher(node: Node, msg_type, topic: str, qos=STREAM_QOS):
@@ -149,7 +147,3 @@ def validate_vector(msg: JointState, field: str, expected_names: Sequence[str], 
 def wall_time() -> float:
     return time.perf_counter()
 
-
-def ros_env_summary() -> str:
-    return (f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')} "
-            f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET')}")

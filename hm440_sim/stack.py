@@ -14,8 +14,6 @@ from dataclasses import dataclass
 from .config import ConfigError
 
 NODES = ("metrics", "observer", "tcu", "plant")
-CONSOLE_SCRIPTS = {"plant": "hm440-plant", "tcu": "hm440-tcu", "observer": "hm440-observer",
-                   "metrics": "hm440-metrics"}
 MODULES = {"plant": "hm440_sim.plant_node", "tcu": "hm440_tcu.node", "observer": "hm440_observer.node",
            "metrics": "hm440_metrics.node"}
 STOP_GRACE_S = 10.0

@@ -1,7 +1,6 @@
 """The hm440 command line: ratios, sim outputs, bench, and one-line errors with exit code 2."""
 import csv
 import json
-import os
 import subprocess
 import sys
 

@@ -5,7 +5,7 @@ import pytest
 from conftest import constant, make_scenario
 from hm440_sim.friction import (ELEMENTS, MODE_CAPTURED_STATIC, MODE_IN_MOTION, MODE_OPEN)
 from hm440_sim.gearset import GEAR_ELEMENTS
-from hm440_sim.powertrain import InitialConditions, Powertrain, Variants
+from hm440_sim.powertrain import InitialConditions, Variants
 from hm440_sim.simulate import run
 
 LINE = 1.0e6
