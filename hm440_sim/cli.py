@@ -113,6 +113,27 @@ def _cmd_bench(args) -> int:
     return main(as_json=args.json, scenario=args.scenario, ros_scenario=args.ros_scenario, ros=not args.plant_only)
 
 
+def _cmd_bag(args) -> int:
+    from hm440_metrics.bag import BagError
+    from hm440_metrics.bagtools import bag_info, format_info, reindex
+    try:
+        if args.bag_command == "info":
+            info = bag_info(args.path)
+            print(json.dumps(info, indent=2) if args.json else format_info(info))
+        else:
+            done = reindex(args.path)
+            print(f"reindexed {done['path']}: {done['messages']} messages kept"
+                  + ("" if done["was_complete"] else
+                     f", {done['truncated_bytes_dropped']} bytes of an unfinished chunk dropped"))
+    except BagError as exc:
+        print(f"hm440 bag: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception as exc:   # a corrupt file: one line, never a traceback
+        print(f"hm440 bag: {args.path}: unreadable bag ({type(exc).__name__}: {exc})", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return 0
+
+
 def _cmd_scenarios(args) -> int:
     from .scenario import load_scenario, scenario_names
     for name in scenario_names():
@@ -157,6 +178,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ros-scenario", default="shift-12", help="ROS stack rates scenario (first 3 s)")
     p.add_argument("--plant-only", action="store_true", help="skip the ROS stack measurements")
     p.set_defaults(func=_cmd_bench)
+    p = sub.add_parser("bag", help="inspect and repair rosbag2 MCAP bags")
+    bag_sub = p.add_subparsers(dest="bag_command", required=True)
+    q = bag_sub.add_parser("info", help="files, duration, message counts and rates per topic")
+    q.add_argument("path")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=_cmd_bag)
+    q = bag_sub.add_parser("reindex", help="rewrite a bag whose recorder was killed as a complete one")
+    q.add_argument("path")
+    q.set_defaults(func=_cmd_bag)
     p = sub.add_parser("scenarios", help="list the named scenarios")
     p.set_defaults(func=_cmd_scenarios)
     return parser

@@ -1,0 +1,85 @@
+"""``hm440 bag info`` and ``hm440 bag reindex``: inspect and repair rosbag2 MCAP bags.
+
+Both read the MCAP file itself (sequentially, tolerating a truncated tail), so
+they work on a bag whose recorder was killed: ``info`` says what is there and
+how many bytes of a partly written chunk were lost; ``reindex`` rewrites the
+bag in place as a complete MCAP (summary, footer) with a ``metadata.yaml``
+that agrees with it.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from .bag import METADATA_FILE, BagError, bag_file_name, recover_bag, scan_bag
+
+NS = 1e9
+
+
+def _bag_folder(path: str) -> Path:
+    p = Path(path)
+    if not p.exists():
+        raise BagError(f"{path}: no such bag folder")
+    if not p.is_dir():
+        raise BagError(f"{path}: not a bag folder (expected a folder with {METADATA_FILE} and an .mcap file)")
+    if not any(p.glob("*.mcap")):
+        raise BagError(f"{path}: no .mcap file in this folder, not a bag")
+    return p
+
+
+def bag_info(path: str) -> dict:
+    """Files, size, duration, start and end, message count, and per topic its type,
+    count and rate -- like ``ros2 bag info``; plus whether the file is complete."""
+    folder = _bag_folder(path)
+    scan = scan_bag(folder)
+    times = [m.t_ns for m in scan.messages]
+    start, end = (min(times), max(times)) if times else (0, 0)
+    duration = (end - start) / NS
+    topics = {}
+    for name, count in sorted(scan.counts.items()):
+        type_name = scan.topics[name][0]
+        topics[name] = {"type": type_name, "count": count,
+                        "rate_hz": (count - 1) / duration if count > 1 and duration > 0 else 0.0}
+    files = sorted(str(p) for p in folder.glob("*.mcap"))
+    return {
+        "path": str(folder), "files": files, "size_bytes": sum(os.path.getsize(f) for f in files),
+        "storage": "mcap", "complete": scan.complete, "chunks": scan.chunks,
+        "truncated_bytes": scan.truncated_bytes,
+        "start_ns": start, "end_ns": end, "duration_s": duration,
+        "message_count": len(scan.messages), "topics": topics,
+    }
+
+
+def format_info(info: dict) -> str:
+    lines = [
+        f"Files:             {', '.join(os.path.basename(f) for f in info['files'])}",
+        f"Bag size:          {info['size_bytes'] / 1024:.1f} KiB",
+        f"Storage id:        {info['storage']}" + ("" if info["complete"] else
+                                                   f"  (NOT CLOSED: {info['truncated_bytes']} bytes of a partial "
+                                                   "chunk unreadable; run hm440 bag reindex)"),
+        f"Duration:          {info['duration_s']:.3f} s",
+        f"Start:             {info['start_ns'] / NS:.9f} s",
+        f"End:               {info['end_ns'] / NS:.9f} s",
+        f"Messages:          {info['message_count']}",
+        "Topic information:",
+    ]
+    width = max((len(t) for t in info["topics"]), default=0)
+    for name, t in info["topics"].items():
+        lines.append(f"  {name:<{width}}  {t['type']:<38} {t['count']:>8} msgs  {t['rate_hz']:9.1f} Hz")
+    return "\n".join(lines)
+
+
+def reindex(path: str) -> dict:
+    """Rewrite a bag as a complete MCAP with a matching metadata.yaml; returns what it kept."""
+    folder = _bag_folder(path)
+    with tempfile.TemporaryDirectory(dir=folder.parent) as tmp:
+        staging = Path(tmp) / folder.name
+        scan = recover_bag(folder, staging)
+        for f in folder.glob("*.mcap"):
+            f.unlink()
+        shutil.move(str(staging / bag_file_name(staging)), str(folder / bag_file_name(folder)))
+        shutil.move(str(staging / METADATA_FILE), str(folder / METADATA_FILE))
+    return {"path": str(folder), "messages": len(scan.messages), "was_complete": scan.complete,
+            "truncated_bytes_dropped": scan.truncated_bytes}
