@@ -17,11 +17,9 @@ and all of them are written to ``bag_dir``/shift_quality.json at shutdown.
 """
 from __future__ import annotations
 
-import importlib
 import json
 import math
 import os
-import struct
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -30,9 +28,10 @@ from rclpy.serialization import deserialize_message
 
 from hm440_sim import topics
 from hm440_sim.powertrain import COLUMNS
-from hm440_sim.ros_common import OK, WARN, Health, declare, publisher, steady_clock, subscription, with_sim_time
+from hm440_sim.ros_common import OK, WARN, Health, declare, publisher, steady_clock, with_sim_time
 
 from .bag import BagWriter
+from .recorder import TopicRecorder, message_class
 from .quality import GEAR_RATIOS, SETTLE_S, detect_shifts, shift_quality
 
 KNOWN_TOPICS = {
@@ -46,27 +45,11 @@ KNOWN_TOPICS = {
     topics.SHIFT_EVENT: "std_msgs/msg/String",
     topics.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }
-# types whose CDR starts with a builtin_interfaces/Time (directly or as header.stamp)
-STAMPED_FIRST = {"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock", "diagnostic_msgs/msg/DiagnosticArray"}
-DISCOVERY_PERIOD_S = 0.5
 SCORE_PERIOD_S = 0.5
 GEAR_NAMES_BY_CODE = {v: k for k, v in topics.GEAR_CODES.items()}
 I_ACCEL = COLUMNS.index("vehicle_accel") - 1          # truth carries COLUMNS[1:]
 I_TORQUE = COLUMNS.index("torque_output_shaft") - 1
 N_TRUTH = len(COLUMNS) - 1
-
-
-def message_class(type_name: str):
-    pkg, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.msg"), name)
-
-
-def leading_stamp_ns(data: bytes) -> int | None:
-    """Time at the start of a CDR message (after the 4-byte encapsulation header)."""
-    if len(data) < 12:
-        return None
-    sec, nanosec = struct.unpack_from("<iI", data, 4) if data[1] == 1 else struct.unpack_from(">iI", data, 4)
-    return sec * 1_000_000_000 + nanosec
 
 
 class MetricsNode(Node):
@@ -75,50 +58,22 @@ class MetricsNode(Node):
         self.bag_dir = declare(self, "bag_dir", "", "folder for the MCAP bag ('' = do not record)")
         self.health = Health(self, "hm440_metrics")
         self.bag = BagWriter(self.bag_dir) if self.bag_dir else None
-        self.subscribed: dict[str, str] = {}
         self.published = 0
         self.samples = {"t": [], "ratio": [], "accel": [], "torque": [], "t_gear": [], "gear": []}
         self.scored: dict[float, dict] = {}
         self.pub_quality = publisher(self, DiagnosticArray, topics.SHIFT_QUALITY)
+        self.recorder = TopicRecorder(self, self.bag, None, listener=self.on_message)
         # its own output is written straight into the bag, not received back
-        self.subscribed[topics.SHIFT_QUALITY] = "diagnostic_msgs/msg/DiagnosticArray"
+        self.recorder.skip(topics.SHIFT_QUALITY, "diagnostic_msgs/msg/DiagnosticArray")
         if self.bag:
             self.bag.add_topic(topics.SHIFT_QUALITY, "diagnostic_msgs/msg/DiagnosticArray")
         for name, type_name in KNOWN_TOPICS.items():
-            self.subscribe(name, type_name)
-        self.create_timer(DISCOVERY_PERIOD_S, self.discover, clock=steady_clock())
+            self.recorder.subscribe(name, type_name)
         self.create_timer(SCORE_PERIOD_S, self.score, clock=steady_clock())
         self.closed = False
         self.health.set(OK, "recording" if self.bag else "scoring (no bag)", bag_dir=self.bag_dir)
 
-    # ------------------------------------------------------------------ recording
-    def subscribe(self, name: str, type_name: str):
-        if name in self.subscribed:
-            return
-        try:
-            cls = message_class(type_name)
-        except (ImportError, AttributeError, ValueError):
-            self.health.problem(WARN, f"cannot record {name}: unknown type {type_name}")
-            self.subscribed[name] = type_name
-            return
-        self.subscribed[name] = type_name
-        if self.bag:
-            self.bag.add_topic(name, type_name)
-        subscription(self, cls, name, lambda data, n=name, tn=type_name: self.on_message(n, tn, data), raw=True)
-
-    def discover(self):
-        for name, types in self.get_topic_names_and_types():
-            if name not in self.subscribed and types:
-                self.subscribe(name, types[0])
-        if self.bag:
-            self.health.set(OK, "recording", messages=self.bag.message_count)
-
-    def on_message(self, name: str, type_name: str, data: bytes):
-        t_ns = leading_stamp_ns(data) if type_name in STAMPED_FIRST else None
-        if t_ns is None:
-            t_ns = self.get_clock().now().nanoseconds
-        if self.bag and not self.closed:
-            self.bag.write(name, bytes(data), t_ns)
+    def on_message(self, name: str, type_name: str, data: bytes, t_ns: int):
         if name == topics.SPEEDS:
             msg = deserialize_message(data, message_class(type_name))
             self.on_speeds(t_ns, msg.velocity if len(msg.velocity) == len(topics.SPEED_NAMES) else None)
@@ -188,8 +143,8 @@ class MetricsNode(Node):
             return
         self.score(final=True)
         self.closed = True
+        self.recorder.close()
         if self.bag:
-            self.bag.close()
             with open(os.path.join(self.bag_dir, "shift_quality.json"), "w") as handle:
                 json.dump(list(self.scored.values()), handle, indent=2, default=float)
 

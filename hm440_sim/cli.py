@@ -116,6 +116,10 @@ def _cmd_bench(args) -> int:
 def _cmd_bag(args) -> int:
     from hm440_metrics.bag import BagError
     from hm440_metrics.bagtools import bag_info, format_info, reindex
+    if args.bag_command == "record":
+        return _bag_record(args)
+    if args.bag_command == "play":
+        return _bag_play(args)
     try:
         if args.bag_command == "info":
             info = bag_info(args.path)
@@ -132,6 +136,51 @@ def _cmd_bag(args) -> int:
         print(f"hm440 bag: {args.path}: unreadable bag ({type(exc).__name__}: {exc})", file=sys.stderr)
         return EXIT_BAD_INPUT
     return 0
+
+
+def _bag_record(args) -> int:
+    from rclpy.parameter import Parameter
+
+    from hm440_metrics.bag import BagError
+    from hm440_metrics.recorder import RecorderNode
+
+    from .ros_main import run_node
+
+    def recorder(context):
+        return RecorderNode(context=context, parameter_overrides=[
+            Parameter("bag_dir", value=args.output), Parameter("topics", value=list(args.topics) or [""])])
+    try:
+        return run_node(recorder, [sys.argv[0]])
+    except BagError as exc:
+        print(f"hm440 bag: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+def _bag_play(args) -> int:
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+
+    from hm440_metrics.bag import BagError
+    from hm440_metrics.recorder import BagPlayer
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        player = BagPlayer(args.path, rate=args.rate, loop=args.loop, topics=args.topics or None,
+                           start_offset=args.start_offset, clock_hz=args.clock, context=context)
+        executor = EventsExecutor(context=context)
+        executor.add_node(player)
+        pump = lambda: executor.spin_once(timeout_sec=0.0)   # noqa: E731
+        player.wait_for_subscribers(args.wait_subscribers, pump)
+        player.play(spin_once=pump)
+        print(f"played {player.published} messages from {args.path}")
+        return 0
+    except BagError as exc:
+        print(f"hm440 bag: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        rclpy.shutdown(context=context)
 
 
 def _cmd_scenarios(args) -> int:
@@ -183,6 +232,20 @@ def build_parser() -> argparse.ArgumentParser:
     q = bag_sub.add_parser("info", help="files, duration, message counts and rates per topic")
     q.add_argument("path")
     q.add_argument("--json", action="store_true")
+    q.set_defaults(func=_cmd_bag)
+    q = bag_sub.add_parser("record", help="record live topics (all by default) into a new bag")
+    q.add_argument("topics", nargs="*", help="topics to record (default: every topic, as they appear)")
+    q.add_argument("-o", "--output", required=True, help="bag folder to create")
+    q.set_defaults(func=_cmd_bag)
+    q = bag_sub.add_parser("play", help="republish a bag with its recorded timing")
+    q.add_argument("path")
+    q.add_argument("--rate", type=float, default=1.0, help="time scale (2 = twice as fast)")
+    q.add_argument("--loop", action="store_true")
+    q.add_argument("--topics", nargs="+", help="only these topics")
+    q.add_argument("--start-offset", type=float, default=0.0, help="skip the first S seconds")
+    q.add_argument("--clock", type=float, default=0.0, help="publish /clock from the bag's time at HZ")
+    q.add_argument("--wait-subscribers", type=float, default=0.0,
+                   help="first wait up to S seconds for every topic to have a subscriber")
     q.set_defaults(func=_cmd_bag)
     q = bag_sub.add_parser("reindex", help="rewrite a bag whose recorder was killed as a complete one")
     q.add_argument("path")

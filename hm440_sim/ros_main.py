@@ -27,7 +27,7 @@ def run_node(node_class, argv=None, until_done: bool = False) -> int:
     try:
         node = node_class(context=context)
     except (ConfigError, ValueError) as exc:
-        print(f"{node_class.__name__}: {exc}", file=sys.stderr)
+        print(f"{getattr(node_class, '__name__', 'node')}: {exc}", file=sys.stderr)
         rclpy.shutdown(context=context)
         return 2
     executor = EventsExecutor(context=context)

@@ -1,6 +1,5 @@
 """hm440 bag info / reindex: on complete, killed and bad bags."""
 import json
-import os
 import subprocess
 import sys
 
@@ -74,3 +73,36 @@ def test_bad_bags_give_one_line_and_exit_2(tmp_path, make):
         out = hm440("bag", command, str(target))
         assert out.returncode == 2, (command, out.stdout, out.stderr)
         assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr
+
+
+@pytest.fixture
+def own_domain(monkeypatch):
+    import os
+    import time
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(200 + (os.getpid() + int(time.time() * 1000)) % 30))
+
+
+def test_record_then_play_round_trip(tmp_path, own_domain):
+    """bag play republishes a bag; bag record records it again; the messages survive."""
+    import signal
+    import time
+    write_bag(tmp_path / "src", n=200)
+    recorder = subprocess.Popen([sys.executable, "-m", "hm440_sim.cli", "bag", "record", "/speeds",
+                                 "-o", str(tmp_path / "copy")], stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(3.0)                              # the recorder is up and subscribed
+        out = hm440("bag", "play", str(tmp_path / "src"), "--rate", "2", "--clock", "100",
+                    "--wait-subscribers", "20")
+        assert out.returncode == 0, out.stderr
+        assert "played 200 messages" in out.stdout
+        time.sleep(1.0)
+        recorder.send_signal(signal.SIGINT)          # finishes the bag cleanly
+        recorder.wait(timeout=20)
+    finally:
+        if recorder.poll() is None:
+            recorder.kill()
+    copied = read_bag(str(tmp_path / "copy"))
+    original = read_bag(str(tmp_path / "src"))
+    assert [m.data for m in copied] == [m.data for m in original]
+    assert [m.t_ns for m in copied] == [m.t_ns for m in original]    # stamps, not arrival times

@@ -1,0 +1,186 @@
+"""Recording live topics into a rosbag2 MCAP bag, and playing a bag back.
+
+``TopicRecorder`` subscribes (serialized, no decoding) to the topics of a graph
+-- all of them, discovered as they appear, or a given list -- and writes every
+message into a :class:`~hm440_metrics.bag.BagWriter` as it arrives. The log
+time is the message's own stamp when its type starts with one (a header, or
+/clock's time), so lockstep bags are identical run after run; otherwise the
+node's clock. The metrics node and ``hm440 bag record`` both use it.
+
+``BagPlayer`` republishes a bag's messages with the recorded timing scaled by a
+rate, optionally looping, from an offset, for a subset of topics, and with
+/clock published from the bag's time so nodes on ``use_sim_time`` follow it.
+"""
+from __future__ import annotations
+
+import importlib
+import struct
+import time
+
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from hm440_sim.ros_common import OK, WARN, Health, declare, publisher, steady_clock, subscription
+
+from .bag import BagWriter, read_bag, scan_bag
+
+DISCOVERY_PERIOD_S = 0.5
+# types whose CDR starts with a builtin_interfaces/Time (directly or as header.stamp)
+STAMPED_FIRST = {"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock", "diagnostic_msgs/msg/DiagnosticArray",
+                 "std_msgs/msg/Header"}
+NS = 1_000_000_000
+
+
+def message_class(type_name: str):
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+def leading_stamp_ns(data: bytes) -> int | None:
+    """Time at the start of a CDR message (after the 4-byte encapsulation header)."""
+    if len(data) < 12:
+        return None
+    sec, nanosec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
+    return sec * NS + nanosec
+
+
+class TopicRecorder:
+    def __init__(self, node: Node, bag: BagWriter | None, topics: list[str] | None = None,
+                 known: dict[str, str] | None = None, listener=None):
+        """Record ``topics`` (None: everything) into ``bag`` (None: only listen).
+
+        ``known`` maps topics to types to subscribe to at once; ``listener(topic,
+        type_name, data, t_ns)`` sees every message (the metrics node scores with it).
+        """
+        self.node, self.bag, self.wanted, self.listener = node, bag, topics, listener
+        self.subscribed: dict[str, str] = {}
+        self.closed = False
+        self.health = getattr(node, "health", None)
+        for name, type_name in (known or {}).items():
+            if self.wants(name):
+                self.subscribe(name, type_name)
+        node.create_timer(DISCOVERY_PERIOD_S, self.discover, clock=steady_clock())
+
+    def wants(self, name: str) -> bool:
+        return self.wanted is None or name in self.wanted
+
+    def skip(self, name: str, type_name: str):
+        """Mark a topic as handled elsewhere (e.g. our own output written directly)."""
+        self.subscribed[name] = type_name
+
+    def subscribe(self, name: str, type_name: str):
+        if name in self.subscribed:
+            return
+        self.subscribed[name] = type_name
+        try:
+            cls = message_class(type_name)
+        except (ImportError, AttributeError, ValueError):
+            if self.health:
+                self.health.problem(WARN, f"cannot record {name}: unknown type {type_name}")
+            return
+        if self.bag:
+            self.bag.add_topic(name, type_name)
+        subscription(self.node, cls, name, lambda data, n=name, tn=type_name: self.on_message(n, tn, data),
+                     raw=True)
+
+    def discover(self):
+        for name, types in self.node.get_topic_names_and_types():
+            if name not in self.subscribed and types and self.wants(name):
+                self.subscribe(name, types[0])
+
+    def on_message(self, name: str, type_name: str, data: bytes):
+        t_ns = leading_stamp_ns(data) if type_name in STAMPED_FIRST else None
+        if t_ns is None:
+            t_ns = self.node.get_clock().now().nanoseconds
+        if self.bag and not self.closed:
+            self.bag.write(name, bytes(data), t_ns)
+        if self.listener:
+            self.listener(name, type_name, data, t_ns)
+
+    def close(self):
+        if not self.closed:
+            self.closed = True
+            if self.bag:
+                self.bag.close()
+
+
+class RecorderNode(Node):
+    """``hm440 bag record``: every topic (or the listed ones) into ``bag_dir``."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__("hm440_recorder", **node_kwargs)
+        bag_dir = declare(self, "bag_dir", "", "bag folder to create")
+        topics = declare(self, "topics", [""], "topics to record (empty: all)")
+        if not bag_dir:
+            raise ValueError("parameter bag_dir: a bag folder is required")
+        self.health = Health(self, "hm440_recorder")
+        wanted = [t for t in topics if t] or None
+        self.recorder = TopicRecorder(self, BagWriter(bag_dir), wanted)
+        self.health.set(OK, "recording", bag_dir=bag_dir)
+
+    def close(self):
+        self.recorder.close()
+
+
+class BagPlayer(Node):
+    """``hm440 bag play``: republish a bag with its timing scaled by ``rate``."""
+
+    def __init__(self, bag_dir: str, rate: float = 1.0, loop: bool = False, topics: list[str] | None = None,
+                 start_offset: float = 0.0, clock_hz: float = 0.0, **node_kwargs):
+        super().__init__("hm440_player", **node_kwargs)
+        try:
+            messages = read_bag(bag_dir)
+        except Exception:          # a bag whose recorder was killed: what its chunks hold
+            messages = sorted(scan_bag(bag_dir).messages, key=lambda m: m.t_ns)
+        if clock_hz > 0:
+            messages = [m for m in messages if m.topic != "/clock"]
+        if topics:
+            messages = [m for m in messages if m.topic in topics]
+        self.messages = messages
+        self.rate, self.loop, self.clock_hz = rate, loop, clock_hz
+        self.t0 = (messages[0].t_ns if messages else 0) + int(start_offset * NS)
+        self.outputs = {}
+        for m in messages:
+            if m.topic not in self.outputs:
+                self.outputs[m.topic] = publisher(self, message_class(m.type_name), m.topic)
+        self.clock_pub = publisher(self, ClockMsg, "/clock") if clock_hz > 0 else None
+        self.published = 0
+        self.done = not messages
+
+    def wait_for_subscribers(self, seconds: float, spin_once=None):
+        """Wait until every topic has a subscriber (recorders discover topics late)."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline and not all(
+                p.get_subscription_count() > 0 for p in self.outputs.values()):
+            if spin_once:
+                spin_once()
+            time.sleep(0.01)
+
+    def play(self, spin_once=None):
+        """Publish everything in time (blocking); ``spin_once`` lets callbacks run."""
+        while not self.done:
+            start = time.monotonic()
+            next_clock = 0.0
+            for m in self.messages:
+                if m.t_ns < self.t0:
+                    continue
+                due = start + (m.t_ns - self.t0) / NS / self.rate
+                while True:
+                    now = time.monotonic()
+                    if self.clock_pub and now >= next_clock:
+                        bag_ns = self.t0 + int((now - start) * self.rate * NS)
+                        self.clock_pub.publish(ClockMsg(clock=_time(min(bag_ns, m.t_ns))))
+                        next_clock = now + 1.0 / self.clock_hz
+                    if now >= due:
+                        break
+                    time.sleep(min(due - now, 1.0 / self.clock_hz if self.clock_pub else 0.01))
+                self.outputs[m.topic].publish(m.data)
+                self.published += 1
+                if spin_once:
+                    spin_once()
+            self.done = not self.loop
+
+
+def _time(ns: int):
+    from builtin_interfaces.msg import Time
+    return Time(sec=ns // NS, nanosec=ns % NS)
