@@ -323,3 +323,78 @@ def test_tcu_and_observer_survive_bad_speeds(short_fast):
         for n in (tcu, observer, probe):
             n.destroy_node()
         rclpy.shutdown(context=context)
+
+
+def test_every_message_of_a_stack_bag_decodes_with_an_independent_reader(short_seed, tmp_path):
+    """mcap + mcap-ros2-support decode every message; metadata.yaml agrees with the file."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from hm440_metrics.bag import bag_file_name, read_metadata
+    _, bag, _ = run_stack(short_seed, tmp_path, "interop")
+    counts = {}
+    with open(os.path.join(bag, bag_file_name(bag)), "rb") as handle:
+        reader = make_reader(handle, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == "ros2"
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            if channel.topic == topics.SPEEDS:
+                assert list(decoded.name) == list(topics.SPEED_NAMES) and len(decoded.velocity) == 7
+    meta = read_metadata(bag)
+    assert meta["message_count"] == sum(counts.values())
+    assert {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]
+            if t["message_count"]} == counts
+
+
+def test_resimulating_a_lockstep_bag_reproduces_it_exactly(tmp_path):
+    """Open-loop replay of the recorded pressure commands: the same speeds, bit for bit."""
+    from hm440_sim.replay import resimulate
+    _, bag, _ = run_stack("shift-12", tmp_path, "resim")
+    replay = resimulate(bag, "shift-12")
+    assert len(replay.t) == 2501
+    assert replay.max_abs_error == 0.0
+
+
+def test_a_killed_recorder_keeps_every_written_chunk(short_seed, tmp_path):
+    """SIGKILL the metrics node (the recorder) mid-run: reindex, then info reads every
+    message up to the last written chunk. (Stopped by SIGINT, as launch stops it, the
+    bag holds every message: test_launch_equals_sim counts them.)"""
+    from hm440_metrics.bag import read_metadata
+    from hm440_metrics.bagtools import bag_info, reindex
+    import threading
+
+    from hm440_sim.stack import StackOptions, launch
+    bag = str(tmp_path / "killed")
+    killed = {}
+
+    def kill_recorder():
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            for pid in os.listdir("/proc"):
+                if not pid.isdigit():
+                    continue
+                try:
+                    cmd = open(f"/proc/{pid}/cmdline", "rb").read().split(b"\0")
+                except OSError:
+                    continue
+                if b"hm440_metrics.node" in cmd and f"bag_dir:={bag}".encode() in cmd:
+                    # wait for some chunks to be written, then kill
+                    meta = os.path.join(bag, "metadata.yaml")
+                    if os.path.exists(meta) and read_metadata(bag)["message_count"] > 2000:
+                        os.kill(int(pid), signal.SIGKILL)
+                        killed["pid"] = int(pid)
+                        return
+            time.sleep(0.05)
+    watcher = threading.Thread(target=kill_recorder)
+    watcher.start()
+    launch(StackOptions(scenario=short_seed, out_dir=str(tmp_path / "out"), bag_dir=bag), timeout_s=ROS_TIMEOUT_S)
+    watcher.join()
+    assert "pid" in killed
+    before = bag_info(bag)
+    assert not before["complete"] and before["message_count"] > 2000
+    done = reindex(bag)
+    after = bag_info(bag)
+    assert after["complete"] and after["message_count"] == before["message_count"] == done["messages"]
+    print(f"killed recorder: {after['message_count']} messages kept, {before['truncated_bytes']} bytes of "
+          f"the chunk in progress lost")
