@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -53,11 +54,14 @@ N_TRUTH = len(COLUMNS) - 1
 
 
 class MetricsNode(Node):
+    drain_on_stop = True        # take what is still queued before closing the bag
+
     def __init__(self, **node_kwargs):
         super().__init__("hm440_metrics", **with_sim_time(node_kwargs))
         self.bag_dir = declare(self, "bag_dir", "", "folder for the MCAP bag ('' = do not record)")
+        compression = declare(self, "compression", "none", "chunk compression", choices=("none", "zstd", "lz4"))
         self.health = Health(self, "hm440_metrics")
-        self.bag = BagWriter(self.bag_dir) if self.bag_dir else None
+        self.bag = BagWriter(self.bag_dir, compression=compression) if self.bag_dir else None
         self.published = 0
         self.samples = {"t": [], "ratio": [], "accel": [], "torque": [], "t_gear": [], "gear": []}
         self.scored: dict[float, dict] = {}
@@ -71,6 +75,7 @@ class MetricsNode(Node):
             self.recorder.subscribe(name, type_name)
         self.create_timer(SCORE_PERIOD_S, self.score, clock=steady_clock())
         self.closed = False
+        self.cpu_start, self.wall_start = time.process_time(), time.perf_counter()
         self.health.set(OK, "recording" if self.bag else "scoring (no bag)", bag_dir=self.bag_dir)
 
     def on_message(self, name: str, type_name: str, data: bytes, t_ns: int):
@@ -147,6 +152,13 @@ class MetricsNode(Node):
         if self.bag:
             with open(os.path.join(self.bag_dir, "shift_quality.json"), "w") as handle:
                 json.dump(list(self.scored.values()), handle, indent=2, default=float)
+            wall = time.perf_counter() - self.wall_start
+            cpu = time.process_time() - self.cpu_start
+            stats = {"messages": self.bag.message_count, "wall_s": wall, "cpu_s": cpu,
+                     "messages_per_s": self.bag.message_count / wall if wall > 0 else 0.0,
+                     "cpu_fraction": cpu / wall if wall > 0 else 0.0}
+            with open(os.path.join(self.bag_dir, "recorder_stats.json"), "w") as handle:
+                json.dump(stats, handle, indent=2)
 
 
 def main(argv=None):

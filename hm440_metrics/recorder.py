@@ -107,6 +107,8 @@ class TopicRecorder:
 class RecorderNode(Node):
     """``hm440 bag record``: every topic (or the listed ones) into ``bag_dir``."""
 
+    drain_on_stop = True
+
     def __init__(self, **node_kwargs):
         super().__init__("hm440_recorder", **node_kwargs)
         bag_dir = declare(self, "bag_dir", "", "bag folder to create")

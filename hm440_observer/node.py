@@ -33,6 +33,9 @@ class ObserverNode(Node):
         variants = load_scenario(scenario).variants if scenario else None
         params = load_params(params_file or None)
         self.estimator = ESTIMATORS[estimator](params, variants) if variants else ESTIMATORS[estimator](params)
+        self.recorders = declare(self, "wait_for_recorders", 0,
+                                 "publish once this many recorders hear the estimates", 0, 100)
+        self.waiting: list = []
         self.health = Health(self, "hm440_observer")
         self.commands = np.zeros(len(ELEMENTS))
         self.rejected = 0
@@ -50,6 +53,15 @@ class ObserverNode(Node):
         self.commands = values
 
     def on_speeds(self, msg: JointState):
+        # a recorder that is not matched yet would miss the first estimates: hold them
+        if self.pub.get_subscription_count() < self.recorders:
+            self.waiting.append(msg)
+            return
+        while self.waiting:
+            self.estimate(self.waiting.pop(0))
+        self.estimate(msg)
+
+    def estimate(self, msg: JointState):
         values, reason = validate_vector(msg, "velocity", topics.SPEED_NAMES, -SPEED_LIMIT, SPEED_LIMIT)
         if values is None:
             self.rejected += 1

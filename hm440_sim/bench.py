@@ -90,18 +90,39 @@ def _short_scenario(name: str, seconds: float, folder: str) -> str:
     return path
 
 
+PLANT_STREAMS = ("/clock", "/hm440/speeds", "/hm440/driver", "/hm440/truth")
+STREAMS = PLANT_STREAMS + ("/hm440/pressure_command", "/hm440/gear", "/hm440/torque_estimate")
+
+
+def recorder_report(bag: str, published_each: int, streams=STREAMS) -> dict:
+    """Messages the recorder wrote against what was published (each of ``streams``
+    publishes once per state), its rate and CPU share."""
+    from hm440_metrics.bag import read_metadata
+    counts = {t["topic_metadata"]["name"]: t["message_count"]
+              for t in read_metadata(bag)["topics_with_message_count"]}
+    with open(os.path.join(bag, "recorder_stats.json")) as handle:
+        stats = json.load(handle)
+    missing = {s: published_each - counts.get(s, 0) for s in streams if counts.get(s, 0) != published_each}
+    return {"messages": stats["messages"], "dropped": sum(missing.values()), "missing_by_topic": missing,
+            "messages_per_s": stats["messages_per_s"], "cpu_fraction": stats["cpu_fraction"]}
+
+
 def bench_ros(scenario_name: str, seconds: float = ROS_SECONDS) -> dict:
     """The stack as separate processes (hm440 launch): lockstep rate, realtime timing."""
     from .stack import StackOptions, launch
 
     def run(folder: str, tag: str, **kw) -> dict:
-        out = os.path.join(folder, tag)
-        code = launch(StackOptions(scenario=scenario, out_dir=out, bag_dir=os.path.join(folder, tag + "_bag"),
-                                   **kw))
+        out, bag = os.path.join(folder, tag), os.path.join(folder, tag + "_bag")
+        code = launch(StackOptions(scenario=scenario, out_dir=out, bag_dir=bag, **kw))
         if code != 0:
             raise RuntimeError(f"bench run {tag} failed (plant exit code {code})")
         with open(os.path.join(out, "summary.json")) as handle:
-            return json.load(handle)["timing"]
+            timing = json.load(handle)["timing"]
+        # lockstep: every stream once per state; realtime: the TCU and observer answer
+        # the newest state only, so count the plant's own streams
+        streams = STREAMS if kw.get("mode") == "lockstep" else PLANT_STREAMS
+        timing["recorder"] = recorder_report(bag, timing["steps"] + 1, streams)
+        return timing
     with tempfile.TemporaryDirectory() as tmp:
         scenario = _short_scenario(scenario_name, seconds, tmp)
         lockstep = run(tmp, "lockstep", mode="lockstep")
@@ -110,10 +131,12 @@ def bench_ros(scenario_name: str, seconds: float = ROS_SECONDS) -> dict:
             t = run(tmp, f"realtime_{rate:.0f}", mode="realtime", rate_hz=rate, realtime_factor=1.0)
             realtime.append({"rate_hz": rate, "achieved_rate_hz": t["achieved_rate_hz"],
                              "jitter_p50_ms": t["jitter_p50_ms"], "jitter_p99_ms": t["jitter_p99_ms"],
-                             "latency_p50_ms": t["latency_p50_ms"], "latency_p99_ms": t["latency_p99_ms"]})
+                             "latency_p50_ms": t["latency_p50_ms"], "latency_p99_ms": t["latency_p99_ms"],
+                             "recorder": t["recorder"]})
     return {"scenario": scenario_name, "simulated_s": seconds,
             "lockstep_steps_per_s": lockstep["achieved_rate_hz"], "lockstep_rate_hz": 1000.0,
-            "lockstep_latency_p50_ms": lockstep["latency_p50_ms"], "realtime": realtime}
+            "lockstep_latency_p50_ms": lockstep["latency_p50_ms"], "lockstep_recorder": lockstep["recorder"],
+            "realtime": realtime}
 
 
 def format_ros_report(r: dict) -> str:
@@ -125,6 +148,11 @@ def format_ros_report(r: dict) -> str:
         lines.append(f"                         {x['rate_hz']:7.0f} {x['achieved_rate_hz']:10.1f}"
                      f"   {x['jitter_p50_ms']:7.3f} / {x['jitter_p99_ms']:6.3f}"
                      f"     {x['latency_p50_ms']:7.3f} / {x['latency_p99_ms']:6.3f}")
+    lines.append("  recorder (metrics node):  run            msgs/s   dropped   CPU")
+    for tag, rec in [("lockstep 1 kHz", r["lockstep_recorder"])] + \
+            [(f"realtime {x['rate_hz']:.0f} Hz", x["recorder"]) for x in r["realtime"]]:
+        lines.append(f"                            {tag:<15}{rec['messages_per_s']:7.0f}   {rec['dropped']:7d}"
+                     f"   {100 * rec['cpu_fraction']:3.0f} %")
     return "\n".join(lines)
 
 

@@ -73,7 +73,8 @@ def _run_stack(args, in_process: bool) -> int:
         load_params(args.physics)
     options = StackOptions(scenario=args.scenario, mode=args.mode, out_dir=out_dir, bag_dir=bag_dir,
                            params_file=args.ros_params or "", physics_params=args.physics or "",
-                           controller=args.controller or "", rate_hz=args.rate, realtime_factor=args.rtf)
+                           controller=args.controller or "", rate_hz=args.rate, realtime_factor=args.rtf,
+                           compression=args.compression)
     if in_process:
         run_in_process(options)
     else:
@@ -211,6 +212,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--physics", help="physics/TCU parameter YAML (default: the packaged hm440.yaml)")
         p.add_argument("--rate", type=float, default=1000.0, help="control rate, Hz")
         p.add_argument("--rtf", type=float, default=1.0, help="realtime mode: real-time factor (0 = flat out)")
+        p.add_argument("--compression", choices=("none", "zstd", "lz4"), default="none",
+                       help="bag chunk compression")
         p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
         if name == "sim":
             p.add_argument("--plant-only", action="store_true",

@@ -115,9 +115,12 @@ class PlantNode(Node):
         writer-side match counts, the TCU's topics by the graph."""
         p = self.parameters
         recorders = p["wait_for_recorders"]
-        own = (self.pub_speeds.get_subscription_count() >= p["wait_for_subscribers"]
-               and all(pub.get_subscription_count() >= recorders
-                       for pub in (self.pub_clock, self.pub_driver, self.pub_truth)))
+        consumers = p["wait_for_subscribers"]       # TCU, observer, ... each on sim time
+        tcu = 1 if consumers else 0
+        own = (self.pub_speeds.get_subscription_count() >= consumers
+               and self.pub_clock.get_subscription_count() >= consumers + recorders
+               and self.pub_driver.get_subscription_count() >= tcu + recorders
+               and self.pub_truth.get_subscription_count() >= recorders)
         return (own and self.count_subscribers(topics.SPEEDS) >= p["wait_for_subscribers"]
                 and self.count_subscribers(topics.PRESSURE_COMMAND) >= 1 + recorders
                 and self.count_subscribers(topics.GEAR) >= recorders

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import signal
 import sys
+import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -11,6 +12,7 @@ from rclpy.experimental import EventsExecutor
 from .config import ConfigError
 
 SPIN_TIMEOUT_S = 0.1
+DRAIN_S = 1.0          # a recorder keeps taking queued messages this long after a stop
 
 
 def run_node(node_class, argv=None, until_done: bool = False) -> int:
@@ -35,6 +37,10 @@ def run_node(node_class, argv=None, until_done: bool = False) -> int:
     try:
         while context.ok() and not stop["flag"] and not (until_done and getattr(node, "done", False)):
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        if getattr(node, "drain_on_stop", False) and context.ok():
+            deadline = time.monotonic() + DRAIN_S
+            while time.monotonic() < deadline and context.ok():
+                executor.spin_once(timeout_sec=0.01)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -32,6 +32,7 @@ class StackOptions:
     rate_hz: float = 1000.0
     realtime_factor: float = 1.0
     command_timeout_s: float = 1.0
+    compression: str = "none"      # bag chunk compression: none | zstd | lz4
 
 
 def node_parameters(options: StackOptions) -> dict:
@@ -42,9 +43,11 @@ def node_parameters(options: StackOptions) -> dict:
                   "realtime_factor": options.realtime_factor, "command_timeout_s": options.command_timeout_s,
                   "wait_for_subscribers": 3, "wait_for_recorders": 1 if options.bag_dir else 0,
                   "trace_out": options.out_dir},
-        "tcu": {**common, "controller": options.controller, "rate_hz": options.rate_hz, "mode": options.mode},
-        "observer": dict(common),
-        "metrics": {"bag_dir": options.bag_dir},
+        "tcu": {**common, "controller": options.controller, "rate_hz": options.rate_hz, "mode": options.mode,
+                "wait_for_recorders": 1 if options.bag_dir else 0,
+                "wait_for_command_subscribers": 2 + (1 if options.bag_dir else 0)},
+        "observer": {**common, "wait_for_recorders": 1 if options.bag_dir else 0},
+        "metrics": {"bag_dir": options.bag_dir, "compression": options.compression},
     }
 
 

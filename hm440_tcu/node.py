@@ -24,7 +24,7 @@ from hm440_sim import topics
 from hm440_sim.config import load_params
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.ros_common import (LATEST_ONLY_QOS, OK, STREAM_QOS, WARN, Health, declare, joint_state, publisher,
-                                  stamp_ns, subscription, validate_vector, with_sim_time)
+                                  stamp_ns, steady_clock, subscription, validate_vector, with_sim_time)
 from hm440_sim.scenario import TCU_CONTROLLERS, TcuSettings, load_scenario
 
 from .sequencer import PHASE_CODES
@@ -60,6 +60,10 @@ class TcuNode(Node):
         rate_hz = declare(self, "rate_hz", 1000.0, "control rate, Hz (the plant's publish rate)", 1.0, 5000.0)
         self.realtime = declare(self, "mode", "lockstep", "lockstep: answer with the same-stamp driver input",
                                 choices=("lockstep", "realtime")) == "realtime"
+        self.recorders = declare(self, "wait_for_recorders", 0,
+                                 "answer once this many recorders hear the gear topic", 0, 100)
+        self.command_listeners = declare(self, "wait_for_command_subscribers", 1,
+                                         "...and this many nodes the commands (plant, observer, recorders)", 0, 100)
         self.scenario = load_scenario(scenario_name)
         settings = self.scenario.tcu or TcuSettings()
         if controller:
@@ -87,6 +91,7 @@ class TcuNode(Node):
         qos = LATEST_ONLY_QOS if self.realtime else STREAM_QOS
         subscription(self, JointState, topics.SPEEDS, self.on_speeds, qos)
         subscription(self, JointState, topics.DRIVER, self.on_driver, qos)
+        self.create_timer(0.05, self.answer_pending, clock=steady_clock())
         self.health.set(OK, "running", controller=settings.controller, schedule=settings.schedule)
 
     def on_driver(self, msg: JointState):
@@ -104,6 +109,10 @@ class TcuNode(Node):
         self.answer_pending()
 
     def answer_pending(self):
+        # a recorder that is not matched yet would miss the first answers
+        if self.pub_command.get_subscription_count() < self.command_listeners or \
+                self.pub_gear.get_subscription_count() < self.recorders:
+            return
         while self.pending:
             msg = self.pending[0]
             stamp = stamp_ns(msg.header.stamp)
