@@ -83,8 +83,10 @@ def own_domain(monkeypatch):
     monkeypatch.setenv("ROS_DOMAIN_ID", str(200 + (os.getpid() + int(time.time() * 1000)) % 30))
 
 
-def test_record_then_play_round_trip(tmp_path, own_domain):
-    """bag play republishes a bag; bag record records it again; the messages survive."""
+@pytest.mark.parametrize("stop", ["SIGINT", "SIGTERM"])
+def test_record_then_play_round_trip(tmp_path, own_domain, stop):
+    """bag play republishes a bag; bag record records it again and, stopped by SIGINT
+    or SIGTERM, loses nothing."""
     import signal
     import time
     write_bag(tmp_path / "src", n=200)
@@ -97,7 +99,7 @@ def test_record_then_play_round_trip(tmp_path, own_domain):
         assert out.returncode == 0, out.stderr
         assert "played 200 messages" in out.stdout
         time.sleep(1.0)
-        recorder.send_signal(signal.SIGINT)          # finishes the bag cleanly
+        recorder.send_signal(getattr(signal, stop))  # finishes the bag cleanly
         recorder.wait(timeout=20)
     finally:
         if recorder.poll() is None:
