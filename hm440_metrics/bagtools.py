@@ -38,10 +38,14 @@ def bag_info(path: str) -> dict:
     start, end = (min(times), max(times)) if times else (0, 0)
     duration = (end - start) / NS
     topics = {}
+    spans: dict[str, list[int]] = {}
+    for m in scan.messages:
+        span = spans.setdefault(m.topic, [m.t_ns, m.t_ns])
+        span[0], span[1] = min(span[0], m.t_ns), max(span[1], m.t_ns)
     for name, count in sorted(scan.counts.items()):
-        type_name = scan.topics[name][0]
-        topics[name] = {"type": type_name, "count": count,
-                        "rate_hz": (count - 1) / duration if count > 1 and duration > 0 else 0.0}
+        first, last = spans.get(name, (0, 0))
+        topics[name] = {"type": scan.topics[name][0], "count": count,
+                        "rate_hz": (count - 1) / ((last - first) / NS) if count > 1 and last > first else 0.0}
     files = sorted(str(p) for p in folder.glob("*.mcap"))
     return {
         "path": str(folder), "files": files, "size_bytes": sum(os.path.getsize(f) for f in files),

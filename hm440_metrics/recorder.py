@@ -26,8 +26,9 @@ from .bag import BagWriter, read_bag, scan_bag
 
 DISCOVERY_PERIOD_S = 0.5
 # types whose CDR starts with a builtin_interfaces/Time (directly or as header.stamp)
-STAMPED_FIRST = {"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock", "diagnostic_msgs/msg/DiagnosticArray",
-                 "std_msgs/msg/Header"}
+# that carries simulated time here; anything else (diagnostics are stamped by
+# whoever publishes them, often on the wall clock) is logged on the recorder's clock
+STAMPED_FIRST = {"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock"}
 NS = 1_000_000_000
 
 

@@ -125,6 +125,11 @@ def _cmd_bag(args) -> int:
         if args.bag_command == "info":
             info = bag_info(args.path)
             print(json.dumps(info, indent=2) if args.json else format_info(info))
+        elif args.bag_command == "resim":
+            from .replay import resimulate
+            replay = resimulate(args.path, args.scenario, rate_hz=args.rate)
+            print(f"re-simulated {len(replay.t)} states of {args.path} from its pressure commands: "
+                  f"largest speed difference {replay.max_abs_error:.3g} rad/s")
         else:
             done = reindex(args.path)
             print(f"reindexed {done['path']}: {done['messages']} messages kept"
@@ -249,6 +254,11 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--clock", type=float, default=0.0, help="publish /clock from the bag's time at HZ")
     q.add_argument("--wait-subscribers", type=float, default=0.0,
                    help="first wait up to S seconds for every topic to have a subscriber")
+    q.set_defaults(func=_cmd_bag)
+    q = bag_sub.add_parser("resim", help="drive the plant from a bag's recorded commands, compare the speeds")
+    q.add_argument("path")
+    q.add_argument("--scenario", required=True, help="the scenario the bag was recorded on")
+    q.add_argument("--rate", type=float, default=1000.0, help="the run's control rate, Hz")
     q.set_defaults(func=_cmd_bag)
     q = bag_sub.add_parser("reindex", help="rewrite a bag whose recorder was killed as a complete one")
     q.add_argument("path")

@@ -67,7 +67,8 @@ class PlantNode(Node):
                                           "...and this many recorders to the commands, gear and estimates", 0, 100),
             "trace_out": declare(self, "trace_out", "", "folder for trace.csv and summary.json ('' = none)"),
         }
-        self.health = Health(self, "hm440_plant")
+        self.health = Health(self, "hm440_plant", stamp=lambda: stamp_from_seconds(self.state.t if self.state else 0.0))
+        self.state = None
         self.scenario = load_scenario(p["scenario"])
         self.plant = Powertrain(load_params(p["params_file"] or None), self.scenario.variants)
         steps = 1.0 / (p["rate_hz"] * self.plant.time_step)

@@ -95,8 +95,10 @@ class Health:
     """A node's /diagnostics status: level, message and key values, published ~1 Hz
     and at once when something goes wrong."""
 
-    def __init__(self, node: Node, name: str, hardware_id: str = "hm440"):
+    def __init__(self, node: Node, name: str, hardware_id: str = "hm440", stamp=None):
+        """``stamp()`` gives the header time (default: the node's clock)."""
         self.node, self.name, self.hardware_id = node, name, hardware_id
+        self.stamp = stamp or (lambda: node.get_clock().now().to_msg())
         self.level, self.message = OK, "starting"
         self.values: dict[str, str] = {}
         self.publisher = publisher(node, DiagnosticArray, "/diagnostics", 10)
@@ -119,7 +121,7 @@ class Health:
                                   hardware_id=self.hardware_id,
                                   values=[KeyValue(key=k, value=v) for k, v in sorted(self.values.items())])
         msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.header.stamp = self.stamp()
         self.publisher.publish(msg)
 
 
