@@ -541,7 +541,7 @@ SHIFT_QUALITY_KEYS: tuple[str, ...] = (
     "duration_s", "torque_phase_s", "inertia_phase_s", "window_start", "window_end",
     "peak_jerk", "output_torque_overshoot_pct", "output_torque_oscillations",
     "accel_overshoot_pct", "accel_oscillations", "jerk_oscillations",
-    "accel_peak_to_peak", "map", "vdv",
+    "accel_peak_to_peak", "map", "vdv", "vdv_weighted",
 )
 
 
@@ -618,5 +618,17 @@ def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETT
         "accel_peak_to_peak": float(np.max(aw) - np.min(aw)) if aw.size else nan,
         "map": map_metric(t, a, window=map_window, t_start=w0, t_end=w1),
         "vdv": vdv(t, a, w0, w1),
+        # ISO 2631-1 W_d-weighted fore-aft acceleration, filtered over the whole record
+        # (the filter's memory reaches back before the window), then integrated on it
+        "vdv_weighted": vdv(t, _weighted(t, a), w0, w1),
     }
     return out
+
+
+def _weighted(t, a):
+    from .weighting import weight_wd
+    try:
+        return weight_wd(t, a)
+    except ValueError:               # not uniformly sampled: resample, filter, sample back
+        grid = np.linspace(t[0], t[-1], len(t))
+        return np.interp(t, grid, weight_wd(grid, np.interp(grid, t, a)))

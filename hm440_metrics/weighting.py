@@ -1,0 +1,87 @@
+"""ISO 2631-1 frequency weighting W_d (fore-aft / horizontal whole-body vibration).
+
+The standard defines W_d as the product of analog filters (ISO 2631-1:1997, Annex A):
+
+* band limiting, high pass: H_h(s) = s^2 / (s^2 + w1 s / Q1 + w1^2), f1 = 0.4 Hz
+* band limiting, low pass:  H_l(s) = w2^2 / (s^2 + w2 s / Q1 + w2^2), f2 = 100 Hz, Q1 = 1/sqrt(2)
+* acceleration-velocity transition:
+  H_t(s) = (1 + s/w3) / (1 + s/(Q4 w4) + s^2/w4^2), f3 = f4 = 2 Hz, Q4 = 0.63
+  (W_d has no upward step, H_s = 1).
+
+Each second-order section is discretised at the trace's sample rate with the
+bilinear transform pre-warped at its own corner frequency, so every corner sits
+exactly where the standard puts it; away from the corners the response follows
+the analog one closely up to a good fraction of the Nyquist frequency (tests
+compare both at several frequencies).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+F1_HZ, F2_HZ, Q1 = 0.4, 100.0, 1.0 / math.sqrt(2.0)
+F3_HZ, F4_HZ, Q4 = 2.0, 2.0, 0.63
+
+
+def analog_sections():
+    """(numerator, denominator, corner rad/s) of each analog section, s-polynomials
+    highest power first."""
+    w1, w2, w3, w4 = (2 * math.pi * f for f in (F1_HZ, F2_HZ, F3_HZ, F4_HZ))
+    return [
+        ((1.0, 0.0, 0.0), (1.0, w1 / Q1, w1 * w1), w1),
+        ((0.0, 0.0, w2 * w2), (1.0, w2 / Q1, w2 * w2), w2),
+        ((0.0, 1.0 / w3, 1.0), (1.0 / (w4 * w4), 1.0 / (Q4 * w4), 1.0), w4),
+    ]
+
+
+def analog_response(f_hz) -> np.ndarray:
+    """|W_d| of the standard's analog filter at frequencies f_hz."""
+    s = 2j * math.pi * np.asarray(f_hz, dtype=float)
+    h = np.ones_like(s)
+    for num, den, _ in analog_sections():
+        h = h * np.polyval(num, s) / np.polyval(den, s)
+    return np.abs(h)
+
+
+def digital_sections(fs_hz: float):
+    """Biquads (b0, b1, b2, a1, a2) of W_d at sample rate fs_hz (a0 normalised to 1)."""
+    sections = []
+    for (b2, b1, b0), (a2, a1, a0), corner in analog_sections():
+        if corner >= math.pi * fs_hz:
+            raise ValueError(f"sample rate {fs_hz} Hz is too low for W_d's {corner / 2 / math.pi:.1f} Hz corner")
+        k = corner / math.tan(corner / (2.0 * fs_hz))          # pre-warped bilinear constant
+        B = (b2 * k * k + b1 * k + b0, 2.0 * (b0 - b2 * k * k), b2 * k * k - b1 * k + b0)
+        A = (a2 * k * k + a1 * k + a0, 2.0 * (a0 - a2 * k * k), a2 * k * k - a1 * k + a0)
+        sections.append((B[0] / A[0], B[1] / A[0], B[2] / A[0], A[1] / A[0], A[2] / A[0]))
+    return sections
+
+
+def digital_response(f_hz, fs_hz: float) -> np.ndarray:
+    z = np.exp(2j * math.pi * np.asarray(f_hz, dtype=float) / fs_hz)
+    h = np.ones_like(z)
+    for b0, b1, b2, a1, a2 in digital_sections(fs_hz):
+        h = h * (b0 + b1 / z + b2 / z ** 2) / (1.0 + a1 / z + a2 / z ** 2)
+    return np.abs(h)
+
+
+def weight_wd(t, accel) -> np.ndarray:
+    """W_d-weighted acceleration; t must be uniformly sampled."""
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(accel, dtype=float)
+    if len(t) < 3:
+        return x.copy()
+    dt = np.diff(t)
+    if np.max(np.abs(dt - dt.mean())) > 1e-6 * dt.mean():
+        raise ValueError("W_d weighting needs uniformly sampled acceleration")
+    y = x.copy()
+    for b0, b1, b2, a1, a2 in digital_sections(1.0 / dt.mean()):
+        out = np.empty_like(y)
+        z1 = z2 = 0.0                                      # transposed direct form II
+        for i, v in enumerate(y):
+            o = b0 * v + z1
+            z1 = b1 * v - a1 * o + z2
+            z2 = b2 * v - a2 * o
+            out[i] = o
+        y = out
+    return y
