@@ -189,6 +189,17 @@ def _bag_play(args) -> int:
         rclpy.shutdown(context=context)
 
 
+def _cmd_report(args) -> int:
+    from hm440_metrics.bag import BagError
+    from hm440_metrics.report import report
+    try:
+        print(report(args.paths, as_json=args.json, figure_dir=args.figures))
+    except BagError as exc:
+        print(f"hm440 report: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return 0
+
+
 def _cmd_scenarios(args) -> int:
     from .scenario import load_scenario, scenario_names
     for name in scenario_names():
@@ -263,6 +274,11 @@ def build_parser() -> argparse.ArgumentParser:
     q = bag_sub.add_parser("reindex", help="rewrite a bag whose recorder was killed as a complete one")
     q.add_argument("path")
     q.set_defaults(func=_cmd_bag)
+    p = sub.add_parser("report", help="shift-quality tables (open vs closed loop) and figures of recorded runs")
+    p.add_argument("paths", nargs="+", help="bag folders or sim output folders; two = open then closed loop")
+    p.add_argument("--json", action="store_true", help="every number under stable keys")
+    p.add_argument("--figures", help="write the figures of each shift under this folder")
+    p.set_defaults(func=_cmd_report)
     p = sub.add_parser("scenarios", help="list the named scenarios")
     p.set_defaults(func=_cmd_scenarios)
     return parser

@@ -1,0 +1,186 @@
+"""``hm440 report``: shift quality of recorded runs, one table per shift, and the figures.
+
+A run is a bag folder (the stack's recording: speeds, truth and the TCU's gear
+topic) or a ``sim`` output folder (trace.csv + summary.json, whose scenario
+names the commanded shifts). Shifts are detected from the commanded gear and
+the measured speed ratio (quality.detect_shifts); each is scored on the plant's
+truth (quality.shift_quality), plus the overshoot and oscillation count of the
+oncoming element's torque as Tables 6.2-6.4 report them. Given two runs (open
+loop, then closed loop) the tables set them side by side with the percent
+reduction, in the form of Tables 6.2-6.4.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import numpy as np
+
+from hm440_sim import topics
+from hm440_sim.analysis import shift_elements
+from hm440_sim.powertrain import COLUMNS
+from hm440_sim.scenario import Shift as ScenarioShift
+
+from .bag import BagError
+from .quality import GEAR_RATIOS, detect_shifts, jerk, oscillation_count, overshoot_pct, shift_quality
+
+ROWS = [  # (label, key, format) of a Table 6.2-style comparison
+    ("Shift duration (s)", "duration_s", "{:.3f}"),
+    ("Oncoming torque overshoot (%)", "oncoming_torque_overshoot_pct", "{:.1f}"),
+    ("  oscillations (cycles/shift)", "oncoming_torque_oscillations", "{:.0f}"),
+    ("Output torque overshoot (%)", "output_torque_overshoot_pct", "{:.1f}"),
+    ("  oscillations (cycles/shift)", "output_torque_oscillations", "{:.0f}"),
+    ("Acceleration overshoot (%)", "accel_overshoot_pct", "{:.1f}"),
+    ("  oscillations (cycles/shift)", "accel_oscillations", "{:.0f}"),
+    ("Jerk oscillations (cycles/shift)", "jerk_oscillations", "{:.0f}"),
+    ("Peak jerk (m/s^3)", "peak_jerk", "{:.2f}"),
+    ("Acceleration peak-to-peak (m/s^2)", "accel_peak_to_peak", "{:.3f}"),
+    ("Max. Average Power (MAP)", "map", "{:.4f}"),
+    ("VDV", "vdv", "{:.4f}"),
+    ("VDV, W_d weighted", "vdv_weighted", "{:.4f}"),
+]
+
+
+@dataclass
+class Run:
+    path: str
+    columns: list
+    data: np.ndarray          # trace columns (COLUMNS + jerk), one row per sample
+    gear_cmd: np.ndarray      # commanded/target gear per sample ("" = none)
+    name: str
+
+    def column(self, name: str) -> np.ndarray:
+        return self.data[:, self.columns.index(name)]
+
+
+def _from_bag(path: str) -> Run:
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    from .bag import read_bag
+    truth, gear = {}, {}
+    for m in read_bag(path, topics=[topics.TRUTH, topics.GEAR]):
+        msg = deserialize_message(m.data, JointState)
+        (truth if m.topic == topics.TRUTH else gear)[m.t_ns] = msg
+    if not truth:
+        raise BagError(f"{path}: no {topics.TRUTH} messages to score")
+    stamps = sorted(truth)
+    rows = np.array([[t * 1e-9] + list(truth[t].position) for t in stamps])
+    if rows.shape[1] != len(COLUMNS):
+        raise BagError(f"{path}: {topics.TRUTH} has {rows.shape[1] - 1} values, expected {len(COLUMNS) - 1}")
+    codes = {v: k for k, v in topics.GEAR_CODES.items()}
+    gear_stamps = sorted(gear)
+    cmd = np.array([""] * len(stamps), dtype=object)
+    if gear_stamps:
+        idx = np.searchsorted(np.array(gear_stamps), np.array(stamps), side="right") - 1
+        for i, j in enumerate(idx):
+            if j >= 0:
+                cmd[i] = codes.get(int(gear[gear_stamps[j]].position[1]), "")
+    return _run(path, rows, cmd)
+
+
+def _from_trace(path: str) -> Run:
+    from hm440_sim.scenario import load_scenario
+    with open(os.path.join(path, "trace.csv")) as handle:
+        columns = handle.readline().strip().split(",")
+    data = np.loadtxt(os.path.join(path, "trace.csv"), delimiter=",", skiprows=1, ndmin=2)
+    with open(os.path.join(path, "summary.json")) as handle:
+        scenario = load_scenario(json.load(handle)["scenario"])
+    rows = data[:, [columns.index(c) for c in COLUMNS]]
+    t = rows[:, 0]
+    cmd = np.array([scenario.shifts[0].from_gear if scenario.shifts else scenario.initial.gear] * len(t),
+                   dtype=object)
+    for s in scenario.shifts:
+        cmd[t >= s.t] = s.to_gear
+    return _run(path, rows, cmd)
+
+
+def _run(path: str, rows: np.ndarray, cmd: np.ndarray) -> Run:
+    accel = rows[:, COLUMNS.index("vehicle_accel")]
+    data = np.column_stack([rows[:, :10], jerk(rows[:, 0], accel), rows[:, 10:]])
+    return Run(path, COLUMNS[:10] + ["jerk"] + COLUMNS[10:], data, cmd, os.path.basename(os.path.normpath(path)))
+
+
+def load_run(path: str) -> Run:
+    if os.path.isfile(os.path.join(path, "metadata.yaml")):
+        return _from_bag(path)
+    if os.path.isfile(os.path.join(path, "trace.csv")) and os.path.isfile(os.path.join(path, "summary.json")):
+        return _from_trace(path)
+    raise BagError(f"{path}: neither a bag (metadata.yaml) nor a sim output folder (trace.csv, summary.json)")
+
+
+def score(run: Run) -> list[dict]:
+    t = run.column("t")
+    out = run.column("omega_carrier2_ring1")
+    ratio = np.where(np.abs(out) > 1.0, run.column("omega_turbine") / np.where(out == 0, 1.0, out), np.nan)
+    results = []
+    for shift in detect_shifts(t, run.gear_cmd, ratio, GEAR_RATIOS):
+        q = shift_quality(t, run.column("vehicle_accel"), run.column("torque_output_shaft"), shift)
+        oncoming, _ = shift_elements(shift.from_gear, shift.to_gear)
+        torque = np.abs(run.column(f"torque_{oncoming}"))
+        start = shift.t_inertia_start if math.isfinite(shift.t_inertia_start) else shift.t_command
+        end = q["window_end"]
+        q["oncoming"] = oncoming
+        q["oncoming_torque_overshoot_pct"] = overshoot_pct(t, torque, start, end) if shift.complete else math.nan
+        q["oncoming_torque_oscillations"] = oscillation_count(t, torque, shift.t_command, end) \
+            if shift.complete else math.nan
+        results.append(q)
+    return results
+
+
+def reduction_pct(open_value: float, closed_value: float) -> float:
+    if not (math.isfinite(open_value) and math.isfinite(closed_value)) or open_value == 0:
+        return math.nan
+    return 100.0 * (open_value - closed_value) / abs(open_value)
+
+
+def _fmt(fmt: str, value) -> str:
+    return "n/a" if value is None or (isinstance(value, float) and not math.isfinite(value)) else fmt.format(value)
+
+
+def tables(runs: list[tuple[Run, list[dict]]]) -> str:
+    out = []
+    if len(runs) == 2:
+        (run_a, open_q), (run_b, closed_q) = runs
+        for qa in open_q:
+            qb = next((q for q in closed_q if (q["from_gear"], q["to_gear"]) == (qa["from_gear"], qa["to_gear"])),
+                      None)
+            title = f"{qa['from_gear']}-{qa['to_gear']} shift: {run_a.name} (open) vs " \
+                    f"{run_b.name if qb else '-'} (closed)"
+            out += [title, f"{'':36}{'open':>12}{'closed':>12}{'reduction %':>14}"]
+            for label, key, fmt in ROWS:
+                b = qb[key] if qb else math.nan
+                out.append(f"{label:36}{_fmt(fmt, qa[key]):>12}{_fmt(fmt, b):>12}"
+                           f"{_fmt('{:.1f}', reduction_pct(qa[key], b)):>14}")
+            out.append("")
+        return "\n".join(out)
+    for run, qs in runs:
+        for q in qs:
+            out += [f"{q['from_gear']}-{q['to_gear']} shift at {q['t_command']:.3f} s: {run.name}"]
+            out += [f"  {label:36}{_fmt(fmt, q[key]):>12}" for label, key, fmt in ROWS]
+            out.append("")
+    return "\n".join(out)
+
+
+def figures(run: Run, qs: list[dict], out_dir: str) -> list[str]:
+    """The seed's chapter-6 figures per shift (pressures, speeds, torques, output torque,
+    acceleration, jerk), with the commanded shifts marked."""
+    from hm440_sim.plots import write_figures
+    shifts = [ScenarioShift(q["t_command"], q["from_gear"], q["to_gear"]) for q in qs]
+    scenario = SimpleNamespace(name=run.name, shifts=shifts,
+                               variants=SimpleNamespace(friction="woods", shaft="compliant", actuator="fast"))
+    result = SimpleNamespace(scenario=scenario, columns=run.columns, data=run.data, column=run.column)
+    return write_figures(result, out_dir)
+
+
+def report(paths: list[str], as_json: bool = False, figure_dir: str | None = None) -> str:
+    runs = [(run, score(run)) for run in (load_run(p) for p in paths)]
+    if figure_dir:
+        for run, qs in runs:
+            figures(run, qs, os.path.join(figure_dir, run.name))
+    if as_json:
+        return json.dumps({run.name: qs for run, qs in runs}, indent=2, default=float)
+    return tables(runs)

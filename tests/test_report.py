@@ -1,0 +1,55 @@
+"""hm440 report: tables and JSON from bags and sim folders, open vs closed loop."""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+BAG = os.path.join(os.path.dirname(__file__), "..", "bags", "shift-12-pid")
+
+
+def hm440(*args):
+    return subprocess.run([sys.executable, "-m", "hm440_sim.cli", *args], capture_output=True, text=True,
+                          timeout=300)
+
+
+@pytest.fixture(scope="module")
+def seed_folder(tmp_path_factory):
+    out = tmp_path_factory.mktemp("seed53")
+    assert hm440("sim", "seed-5.3", "--plant-only", "--no-plots", "--out", str(out)).returncode == 0
+    return str(out)
+
+
+def test_report_json_of_a_bag_has_the_stable_keys():
+    out = hm440("report", BAG, "--json")
+    assert out.returncode == 0, out.stderr
+    shifts = json.loads(out.stdout)["shift-12-pid"]
+    assert len(shifts) == 1
+    q = shifts[0]
+    for key in ("from_gear", "to_gear", "duration_s", "map", "vdv", "vdv_weighted", "peak_jerk",
+                "output_torque_overshoot_pct", "oncoming_torque_overshoot_pct", "oncoming_torque_oscillations"):
+        assert key in q, key
+    assert (q["from_gear"], q["to_gear"], q["oncoming"]) == ("1", "2", "c2")
+    # the same numbers the live metrics node published
+    live = json.load(open(os.path.join(BAG, "shift_quality.json")))[0]
+    for key in ("duration_s", "map", "vdv", "peak_jerk", "output_torque_overshoot_pct"):
+        assert q[key] == pytest.approx(live[key], rel=1e-9), key
+
+
+def test_report_of_a_sim_folder_finds_the_three_upshifts(seed_folder):
+    shifts = json.loads(hm440("report", seed_folder, "--json").stdout)[os.path.basename(seed_folder)]
+    assert [(s["from_gear"], s["to_gear"]) for s in shifts] == [("1", "2"), ("2", "3"), ("3", "4")]
+    assert all(s["complete"] for s in shifts)
+
+
+def test_two_runs_give_open_closed_reduction_tables(seed_folder, tmp_path):
+    out = hm440("report", seed_folder, BAG, "--figures", str(tmp_path))
+    assert out.returncode == 0, out.stderr
+    assert "reduction %" in out.stdout and "1-2 shift" in out.stdout
+    assert os.path.exists(tmp_path / "shift-12-pid" / "shift_1-2.png")
+
+
+def test_report_of_a_non_run_is_one_line_and_exit_2(tmp_path):
+    out = hm440("report", str(tmp_path))
+    assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1
