@@ -554,8 +554,16 @@ def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETT
     The analysis window is [t_command, t_end + settle] (for an incomplete
     shift: up to ``window_end`` or the end of the record).  Over it:
 
-    * ``map`` -- eq. 2.1 via :func:`map_metric` (window ``map_window``, the
-      window's own mean acceleration); ``vdv`` -- eq. 2.2, unweighted;
+    * ``map`` -- eq. 2.1 via :func:`map_metric` (window ``map_window``) over the
+      shift *event*: T is the shift duration and a_mean the mean acceleration
+      "during shift event" (2.1). We take the event as the ratio change, from
+      the inertia phase's start to lock-up: the torque phase's drop in
+      acceleration is the unavoidable change of gear, and with it in the
+      window no 1-2 shift could score the seed's closed-loop 0.0083 (it would
+      be >= ~0.1 for the 0.8 m/s^2 step alone); without it our PID 1-2 scores
+      0.02 and our open loop 0.32 (seed 0.0083 and 0.2419). For a shift that
+      never reached its inertia phase or lock-up, the whole analysis window;
+      ``vdv`` -- eq. 2.2, unweighted, over the analysis window;
     * ``peak_jerk`` -- max |da/dt|; ``accel_peak_to_peak`` -- max a - min a;
     * ``*_overshoot_pct`` -- :func:`overshoot_pct` of output torque and
       acceleration over [t_inertia_start, window end] (the pre-shift level
@@ -597,6 +605,10 @@ def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETT
 
     _, aw = _select(t, a, w0, w1)
     _, jw = _select(t, j, w0, w1)
+    if shift.complete and math.isfinite(shift.t_inertia_start):
+        m0, m1 = shift.t_inertia_start, shift.t_end          # the shift event (ratio change)
+    else:
+        m0, m1 = w0, w1
     out = {
         "from_gear": shift.from_gear,
         "to_gear": shift.to_gear,
@@ -616,7 +628,7 @@ def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETT
         "accel_oscillations": _osc(a),
         "jerk_oscillations": _osc(j),
         "accel_peak_to_peak": float(np.max(aw) - np.min(aw)) if aw.size else nan,
-        "map": map_metric(t, a, window=map_window, t_start=w0, t_end=w1),
+        "map": map_metric(t, a, window=map_window, t_start=m0, t_end=m1),
         "vdv": vdv(t, a, w0, w1),
         # ISO 2631-1 W_d-weighted fore-aft acceleration, filtered over the whole record
         # (the filter's memory reaches back before the window), then integrated on it

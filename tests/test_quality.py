@@ -281,7 +281,8 @@ def test_shift_quality_summary():
     assert q["accel_peak_to_peak"] == pytest.approx(3.0 - 1.6, rel=1e-3)  # 1st-gear level - dip floor
     w0, w1 = q["window_start"], q["window_end"]
     assert q["vdv"] == pytest.approx(vdv(t, accel, w0, w1))
-    assert q["map"] == pytest.approx(map_metric(t, accel, t_start=w0, t_end=w1))
+    # MAP over the shift event (inertia phase to lock-up), eq. 2.1's T and a_mean
+    assert q["map"] == pytest.approx(map_metric(t, accel, t_start=shift.t_inertia_start, t_end=shift.t_end))
     assert q["peak_jerk"] == pytest.approx(peak_jerk(t, accel, w0, w1))
     assert isinstance(q["output_torque_oscillations"], int)
 
