@@ -539,7 +539,7 @@ def detect_shifts(t, gear_cmd, ratio, ratios: Mapping = GEAR_RATIOS, *,
 SHIFT_QUALITY_KEYS: tuple[str, ...] = (
     "from_gear", "to_gear", "complete", "t_command", "t_inertia_start", "t_end",
     "duration_s", "torque_phase_s", "inertia_phase_s", "window_start", "window_end",
-    "peak_jerk", "output_torque_overshoot_pct", "output_torque_oscillations",
+    "peak_jerk", "jerk_peak", "output_torque_overshoot_pct", "output_torque_oscillations",
     "accel_overshoot_pct", "accel_oscillations", "jerk_oscillations",
     "accel_peak_to_peak", "map", "vdv", "vdv_weighted",
 )
@@ -622,6 +622,7 @@ def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETT
         "window_start": w0,
         "window_end": w1,
         "peak_jerk": float(np.max(np.abs(jw))) if jw.size else nan,
+        "jerk_peak": float(np.max(np.abs(jw))) if jw.size else nan,     # the same, the report's key
         "output_torque_overshoot_pct": _os(tq),
         "output_torque_oscillations": _osc(tq),
         "accel_overshoot_pct": _os(a),
