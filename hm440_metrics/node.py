@@ -47,7 +47,6 @@ KNOWN_TOPICS = {
     topics.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }
 SCORE_PERIOD_S = 0.5
-GEAR_NAMES_BY_CODE = {v: k for k, v in topics.GEAR_CODES.items()}
 I_ACCEL = COLUMNS.index("vehicle_accel") - 1          # truth carries COLUMNS[1:]
 I_TORQUE = COLUMNS.index("torque_output_shaft") - 1
 N_TRUTH = len(COLUMNS) - 1
@@ -89,7 +88,7 @@ class MetricsNode(Node):
             msg = deserialize_message(data, message_class(type_name))
             if len(msg.position) >= 2 and math.isfinite(msg.position[1]):
                 self.samples["t_gear"].append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
-                self.samples["gear"].append(GEAR_NAMES_BY_CODE.get(int(msg.position[1]), ""))
+                self.samples["gear"].append(topics.GEAR_BY_CODE.get(int(msg.position[1]), ""))
 
     def on_speeds(self, t_ns, velocity):
         if velocity is None:

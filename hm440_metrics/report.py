@@ -71,14 +71,13 @@ def _from_bag(path: str) -> Run:
     rows = np.array([[t * 1e-9] + list(truth[t].position) for t in stamps])
     if rows.shape[1] != len(COLUMNS):
         raise BagError(f"{path}: {topics.TRUTH} has {rows.shape[1] - 1} values, expected {len(COLUMNS) - 1}")
-    codes = {v: k for k, v in topics.GEAR_CODES.items()}
     gear_stamps = sorted(gear)
     cmd = np.array([""] * len(stamps), dtype=object)
     if gear_stamps:
         idx = np.searchsorted(np.array(gear_stamps), np.array(stamps), side="right") - 1
         for i, j in enumerate(idx):
             if j >= 0:
-                cmd[i] = codes.get(int(gear[gear_stamps[j]].position[1]), "")
+                cmd[i] = topics.GEAR_BY_CODE.get(int(gear[gear_stamps[j]].position[1]), "")
     return _run(path, rows, cmd)
 
 

@@ -20,9 +20,6 @@ car coasts) -- and reports ERROR on /diagnostics until commands return.
 """
 from __future__ import annotations
 
-import json
-import os
-
 import numpy as np
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -35,11 +32,10 @@ from .hybrid import STAT_EVENTS
 from .powertrain import COLUMNS, Powertrain
 from .ros_common import (ERROR, OK, WARN, Health, declare, joint_state, publisher, stamp_from_seconds, stamp_ns,
                          steady_clock, subscription, validate_vector, wall_time)
-from .scenario import DRIVER_CHANNELS, load_scenario
+from .scenario import ACTUATOR_LIMITS, DRIVER_CHANNELS, load_scenario
 from .simulate import make_result, write_outputs
 
 MODES = ("lockstep", "realtime")
-COMMAND_LIMITS = {"valve": (-1.0, 1.0), "fast": (0.0, 5.0e6), "capacity": (0.0, 1.0e5)}
 TRUTH_NAMES = tuple(COLUMNS[1:])
 SPEED_INDEX = [COLUMNS.index(c) for c in topics.SPEED_COLUMNS]
 START_POLL_S = 0.02
@@ -88,7 +84,8 @@ class PlantNode(Node):
         self.rows = 0
         self.k = 0                                  # control steps taken
         self.command = np.array(self.scenario.initial.actuator_states, dtype=float)
-        self.command_limits = COMMAND_LIMITS[self.scenario.variants.actuator]
+        # a live command obeys the same bounds as a scenario's actuator profile
+        self.command_limits = ACTUATOR_LIMITS[self.scenario.variants.actuator]
         self.rejected = 0
         self.failsafe = False
         self.started = False
@@ -213,6 +210,8 @@ class PlantNode(Node):
                 self.health.set(OK, "running (commands are back)", publish_now=True)
         stamp = stamp_ns(msg.header.stamp)
         sent = self.published_wall.pop(stamp, None)
+        for old in [s for s in self.published_wall if s < stamp]:
+            del self.published_wall[old]      # states the TCU skipped (realtime): no answer will come
         if sent is not None and values is not None:
             self.latencies.append(wall_time() - sent)
         if (self.parameters["mode"] == "lockstep" and self.started and not self.done
@@ -274,10 +273,8 @@ class PlantNode(Node):
         if out_dir:
             result = make_result(self.scenario, self.plant, self.state, self.trace[:self.rows],
                                  float(timing["wall_s"]))
-            summary = write_outputs(result, out_dir)
-            summary["timing"] = timing            # the node's own: rates, jitter, latency
-            with open(os.path.join(out_dir, "summary.json"), "w") as handle:
-                json.dump(summary, handle, indent=2)
+            # plus the node's own timing: rates, jitter, latency
+            write_outputs(result, out_dir, extra={"timing": timing})
         self.get_logger().info(f"scenario {self.scenario.name} complete at t = {self.state.t:.3f} s "
                                f"({self.k} control steps, {int(self.state.stats[STAT_EVENTS])} friction events)")
 

@@ -33,23 +33,21 @@ class Replay:
         return float(np.max(np.abs(self.recorded - self.resimulated))) if len(self.t) else 0.0
 
 
-def _stamp(msg) -> int:
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-
-
 def resimulate(bag_dir: str, scenario_name: str, params: ParamTree | None = None,
                rate_hz: float = 1000.0) -> Replay:
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
 
     from hm440_metrics.bag import read_bag
+
+    from .ros_common import stamp_ns
     scenario = load_scenario(scenario_name)
     plant = Powertrain(params or load_params(), scenario.variants)
     substeps = int(round(1.0 / (rate_hz * plant.time_step)))
     by_topic = {topics.SPEEDS: {}, topics.PRESSURE_COMMAND: {}, topics.DRIVER: {}}
     for m in read_bag(bag_dir, topics=list(by_topic)):
         msg = deserialize_message(m.data, JointState)
-        by_topic[m.topic][_stamp(msg)] = msg
+        by_topic[m.topic][stamp_ns(msg.header.stamp)] = msg
     stamps = sorted(by_topic[topics.SPEEDS])
     state = plant.initial_state(scenario.initial)
     recorded, resim, times = [], [], []

@@ -107,14 +107,15 @@ def summary(result: SimResult) -> dict:
     }
 
 
-def write_outputs(result: SimResult, out_dir: str) -> dict:
+def write_outputs(result: SimResult, out_dir: str, extra: dict | None = None) -> dict:
+    """trace.csv and summary.json (with ``extra`` keys added); returns the summary."""
     os.makedirs(out_dir, exist_ok=True)
     with open(os.path.join(out_dir, "trace.csv"), "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(result.columns)
         for row in result.data:
             writer.writerow([f"{v:.9g}" for v in row])
-    summ = summary(result)
+    summ = {**summary(result), **(extra or {})}
     with open(os.path.join(out_dir, "summary.json"), "w") as handle:
         json.dump(summ, handle, indent=2)
     return summ

@@ -36,4 +36,5 @@ SPEED_COLUMNS = tuple(f"omega_{n}" for n in SPEED_NAMES)
 DRIVER_NAMES = ("throttle", "air_fuel", "spark")
 GEAR_NAMES = ("gear", "target_gear", "phase")
 GEAR_CODES = {"R": -1, "N": 0, "1": 1, "2": 2, "3": 3, "4": 4}
+GEAR_BY_CODE = {code: gear for gear, code in GEAR_CODES.items()}
 COMMAND_NAMES = ELEMENTS
