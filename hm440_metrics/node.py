@@ -7,8 +7,9 @@ so a killed recorder loses at most the last chunk). The log time is the
 message's own stamp (header stamp, or /clock's time), so lockstep bags are the
 same run after run; messages without a stamp get the node's (simulated) clock.
 
-Scoring: shifts are detected from the TCU's target gear (/hm440/gear) and the
-measured speed ratio turbine / carrier-2-ring-1 (/hm440/speeds); when a shift
+Scoring: shifts are detected (hm440_metrics.shifts) from the TCU's target gear
+(/hm440/gear), the measured member speeds (/hm440/speeds: the speed ratio and
+the elements' slips) and the vehicle acceleration; when a shift
 has settled its quality (hm440_metrics.quality.shift_quality: duration, peak
 jerk, output-torque overshoot, MAP, VDV, ...) computed on the plant's truth
 (vehicle acceleration, output-shaft torque) is published on
@@ -33,7 +34,8 @@ from hm440_sim.ros_common import OK, WARN, Health, declare, publisher, steady_cl
 
 from .bag import BagWriter
 from .recorder import TopicRecorder, message_class
-from .quality import GEAR_RATIOS, SETTLE_S, detect_shifts, shift_quality
+from .quality import SETTLE_S, shift_quality
+from .shifts import detect_from_speeds
 
 KNOWN_TOPICS = {
     topics.CLOCK: "rosgraph_msgs/msg/Clock",
@@ -62,7 +64,7 @@ class MetricsNode(Node):
         self.health = Health(self, "hm440_metrics")
         self.bag = BagWriter(self.bag_dir, compression=compression) if self.bag_dir else None
         self.published = 0
-        self.samples = {"t": [], "ratio": [], "accel": [], "torque": [], "t_gear": [], "gear": []}
+        self.samples = {"t": [], "speeds": [], "accel": [], "torque": [], "t_gear": [], "gear": []}
         self.scored: dict[float, dict] = {}
         self.pub_quality = publisher(self, DiagnosticArray, topics.SHIFT_QUALITY)
         self.recorder = TopicRecorder(self, self.bag, None, listener=self.on_message)
@@ -93,10 +95,8 @@ class MetricsNode(Node):
     def on_speeds(self, t_ns, velocity):
         if velocity is None:
             return
-        out = velocity[topics.SPEED_NAMES.index("carrier2_ring1")]
-        turbine = velocity[topics.SPEED_NAMES.index("turbine")]
         self.samples["t"].append(t_ns * 1e-9)
-        self.samples["ratio"].append(turbine / out if abs(out) > 1.0 else float("nan"))
+        self.samples["speeds"].append(tuple(velocity))
 
     def on_truth(self, position):
         if position is not None:
@@ -112,14 +112,15 @@ class MetricsNode(Node):
             idx = np.searchsorted(np.array(self.samples["t_gear"]), t, side="right") - 1
             known = idx >= 0
             gear[known] = np.array(self.samples["gear"], dtype=object)[idx[known]]
-        return (t, gear, np.array(self.samples["ratio"][:n]), np.array(self.samples["accel"][:n]),
-                np.array(self.samples["torque"][:n]))
+        velocity = np.array(self.samples["speeds"][:n], dtype=float).reshape(n, len(topics.SPEED_NAMES))
+        speeds = {name: velocity[:, i] for i, name in enumerate(topics.SPEED_NAMES)}
+        return t, gear, speeds, np.array(self.samples["accel"][:n]), np.array(self.samples["torque"][:n])
 
     def score(self, final: bool = False):
-        t, gear, ratio, accel, torque = self.series()
+        t, gear, speeds, accel, torque = self.series()
         if len(t) < 3:
             return
-        for shift in detect_shifts(t, gear, ratio, GEAR_RATIOS):
+        for shift in detect_from_speeds(t, gear, speeds, accel):
             if shift.t_command in self.scored:
                 continue
             settled = shift.complete and t[-1] >= shift.t_end + SETTLE_S

@@ -14,25 +14,34 @@ Quality") and the way section 6.1 reports results (Tables 6.2-6.4):
 
       VDV = ( integral_{T_s}^{T_f} a(t)^4 dt )^(1/4)
 
-Shifts are found from what a TCU or a recorder has -- the commanded gear and
-the measured speed ratio omega_turbine / omega_carrier2_ring1 -- with no plant
-ground truth (see :func:`detect_shifts`; ``hm440_sim.analysis`` is the
-truth-based counterpart used by the plant's own tests).
+* the acceleration dip of the torque phase (seed 5.1: "the drop in the output
+  torque should be around the neighborhood of the output torque when the
+  shift is completed at the next gear").
+
+Shifts and their phases are found from measured signals by
+:mod:`hm440_metrics.shifts` (re-exported here); the windows below come from
+``metrics.scoring`` in the parameter file.
 
 Units: time s, acceleration m/s^2, jerk m/s^3, torque N*m; VDV m/s^1.75;
 MAP (as the seed defines it, without a mass) m^2/s^4.
 """
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import asdict, dataclass
-from typing import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
+from hm440_sim.config import ParamTree, load_params, settings_from_section
+
+from .shifts import Shift, default_detection, detect_shifts
+
 __all__ = [
-    "GEAR_RATIOS",
+    "ScoringSettings",
+    "default_scoring",
     "Shift",
+    "detect_shifts",
     "vdv",
     "map_metric",
     "jerk",
@@ -40,23 +49,37 @@ __all__ = [
     "settled_value",
     "overshoot_pct",
     "oscillation_count",
-    "detect_shifts",
+    "torque_phase_dip",
     "shift_quality",
     "SHIFT_QUALITY_KEYS",
 ]
 
-#: Speed ratio omega_turbine / omega_carrier2_ring1 in each forward gear (seed Table 4.1 gearing).
-GEAR_RATIOS: dict[str, float] = {"1": 2.921, "2": 1.568, "3": 1.0, "4": 0.705}
 
-# Defaults (see the docstrings for what each one means).
-MAP_WINDOW_S = 0.1          # eq. 2.1 integration window (t_o - 0.1 .. t_o)
-LEAVE_THRESHOLD = 0.02      # inertia phase starts: ratio left the old ratio by > 2 %
-ARRIVE_THRESHOLD = 0.02     # shift ends: ratio within 2 % of the new ratio ...
-HOLD_TIME_S = 0.1           # ... for at least 0.1 s
-LEAVE_HOLD_S = 0.01         # the departure must persist this long (noise rejection)
-SETTLE_S = 0.5              # analysis window runs to t_end + SETTLE_S
-SETTLE_WINDOW_S = 0.2       # settled value = mean over the last SETTLE_WINDOW_S of the window
-HYSTERESIS = 0.05           # oscillation counting: band = 5 % of the largest deviation
+@dataclass(frozen=True)
+class ScoringSettings:
+    """Windows of :func:`shift_quality`; ``metrics.scoring`` in the parameter file
+    gives each one's unit and reason."""
+
+    map_window: float
+    settle: float
+    settle_window: float
+    oscillation_hysteresis: float
+
+    @classmethod
+    def from_params(cls, tree: ParamTree) -> "ScoringSettings":
+        return settings_from_section(cls, tree.section("metrics").sub("scoring"))
+
+
+@functools.lru_cache(maxsize=None)
+def default_scoring(path: str | None = None) -> ScoringSettings:
+    return ScoringSettings.from_params(load_params(path))
+
+
+_DEFAULT = default_scoring()
+MAP_WINDOW_S = _DEFAULT.map_window              # eq. 2.1 integration window (t_o - 0.1 .. t_o)
+SETTLE_S = _DEFAULT.settle                      # analysis window runs to t_end + SETTLE_S
+SETTLE_WINDOW_S = _DEFAULT.settle_window        # settled value = mean over the last SETTLE_WINDOW_S
+HYSTERESIS = _DEFAULT.oscillation_hysteresis    # oscillation dead band, fraction of the largest deviation
 
 
 # --------------------------------------------------------------------------- helpers
@@ -311,244 +334,59 @@ def oscillation_count(t, signal, t_start: float, t_end: float,
     return int(math.ceil(crossings / 2))
 
 
-# --------------------------------------------------------------------------- shift detection
+# --------------------------------------------------------------------------- torque-phase dip
 
 @dataclass(frozen=True)
-class Shift:
-    """One commanded shift found by :func:`detect_shifts`.
+class Dip:
+    """The acceleration's fall in the torque phase (m/s^2): ``level`` the pre-shift
+    mean, ``floor`` the lowest value in the torque phase, ``depth = level - floor``."""
 
-    * ``t_command`` -- the commanded (target) gear changed to ``to_gear``;
-    * ``t_inertia_start`` -- the speed ratio left the old gear's ratio (end of
-      the torque phase of an upshift); nan if it never did;
-    * ``t_end`` -- the ratio arrived at the new gear's ratio and held there;
-      nan if that never happened (incomplete shift);
-    * ``duration`` = ``t_end - t_command`` (nan if incomplete);
-    * ``status`` -- ``"complete"``, ``"no_inertia_phase"`` (the ratio never
-      left the old ratio) or ``"not_locked"`` (left, never held the new one);
-    * ``superseded`` -- another gear command came before this shift finished.
-    """
-
-    from_gear: str
-    to_gear: str
-    t_command: float
-    t_inertia_start: float
-    t_end: float
-    duration: float
-    status: str = "complete"
-    superseded: bool = False
+    level: float
+    floor: float
 
     @property
-    def complete(self) -> bool:
-        return bool(np.isfinite(self.t_end))
-
-    @property
-    def upshift(self) -> bool:
-        try:
-            return int(self.to_gear) > int(self.from_gear)
-        except ValueError:
-            return False
-
-    @property
-    def torque_phase_s(self) -> float:
-        """Command to inertia-phase start (the torque phase of an upshift)."""
-        return self.t_inertia_start - self.t_command
-
-    @property
-    def inertia_phase_s(self) -> float:
-        return self.t_end - self.t_inertia_start
-
-    def as_dict(self) -> dict:
-        d = asdict(self)
-        d["complete"] = self.complete
-        return d
+    def depth(self) -> float:
+        return self.level - self.floor
 
 
-def _gear_key(g) -> str | None:
-    """'2', 2, 2.0, np.int64(2) -> '2'; nan/None/'' -> None; other strings kept."""
-    if g is None:
-        return None
-    if isinstance(g, (bytes, np.bytes_)):
-        g = g.decode()
-    if isinstance(g, str):
-        s = g.strip()
-        if not s:
-            return None
-        try:
-            f = float(s)
-        except ValueError:
-            return s
-        g = f
-    try:
-        f = float(g)
-    except (TypeError, ValueError):
-        return str(g)
-    if not np.isfinite(f):
-        return None
-    if f == round(f):
-        return str(int(round(f)))
-    return str(f)
-
-
-def _gear_events(gear_cmd) -> tuple[list[int], list[str | None]]:
-    """Indices where the commanded gear changes, and the gear key at each
-    index (index 0 included, as the initial state)."""
-    arr = np.asarray(gear_cmd)
-    if arr.dtype.kind in "biuf":
-        g = arr.astype(float).ravel()
-        nan = ~np.isfinite(g)
-        gz = np.where(nan, -1e300, np.round(g, 9))
-        change = np.flatnonzero(gz[1:] != gz[:-1]) + 1
-        idx = [0] + change.tolist()
-        keys = [_gear_key(g[i]) for i in idx]
+def torque_phase_dip(t, accel, t_command: float, t_torque_start: float, t_inertia_start: float,
+                     pre_window: float) -> Dip:
+    """Pre-shift level = time-average of ``accel`` over [t_command - pre_window,
+    t_command]; floor = min of ``accel`` over [t_torque_start, t_inertia_start]
+    (the torque phase: the ratio is still the old gear's while the output torque
+    falls towards the new gear's). nan where either window is empty."""
+    t, a = _as_arrays(t, accel)
+    tp, ap = _select(t, a, t_command - pre_window, t_command)
+    if tp.size >= 2 and tp[-1] > tp[0]:
+        level = _trapz(ap, tp) / (tp[-1] - tp[0])
     else:
-        keys_all = [_gear_key(v) for v in arr.ravel().tolist()]
-        idx, keys = [], []
-        prev = object()
-        for i, k in enumerate(keys_all):
-            if i == 0 or k != prev:
-                idx.append(i)
-                keys.append(k)
-            prev = k
-    # merge changes that are no change after normalisation ('2' vs 2.0)
-    out_i, out_k = [], []
-    for i, k in zip(idx, keys):
-        if out_k and k == out_k[-1]:
-            continue
-        out_i.append(i)
-        out_k.append(k)
-    return out_i, out_k
-
-
-def _first_held_run(t: np.ndarray, mask: np.ndarray, i0: int, i_limit: int, hold: float) -> int | None:
-    """First index i, i0 <= i < i_limit, that starts a run of True in ``mask``
-    lasting at least ``hold`` seconds (t[last] - t[i] >= hold; the run may
-    extend past i_limit).  None if there is none."""
-    m = mask[i0:]
-    idx = np.flatnonzero(m)
-    if idx.size == 0:
-        return None
-    breaks = np.flatnonzero(np.diff(idx) > 1)
-    starts = idx[np.r_[0, breaks + 1]] + i0
-    ends = idx[np.r_[breaks, idx.size - 1]] + i0
-    ok = (starts < i_limit) & (t[ends] - t[starts] >= hold - 1e-9 * max(1.0, abs(hold)))
-    hit = np.flatnonzero(ok)
-    if hit.size == 0:
-        return None
-    return int(starts[hit[0]])
-
-
-def _smooth(t: np.ndarray, x: np.ndarray, smooth_time: float) -> np.ndarray:
-    """Centred moving average over ~smooth_time (no lag); nan samples ignored."""
-    if smooth_time <= 0 or t.size < 3:
-        return x
-    dt = float(np.median(np.diff(t)))
-    n = int(round(smooth_time / dt)) if dt > 0 else 1
-    if n < 2:
-        return x
-    if n % 2 == 0:
-        n += 1
-    good = np.isfinite(x)
-    k = np.ones(n)
-    num = np.convolve(np.where(good, x, 0.0), k, mode="same")
-    den = np.convolve(good.astype(float), k, mode="same")
-    with np.errstate(invalid="ignore", divide="ignore"):
-        y = num / den
-    y[~good] = np.nan
-    return y
-
-
-def detect_shifts(t, gear_cmd, ratio, ratios: Mapping = GEAR_RATIOS, *,
-                  leave_threshold: float = LEAVE_THRESHOLD,
-                  arrive_threshold: float = ARRIVE_THRESHOLD,
-                  hold_time: float = HOLD_TIME_S,
-                  leave_hold: float = LEAVE_HOLD_S,
-                  smooth_time: float = 0.0) -> list[Shift]:
-    """Find shifts from the commanded gear and the measured speed ratio.
-
-    Parameters
-    ----------
-    t : sample times (s), increasing.
-    gear_cmd : commanded/target gear at each sample (the TCU's gear topic held
-        between messages); ints, floats or strings ('1'..'4'); nan/None/''
-        means no command yet.  Gears not in ``ratios`` (N, P, ...) delimit
-        shifts but are not reported as shifts themselves.
-    ratio : measured omega_turbine / omega_carrier2_ring1 at each sample
-        (nan/inf where undefined, e.g. standing still).
-    ratios : gear -> ratio table, default :data:`GEAR_RATIOS`.
-    leave_threshold : the inertia phase starts at the first sample where the
-        ratio has moved from the old ratio *towards the new one* by more than
-        ``leave_threshold * |r_old|`` and stays so for ``leave_hold`` s.
-    arrive_threshold, hold_time : the shift ends at the first sample (after
-        the inertia start) from which ``|ratio - r_new| <= arrive_threshold *
-        |r_new|`` holds for at least ``hold_time`` s.  ``t_end`` is the start
-        of that held run (the lock-up moment), not the end of the hold.
-    smooth_time : optional centred moving average of the ratio (s) before
-        thresholding, for very noisy speed signals (0 = off).
-
-    A shift starts at every change of the commanded gear.  Its search ends at
-    the next command: if the inertia phase has not started, or the new ratio
-    has not been reached, by then (or by the end of the record) the shift is
-    reported incomplete (``t_end = duration = nan``, ``superseded`` set if a
-    new command cut it short).  A held run that starts before the next
-    command may finish its hold after it.
-
-    Returns a list of :class:`Shift` in command order.
-    """
-    t = np.asarray(t, dtype=float).ravel()
-    r = np.asarray(ratio, dtype=float).ravel()
-    if r.shape != t.shape:
-        raise ValueError("t and ratio differ in length")
-    table = {_gear_key(k): float(v) for k, v in ratios.items()}
-    r = np.where(np.isfinite(r), r, np.nan)
-    r = _smooth(t, r, smooth_time)
-    idx, keys = _gear_events(gear_cmd)
-    if len(np.asarray(gear_cmd).ravel()) != t.size:
-        raise ValueError("t and gear_cmd differ in length")
-    n = t.size
-    shifts: list[Shift] = []
-    with np.errstate(invalid="ignore"):
-        for k in range(1, len(idx)):
-            g_old, g_new = keys[k - 1], keys[k]
-            if g_old not in table or g_new not in table:
-                continue
-            i_cmd = idx[k]
-            i_next = idx[k + 1] if k + 1 < len(idx) else n
-            r_old, r_new = table[g_old], table[g_new]
-            sgn = 1.0 if r_old > r_new else -1.0
-            t_cmd = float(t[i_cmd])
-            leave = sgn * (r_old - r) > leave_threshold * abs(r_old)
-            i_in = _first_held_run(t, leave, i_cmd, i_next, leave_hold)
-            if i_in is None:
-                shifts.append(Shift(g_old, g_new, t_cmd, float("nan"), float("nan"), float("nan"),
-                                    status="no_inertia_phase", superseded=i_next < n))
-                continue
-            arrive = np.abs(r - r_new) <= arrive_threshold * abs(r_new)
-            i_end = _first_held_run(t, arrive, i_in, i_next, hold_time)
-            if i_end is None:
-                shifts.append(Shift(g_old, g_new, t_cmd, float(t[i_in]), float("nan"), float("nan"),
-                                    status="not_locked", superseded=i_next < n))
-                continue
-            t_end = float(t[i_end])
-            shifts.append(Shift(g_old, g_new, t_cmd, float(t[i_in]), t_end, t_end - t_cmd))
-    return shifts
+        level = float(ap[-1]) if ap.size else float("nan")
+    if not (math.isfinite(t_torque_start) and math.isfinite(t_inertia_start)):
+        return Dip(level, float("nan"))
+    _, aw = _select(t, a, t_torque_start, t_inertia_start)
+    if aw.size == 0:        # a zero-length torque phase between two samples
+        aw = np.interp([t_torque_start], t, a)
+    return Dip(level, float(np.min(aw)))
 
 
 # --------------------------------------------------------------------------- per-shift summary
 
 #: Keys of the dict returned by :func:`shift_quality`, in order.
 SHIFT_QUALITY_KEYS: tuple[str, ...] = (
-    "from_gear", "to_gear", "complete", "t_command", "t_inertia_start", "t_end",
-    "duration_s", "torque_phase_s", "inertia_phase_s", "window_start", "window_end",
+    "from_gear", "to_gear", "oncoming", "offgoing", "complete", "status",
+    "t_command", "t_torque_start", "t_inertia_start", "t_ratio_change", "t_end",
+    "duration_s", "delay_s", "torque_phase_s", "inertia_phase_s", "window_start", "window_end",
     "peak_jerk", "jerk_peak", "output_torque_overshoot_pct", "output_torque_oscillations",
     "accel_overshoot_pct", "accel_oscillations", "jerk_oscillations",
-    "accel_peak_to_peak", "map", "vdv", "vdv_weighted",
+    "accel_peak_to_peak", "accel_pre_shift", "accel_dip", "accel_dip_pct", "accel_dip_below_settled",
+    "map", "map_inertia_phase", "vdv", "vdv_weighted",
 )
 
 
 def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETTLE_S,
                   settle_window: float = SETTLE_WINDOW_S, map_window: float = MAP_WINDOW_S,
                   hysteresis: float = HYSTERESIS, overshoot_direction: str = "up",
-                  window_end: float | None = None) -> dict:
+                  window_end: float | None = None, pre_window: float | None = None) -> dict:
     """Shift-quality figures for one shift (seed 2.4, Tables 6.2-6.4).
 
     The analysis window is [t_command, t_end + settle] (for an incomplete
@@ -557,12 +395,17 @@ def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETT
     * ``map`` -- eq. 2.1 via :func:`map_metric` (window ``map_window``) over the
       shift *event*: T is the shift duration and a_mean the mean acceleration
       "during shift event" (2.1). We take the event as the ratio change, from
-      the inertia phase's start to lock-up: the torque phase's drop in
-      acceleration is the unavoidable change of gear, and with it in the
-      window no 1-2 shift could score the seed's closed-loop 0.0083 (it would
-      be >= ~0.1 for the 0.8 m/s^2 step alone); without it our PID 1-2 scores
-      0.02 and our open loop 0.32 (seed 0.0083 and 0.2419). For a shift that
-      never reached its inertia phase or lock-up, the whole analysis window;
+      the ratio leaving the old gear's (``t_ratio_change``) to lock-up: the
+      torque phase's drop in acceleration is the unavoidable change of gear,
+      and with it in the window no 1-2 shift could score the seed's
+      closed-loop 0.0083 (it would be >= ~0.1 for the 0.8 m/s^2 step alone);
+      without it our PID 1-2 scores 0.02 and our open loop 0.32 (seed 0.0083
+      and 0.2419). For a shift that never reached its inertia phase or
+      lock-up, the whole analysis window;
+    * ``map_inertia_phase`` -- the same from the off-going element's let-go
+      (``t_inertia_start``): it also sees the interval, if any, in which
+      neither element holds and the ratio has not yet moved (a gap in the
+      torque transfer), which the ratio-change MAP does not;
       ``vdv`` -- eq. 2.2, unweighted, over the analysis window;
     * ``peak_jerk`` -- max |da/dt|; ``accel_peak_to_peak`` -- max a - min a;
     * ``*_overshoot_pct`` -- :func:`overshoot_pct` of output torque and
@@ -570,7 +413,14 @@ def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETT
       of an upshift is not overshoot), settled value = mean of the last
       ``settle_window`` s of the window, direction ``overshoot_direction``;
     * ``*_oscillations`` -- :func:`oscillation_count` over the whole window
-      (cycles per shift, the seed's "frequency (cycle/shift duration)").
+      (cycles per shift, the seed's "frequency (cycle/shift duration)");
+    * ``accel_dip`` -- :func:`torque_phase_dip`: pre-shift acceleration (mean
+      over ``pre_window`` before the command, default the detection's) minus
+      the lowest acceleration of the torque phase; ``accel_dip_pct`` the same
+      in % of the pre-shift level; ``accel_dip_below_settled`` -- how far the
+      floor lies below the new gear's settled acceleration (> 0: the torque
+      hole undershoots the next gear, which the seed says it should not;
+      upshifts only: after a downshift the new gear's level lies above).
 
     Overshoot and oscillation need a settled value, so they are nan for an
     incomplete shift unless ``window_end`` is given.  ``output_torque`` may
@@ -590,6 +440,10 @@ def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETT
         w1 = min(w1, float(t[-1]))
     settled_ok = shift.complete or window_end is not None
     t_os = shift.t_inertia_start if np.isfinite(shift.t_inertia_start) else w0
+    if pre_window is None:
+        pre_window = default_detection().pre_window
+    dip = torque_phase_dip(t, a, shift.t_command, shift.t_torque_start, shift.t_inertia_start, pre_window)
+    settled_accel = settled_value(t, a, w1, settle_window) if settled_ok else nan
 
     j = jerk(t, a)
 
@@ -605,18 +459,26 @@ def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETT
 
     _, aw = _select(t, a, w0, w1)
     _, jw = _select(t, j, w0, w1)
-    if shift.complete and math.isfinite(shift.t_inertia_start):
-        m0, m1 = shift.t_inertia_start, shift.t_end          # the shift event (ratio change)
+    if shift.complete and math.isfinite(shift.t_ratio_change):
+        m0, m1 = shift.t_ratio_change, shift.t_end           # the shift event (ratio change)
+    elif shift.complete and math.isfinite(shift.t_inertia_start):
+        m0, m1 = shift.t_inertia_start, shift.t_end
     else:
         m0, m1 = w0, w1
     out = {
         "from_gear": shift.from_gear,
         "to_gear": shift.to_gear,
+        "oncoming": shift.oncoming,
+        "offgoing": shift.offgoing,
         "complete": shift.complete,
+        "status": shift.status,
         "t_command": shift.t_command,
+        "t_torque_start": shift.t_torque_start,
         "t_inertia_start": shift.t_inertia_start,
+        "t_ratio_change": shift.t_ratio_change,
         "t_end": shift.t_end,
         "duration_s": shift.duration,
+        "delay_s": shift.delay_s,
         "torque_phase_s": shift.torque_phase_s,
         "inertia_phase_s": shift.inertia_phase_s,
         "window_start": w0,
@@ -629,7 +491,13 @@ def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETT
         "accel_oscillations": _osc(a),
         "jerk_oscillations": _osc(j),
         "accel_peak_to_peak": float(np.max(aw) - np.min(aw)) if aw.size else nan,
+        "accel_pre_shift": dip.level,
+        "accel_dip": dip.depth,
+        "accel_dip_pct": 100.0 * dip.depth / abs(dip.level) if dip.level else nan,
+        "accel_dip_below_settled": settled_accel - dip.floor if shift.upshift else nan,
         "map": map_metric(t, a, window=map_window, t_start=m0, t_end=m1),
+        "map_inertia_phase": (map_metric(t, a, window=map_window, t_start=shift.t_inertia_start,
+                                         t_end=shift.t_end) if shift.complete else nan),
         "vdv": vdv(t, a, w0, w1),
         # ISO 2631-1 W_d-weighted fore-aft acceleration, filtered over the whole record
         # (the filter's memory reaches back before the window), then integrated on it

@@ -20,15 +20,18 @@ from types import SimpleNamespace
 import numpy as np
 
 from hm440_sim import topics
-from hm440_sim.analysis import shift_elements
 from hm440_sim.powertrain import COLUMNS
 from hm440_sim.scenario import Shift as ScenarioShift
 
 from .bag import BagError
-from .quality import GEAR_RATIOS, detect_shifts, jerk, oscillation_count, overshoot_pct, shift_quality
+from .quality import jerk, oscillation_count, overshoot_pct, shift_quality
+from .shifts import detect_from_speeds, default_layout
 
 ROWS = [  # (label, key, format) of a Table 6.2-style comparison
     ("Shift duration (s)", "duration_s", "{:.3f}"),
+    ("  fill delay (s)", "delay_s", "{:.3f}"),
+    ("  torque phase (s)", "torque_phase_s", "{:.3f}"),
+    ("  inertia phase (s)", "inertia_phase_s", "{:.3f}"),
     ("Oncoming torque overshoot (%)", "oncoming_torque_overshoot_pct", "{:.1f}"),
     ("  oscillations (cycles/shift)", "oncoming_torque_oscillations", "{:.0f}"),
     ("Output torque overshoot (%)", "output_torque_overshoot_pct", "{:.1f}"),
@@ -38,7 +41,10 @@ ROWS = [  # (label, key, format) of a Table 6.2-style comparison
     ("Jerk oscillations (cycles/shift)", "jerk_oscillations", "{:.0f}"),
     ("Peak jerk (m/s^3)", "peak_jerk", "{:.2f}"),
     ("Acceleration peak-to-peak (m/s^2)", "accel_peak_to_peak", "{:.3f}"),
+    ("Torque-phase acceleration dip (m/s^2)", "accel_dip", "{:.3f}"),
+    ("  below the new gear's level (m/s^2)", "accel_dip_below_settled", "{:.3f}"),
     ("Max. Average Power (MAP)", "map", "{:.4f}"),
+    ("  from the off-going let-go", "map_inertia_phase", "{:.4f}"),
     ("VDV", "vdv", "{:.4f}"),
     ("VDV, W_d weighted", "vdv_weighted", "{:.4f}"),
 ]
@@ -51,6 +57,7 @@ class Run:
     data: np.ndarray          # trace columns (COLUMNS + jerk), one row per sample
     gear_cmd: np.ndarray      # commanded/target gear per sample ("" = none)
     name: str
+    variants: object = None   # the plant's model variants, where known (sim folders)
 
     def column(self, name: str) -> np.ndarray:
         return self.data[:, self.columns.index(name)]
@@ -87,20 +94,51 @@ def _from_trace(path: str) -> Run:
         columns = handle.readline().strip().split(",")
     data = np.loadtxt(os.path.join(path, "trace.csv"), delimiter=",", skiprows=1, ndmin=2)
     with open(os.path.join(path, "summary.json")) as handle:
-        scenario = load_scenario(json.load(handle)["scenario"])
+        summary = json.load(handle)
+    scenario = load_scenario(summary["scenario"])
     rows = data[:, [columns.index(c) for c in COLUMNS]]
+    # the TCU's own target gear where the run recorded it (a schedule decides the shifts),
+    # else the scenario's commanded shifts
+    changes = summary.get("gear_commands") or scenario_gear_commands(scenario, float(rows[0, 0]))
+    return _run(path, rows, _per_sample(rows[:, 0], changes), scenario.variants)
+
+
+def run_from_result(result, name: str) -> Run:
+    """A Run of an in-memory simulation (hm440_sim.simulate.SimResult or a closed-loop
+    result, whose TCU target gear is used when it has one)."""
+    rows = result.data[:, [result.columns.index(c) for c in COLUMNS]]
     t = rows[:, 0]
-    cmd = np.array([scenario.shifts[0].from_gear if scenario.shifts else scenario.initial.gear] * len(t),
-                   dtype=object)
-    for s in scenario.shifts:
-        cmd[t >= s.t] = s.to_gear
-    return _run(path, rows, cmd)
+    target = getattr(result, "target_gear", None) if getattr(result, "tcu", None) is not None else None
+    changes = gear_commands(t, target) if target is not None else scenario_gear_commands(result.scenario, t[0])
+    return _run(name, rows, _per_sample(t, changes), result.scenario.variants)
 
 
-def _run(path: str, rows: np.ndarray, cmd: np.ndarray) -> Run:
+def scenario_gear_commands(scenario, t0: float) -> list:
+    """[[t, gear], ...]: the scenario's initial gear from t0, then each commanded shift."""
+    first = scenario.shifts[0].from_gear if scenario.shifts else scenario.initial.gear
+    return [[t0, first]] + [[s.t, s.to_gear] for s in scenario.shifts]
+
+
+def _per_sample(t: np.ndarray, changes) -> np.ndarray:
+    cmd = np.array([""] * len(t), dtype=object)
+    for t_change, gear in changes:
+        cmd[t >= t_change] = gear
+    return cmd
+
+
+def gear_commands(t, target_gear_codes) -> list:
+    """[[t, gear], ...] at every change of the TCU's target gear (codes of topics.GEAR_CODES),
+    the form ``summary.json`` keeps them in."""
+    codes = np.asarray(target_gear_codes)
+    change = np.r_[0, np.flatnonzero(np.diff(codes) != 0) + 1] if codes.size else []
+    return [[float(t[i]), topics.GEAR_BY_CODE.get(int(codes[i]), "")] for i in change]
+
+
+def _run(path: str, rows: np.ndarray, cmd: np.ndarray, variants=None) -> Run:
     accel = rows[:, COLUMNS.index("vehicle_accel")]
     data = np.column_stack([rows[:, :10], jerk(rows[:, 0], accel), rows[:, 10:]])
-    return Run(path, COLUMNS[:10] + ["jerk"] + COLUMNS[10:], data, cmd, os.path.basename(os.path.normpath(path)))
+    return Run(path, COLUMNS[:10] + ["jerk"] + COLUMNS[10:], data, cmd, os.path.basename(os.path.normpath(path)),
+               variants)
 
 
 def load_run(path: str) -> Run:
@@ -111,21 +149,30 @@ def load_run(path: str) -> Run:
     raise BagError(f"{path}: neither a bag (metadata.yaml) nor a sim output folder (trace.csv, summary.json)")
 
 
+def member_speeds(run) -> dict:
+    """Member speeds (rad/s) of a run, keyed by member name, for slips and the ratio."""
+    members = {m for pair in default_layout().members.values() for m in pair if m != "case"}
+    return {m: run.column(f"omega_{m}") for m in sorted(members | {"turbine", "carrier2_ring1"})}
+
+
+def detect(run) -> list:
+    """The run's shifts, detected from its commanded gear, member speeds and acceleration."""
+    return detect_from_speeds(run.column("t"), run.gear_cmd, member_speeds(run), run.column("vehicle_accel"))
+
+
 def score(run: Run) -> list[dict]:
     t = run.column("t")
-    out = run.column("omega_carrier2_ring1")
-    ratio = np.where(np.abs(out) > 1.0, run.column("omega_turbine") / np.where(out == 0, 1.0, out), np.nan)
     results = []
-    for shift in detect_shifts(t, run.gear_cmd, ratio, GEAR_RATIOS):
+    for shift in detect(run):
         q = shift_quality(t, run.column("vehicle_accel"), run.column("torque_output_shaft"), shift)
-        oncoming, _ = shift_elements(shift.from_gear, shift.to_gear)
-        torque = np.abs(run.column(f"torque_{oncoming}"))
-        start = shift.t_inertia_start if math.isfinite(shift.t_inertia_start) else shift.t_command
         end = q["window_end"]
-        q["oncoming"] = oncoming
-        q["oncoming_torque_overshoot_pct"] = overshoot_pct(t, torque, start, end) if shift.complete else math.nan
-        q["oncoming_torque_oscillations"] = oscillation_count(t, torque, shift.t_command, end) \
-            if shift.complete else math.nan
+        if shift.complete and shift.oncoming:
+            torque = np.abs(run.column(f"torque_{shift.oncoming}"))
+            start = shift.t_inertia_start if math.isfinite(shift.t_inertia_start) else shift.t_command
+            q["oncoming_torque_overshoot_pct"] = overshoot_pct(t, torque, start, end)
+            q["oncoming_torque_oscillations"] = oscillation_count(t, torque, shift.t_command, end)
+        else:
+            q["oncoming_torque_overshoot_pct"] = q["oncoming_torque_oscillations"] = math.nan
         results.append(q)
     return results
 
@@ -166,13 +213,12 @@ def tables(runs: list[tuple[Run, list[dict]]]) -> str:
 
 def figures(run: Run, qs: list[dict], out_dir: str) -> list[str]:
     """The seed's chapter-6 figures per shift (pressures, speeds, torques, output torque,
-    acceleration, jerk), with the commanded shifts marked."""
+    acceleration, jerk), with the commanded shifts marked and their phases shaded."""
     from hm440_sim.plots import write_figures
     shifts = [ScenarioShift(q["t_command"], q["from_gear"], q["to_gear"]) for q in qs]
-    scenario = SimpleNamespace(name=run.name, shifts=shifts,
-                               variants=SimpleNamespace(friction="woods", shaft="compliant", actuator="fast"))
+    scenario = SimpleNamespace(name=run.name, shifts=shifts, variants=run.variants or {})
     result = SimpleNamespace(scenario=scenario, columns=run.columns, data=run.data, column=run.column)
-    return write_figures(result, out_dir)
+    return write_figures(result, out_dir, phases=[SimpleNamespace(**q) for q in qs])
 
 
 def report(paths: list[str], as_json: bool = False, figure_dir: str | None = None) -> str:

@@ -25,28 +25,39 @@ TORQUE_THRESHOLD_NM = 1.0      # an element "carries torque" above this
 HOLD_S = 0.05                  # the new ratio must hold this long to end the shift
 
 
+class PhaseTimes:
+    """Phase durations (s) of anything with ``t_command``, ``t_torque_start``,
+    ``t_inertia_start`` and ``t_end``: this truth-based reading and the
+    signal-based one of hm440_metrics.shifts."""
+
+    @property
+    def delay_s(self) -> float:
+        """Command to the torque phase (the oncoming piston's fill)."""
+        return self.t_torque_start - self.t_command
+
+    @property
+    def torque_phase_s(self) -> float:
+        return self.t_inertia_start - self.t_torque_start
+
+    @property
+    def inertia_phase_s(self) -> float:
+        return self.t_end - self.t_inertia_start
+
+
 @dataclass(frozen=True)
-class ShiftPhases:
+class ShiftPhases(PhaseTimes):
     from_gear: str
     to_gear: str
     oncoming: str
     offgoing: str
     t_command: float
-    t_torque_phase: float
-    t_inertia_phase: float
+    t_torque_start: float
+    t_inertia_start: float
     t_end: float
 
     @property
     def duration(self) -> float:
         return self.t_end - self.t_command
-
-    @property
-    def torque_phase_s(self) -> float:
-        return self.t_inertia_phase - self.t_torque_phase
-
-    @property
-    def inertia_phase_s(self) -> float:
-        return self.t_end - self.t_inertia_phase
 
 
 def shift_elements(from_gear: str, to_gear: str) -> tuple[str, str]:

@@ -40,8 +40,12 @@ def _sim_plant_only(args) -> int:
     else:   # the TCU's logic in the loop, without ROS (hm440_tcu.closed_loop)
         from hm440_tcu.closed_loop import run_closed_loop
         result = run_closed_loop(scenario, params, controller=controller)
-    summ = write_outputs(result, args.out)
-    figures = [] if args.no_plots else _figures(result, args.out)
+    extra = {}
+    if getattr(result, "tcu", None) is not None:      # the TCU decided when to shift
+        from hm440_metrics.report import gear_commands
+        extra["gear_commands"] = gear_commands(result.column("t"), result.target_gear)
+    summ = write_outputs(result, args.out, extra=extra)
+    figures = [] if args.no_plots else _figures(args.out)
     speed = summ["vehicle_speed_at_second_km_h"]
     print(f"{scenario.name}: {scenario.duration:g} s simulated in {result.wall_integration_s:.2f} s "
           f"({summ['realtime_factor']:.0f}x real time); final vehicle speed "
@@ -53,9 +57,12 @@ def _sim_plant_only(args) -> int:
     return 0
 
 
-def _figures(result, out_dir: str) -> list:
-    from .plots import write_figures
-    return write_figures(result, out_dir)
+def _figures(run_dir: str, out_dir: str | None = None, variants=None) -> list:
+    """Figures of a sim folder or a bag, with the shifts and phases hm440_metrics detects."""
+    from hm440_metrics.report import figures, load_run, score
+    run = load_run(run_dir)
+    run.variants = variants or run.variants
+    return figures(run, score(run), out_dir or run_dir)
 
 
 def _default_dir(root: str, scenario: str) -> str:
@@ -82,25 +89,12 @@ def _run_stack(args, in_process: bool) -> int:
         if code != 0:
             print(f"hm440 launch: the plant exited with code {code}", file=sys.stderr)
             return code
-    result = _stack_result(scenario, out_dir)
-    figures = [] if args.no_plots or result is None else _figures(result, out_dir)
+    recorded = os.path.isfile(os.path.join(bag_dir, "metadata.yaml"))
+    figures = [] if args.no_plots or not recorded else _figures(bag_dir, out_dir, scenario.variants)
     print(shift_table(bag_dir))
     print(f"wrote {out_dir}/trace.csv, summary.json" + (f", {len(figures)} figures" if figures else "")
           + f"; bag {bag_dir}")
     return 0
-
-
-def _stack_result(scenario, out_dir: str):
-    """The plant node's trace.csv read back for the figures."""
-    import numpy as np
-    from .simulate import SimResult
-    path = os.path.join(out_dir, "trace.csv")
-    if not os.path.exists(path):
-        return None
-    with open(path) as handle:
-        columns = handle.readline().strip().split(",")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    return SimResult(scenario, columns, data, {}, 0.0)
 
 
 def _cmd_launch(args) -> int:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import dataclasses
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -132,3 +133,8 @@ def load_params(path: str | None = None) -> ParamTree:
     if not isinstance(raw, Mapping):
         raise ConfigError(path, "", "expected a mapping of sections at the top level")
     return ParamTree(path, raw)
+
+
+def settings_from_section(cls, sec: ParamSection, minimum: float = 0.0):
+    """A dataclass whose every field is a number of ``sec`` by the same name (>= minimum)."""
+    return cls(**{f.name: sec.number(f.name, minimum=minimum) for f in dataclasses.fields(cls)})

@@ -9,10 +9,14 @@
 * one detail figure per commanded shift like Figs. 5.10-5.18 / 5.66-5.73
   (``shift_<from>-<to>.png``): six stacked panels over the shift window.
 
-Every time axis carries a dashed line at each shift start, labelled "1-2" etc.
-Units as in the seed: pressures in kPa, speeds in rad/s, vehicle speed in km/h.
-The result only needs ``.columns``, ``.data``, ``.column(name)`` and ``.scenario``
-(with ``.shifts``, ``.name``, ``.variants``), so tests can pass a small fake.
+Every time axis carries a dashed line at each shift command, labelled "1-2"
+etc.; given the shifts' phases (``phases``: objects with ``t_command``,
+``t_torque_start``, ``t_inertia_start`` and ``t_end``, such as the shifts
+hm440_metrics.shifts detects) the torque phase and the inertia phase are shaded
+and named in a legend below the panels. Units as in the seed: pressures in kPa, speeds in
+rad/s, vehicle speed in km/h. The result only needs ``.columns``, ``.data``,
+``.column(name)`` and ``.scenario`` (with ``.shifts``, ``.name``,
+``.variants``), so tests can pass a small fake.
 """
 from __future__ import annotations
 
@@ -47,6 +51,11 @@ LEGEND_COLUMNS = 3
 SHIFT_LINE = {"color": "0.3", "linestyle": "--", "linewidth": 0.9}
 SHIFT_LABEL_Y = 0.98                 # axes fraction of the shift label
 SECOND_AXIS_COLOR = "tab:green"
+PHASE_SPANS = (  # (label, start attribute, end attribute, colour) of the shaded shift phases
+    ("torque phase", "t_torque_start", "t_inertia_start", "tab:orange"),
+    ("inertia phase", "t_inertia_start", "t_end", "tab:blue"),
+)
+PHASE_ALPHA = 0.13
 LINE_STYLES = ("-", "--", "-.", ":")  # cycled per curve, so coinciding curves stay visible
 LINE_WIDTH = 1.3
 
@@ -171,6 +180,20 @@ def _mark_shifts(ax, shifts) -> None:
                     fontsize=LEGEND_FONT, color=SHIFT_LINE["color"])
 
 
+def _mark_phases(ax, phases) -> list:
+    """Shade each shift's torque and inertia phase; the legend handles of the shaded phases."""
+    lo, hi = ax.get_xlim()
+    shown = {}
+    for phase in phases:
+        for label, start, end, color in PHASE_SPANS:
+            t0, t1 = getattr(phase, start, np.nan), getattr(phase, end, np.nan)
+            if not (np.isfinite(t0) and np.isfinite(t1)) or t1 <= t0 or t1 < lo or t0 > hi:
+                continue
+            shown[label] = ax.axvspan(max(t0, lo), min(t1, hi), color=color, alpha=PHASE_ALPHA,
+                                      linewidth=0, label=label)
+    return [shown[label] for label, *_ in PHASE_SPANS if label in shown]
+
+
 def _plot_series(ax, t, series, color=None) -> list:
     handles = []
     for i, s in enumerate(series):
@@ -181,8 +204,9 @@ def _plot_series(ax, t, series, color=None) -> list:
     return handles
 
 
-def draw_panel(ax, t, panel: Panel, shifts) -> None:
-    """One time-series subplot: curves, labels, grid, legend, shift markers."""
+def draw_panel(ax, t, panel: Panel, shifts, phases=()) -> list:
+    """One time-series subplot: curves, labels, grid, legend, shift and phase markers.
+    Returns the legend handles of the shaded phases."""
     handles = _plot_series(ax, t, panel.series)
     ax.set_xlim(t[0], t[-1])
     ax.set_title(panel.title)
@@ -196,6 +220,7 @@ def draw_panel(ax, t, panel: Panel, shifts) -> None:
     if len(handles) > 1:
         ax.legend(handles=handles, fontsize=LEGEND_FONT, ncol=LEGEND_COLUMNS, loc="best")
     _mark_shifts(ax, shifts)
+    return _mark_phases(ax, phases)
 
 
 def _draw_twin(ax, t, panel: Panel) -> list:
@@ -206,13 +231,17 @@ def _draw_twin(ax, t, panel: Panel) -> list:
     return handles
 
 
-def save_stack(path: str, title: str, t, panels, shifts, size, dpi: int = DPI) -> str:
+def save_stack(path: str, title: str, t, panels, shifts, size, dpi: int = DPI, phases=()) -> str:
     """Panels stacked vertically on a shared time axis, saved as a PNG."""
     fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=size, squeeze=False,
                              layout="constrained")
+    phase_handles = []
     for ax, panel in zip(axes[:, 0], panels):
-        draw_panel(ax, t, panel, shifts)
+        phase_handles = draw_panel(ax, t, panel, shifts, phases) or phase_handles
     axes[-1, 0].set_xlabel("time [s]")
+    if phase_handles:
+        fig.legend(handles=phase_handles, loc="outside lower center", ncol=len(phase_handles),
+                   fontsize=LEGEND_FONT, frameon=False)
     fig.suptitle(title)
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
@@ -227,8 +256,9 @@ def _variant(result, name: str) -> str:
 
 
 def _run_title(result) -> str:
-    model = ", ".join(f"{_variant(result, k)} {k}" for k in ("friction", "shaft", "actuator"))
-    return f"{result.scenario.name} ({model})"
+    model = ", ".join(f"{_variant(result, k)} {k}" for k in ("friction", "shaft", "actuator")
+                      if _variant(result, k))
+    return f"{result.scenario.name} ({model})" if model else result.scenario.name
 
 
 def overview_panels(view: _View, actuator: str) -> dict:
@@ -245,16 +275,16 @@ def overview_panels(view: _View, actuator: str) -> dict:
     }
 
 
-def write_overview(result, out_dir: str, dpi: int = DPI) -> list:
+def write_overview(result, out_dir: str, dpi: int = DPI, phases=()) -> list:
     view = _View(result)
     title, shifts = _run_title(result), result.scenario.shifts
     paths = [save_stack(os.path.join(out_dir, f"{stem}.png"), title, view.t, [panel], shifts,
-                        OVERVIEW_SIZE, dpi)
+                        OVERVIEW_SIZE, dpi, phases)
              for stem, panel in overview_panels(view, _variant(result, "actuator")).items()]
     modes = [mode_panel(view, e) for e in ELEMENTS]
     size = (STACK_WIDTH, MODE_PANEL_HEIGHT * len(modes) + 1.0)
     paths.append(save_stack(os.path.join(out_dir, "overview_friction_modes.png"), title, view.t,
-                            modes, shifts, size, dpi))
+                            modes, shifts, size, dpi, phases))
     return paths
 
 
@@ -297,7 +327,7 @@ def _shift_file(out_dir: str, shift, taken: set) -> str:
     return os.path.join(out_dir, f"{name}.png")
 
 
-def write_shift_figures(result, out_dir: str, dpi: int = DPI) -> list:
+def write_shift_figures(result, out_dir: str, dpi: int = DPI, phases=()) -> list:
     t = np.asarray(result.column("t"))
     actuator, taken, paths = _variant(result, "actuator"), set(), []
     for index, shift in enumerate(result.scenario.shifts):
@@ -310,11 +340,12 @@ def write_shift_figures(result, out_dir: str, dpi: int = DPI) -> list:
         title = f"{_run_title(result)}: {shift_label(shift)} shift at {shift.t:g} s"
         size = (STACK_WIDTH, PANEL_HEIGHT * len(panels))
         paths.append(save_stack(_shift_file(out_dir, shift, taken), title, view.t, panels,
-                                result.scenario.shifts, size, dpi))
+                                result.scenario.shifts, size, dpi, phases))
     return paths
 
 
-def write_figures(result, out_dir: str, dpi: int = DPI) -> list[str]:
-    """Write the overview and per-shift PNGs into out_dir; return their paths."""
+def write_figures(result, out_dir: str, dpi: int = DPI, phases=()) -> list[str]:
+    """Write the overview and per-shift PNGs into out_dir; return their paths.
+    ``phases``: the shifts' phases to shade (see the module docstring)."""
     os.makedirs(out_dir, exist_ok=True)
-    return write_overview(result, out_dir, dpi) + write_shift_figures(result, out_dir, dpi)
+    return write_overview(result, out_dir, dpi, phases) + write_shift_figures(result, out_dir, dpi, phases)

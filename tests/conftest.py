@@ -38,6 +38,20 @@ def seed_run():
     return get
 
 
+_CLOSED = {}
+
+
+def closed_loop(name: str, controller: str | None = None):
+    """A named scenario with the TCU's logic in the loop (no ROS), run once per session;
+    controller None = the scenario's own."""
+    from hm440_tcu.closed_loop import run_closed_loop
+    scenario = load_scenario(name)
+    key = (name, controller or scenario.tcu.controller)
+    if key not in _CLOSED:
+        _CLOSED[key] = run_closed_loop(scenario, controller=key[1])
+    return _CLOSED[key]
+
+
 @pytest.fixture(scope="session")
 def plant():
     return Powertrain()

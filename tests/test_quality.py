@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from hm440_metrics.quality import (
-    GEAR_RATIOS,
     SHIFT_QUALITY_KEYS,
     Shift,
     detect_shifts,
@@ -18,8 +17,12 @@ from hm440_metrics.quality import (
     peak_jerk,
     settled_value,
     shift_quality,
+    torque_phase_dip,
     vdv,
 )
+from hm440_metrics.shifts import default_detection, default_layout, phases_in_order
+
+GEAR_RATIOS = default_layout().ratios        # derived from the gear set's parameters
 
 R1, R2, R3 = GEAR_RATIOS["1"], GEAR_RATIOS["2"], GEAR_RATIOS["3"]
 DT = 1e-3
@@ -210,7 +213,8 @@ def test_detect_12_upshift_with_noise():
     assert s.t_inertia_start == pytest.approx(t_leave, abs=2.5 * DT)
     assert s.t_end == pytest.approx(t_arrive, abs=2.5 * DT)
     assert s.duration == pytest.approx(s.t_end - s.t_command)
-    assert s.torque_phase_s == pytest.approx(t_leave - 1.0, abs=2.5 * DT)
+    assert s.t_ratio_change == s.t_inertia_start        # no slips given: the ratio alone
+    assert math.isnan(s.t_torque_start) and math.isnan(s.torque_phase_s)   # no acceleration given
 
 
 def test_detect_incomplete_shifts():
@@ -292,3 +296,89 @@ def test_shift_quality_summary():
     assert math.isnan(qi["duration_s"]) and math.isnan(qi["accel_overshoot_pct"])
     assert math.isnan(qi["output_torque_overshoot_pct"]) and np.isfinite(qi["vdv"])
     assert qi["window_end"] == pytest.approx(t[-1])
+
+
+# ----------------------------------------------------------------------------- phases from slips and acceleration
+
+def _synthetic_12(t, *, t_torque=1.05, t_letgo=1.20, t_ratio=1.25, dur=0.35, noise=0.0, seed=0):
+    """A 1-2 upshift with known phase times: the acceleration starts to fall at
+    t_torque (torque phase), the off-going C1 starts to slip at t_letgo, the ratio
+    starts to move at t_ratio and the oncoming C2's slip closes at t_ratio + dur."""
+    rng = np.random.default_rng(seed)
+    out = np.full_like(t, 40.0)                                        # carrier-2/ring-1, rad/s
+    ratio = _transition(t, t_ratio, dur, R1, R2)
+    turbine = ratio * out
+    layout = default_layout()
+    # member speeds consistent with the element slips the detector reads
+    slip_c1 = np.where(t < t_letgo, 0.0, -30.0 * np.clip((t - t_letgo) / 0.1, 0, 1))   # sun-1 over-runs
+    slip_c2 = turbine - R2 * out
+    speeds = {"turbine": turbine, "carrier2_ring1": out, "sun1": turbine - slip_c1,
+              "carrier1_ring2": turbine - slip_c2, "sun2": np.zeros_like(t)}
+    accel = np.where(t < t_torque, 1.8, np.where(t < t_letgo, 1.8 - (t - t_torque) / (t_letgo - t_torque) * 0.9,
+                                                  1.1))
+    accel = accel + rng.normal(0.0, noise, t.size)
+    return speeds, accel, layout
+
+
+def test_phases_from_slips_and_acceleration_are_found_where_they_were_made():
+    from hm440_metrics.shifts import detect_from_speeds
+    t = np.arange(0.0, 3.0, DT)
+    gear = np.where(t < 1.0, 1, 2)
+    speeds, accel, layout = _synthetic_12(t)
+    (s,) = detect_from_speeds(t, gear, speeds, accel, layout=layout)
+    d = default_detection()
+    assert (s.oncoming, s.offgoing) == ("c2", "c1")
+    # the acceleration passes the 0.02 m/s^2 band (0.9 m/s^2 over 0.15 s) a few ms after 1.05
+    assert s.t_torque_start == pytest.approx(1.05 + d.accel_departure / (0.9 / 0.15), abs=1.5 * DT)
+    # C1's slip passes 1 rad/s (30 rad/s over 0.1 s) at 1.2033
+    assert s.t_inertia_start == pytest.approx(1.20 + d.offgoing_slip / 300.0, abs=1.5 * DT)
+    assert s.t_ratio_change > s.t_inertia_start + 0.04          # the ratio moves later
+    # C2's slip (ratio - R2) * 40 rad/s is within 1 rad/s once the ratio is within 0.025 of R2
+    t_lock = 1.25 + _tau_for(1 - d.oncoming_lock_slip / 40.0 / (R1 - R2), 0.35)
+    assert s.t_end == pytest.approx(t_lock, abs=1.5 * DT)
+    assert phases_in_order(s)
+    assert s.delay_s == pytest.approx(s.t_torque_start - 1.0)
+    assert s.torque_phase_s == pytest.approx(s.t_inertia_start - s.t_torque_start)
+
+
+def test_torque_phase_threshold_rises_above_the_noise():
+    """Accelerometer noise of 0.01 m/s^2 rms must not start the torque phase early:
+    the band becomes 3 sigma = 0.03 m/s^2, still met within ~7 ms of the real start."""
+    from hm440_metrics.shifts import detect_from_speeds
+    t = np.arange(0.0, 3.0, DT)
+    gear = np.where(t < 1.0, 1, 2)
+    speeds, accel, layout = _synthetic_12(t, noise=0.01, seed=5)
+    (s,) = detect_from_speeds(t, gear, speeds, accel, layout=layout)
+    assert 1.05 <= s.t_torque_start <= 1.05 + 0.012
+    assert phases_in_order(s)
+
+
+def test_no_acceleration_change_before_the_ratio_means_a_zero_length_torque_phase():
+    from hm440_metrics.shifts import detect_from_speeds
+    t = np.arange(0.0, 3.0, DT)
+    gear = np.where(t < 1.0, 1, 2)
+    speeds, _, layout = _synthetic_12(t)
+    (s,) = detect_from_speeds(t, gear, speeds, np.full_like(t, 0.5), layout=layout)
+    assert s.t_torque_start == s.t_inertia_start and s.torque_phase_s == 0.0
+
+
+def test_torque_phase_dip_known_answer():
+    t = np.arange(0.0, 3.0, DT)
+    # 2.0 before, linear fall to 1.2 over the torque phase [1.1, 1.3], then 1.5 settled
+    a = np.where(t < 1.1, 2.0, np.where(t < 1.3, 2.0 - (t - 1.1) / 0.2 * 0.8, 1.5))
+    dip = torque_phase_dip(t, a, 1.0, 1.1, 1.3 - DT / 2, 0.1)
+    assert dip.level == pytest.approx(2.0) and dip.floor == pytest.approx(1.2, abs=0.8 * DT / 0.2 + 1e-12)
+    assert dip.depth == pytest.approx(0.8, abs=0.005)
+    shift = Shift("1", "2", 1.0, 1.3 - DT / 2, 1.6, 0.6, t_torque_start=1.1)
+    q = shift_quality(t, a, None, shift, settle=0.5, settle_window=0.2, pre_window=0.1)
+    assert q["accel_pre_shift"] == pytest.approx(2.0)
+    assert q["accel_dip"] == pytest.approx(0.8, abs=0.005)
+    assert q["accel_dip_pct"] == pytest.approx(40.0, abs=0.25)
+    assert q["accel_dip_below_settled"] == pytest.approx(0.3, abs=0.005)   # settled 1.5, floor 1.2
+    # after a downshift the new gear's level lies above: no undershoot to speak of
+    down = Shift("2", "1", 1.0, 1.3 - DT / 2, 1.6, 0.6, t_torque_start=1.1)
+    q_down = shift_quality(t, a, None, down, pre_window=0.1)
+    assert q_down["accel_dip"] == pytest.approx(0.8, abs=0.005) and math.isnan(q_down["accel_dip_below_settled"])
+    # unknown torque phase: the level is still known, the floor is not
+    q = shift_quality(t, a, None, Shift("1", "2", 1.0, 1.3, 1.6, 0.6), pre_window=0.1)
+    assert q["accel_pre_shift"] == pytest.approx(2.0) and math.isnan(q["accel_dip"])

@@ -4,8 +4,8 @@ import os
 import subprocess
 import sys
 
-import numpy as np
 import pytest
+from conftest import closed_loop
 
 BAG = os.path.join(os.path.dirname(__file__), "..", "bags", "shift-12-pid")
 
@@ -59,16 +59,10 @@ def test_report_of_a_non_run_is_one_line_and_exit_2(tmp_path):
 @pytest.mark.parametrize("shift", ["shift-12", "shift-23"])
 def test_pid_cuts_map_and_output_torque_overshoot_at_least_in_half(shift):
     """Chapter 6's claim (Tables 6.2-6.3), on our plant: PID against our own open loop."""
-    from hm440_metrics.report import Run, score
-    from hm440_sim.scenario import load_scenario
-    from hm440_tcu.closed_loop import run_closed_loop
-    scenario = load_scenario(shift)
+    from hm440_metrics.report import run_from_result, score
     quality = {}
     for controller in ("open", "pid"):
-        r = run_closed_loop(scenario, controller=controller)
-        cmd = [scenario.shifts[0].from_gear if t < scenario.shifts[0].t else scenario.shifts[0].to_gear
-               for t in r.column("t")]
-        (q,) = score(Run(shift, r.columns, r.data, np.array(cmd, dtype=object), controller))
+        (q,) = score(run_from_result(closed_loop(shift, controller), controller))
         assert q["complete"]
         quality[controller] = q
     for key in ("map", "output_torque_overshoot_pct"):

@@ -19,14 +19,14 @@ def test_each_upshift_has_a_torque_phase_then_an_inertia_phase(name, seed_run):
     assert [(s.from_gear, s.to_gear) for s in r.scenario.shifts] == [("1", "2"), ("2", "3"), ("3", "4")]
     for s in r.scenario.shifts:
         p = shift_phases(r, s)
-        assert s.t <= p.t_torque_phase < p.t_inertia_phase < p.t_end, p
+        assert s.t <= p.t_torque_start < p.t_inertia_start < p.t_end, p
         # torque phase: torque moves from the off-going to the oncoming element at the old
         # ratio, the turbine keeps speeding up and the output torque sags
-        assert at(r, f"torque_{p.offgoing}", p.t_inertia_phase) ** 2 < at(r, f"torque_{p.offgoing}", p.t_torque_phase) ** 2
-        assert abs(at(r, f"torque_{p.oncoming}", p.t_inertia_phase)) > 10.0
-        assert at(r, "omega_turbine", p.t_inertia_phase) > at(r, "omega_turbine", p.t_torque_phase)
-        window = (r.column("t") >= p.t_torque_phase) & (r.column("t") <= p.t_inertia_phase)
-        assert r.column("torque_output_shaft")[window].min() < at(r, "torque_output_shaft", p.t_torque_phase)
+        assert at(r, f"torque_{p.offgoing}", p.t_inertia_start) ** 2 < at(r, f"torque_{p.offgoing}", p.t_torque_start) ** 2
+        assert abs(at(r, f"torque_{p.oncoming}", p.t_inertia_start)) > 10.0
+        assert at(r, "omega_turbine", p.t_inertia_start) > at(r, "omega_turbine", p.t_torque_start)
+        window = (r.column("t") >= p.t_torque_start) & (r.column("t") <= p.t_inertia_start)
+        assert r.column("torque_output_shaft")[window].min() < at(r, "torque_output_shaft", p.t_torque_start)
 
 
 @pytest.mark.parametrize("name", SEED)
@@ -35,10 +35,10 @@ def test_the_turbine_speed_drops_to_the_new_ratio_in_the_inertia_phase(name, see
     ratios = plant.ratios()
     for s in r.scenario.shifts:
         p = shift_phases(r, s)
-        last_held = p.t_inertia_phase - 0.002   # the last samples before the off-going element lets go
+        last_held = p.t_inertia_start - 0.002   # the last samples before the off-going element lets go
         before = at(r, "omega_turbine", last_held) / at(r, "omega_carrier2_ring1", last_held)
         assert before == pytest.approx(ratios[s.from_gear], rel=1e-6)
-        assert at(r, "omega_turbine", p.t_end) < at(r, "omega_turbine", p.t_inertia_phase)
+        assert at(r, "omega_turbine", p.t_end) < at(r, "omega_turbine", p.t_inertia_start)
         settled = p.t_end + 0.5
         after = at(r, "omega_turbine", settled) / at(r, "omega_carrier2_ring1", settled)
         assert after == pytest.approx(ratios[s.to_gear], rel=1e-6)
@@ -59,7 +59,7 @@ def test_sprags_over_run_in_1_2_and_3_4_and_2_3_is_a_swap(name, seed_run):
         else:
             # the swap: B12 is released by its own profile while C3 takes over
             assert (s.from_gear, s.to_gear, p.offgoing, p.oncoming) == ("2", "3", "b12", "c3")
-            during = (t >= p.t_torque_phase) & (t <= p.t_inertia_phase)
+            during = (t >= p.t_torque_start) & (t <= p.t_inertia_start)
             both = (np.abs(r.column("torque_b12")[during]) > 5.0) & (np.abs(r.column("torque_c3")[during]) > 5.0)
             assert both.any()
             assert np.all(np.abs(r.column("torque_b12")[after]) < 1.0)

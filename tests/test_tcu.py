@@ -31,6 +31,7 @@ from hm440_sim.config import ConfigError, ParamTree, load_params
 from hm440_sim.friction import ELEMENTS, MODE_CAPTURED_STATIC
 from hm440_sim.scenario import Shift, TcuSettings, load_scenario
 from hm440_sim.topics import SPEED_NAMES
+from conftest import closed_loop
 from hm440_tcu.closed_loop import run_closed_loop
 from hm440_tcu.controllers import PID, load_pid_designs, progress_plan
 from hm440_tcu.model import Kinematics, ShiftModel
@@ -44,14 +45,7 @@ FLARE_LIMIT = 10.0              # rad/s
 TIEUP_FRACTION = 0.35
 JERK_LIMIT = 20.0               # m/s^3
 
-_RUNS = {}
-
-
-def closed(name: str, controller: str | None = None):
-    key = (name, controller)
-    if key not in _RUNS:
-        _RUNS[key] = run_closed_loop(load_scenario(name), controller=controller)
-    return _RUNS[key]
+closed = closed_loop
 
 
 @pytest.fixture(scope="module")

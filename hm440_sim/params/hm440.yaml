@@ -361,3 +361,25 @@ tcu:
       b12: {value: [[0.0, 0.0], [0.40, 3.0e4], [0.55, 1.0e6]], unit: "[s, Pa]", source: "calibrated on shift-32"}
     "2-1":
       c2:  {value: [[0.0, 3.3e5], [0.18, 2.9e5], [0.50, 3.2e5], [0.60, 0.0]], unit: "[s, Pa]", source: "calibrated on shift-21 (Fig. 6.35: C2 from ~1000 to a few hundred kPa, then 0)"}
+
+# --------------------------------------------------------------------------- metrics
+# Shift detection and scoring (hm440_metrics), on measured signals: the commanded gear,
+# the member speeds (slips and the ratio w_t / w_C2R1) and the vehicle acceleration.
+# The gear ratios and which members each element connects come from the sections above.
+metrics:
+  detection:
+    pre_window:       {value: 0.1,  unit: s, source: "assumed: the pre-shift acceleration is the mean over this long before the command (the MAP window of (2.1))"}
+    departure_hold:   {value: 0.01, unit: s, source: "assumed: a departure (acceleration, slip, ratio) must persist this long to count; rejects single-sample noise and the sprag's 1-2 ms chatter"}
+    accel_departure:  {value: 0.02, unit: m/s^2, source: "assumed: the torque phase starts when the acceleration leaves its pre-shift mean by more than this (seed 5.1: 'the sharp drops in the output shaft torque and the vehicle acceleration indicate the beginning of torque phase'); 1-2 % of our shifts' pre-shift acceleration (0.33-1.8 m/s^2); against the plant's truth it lags the oncoming element's first torque by 10-30 ms, the shaft's response"}
+    accel_noise_factor: {value: 3.0, unit: "1", source: "assumed: the departure threshold is at least this many standard deviations of the acceleration over pre_window (a noisy accelerometer or a ringing shaft must not start the torque phase)"}
+    offgoing_slip:    {value: 1.0,  unit: rad/s, source: "assumed: the inertia phase starts when the off-going element's measured slip exceeds this (it has let go: seed 5.1, 'the sprag is overrun'); the TCU's sequencer.lock_slip. Against the plant's truth (friction mode) it is found 1-4 ms after the element leaves capture"}
+    ratio_leave_fraction: {value: 0.02, unit: "1", source: "assumed: or when the ratio w_t/w_C2R1 has moved from the old gear's towards the new gear's by this fraction of the old (used when no slips are given, and as a second witness)"}
+    oncoming_lock_slip: {value: 1.0, unit: rad/s, source: "assumed: the shift ends when the oncoming element's measured slip stays within this (sequencer.lock_slip) ..."}
+    ratio_arrive_fraction: {value: 0.02, unit: "1", source: "assumed: ... and the ratio within this fraction of the new gear's ..."}
+    lock_hold:        {value: 0.1,  unit: s, source: "assumed: ... for at least this long (the seed's shift duration ends at lock-up; the hold rejects a passing synchronism)"}
+    min_output_speed: {value: 1.0,  unit: rad/s, source: "assumed: below this output (C2R1) speed the ratio is undefined (standing still)"}
+  scoring:
+    map_window:       {value: 0.1,  unit: s, source: "(2.1): integral from t_o - 0.1 to t_o, gain 10 = 1 / window"}
+    settle:           {value: 0.5,  unit: s, source: "assumed: the analysis window runs from the command to the shift end plus this (overshoot, oscillations, VDV)"}
+    settle_window:    {value: 0.2,  unit: s, source: "assumed: the settled post-shift value is the mean over the last this-long of the analysis window (about two periods of the 12 Hz drive-shaft mode)"}
+    oscillation_hysteresis: {value: 0.05, unit: "1", source: "assumed: oscillation cycles are counted with a dead band of this fraction of the largest deviation from the settled value (Tables 6.2-6.4 count cycles per shift; the seed gives no criterion)"}

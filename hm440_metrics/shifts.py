@@ -1,0 +1,370 @@
+"""Shift detection from measured signals (pure numpy, SI units, no ROS).
+
+A shift from gear a to gear b (Table 4.1) hands the torque from the *off-going*
+element (used in a, not in b) to the *oncoming* one (used in b, not in a).
+:func:`detect_shifts` finds its phases from what a TCU or a recorder has -- the
+commanded gear, the member speeds and the vehicle acceleration -- with no plant
+ground truth (``hm440_sim.analysis.shift_phases`` is the truth-based reading the
+plant's own tests use; ``tests/test_shift_detection.py`` checks the two agree):
+
+* ``t_command`` -- the commanded (target) gear changed;
+* ``t_torque_start`` -- the torque phase starts: the acceleration leaves its
+  pre-shift mean (seed 5.1: "the sharp drops in the output shaft torque and the
+  vehicle acceleration indicate the beginning of torque phase"). Until then the
+  oncoming element's piston fills (``delay_s``). If the acceleration does not
+  move before the ratio does, the torque phase has zero length (a power-on
+  downshift hands over at synchronism, when its inertia phase ends);
+* ``t_inertia_start`` -- the off-going element lets go: its slip leaves zero
+  ("the sprag is overrun"), or the speed ratio w_t / w_C2R1 leaves the old
+  gear's (``t_ratio_change``), whichever comes first;
+* ``t_end`` -- lock-up: the oncoming element's slip is within a band and the
+  ratio at the new gear's, held for a hold time (the end of the shift
+  duration, seed 2.4).
+
+Every threshold is a parameter (``metrics.detection`` in the parameter file,
+:class:`DetectionSettings`); the gear ratios and the members each element
+connects come from the plant's own parameters (:class:`Layout`).
+"""
+from __future__ import annotations
+
+import functools
+from dataclasses import asdict, dataclass
+from typing import Mapping
+
+import numpy as np
+
+from hm440_sim.analysis import PhaseTimes
+from hm440_sim.config import ParamTree, load_params, settings_from_section
+
+__all__ = ["DetectionSettings", "Layout", "Shift", "detect_shifts", "detect_from_speeds",
+           "default_layout", "default_detection", "speed_ratio", "phases_in_order", "FORWARD_GEARS"]
+
+FORWARD_GEARS = ("1", "2", "3", "4")
+NAN = float("nan")
+
+
+# --------------------------------------------------------------------------- parameters
+
+@dataclass(frozen=True)
+class DetectionSettings:
+    """Thresholds of :func:`detect_shifts`; see ``metrics.detection`` in the parameter
+    file for each one's unit and reason."""
+
+    pre_window: float
+    departure_hold: float
+    accel_departure: float
+    accel_noise_factor: float
+    offgoing_slip: float
+    ratio_leave_fraction: float
+    oncoming_lock_slip: float
+    ratio_arrive_fraction: float
+    lock_hold: float
+    min_output_speed: float
+
+    @classmethod
+    def from_params(cls, tree: ParamTree) -> "DetectionSettings":
+        return settings_from_section(cls, tree.section("metrics").sub("detection"))
+
+
+@dataclass(frozen=True)
+class Layout:
+    """What detection needs to know of the transmission, derived from the plant's
+    parameters: each forward gear's ratio w_t / w_C2R1 (from the gear set's
+    kinematic matrices), the elements each gear applies (Table 4.1) and the two
+    members each element connects (its slip is w_a - w_b)."""
+
+    ratios: Mapping[str, float]
+    gear_elements: Mapping[str, tuple]
+    members: Mapping[str, tuple]
+
+    @classmethod
+    def from_params(cls, tree: ParamTree) -> "Layout":
+        from hm440_sim.friction import elements_from_config
+        from hm440_sim.gearset import GEAR_ELEMENTS
+        from hm440_sim.powertrain import Powertrain
+        ratios = Powertrain(tree).ratios()
+        _, members = elements_from_config(tree.section("friction"))
+        return cls({g: ratios[g] for g in FORWARD_GEARS}, dict(GEAR_ELEMENTS), members)
+
+    def shift_elements(self, from_gear: str, to_gear: str) -> tuple[str, str] | None:
+        """(oncoming, off-going) of a single-element shift; None for any other
+        (a skip shift such as 1-3 swaps two elements at once)."""
+        a, b = self.gear_elements.get(from_gear, ()), self.gear_elements.get(to_gear, ())
+        oncoming = [e for e in b if e not in a]
+        offgoing = [e for e in a if e not in b]
+        if len(oncoming) != 1 or len(offgoing) != 1:
+            return None
+        return oncoming[0], offgoing[0]
+
+    def slips(self, speeds: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Slip w_a - w_b of every element from member speeds (rad/s) keyed by member
+        name (``turbine``, ``sun1``, ...; the case is at rest). Elements whose
+        members are missing from ``speeds`` are left out."""
+        out = {}
+        for element, pair in self.members.items():
+            if all(m == "case" or m in speeds for m in pair):
+                a, b = (np.zeros_like(np.asarray(next(iter(speeds.values())), dtype=float))
+                        if m == "case" else np.asarray(speeds[m], dtype=float) for m in pair)
+                out[element] = a - b
+        return out
+
+
+@functools.lru_cache(maxsize=None)
+def _defaults(path: str | None):
+    tree = load_params(path)
+    return DetectionSettings.from_params(tree), Layout.from_params(tree)
+
+
+def default_detection(path: str | None = None) -> DetectionSettings:
+    """Detection thresholds from the parameter file (default: the package's)."""
+    return _defaults(path)[0]
+
+
+def default_layout(path: str | None = None) -> Layout:
+    """Gear ratios, gear elements and element members from the parameter file."""
+    return _defaults(path)[1]
+
+
+def speed_ratio(omega_turbine, omega_output, min_output_speed: float) -> np.ndarray:
+    """w_t / w_C2R1, nan where |w_C2R1| < min_output_speed (standing still)."""
+    wt = np.asarray(omega_turbine, dtype=float)
+    wo = np.asarray(omega_output, dtype=float)
+    moving = np.abs(wo) >= min_output_speed
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(moving, wt / np.where(moving, wo, 1.0), np.nan)
+
+
+# --------------------------------------------------------------------------- result
+
+@dataclass(frozen=True)
+class Shift(PhaseTimes):
+    """One commanded shift found by :func:`detect_shifts` (times in s).
+
+    * ``status`` -- ``"complete"``, ``"no_inertia_phase"`` (nothing let go, the
+      ratio never left the old one) or ``"not_locked"`` (never held the new one);
+    * ``superseded`` -- another gear command came before this shift finished;
+    * ``t_torque_start`` -- nan when no acceleration was given;
+    * ``t_ratio_change`` -- the ratio left the old gear's (the start of the
+      ratio change; equal to ``t_inertia_start`` or later, when the off-going
+      element slipped before the ratio moved);
+    * ``oncoming``/``offgoing`` -- the elements ('' for a skip shift).
+    """
+
+    from_gear: str
+    to_gear: str
+    t_command: float
+    t_inertia_start: float
+    t_end: float
+    duration: float
+    status: str = "complete"
+    superseded: bool = False
+    t_torque_start: float = NAN
+    t_ratio_change: float = NAN
+    oncoming: str = ""
+    offgoing: str = ""
+
+    @property
+    def complete(self) -> bool:
+        return bool(np.isfinite(self.t_end))
+
+    @property
+    def upshift(self) -> bool:
+        try:
+            return int(self.to_gear) > int(self.from_gear)
+        except ValueError:
+            return False
+
+    @property
+    def label(self) -> str:
+        return f"{self.from_gear}-{self.to_gear}"
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d["complete"] = self.complete
+        return d
+
+
+# --------------------------------------------------------------------------- helpers
+
+def gear_key(g) -> str | None:
+    """'2', 2, 2.0, np.int64(2) -> '2'; nan/None/'' -> None; other strings kept."""
+    if g is None:
+        return None
+    if isinstance(g, (bytes, np.bytes_)):
+        g = g.decode()
+    if isinstance(g, str):
+        s = g.strip()
+        if not s:
+            return None
+        try:
+            g = float(s)
+        except ValueError:
+            return s
+    try:
+        f = float(g)
+    except (TypeError, ValueError):
+        return str(g)
+    if not np.isfinite(f):
+        return None
+    if f == round(f):
+        return str(int(round(f)))
+    return str(f)
+
+
+def _gear_events(gear_cmd) -> tuple[list[int], list[str | None]]:
+    """Indices where the commanded gear changes and the gear at each (index 0 included)."""
+    keys_all = [gear_key(v) for v in np.asarray(gear_cmd, dtype=object).ravel().tolist()]
+    idx, keys = [], []
+    for i, k in enumerate(keys_all):
+        if not keys or k != keys[-1]:
+            idx.append(i)
+            keys.append(k)
+    return idx, keys
+
+
+def _first_held_run(t: np.ndarray, mask: np.ndarray, i0: int, i_limit: int, hold: float) -> int | None:
+    """First index i, i0 <= i < i_limit, that starts a run of True in ``mask``
+    lasting at least ``hold`` seconds (t[last] - t[i] >= hold; the run may
+    extend past i_limit).  None if there is none."""
+    idx = np.flatnonzero(mask[i0:])
+    if idx.size == 0:
+        return None
+    breaks = np.flatnonzero(np.diff(idx) > 1)
+    starts = idx[np.r_[0, breaks + 1]] + i0
+    ends = idx[np.r_[breaks, idx.size - 1]] + i0
+    ok = (starts < i_limit) & (t[ends] - t[starts] >= hold - 1e-9 * max(1.0, abs(hold)))
+    hit = np.flatnonzero(ok)
+    return int(starts[hit[0]]) if hit.size else None
+
+
+def _first_departure(t, mask, i0, i_limit, hold) -> int | None:
+    """Like :func:`_first_held_run`, but the run must begin after a sample where
+    ``mask`` was False (a signal already departed at the command does not count
+    until it has come back)."""
+    calm = np.flatnonzero(~mask[i0:i_limit])
+    if calm.size == 0:
+        return None
+    return _first_held_run(t, mask, i0 + int(calm[0]), i_limit, hold)
+
+
+def _torque_phase_start(t, accel, i_cmd, i_stop, s: DetectionSettings) -> int | None:
+    pre = (t >= t[i_cmd] - s.pre_window) & (t <= t[i_cmd]) & np.isfinite(accel)
+    if not pre.any():
+        return None
+    level = float(np.mean(accel[pre]))
+    threshold = max(s.accel_departure, s.accel_noise_factor * float(np.std(accel[pre])))
+    with np.errstate(invalid="ignore"):
+        departed = np.abs(accel - level) > threshold
+    return _first_held_run(t, departed, i_cmd, i_stop, s.departure_hold)
+
+
+# --------------------------------------------------------------------------- detection
+
+def detect_shifts(t, gear_cmd, ratio, ratios: Mapping | None = None, *,
+                  slips: Mapping[str, np.ndarray] | None = None, accel=None,
+                  settings: DetectionSettings | None = None,
+                  layout: Layout | None = None) -> list[Shift]:
+    """Find every commanded shift and its phases.
+
+    Parameters
+    ----------
+    t : sample times (s), increasing.
+    gear_cmd : commanded/target gear at each sample (the TCU's gear topic held
+        between messages); ints, floats or strings; nan/None/'' = no command yet.
+        Gears without a ratio (N, P, R) delimit shifts but are not shifts.
+    ratio : measured w_t / w_C2R1 (nan where undefined, e.g. standing still).
+    ratios : gear -> ratio; default the layout's (derived from the gear set).
+    slips : element -> measured slip (rad/s), e.g. ``layout.slips(speeds)``.
+        Without them the inertia phase and lock-up are read off the ratio alone.
+    accel : vehicle acceleration (m/s^2); without it ``t_torque_start`` is nan.
+    settings, layout : default from the parameter file.
+
+    A shift's search ends at the next command; a shift not finished by then
+    (or by the end of the record) is reported incomplete (``t_end`` nan).
+    Returns the shifts in command order.
+    """
+    s = settings or default_detection()
+    layout = layout or default_layout()
+    t = np.asarray(t, dtype=float).ravel()
+    r = np.asarray(ratio, dtype=float).ravel()
+    if r.shape != t.shape:
+        raise ValueError(f"t and ratio differ in length ({t.size} vs {r.size})")
+    if np.asarray(gear_cmd, dtype=object).size != t.size:
+        raise ValueError("t and gear_cmd differ in length")
+    a = None if accel is None else np.asarray(accel, dtype=float).ravel()
+    if a is not None and a.shape != t.shape:
+        raise ValueError("t and accel differ in length")
+    slips = {k: np.asarray(v, dtype=float).ravel() for k, v in (slips or {}).items()}
+    for k, v in slips.items():
+        if v.shape != t.shape:
+            raise ValueError(f"t and the slip of {k} differ in length")
+    table = {gear_key(k): float(v) for k, v in (layout.ratios if ratios is None else ratios).items()}
+    r = np.where(np.isfinite(r), r, np.nan)
+    idx, keys = _gear_events(gear_cmd)
+    n = t.size
+    shifts: list[Shift] = []
+    with np.errstate(invalid="ignore"):
+        for k in range(1, len(idx)):
+            g_old, g_new = keys[k - 1], keys[k]
+            if g_old not in table or g_new not in table:
+                continue
+            i_cmd = idx[k]
+            i_next = idx[k + 1] if k + 1 < len(idx) else n
+            r_old, r_new = table[g_old], table[g_new]
+            towards = 1.0 if r_old > r_new else -1.0
+            elements = layout.shift_elements(g_old, g_new)
+            oncoming, offgoing = elements or ("", "")
+            # inertia phase: the off-going element slips, or the ratio moves, whichever first
+            i_ratio = _first_held_run(t, towards * (r_old - r) > s.ratio_leave_fraction * abs(r_old),
+                                      i_cmd, i_next, s.departure_hold)
+            candidates = [i_ratio]
+            if offgoing in slips:
+                candidates.append(_first_departure(t, np.abs(slips[offgoing]) > s.offgoing_slip,
+                                                   i_cmd, i_next, s.departure_hold))
+            found = [i for i in candidates if i is not None]
+            i_in = min(found) if found else None
+            # torque phase: the acceleration leaves its pre-shift level before that
+            t_torque = NAN
+            if a is not None:
+                i_stop = i_in + 1 if i_in is not None else i_next
+                i_tq = _torque_phase_start(t, a, i_cmd, i_stop, s)
+                if i_tq is not None:
+                    t_torque = float(t[i_tq])
+                elif i_in is not None:
+                    t_torque = float(t[i_in])     # nothing moved before the ratio did
+            common = dict(superseded=i_next < n, t_torque_start=t_torque, oncoming=oncoming, offgoing=offgoing,
+                          t_ratio_change=NAN if i_ratio is None else float(t[i_ratio]))
+            t_cmd = float(t[i_cmd])
+            if i_in is None:
+                shifts.append(Shift(g_old, g_new, t_cmd, NAN, NAN, NAN, status="no_inertia_phase", **common))
+                continue
+            locked = np.abs(r - r_new) <= s.ratio_arrive_fraction * abs(r_new)
+            if oncoming in slips:
+                locked &= np.abs(slips[oncoming]) <= s.oncoming_lock_slip
+            i_end = _first_held_run(t, locked, i_in, i_next, s.lock_hold)
+            if i_end is None:
+                shifts.append(Shift(g_old, g_new, t_cmd, float(t[i_in]), NAN, NAN, status="not_locked",
+                                    **common))
+                continue
+            t_end = float(t[i_end])
+            common["superseded"] = False
+            shifts.append(Shift(g_old, g_new, t_cmd, float(t[i_in]), t_end, t_end - t_cmd, **common))
+    return shifts
+
+
+def detect_from_speeds(t, gear_cmd, speeds: Mapping[str, np.ndarray], accel=None, *,
+                       settings: DetectionSettings | None = None,
+                       layout: Layout | None = None) -> list[Shift]:
+    """:func:`detect_shifts` on member speeds (rad/s, keyed ``turbine``, ``sun1``,
+    ``carrier1_ring2``, ``sun2``, ``carrier2_ring1``): the ratio and every
+    element's slip are computed from them."""
+    s = settings or default_detection()
+    layout = layout or default_layout()
+    ratio = speed_ratio(speeds["turbine"], speeds["carrier2_ring1"], s.min_output_speed)
+    return detect_shifts(t, gear_cmd, ratio, slips=layout.slips(speeds), accel=accel,
+                         settings=s, layout=layout)
+
+
+def phases_in_order(shift: Shift) -> bool:
+    """command <= torque-phase start <= inertia-phase start < end."""
+    return bool(shift.t_command <= shift.t_torque_start <= shift.t_inertia_start < shift.t_end)
