@@ -35,7 +35,7 @@ from hm440_sim.ros_common import OK, WARN, Health, declare, publisher, steady_cl
 from .bag import BagWriter
 from .recorder import TopicRecorder, message_class
 from .quality import SETTLE_S, shift_quality
-from .shifts import detect_from_speeds
+from .shifts import default_detection, default_layout, detect_from_speeds
 
 KNOWN_TOPICS = {
     topics.CLOCK: "rosgraph_msgs/msg/Clock",
@@ -66,6 +66,8 @@ class MetricsNode(Node):
         self.published = 0
         self.samples = {"t": [], "speeds": [], "accel": [], "torque": [], "t_gear": [], "gear": []}
         self.scored: dict[float, dict] = {}
+        # the gear set's ratios and the detection thresholds, read before the stream starts
+        self.layout, self.detection = default_layout(), default_detection()
         self.pub_quality = publisher(self, DiagnosticArray, topics.SHIFT_QUALITY)
         self.recorder = TopicRecorder(self, self.bag, None, listener=self.on_message)
         # its own output is written straight into the bag, not received back
@@ -120,7 +122,7 @@ class MetricsNode(Node):
         t, gear, speeds, accel, torque = self.series()
         if len(t) < 3:
             return
-        for shift in detect_from_speeds(t, gear, speeds, accel):
+        for shift in detect_from_speeds(t, gear, speeds, accel, settings=self.detection, layout=self.layout):
             if shift.t_command in self.scored:
                 continue
             settled = shift.complete and t[-1] >= shift.t_end + SETTLE_S

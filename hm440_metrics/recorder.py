@@ -56,6 +56,7 @@ class TopicRecorder:
         self.node, self.bag, self.wanted, self.listener = node, bag, topics, listener
         self.subscribed: dict[str, str] = {}
         self.closed = False
+        self.last_message_s = time.monotonic()
         self.health = getattr(node, "health", None)
         for name, type_name in (known or {}).items():
             if self.wants(name):
@@ -89,7 +90,12 @@ class TopicRecorder:
             if name not in self.subscribed and types and self.wants(name):
                 self.subscribe(name, types[0])
 
+    def quiet_for(self) -> float:
+        """Seconds since the last message arrived (a stopping recorder drains until quiet)."""
+        return time.monotonic() - self.last_message_s
+
     def on_message(self, name: str, type_name: str, data: bytes):
+        self.last_message_s = time.monotonic()
         t_ns = leading_stamp_ns(data) if type_name in STAMPED_FIRST else None
         if t_ns is None:
             t_ns = self.node.get_clock().now().nanoseconds

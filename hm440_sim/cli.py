@@ -45,7 +45,7 @@ def _sim_plant_only(args) -> int:
         from hm440_metrics.report import gear_commands
         extra["gear_commands"] = gear_commands(result.column("t"), result.target_gear)
     summ = write_outputs(result, args.out, extra=extra)
-    figures = [] if args.no_plots else _figures(args.out)
+    figures = [] if args.no_plots else _figures(args.out, scenario=scenario)
     speed = summ["vehicle_speed_at_second_km_h"]
     print(f"{scenario.name}: {scenario.duration:g} s simulated in {result.wall_integration_s:.2f} s "
           f"({summ['realtime_factor']:.0f}x real time); final vehicle speed "
@@ -57,11 +57,13 @@ def _sim_plant_only(args) -> int:
     return 0
 
 
-def _figures(run_dir: str, out_dir: str | None = None, variants=None) -> list:
-    """Figures of a sim folder or a bag, with the shifts and phases hm440_metrics detects."""
+def _figures(run_dir: str, out_dir: str | None = None, scenario=None) -> list:
+    """Figures of a sim folder or a bag (of ``scenario``), with the shifts and phases
+    hm440_metrics detects."""
     from hm440_metrics.report import figures, load_run, score
     run = load_run(run_dir)
-    run.variants = variants or run.variants
+    if scenario is not None:
+        run.name, run.variants = scenario.name, scenario.variants
     return figures(run, score(run), out_dir or run_dir)
 
 
@@ -90,7 +92,7 @@ def _run_stack(args, in_process: bool) -> int:
             print(f"hm440 launch: the plant exited with code {code}", file=sys.stderr)
             return code
     recorded = os.path.isfile(os.path.join(bag_dir, "metadata.yaml"))
-    figures = [] if args.no_plots or not recorded else _figures(bag_dir, out_dir, scenario.variants)
+    figures = [] if args.no_plots or not recorded else _figures(bag_dir, out_dir, scenario)
     print(shift_table(bag_dir))
     print(f"wrote {out_dir}/trace.csv, summary.json" + (f", {len(figures)} figures" if figures else "")
           + f"; bag {bag_dir}")

@@ -12,7 +12,10 @@ from rclpy.experimental import EventsExecutor
 from .config import ConfigError
 
 SPIN_TIMEOUT_S = 0.1
-DRAIN_S = 1.0          # a recorder keeps taking queued messages this long after a stop
+# after a stop a recorder keeps taking queued messages until none has come for
+# DRAIN_QUIET_S (a loaded machine may deliver the tail late), at most DRAIN_MAX_S
+DRAIN_QUIET_S = 0.5
+DRAIN_MAX_S = 3.0
 
 
 def run_node(node_class, argv=None, until_done: bool = False) -> int:
@@ -38,8 +41,8 @@ def run_node(node_class, argv=None, until_done: bool = False) -> int:
         while context.ok() and not stop["flag"] and not (until_done and getattr(node, "done", False)):
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
         if getattr(node, "drain_on_stop", False) and context.ok():
-            deadline = time.monotonic() + DRAIN_S
-            while time.monotonic() < deadline and context.ok():
+            deadline = time.monotonic() + DRAIN_MAX_S
+            while time.monotonic() < deadline and context.ok() and node.recorder.quiet_for() < DRAIN_QUIET_S:
                 executor.spin_once(timeout_sec=0.01)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -209,11 +209,12 @@ def shift_table(bag_dir: str) -> str:
         rows = json.load(handle)
     if not rows:
         return "no shifts detected"
-    head = (f"{'shift':>6} {'t_cmd s':>8} {'dur s':>6} {'peak jerk':>10} {'T_out ovs %':>11} {'MAP':>8} "
-            f"{'VDV':>7} {'VDV W_d':>8}")
+    head = (f"{'shift':>6} {'t_cmd s':>8} {'dur s':>6} {'torque s':>8} {'inertia s':>9} {'dip m/s2':>8} "
+            f"{'peak jerk':>10} {'T_out ovs %':>11} {'MAP':>8} {'VDV':>7} {'VDV W_d':>8}")
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(f"{r['from_gear'] + '-' + r['to_gear']:>6} {r['t_command']:8.3f} {r['duration_s']:6.3f} "
+                     f"{r['torque_phase_s']:8.3f} {r['inertia_phase_s']:9.3f} {r['accel_dip']:8.3f} "
                      f"{r['peak_jerk']:10.2f} {r['output_torque_overshoot_pct']:11.1f} {r['map']:8.4f} "
-                     f"{r['vdv']:7.4f} {r.get('vdv_weighted', float('nan')):8.4f}")
+                     f"{r['vdv']:7.4f} {r['vdv_weighted']:8.4f}")
     return "\n".join(lines)

@@ -3,6 +3,7 @@ from dataclasses import dataclass, field
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.plots import (LOCKUP_MARGIN, _shift_file, _View, actuation_panel,
@@ -88,3 +89,22 @@ def test_shift_window_stretches_to_lockup_and_clips():
     assert abs(hi - (2.4 + LOCKUP_MARGIN)) < 2 * DURATION / SAMPLES
     assert shift_window(result, 1)[1] == DURATION      # clipped to the run's end
     assert shift_elements(SHIFTS[1]) == ("c2", "c3", "b12")
+
+
+def test_phases_are_shaded_where_they_are_and_named_once(tmp_path):
+    import matplotlib.pyplot as plt
+
+    from hm440_sim.plots import PHASE_SPANS, _mark_phases
+    phases = [SimpleNamespace(t_command=1.0, t_torque_start=1.05, t_inertia_start=1.2, t_end=1.6),
+              # a zero-length torque phase (power-on downshift) and an unfinished shift
+              SimpleNamespace(t_command=2.5, t_torque_start=2.6, t_inertia_start=2.6, t_end=float("nan"))]
+    fig, ax = plt.subplots()
+    ax.set_xlim(0.0, DURATION)
+    handles = _mark_phases(ax, phases)
+    assert [h.get_label() for h in handles] == [label for label, *_ in PHASE_SPANS]
+    # torque phase [1.05, 1.2], inertia phase [1.2, 1.6]; nothing for the second shift
+    assert [(p.get_x(), p.get_x() + p.get_width()) for p in ax.patches] == \
+        [pytest.approx((1.05, 1.2)), pytest.approx((1.2, 1.6))]
+    plt.close(fig)
+    paths = write_figures(fake_result(), str(tmp_path), dpi=DPI, phases=phases)
+    check_pngs(paths)

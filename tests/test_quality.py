@@ -314,7 +314,8 @@ def _synthetic_12(t, *, t_torque=1.05, t_letgo=1.20, t_ratio=1.25, dur=0.35, noi
     slip_c2 = turbine - R2 * out
     speeds = {"turbine": turbine, "carrier2_ring1": out, "sun1": turbine - slip_c1,
               "carrier1_ring2": turbine - slip_c2, "sun2": np.zeros_like(t)}
-    accel = np.where(t < t_torque, 1.8, np.where(t < t_letgo, 1.8 - (t - t_torque) / (t_letgo - t_torque) * 0.9,
+    # the acceleration falls by 0.7 m/s^2 from t_torque until the ratio moves, then stays
+    accel = np.where(t < t_torque, 1.8, np.where(t < t_ratio, 1.8 - (t - t_torque) / (t_ratio - t_torque) * 0.7,
                                                   1.1))
     accel = accel + rng.normal(0.0, noise, t.size)
     return speeds, accel, layout
@@ -328,8 +329,8 @@ def test_phases_from_slips_and_acceleration_are_found_where_they_were_made():
     (s,) = detect_from_speeds(t, gear, speeds, accel, layout=layout)
     d = default_detection()
     assert (s.oncoming, s.offgoing) == ("c2", "c1")
-    # the acceleration passes the 0.02 m/s^2 band (0.9 m/s^2 over 0.15 s) a few ms after 1.05
-    assert s.t_torque_start == pytest.approx(1.05 + d.accel_departure / (0.9 / 0.15), abs=1.5 * DT)
+    # the acceleration passes the 0.02 m/s^2 band (0.7 m/s^2 over 0.2 s) a few ms after 1.05
+    assert s.t_torque_start == pytest.approx(1.05 + d.accel_departure / (0.7 / 0.2), abs=1.5 * DT)
     # C1's slip passes 1 rad/s (30 rad/s over 0.1 s) at 1.2033
     assert s.t_inertia_start == pytest.approx(1.20 + d.offgoing_slip / 300.0, abs=1.5 * DT)
     assert s.t_ratio_change > s.t_inertia_start + 0.04          # the ratio moves later
@@ -339,17 +340,22 @@ def test_phases_from_slips_and_acceleration_are_found_where_they_were_made():
     assert phases_in_order(s)
     assert s.delay_s == pytest.approx(s.t_torque_start - 1.0)
     assert s.torque_phase_s == pytest.approx(s.t_inertia_start - s.t_torque_start)
+    # MAP over the ratio change; from the let-go it also sees the end of the torque-phase fall
+    q = shift_quality(t, accel, None, s)
+    assert q["map"] == pytest.approx(map_metric(t, accel, t_start=s.t_ratio_change, t_end=s.t_end))
+    assert q["map_inertia_phase"] == pytest.approx(map_metric(t, accel, t_start=s.t_inertia_start, t_end=s.t_end))
+    assert q["map"] == 0.0 < q["map_inertia_phase"]      # flat once the ratio moves, falling before
 
 
 def test_torque_phase_threshold_rises_above_the_noise():
     """Accelerometer noise of 0.01 m/s^2 rms must not start the torque phase early:
-    the band becomes 3 sigma = 0.03 m/s^2, still met within ~7 ms of the real start."""
+    the band becomes 3 sigma = 0.03 m/s^2, still met within ~9 ms of the real start."""
     from hm440_metrics.shifts import detect_from_speeds
     t = np.arange(0.0, 3.0, DT)
     gear = np.where(t < 1.0, 1, 2)
     speeds, accel, layout = _synthetic_12(t, noise=0.01, seed=5)
     (s,) = detect_from_speeds(t, gear, speeds, accel, layout=layout)
-    assert 1.05 <= s.t_torque_start <= 1.05 + 0.012
+    assert 1.05 <= s.t_torque_start <= 1.05 + 0.015
     assert phases_in_order(s)
 
 
