@@ -41,6 +41,7 @@ __all__ = ["DetectionSettings", "Layout", "Shift", "detect_shifts", "detect_from
 
 FORWARD_GEARS = ("1", "2", "3", "4")
 NAN = float("nan")
+TIME_SLACK = 1e-9          # relative slack when comparing a run's length with a hold time
 
 
 # --------------------------------------------------------------------------- parameters
@@ -232,7 +233,7 @@ def _first_held_run(t: np.ndarray, mask: np.ndarray, i0: int, i_limit: int, hold
     breaks = np.flatnonzero(np.diff(idx) > 1)
     starts = idx[np.r_[0, breaks + 1]] + i0
     ends = idx[np.r_[breaks, idx.size - 1]] + i0
-    ok = (starts < i_limit) & (t[ends] - t[starts] >= hold - 1e-9 * max(1.0, abs(hold)))
+    ok = (starts < i_limit) & (t[ends] - t[starts] >= hold - TIME_SLACK * max(1.0, abs(hold)))
     hit = np.flatnonzero(ok)
     return int(starts[hit[0]]) if hit.size else None
 
