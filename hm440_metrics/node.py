@@ -34,7 +34,7 @@ from hm440_sim.ros_common import OK, WARN, Health, declare, publisher, steady_cl
 
 from .bag import BagWriter
 from .recorder import TopicRecorder, message_class
-from .quality import SETTLE_S, shift_quality
+from .quality import SETTLE_S, json_ready, shift_quality
 from .shifts import default_detection, default_layout, detect_from_speeds
 
 KNOWN_TOPICS = {
@@ -153,7 +153,7 @@ class MetricsNode(Node):
         self.recorder.close()
         if self.bag:
             with open(os.path.join(self.bag_dir, "shift_quality.json"), "w") as handle:
-                json.dump(list(self.scored.values()), handle, indent=2, default=float)
+                json.dump(json_ready(list(self.scored.values())), handle, indent=2, allow_nan=False)
             wall = time.perf_counter() - self.wall_start
             cpu = time.process_time() - self.cpu_start
             stats = {"messages": self.bag.message_count, "wall_s": wall, "cpu_s": cpu,

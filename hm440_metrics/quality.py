@@ -52,6 +52,7 @@ __all__ = [
     "torque_phase_dip",
     "shift_quality",
     "SHIFT_QUALITY_KEYS",
+    "json_ready",
 ]
 
 
@@ -513,3 +514,17 @@ def _weighted(t, a):
     except ValueError:               # not uniformly sampled: resample, filter, sample back
         grid = np.linspace(t[0], t[-1], len(t))
         return np.interp(t, grid, weight_wd(grid, np.interp(grid, t, a)))
+
+
+def json_ready(value):
+    """``value`` with every non-finite float (nan: not measured, e.g. an incomplete
+    shift's overshoot) as None, numpy scalars as Python numbers: strict JSON."""
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value

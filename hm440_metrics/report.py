@@ -24,7 +24,7 @@ from hm440_sim.powertrain import COLUMNS
 from hm440_sim.scenario import Shift as ScenarioShift
 
 from .bag import BagError
-from .quality import jerk, oscillation_count, overshoot_pct, shift_quality
+from .quality import jerk, json_ready, oscillation_count, overshoot_pct, shift_quality
 from .shifts import detect_from_speeds, default_layout
 
 ROWS = [  # (label, key, format) of a Table 6.2-style comparison
@@ -227,5 +227,5 @@ def report(paths: list[str], as_json: bool = False, figure_dir: str | None = Non
         for run, qs in runs:
             figures(run, qs, os.path.join(figure_dir, run.name))
     if as_json:
-        return json.dumps({run.name: qs for run, qs in runs}, indent=2, default=float)
+        return json.dumps(json_ready({run.name: qs for run, qs in runs}), indent=2, allow_nan=False)
     return tables(runs)

@@ -213,6 +213,7 @@ def shift_table(bag_dir: str) -> str:
             f"{'peak jerk':>10} {'T_out ovs %':>11} {'MAP':>8} {'VDV':>7} {'VDV W_d':>8}")
     lines = [head, "-" * len(head)]
     for r in rows:
+        r = {k: float("nan") if v is None else v for k, v in r.items()}     # null: not measured
         lines.append(f"{r['from_gear'] + '-' + r['to_gear']:>6} {r['t_command']:8.3f} {r['duration_s']:6.3f} "
                      f"{r['torque_phase_s']:8.3f} {r['inertia_phase_s']:9.3f} {r['accel_dip']:8.3f} "
                      f"{r['peak_jerk']:10.2f} {r['output_torque_overshoot_pct']:11.1f} {r['map']:8.4f} "

@@ -388,3 +388,12 @@ def test_torque_phase_dip_known_answer():
     # unknown torque phase: the level is still known, the floor is not
     q = shift_quality(t, a, None, Shift("1", "2", 1.0, 1.3, 1.6, 0.6), pre_window=0.1)
     assert q["accel_pre_shift"] == pytest.approx(2.0) and math.isnan(q["accel_dip"])
+
+
+def test_json_ready_is_strict_json():
+    import json
+
+    from hm440_metrics.quality import json_ready
+    value = {"a": float("nan"), "b": [np.float64(1.5), float("inf"), np.int64(3)], "c": "2", "d": True}
+    assert json.loads(json.dumps(json_ready(value), allow_nan=False)) == \
+        {"a": None, "b": [1.5, None, 3], "c": "2", "d": True}
