@@ -30,6 +30,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import Mapping
 
 import numpy as np
 
@@ -104,6 +105,13 @@ def _cumtrapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
     if t.size >= 2:
         out[1:] = np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))
     return out
+
+
+def _window_mean(tw: np.ndarray, xw: np.ndarray) -> float | None:
+    """Time-average (trapezoidal) of samples xw at times tw; None if they span no time."""
+    if tw.size >= 2 and tw[-1] > tw[0]:
+        return _trapz(xw, tw) / (tw[-1] - tw[0])
+    return None
 
 
 def _select(t: np.ndarray, x: np.ndarray, t_start: float | None, t_end: float | None):
@@ -246,9 +254,9 @@ def settled_value(t, signal, t_end: float, settle_window: float = SETTLE_WINDOW_
     post-shift settled value).  Falls back to the last sample at or before
     ``t_end`` if the window holds fewer than two samples."""
     t, x = _as_arrays(t, signal)
-    tw, xw = _select(t, x, t_end - settle_window, t_end)
-    if tw.size >= 2 and tw[-1] > tw[0]:
-        return _trapz(xw, tw) / (tw[-1] - tw[0])
+    mean = _window_mean(*_select(t, x, t_end - settle_window, t_end))
+    if mean is not None:
+        return mean
     before = np.flatnonzero(t <= t_end)
     if before.size == 0:
         return float("nan")
@@ -358,9 +366,8 @@ def torque_phase_dip(t, accel, t_command: float, t_torque_start: float, t_inerti
     falls towards the new gear's). nan where either window is empty."""
     t, a = _as_arrays(t, accel)
     tp, ap = _select(t, a, t_command - pre_window, t_command)
-    if tp.size >= 2 and tp[-1] > tp[0]:
-        level = _trapz(ap, tp) / (tp[-1] - tp[0])
-    else:
+    level = _window_mean(tp, ap)
+    if level is None:
         level = float(ap[-1]) if ap.size else float("nan")
     if not (math.isfinite(t_torque_start) and math.isfinite(t_inertia_start)):
         return Dip(level, float("nan"))
@@ -387,7 +394,8 @@ SHIFT_QUALITY_KEYS: tuple[str, ...] = (
 def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETTLE_S,
                   settle_window: float = SETTLE_WINDOW_S, map_window: float = MAP_WINDOW_S,
                   hysteresis: float = HYSTERESIS, overshoot_direction: str = "up",
-                  window_end: float | None = None, pre_window: float | None = None) -> dict:
+                  window_end: float | None = None, pre_window: float | None = None,
+                  extra_signals: Mapping[str, np.ndarray | None] | None = None) -> dict:
     """Shift-quality figures for one shift (seed 2.4, Tables 6.2-6.4).
 
     The analysis window is [t_command, t_end + settle] (for an incomplete
@@ -415,6 +423,9 @@ def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETT
       ``settle_window`` s of the window, direction ``overshoot_direction``;
     * ``*_oscillations`` -- :func:`oscillation_count` over the whole window
       (cycles per shift, the seed's "frequency (cycle/shift duration)");
+      ``extra_signals`` (name -> signal, e.g. the oncoming element's torque)
+      add ``<name>_overshoot_pct`` and ``<name>_oscillations`` on the same
+      windows after the standard keys (nan for a signal given as None);
     * ``accel_dip`` -- :func:`torque_phase_dip`: pre-shift acceleration (mean
       over ``pre_window`` before the command, default the detection's) minus
       the lowest acceleration of the torque phase; ``accel_dip_pct`` the same
@@ -460,6 +471,7 @@ def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETT
 
     _, aw = _select(t, a, w0, w1)
     _, jw = _select(t, j, w0, w1)
+    jerk_max = float(np.max(np.abs(jw))) if jw.size else nan
     if shift.complete and math.isfinite(shift.t_ratio_change):
         m0, m1 = shift.t_ratio_change, shift.t_end           # the shift event (ratio change)
     elif shift.complete and math.isfinite(shift.t_inertia_start):
@@ -484,8 +496,8 @@ def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETT
         "inertia_phase_s": shift.inertia_phase_s,
         "window_start": w0,
         "window_end": w1,
-        "peak_jerk": float(np.max(np.abs(jw))) if jw.size else nan,
-        "jerk_peak": float(np.max(np.abs(jw))) if jw.size else nan,     # the same, the report's key
+        "peak_jerk": jerk_max,
+        "jerk_peak": jerk_max,      # the same, the report's key
         "output_torque_overshoot_pct": _os(tq),
         "output_torque_oscillations": _osc(tq),
         "accel_overshoot_pct": _os(a),
@@ -504,6 +516,10 @@ def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETT
         # (the filter's memory reaches back before the window), then integrated on it
         "vdv_weighted": vdv(t, _weighted(t, a), w0, w1),
     }
+    for name, x in (extra_signals or {}).items():
+        x = None if x is None else _as_arrays(t, x)[1]
+        out[f"{name}_overshoot_pct"] = _os(x)
+        out[f"{name}_oscillations"] = _osc(x)
     return out
 
 

@@ -24,7 +24,7 @@ from hm440_sim.powertrain import COLUMNS
 from hm440_sim.scenario import Shift as ScenarioShift
 
 from .bag import BagError
-from .quality import jerk, json_ready, oscillation_count, overshoot_pct, shift_quality
+from .quality import jerk, json_ready, shift_quality
 from .shifts import detect_from_speeds, default_layout
 
 ROWS = [  # (label, key, format) of a Table 6.2-style comparison
@@ -164,16 +164,9 @@ def score(run: Run) -> list[dict]:
     t = run.column("t")
     results = []
     for shift in detect(run):
-        q = shift_quality(t, run.column("vehicle_accel"), run.column("torque_output_shaft"), shift)
-        end = q["window_end"]
-        if shift.complete and shift.oncoming:
-            torque = np.abs(run.column(f"torque_{shift.oncoming}"))
-            start = shift.t_inertia_start if math.isfinite(shift.t_inertia_start) else shift.t_command
-            q["oncoming_torque_overshoot_pct"] = overshoot_pct(t, torque, start, end)
-            q["oncoming_torque_oscillations"] = oscillation_count(t, torque, shift.t_command, end)
-        else:
-            q["oncoming_torque_overshoot_pct"] = q["oncoming_torque_oscillations"] = math.nan
-        results.append(q)
+        oncoming = np.abs(run.column(f"torque_{shift.oncoming}")) if shift.oncoming else None
+        results.append(shift_quality(t, run.column("vehicle_accel"), run.column("torque_output_shaft"), shift,
+                                     extra_signals={"oncoming_torque": oncoming}))
     return results
 
 

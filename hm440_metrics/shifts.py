@@ -28,12 +28,12 @@ connects come from the plant's own parameters (:class:`Layout`).
 from __future__ import annotations
 
 import functools
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
 
-from hm440_sim.analysis import PhaseTimes
+from hm440_sim.analysis import PhaseTimes, shift_elements
 from hm440_sim.config import ParamTree, load_params, settings_from_section
 
 __all__ = ["DetectionSettings", "Layout", "Shift", "detect_shifts", "detect_from_speeds",
@@ -71,43 +71,38 @@ class DetectionSettings:
 class Layout:
     """What detection needs to know of the transmission, derived from the plant's
     parameters: each forward gear's ratio w_t / w_C2R1 (from the gear set's
-    kinematic matrices), the elements each gear applies (Table 4.1) and the two
-    members each element connects (its slip is w_a - w_b)."""
+    kinematic matrices) and the two members each element connects (its slip is
+    w_a - w_b). Which elements a shift hands over comes from Table 4.1
+    (``hm440_sim.analysis.shift_elements``)."""
 
     ratios: Mapping[str, float]
-    gear_elements: Mapping[str, tuple]
     members: Mapping[str, tuple]
 
     @classmethod
     def from_params(cls, tree: ParamTree) -> "Layout":
         from hm440_sim.friction import elements_from_config
-        from hm440_sim.gearset import GEAR_ELEMENTS
         from hm440_sim.powertrain import Powertrain
         ratios = Powertrain(tree).ratios()
         _, members = elements_from_config(tree.section("friction"))
-        return cls({g: ratios[g] for g in FORWARD_GEARS}, dict(GEAR_ELEMENTS), members)
-
-    def shift_elements(self, from_gear: str, to_gear: str) -> tuple[str, str] | None:
-        """(oncoming, off-going) of a single-element shift; None for any other
-        (a skip shift such as 1-3 swaps two elements at once)."""
-        a, b = self.gear_elements.get(from_gear, ()), self.gear_elements.get(to_gear, ())
-        oncoming = [e for e in b if e not in a]
-        offgoing = [e for e in a if e not in b]
-        if len(oncoming) != 1 or len(offgoing) != 1:
-            return None
-        return oncoming[0], offgoing[0]
+        return cls({g: ratios[g] for g in FORWARD_GEARS}, members)
 
     def slips(self, speeds: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Slip w_a - w_b of every element from member speeds (rad/s) keyed by member
         name (``turbine``, ``sun1``, ...; the case is at rest). Elements whose
         members are missing from ``speeds`` are left out."""
-        out = {}
-        for element, pair in self.members.items():
-            if all(m == "case" or m in speeds for m in pair):
-                a, b = (np.zeros_like(np.asarray(next(iter(speeds.values())), dtype=float))
-                        if m == "case" else np.asarray(speeds[m], dtype=float) for m in pair)
-                out[element] = a - b
-        return out
+        def speed(member):
+            return 0.0 if member == "case" else np.asarray(speeds[member], dtype=float)
+        return {element: speed(a) - speed(b) for element, (a, b) in self.members.items()
+                if all(m == "case" or m in speeds for m in (a, b))}
+
+
+def handover_elements(from_gear: str, to_gear: str) -> tuple[str, str] | None:
+    """(oncoming, off-going) of a single-element shift; None for any other
+    (a skip shift such as 1-3 swaps two elements at once)."""
+    try:
+        return shift_elements(from_gear, to_gear)
+    except ValueError:
+        return None
 
 
 @functools.lru_cache(maxsize=None)
@@ -175,14 +170,6 @@ class Shift(PhaseTimes):
         except ValueError:
             return False
 
-    @property
-    def label(self) -> str:
-        return f"{self.from_gear}-{self.to_gear}"
-
-    def as_dict(self) -> dict:
-        d = asdict(self)
-        d["complete"] = self.complete
-        return d
 
 
 # --------------------------------------------------------------------------- helpers
@@ -313,7 +300,7 @@ def detect_shifts(t, gear_cmd, ratio, ratios: Mapping | None = None, *,
             i_next = idx[k + 1] if k + 1 < len(idx) else n
             r_old, r_new = table[g_old], table[g_new]
             towards = 1.0 if r_old > r_new else -1.0
-            elements = layout.shift_elements(g_old, g_new)
+            elements = handover_elements(g_old, g_new)
             oncoming, offgoing = elements or ("", "")
             # inertia phase: the off-going element slips, or the ratio moves, whichever first
             i_ratio = _first_held_run(t, towards * (r_old - r) > s.ratio_leave_fraction * abs(r_old),
