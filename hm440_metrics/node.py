@@ -25,6 +25,7 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from sensor_msgs.msg import JointState
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
@@ -33,7 +34,7 @@ from hm440_sim.powertrain import COLUMNS
 from hm440_sim.ros_common import OK, WARN, Health, declare, publisher, steady_clock, with_sim_time
 
 from .bag import BagWriter
-from .recorder import TopicRecorder, message_class
+from .recorder import TopicRecorder
 from .quality import SETTLE_S, json_ready, shift_quality
 from .shifts import default_detection, default_layout, detect_from_speeds
 
@@ -48,6 +49,7 @@ KNOWN_TOPICS = {
     topics.SHIFT_EVENT: "std_msgs/msg/String",
     topics.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }
+SCORED_TOPICS = (topics.SPEEDS, topics.TRUTH, topics.GEAR)     # all sensor_msgs/JointState
 SCORE_PERIOD_S = 0.5
 I_ACCEL = COLUMNS.index("vehicle_accel") - 1          # truth carries COLUMNS[1:]
 I_TORQUE = COLUMNS.index("torque_output_shaft") - 1
@@ -69,30 +71,27 @@ class MetricsNode(Node):
         # the gear set's ratios and the detection thresholds, read before the stream starts
         self.layout, self.detection = default_layout(), default_detection()
         self.pub_quality = publisher(self, DiagnosticArray, topics.SHIFT_QUALITY)
-        self.recorder = TopicRecorder(self, self.bag, None, listener=self.on_message)
         # its own output is written straight into the bag, not received back
-        self.recorder.skip(topics.SHIFT_QUALITY, "diagnostic_msgs/msg/DiagnosticArray")
         if self.bag:
             self.bag.add_topic(topics.SHIFT_QUALITY, "diagnostic_msgs/msg/DiagnosticArray")
-        for name, type_name in KNOWN_TOPICS.items():
-            self.recorder.subscribe(name, type_name)
+        self.recorder = TopicRecorder(self, self.bag, None, known=KNOWN_TOPICS, listener=self.on_message)
+        self.recorder.skip(topics.SHIFT_QUALITY, "diagnostic_msgs/msg/DiagnosticArray")
         self.create_timer(SCORE_PERIOD_S, self.score, clock=steady_clock())
         self.closed = False
         self.cpu_start, self.wall_start = time.process_time(), time.perf_counter()
         self.health.set(OK, "recording" if self.bag else "scoring (no bag)", bag_dir=self.bag_dir)
 
     def on_message(self, name: str, type_name: str, data: bytes, t_ns: int):
+        if name not in SCORED_TOPICS:
+            return
+        msg = deserialize_message(data, JointState)
         if name == topics.SPEEDS:
-            msg = deserialize_message(data, message_class(type_name))
             self.on_speeds(t_ns, msg.velocity if len(msg.velocity) == len(topics.SPEED_NAMES) else None)
         elif name == topics.TRUTH:
-            msg = deserialize_message(data, message_class(type_name))
             self.on_truth(msg.position if len(msg.position) == N_TRUTH else None)
-        elif name == topics.GEAR:
-            msg = deserialize_message(data, message_class(type_name))
-            if len(msg.position) >= 2 and math.isfinite(msg.position[1]):
-                self.samples["t_gear"].append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
-                self.samples["gear"].append(topics.GEAR_BY_CODE.get(int(msg.position[1]), ""))
+        elif len(msg.position) >= 2 and math.isfinite(msg.position[1]):
+            self.samples["t_gear"].append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+            self.samples["gear"].append(topics.GEAR_BY_CODE.get(int(msg.position[1]), ""))
 
     def on_speeds(self, t_ns, velocity):
         if velocity is None:
@@ -139,10 +138,11 @@ class MetricsNode(Node):
                                   message="complete" if quality.get("complete") else "incomplete",
                                   values=[KeyValue(key=k, value=str(v)) for k, v in quality.items()])
         msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
+        now = self.get_clock().now()
+        msg.header.stamp = now.to_msg()
         self.pub_quality.publish(msg)
         if self.bag:
-            self.bag.write(topics.SHIFT_QUALITY, msg, self.get_clock().now().nanoseconds)
+            self.bag.write(topics.SHIFT_QUALITY, msg, now.nanoseconds)
         self.published += 1
 
     def close(self):

@@ -20,6 +20,7 @@ import time
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 
+from hm440_sim.ros_common import NS_PER_S as NS
 from hm440_sim.ros_common import OK, WARN, Health, declare, publisher, steady_clock, subscription
 
 from .bag import BagWriter, read_bag, scan_bag
@@ -29,7 +30,6 @@ DISCOVERY_PERIOD_S = 0.5
 # that carries simulated time here; anything else (diagnostics are stamped by
 # whoever publishes them, often on the wall clock) is logged on the recorder's clock
 STAMPED_FIRST = {"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock"}
-NS = 1_000_000_000
 
 
 def message_class(type_name: str):
@@ -100,7 +100,7 @@ class TopicRecorder:
         if t_ns is None:
             t_ns = self.node.get_clock().now().nanoseconds
         if self.bag and not self.closed:
-            self.bag.write(name, bytes(data), t_ns)
+            self.bag.write(name, data, t_ns)
         if self.listener:
             self.listener(name, type_name, data, t_ns)
 
@@ -138,12 +138,12 @@ class BagPlayer(Node):
                  start_offset: float = 0.0, clock_hz: float = 0.0, **node_kwargs):
         super().__init__("hm440_player", **node_kwargs)
         try:
-            messages = read_bag(bag_dir)
+            messages = read_bag(bag_dir, topics or None)
         except Exception:          # a bag whose recorder was killed: what its chunks hold
             messages = sorted(scan_bag(bag_dir).messages, key=lambda m: m.t_ns)
         if clock_hz > 0:
             messages = [m for m in messages if m.topic != "/clock"]
-        if topics:
+        if topics:         # (scan_bag does not filter)
             messages = [m for m in messages if m.topic in topics]
         self.messages = messages
         self.rate, self.loop, self.clock_hz = rate, loop, clock_hz
