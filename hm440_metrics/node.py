@@ -90,7 +90,7 @@ class MetricsNode(Node):
         elif name == topics.TRUTH:
             self.on_truth(msg.position if len(msg.position) == N_TRUTH else None)
         elif len(msg.position) >= 2 and math.isfinite(msg.position[1]):
-            self.samples["t_gear"].append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+            self.samples["t_gear"].append(t_ns * 1e-9)      # the same conversion as the speeds' times
             self.samples["gear"].append(topics.GEAR_BY_CODE.get(int(msg.position[1]), ""))
 
     def on_speeds(self, t_ns, velocity):
