@@ -306,7 +306,7 @@ def _reported_modes(modes, torque, lo, hi, slip, tol, out):
 
 
 @njit
-def _break_away(mech, sidx, ns, lo, hi, g, a_free, rhs, sol):
+def _break_away(mech, sidx, ns, lo, hi, rhs, sol):
     """Captured rows whose torque reaches its box inside a step: hold them at the bound.
 
     The modes are settled at step starts; between them a captured row's
@@ -314,10 +314,10 @@ def _break_away(mech, sidx, ns, lo, hi, g, a_free, rhs, sol):
     instant the row carries its bound and the other captured rows are solved
     again, so no torque ever leaves its box and a sprag never pulls the wrong
     way. The next mode decision then finds the row captured-accelerating.
-    ``sol`` holds the unconstrained solution on entry and the result on exit.
+    ``rhs`` holds the captured rows' free accelerations J a_free; ``sol`` holds
+    the unconstrained solution on entry and the result on exit.
     """
-    J, W = mech.J, mech.W
-    nv = J.shape[1]
+    W = mech.W
     fixed = np.zeros(ns, dtype=np.int64)
     free_idx = np.empty(ns, dtype=np.int64)
     L2 = np.empty((ns, ns))
@@ -345,15 +345,15 @@ def _break_away(mech, sidx, ns, lo, hi, g, a_free, rhs, sol):
         if nf == 0:
             return
         _cholesky(W, free_idx, nf, mech.eps, L2)
-        for ii in range(nf):
-            kk = free_idx[ii]
-            acc = 0.0
-            for j in range(nv):
-                acc += J[kk, j] * a_free[j]
-            for i in range(ns):
-                if fixed[i] != 0:
-                    acc -= W[kk, sidx[i]] * sol[i]
-            rhs2[ii] = acc
+        ii = 0
+        for i in range(ns):
+            if fixed[i] == 0:
+                acc = rhs[i]
+                for q in range(ns):
+                    if fixed[q] != 0:
+                        acc -= W[sidx[i], sidx[q]] * sol[q]
+                rhs2[ii] = acc
+                ii += 1
         _cholesky_solve(L2, nf, rhs2, sol2)
         ii = 0
         for i in range(ns):
@@ -389,7 +389,7 @@ def _evaluate(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n,
             if sol[i] > hi[sidx[i]] or sol[i] < lo[sidx[i]]:
                 clipped = True
         if clipped:
-            _break_away(mech, sidx, ns, lo, hi, g, vdot, rhs, sol)
+            _break_away(mech, sidx, ns, lo, hi, rhs, sol)
         for i in range(ns):
             k = sidx[i]
             torque[k] = sol[i]

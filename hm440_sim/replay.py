@@ -14,10 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import topics
-from .config import ParamTree, load_params
+from .config import ParamTree
 from .friction import ELEMENTS
-from .powertrain import COLUMNS, Powertrain
+from .powertrain import COLUMNS
 from .scenario import load_scenario
+from .simulate import build_plant
 
 SPEED_INDEX = [COLUMNS.index(c) for c in topics.SPEED_COLUMNS]
 
@@ -42,7 +43,7 @@ def resimulate(bag_dir: str, scenario_name: str, params: ParamTree | None = None
 
     from .ros_common import stamp_ns
     scenario = load_scenario(scenario_name)
-    plant = Powertrain(params or load_params(), scenario.variants)
+    plant = build_plant(scenario, params)
     substeps = int(round(1.0 / (rate_hz * plant.time_step)))
     by_topic = {topics.SPEEDS: {}, topics.PRESSURE_COMMAND: {}, topics.DRIVER: {}}
     for m in read_bag(bag_dir, topics=list(by_topic)):

@@ -39,6 +39,7 @@ from .powertrain import InitialConditions, Variants
 
 SCENARIO_DIR = os.path.join(PACKAGE_DIR, "scenarios")
 DRIVER_CHANNELS = ("throttle", "air_fuel", "spark")
+INITIAL_DEFAULTS = InitialConditions()
 DRIVER_DEFAULTS = {"throttle": 90.0, "air_fuel": 13.5, "spark": 0.0}
 DRIVER_LIMITS = {"throttle": (0.0, 90.0), "air_fuel": (1.0, 30.0), "spark": (-60.0, 60.0)}
 ACTUATOR_LIMITS = {"valve": (-1.0, 1.0), "fast": (0.0, 5.0e6), "capacity": (0.0, 1.0e5)}
@@ -149,8 +150,7 @@ def load_scenario(name_or_path: str) -> Scenario:
     duration = _number(path, "duration", raw.get("duration"), 1e-3, 3600.0)
 
     model = _mapping(path, "model", raw.get("model"), {"friction", "shaft", "actuator"})
-    variants = Variants(friction=model.get("friction", "woods"), shaft=model.get("shaft", "compliant"),
-                        actuator=model.get("actuator", "fast"))
+    variants = Variants(**model)        # keys checked above; the rest take Variants' defaults
     variants.check(path)
 
     init = _mapping(path, "initial", raw.get("initial"),
@@ -160,15 +160,16 @@ def load_scenario(name_or_path: str) -> Scenario:
     prefilled = init.get("prefilled", []) or []
     if not isinstance(prefilled, list) or any(e not in ELEMENTS for e in prefilled):
         raise ConfigError(path, "initial.prefilled", f"expected a list of elements from {', '.join(ELEMENTS)}")
-    gear = str(init.get("gear", "N"))
+    d = INITIAL_DEFAULTS
+    gear = str(init.get("gear", d.gear))
     if gear not in GEAR_ELEMENTS:
         raise ConfigError(path, "initial.gear", f"expected one of {', '.join(GEAR_ELEMENTS)}, got {gear!r}")
     turbine = init.get("omega_turbine")
     initial = InitialConditions(
-        omega_engine=_number(path, "initial.omega_engine", init.get("omega_engine", 60.0), 0.0, 1000.0),
-        throttle=_number(path, "initial.throttle", init.get("throttle", 90.0), 0.0, 90.0),
-        air_fuel=_number(path, "initial.air_fuel", init.get("air_fuel", 13.5), 1.0, 30.0),
-        vehicle_speed=_number(path, "initial.vehicle_speed", init.get("vehicle_speed", 0.0), -20.0, 80.0),
+        omega_engine=_number(path, "initial.omega_engine", init.get("omega_engine", d.omega_engine), 0.0, 1000.0),
+        throttle=_number(path, "initial.throttle", init.get("throttle", d.throttle), 0.0, 90.0),
+        air_fuel=_number(path, "initial.air_fuel", init.get("air_fuel", d.air_fuel), 1.0, 30.0),
+        vehicle_speed=_number(path, "initial.vehicle_speed", init.get("vehicle_speed", d.vehicle_speed), -20.0, 80.0),
         gear=gear,
         omega_turbine=None if turbine is None else _number(path, "initial.omega_turbine", turbine, -1000.0, 1000.0),
         prefilled=tuple(prefilled),

@@ -10,28 +10,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import ParamTree, load_params
+from .config import ParamTree
 from .friction import ELEMENTS, MODE_NAMES
 from .hybrid import STAT_EVENTS, STAT_LCP_FALLBACKS, STAT_RESET_ENERGY, STAT_STEPS, make_profiles
 from .powertrain import COLUMNS, Powertrain
 from .scenario import Scenario
 
-# column -> unit, for the README and the CSV's companion units file
-UNITS = {
-    "t": "s", "vehicle_speed": "m/s", "vehicle_accel": "m/s^2", "jerk": "m/s^3",
-    "throttle": "deg", "manifold_pressure": "Pa", "kinetic_energy": "J", "energy_reset": "J",
-}
-for _c in COLUMNS:
-    if _c.startswith("omega_") or _c.startswith("slip_"):
-        UNITS[_c] = "rad/s"
-    elif _c.startswith("torque_") or _c.startswith("capacity_"):
-        UNITS[_c] = "N*m"
-    elif _c.startswith("pressure_"):
-        UNITS[_c] = "Pa"
-    elif _c.startswith("mode_"):
-        UNITS[_c] = "0 open, 1 in-motion, 2 captured-accelerating, 3 captured-static"
-    elif _c.startswith("work_"):
-        UNITS[_c] = "J"
 TRACE_COLUMNS = COLUMNS[:10] + ["jerk"] + COLUMNS[10:]
 
 
@@ -48,7 +32,7 @@ class SimResult:
 
 
 def build_plant(scenario: Scenario, params: ParamTree | None = None) -> Powertrain:
-    return Powertrain(params or load_params(), scenario.variants)
+    return Powertrain(params, scenario.variants)
 
 
 def run(scenario: Scenario, params: ParamTree | None = None, plant: Powertrain | None = None) -> SimResult:
