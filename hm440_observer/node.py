@@ -14,14 +14,14 @@ from sensor_msgs.msg import JointState
 from hm440_sim import topics
 from hm440_sim.config import load_params
 from hm440_sim.friction import ELEMENTS
-from hm440_sim.ros_common import (OK, WARN, Health, declare, joint_state, publisher, subscription, validate_vector,
-                                  with_sim_time)
+from hm440_sim.powertrain import Variants
+from hm440_sim.ros_common import (OK, WARN, Health, declare, joint_state, publisher, stamp_seconds, subscription,
+                                  validate_vector, with_sim_time)
 from hm440_sim.scenario import load_scenario
 
 from .thau import ThauObserver
 
 ESTIMATORS = {"thau": ThauObserver}
-SPEED_LIMIT = 5000.0        # rad/s: anything beyond is a broken sensor, not a shaft
 
 
 class ObserverNode(Node):
@@ -30,9 +30,8 @@ class ObserverNode(Node):
         estimator = declare(self, "estimator", "thau", "torque estimator", choices=tuple(ESTIMATORS))
         params_file = declare(self, "params_file", "", "physics parameter YAML ('' = packaged)")
         scenario = declare(self, "scenario", "", "scenario (its model variants); '' = defaults")
-        variants = load_scenario(scenario).variants if scenario else None
-        params = load_params(params_file or None)
-        self.estimator = ESTIMATORS[estimator](params, variants) if variants else ESTIMATORS[estimator](params)
+        variants = load_scenario(scenario).variants if scenario else Variants()
+        self.estimator = ESTIMATORS[estimator](load_params(params_file or None), variants)
         self.recorders = declare(self, "wait_for_recorders", 0,
                                  "publish once this many recorders hear the estimates", 0, 100)
         self.waiting: list = []
@@ -62,16 +61,14 @@ class ObserverNode(Node):
         self.estimate(msg)
 
     def estimate(self, msg: JointState):
-        values, reason = validate_vector(msg, "velocity", topics.SPEED_NAMES, -SPEED_LIMIT, SPEED_LIMIT)
+        values, reason = validate_vector(msg, "velocity", topics.SPEED_NAMES, -topics.SPEED_LIMIT,
+                                         topics.SPEED_LIMIT)
         if values is None:
             self.rejected += 1
             self.health.problem(WARN, f"ignored {topics.SPEEDS}: {reason}", rejected=self.rejected)
             return
-        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        torques = self.estimator.update(t, values, self.commands)
-        out = joint_state(t, ELEMENTS, effort=torques)
-        out.header.stamp = msg.header.stamp
-        self.pub.publish(out)
+        torques = self.estimator.update(stamp_seconds(msg.header.stamp), values, self.commands)
+        self.pub.publish(joint_state(msg.header.stamp, ELEMENTS, effort=torques))
 
 
 def main(argv=None):

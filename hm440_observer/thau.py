@@ -35,8 +35,6 @@ N_ELEMENTS = len(ELEMENTS)
 class TorqueEstimator:
     """Interface: update with measured speeds and commands, read element torques (N*m)."""
 
-    name = "estimator"
-
     def update(self, t: float, speeds: np.ndarray, commands: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
@@ -108,8 +106,6 @@ def _thau_step(x, y_vel, omega_engine, pressures, dt, substeps, Minv, J, elems, 
 
 class ThauObserver(TorqueEstimator):
     """Modified Thau observer; ``update`` takes the measured speeds (topics.SPEED_NAMES order)."""
-
-    name = "thau"
 
     def __init__(self, params: ParamTree | None = None, variants: Variants = Variants()):
         params = params or load_params()

@@ -16,25 +16,23 @@ import os
 import tempfile
 import time
 
-import numpy as np
 
 from .hybrid import make_profiles
-from .powertrain import COLUMNS
 from .scenario import load_scenario
 from .simulate import build_plant, run, write_outputs
 
 TARGET_REALTIME_FACTOR = 200.0
 
 
-def _timed_advance(plant, scenario, record: bool, repeats: int) -> float:
+def _timed_advance_untraced(plant, scenario, repeats: int) -> float:
+    """Best wall time of the integration alone, without trace rows."""
     n_steps = int(round(scenario.duration / plant.time_step))
     profiles = make_profiles(scenario.channels())
     best = float("inf")
     for _ in range(repeats):
         state = plant.initial_state(scenario.initial)
-        out = np.zeros((n_steps // plant.output_every + 1, len(COLUMNS))) if record else None
         start = time.perf_counter()
-        plant.advance(state, n_steps, profiles, out)
+        plant.advance(state, n_steps, profiles, None)
         best = min(best, time.perf_counter() - start)
     return best
 
@@ -46,9 +44,11 @@ def bench_plant(scenario_name: str = "seed-5.3", repeats: int = 3) -> dict:
     warm = plant.initial_state(scenario.initial)
     plant.advance(warm, 10, make_profiles(scenario.channels()))
     startup = time.perf_counter() - start
-    with_trace = _timed_advance(plant, scenario, True, repeats)
-    without_trace = _timed_advance(plant, scenario, False, repeats)
-    result = run(scenario, plant=plant)
+    # simulate.run times exactly the integration with the trace recorded (as hm440 sim)
+    results = [run(scenario, plant=plant) for _ in range(repeats)]
+    with_trace = min(r.wall_integration_s for r in results)
+    without_trace = _timed_advance_untraced(plant, scenario, repeats)
+    result = results[-1]
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         write_outputs(result, tmp)
@@ -80,9 +80,10 @@ REALTIME_RATES_HZ = (500.0, 1000.0)
 
 def _short_scenario(name: str, seconds: float, folder: str) -> str:
     import yaml
+
+    from .config import load_yaml
     from .scenario import resolve
-    with open(resolve(name)) as handle:
-        raw = yaml.safe_load(handle)
+    raw = load_yaml(resolve(name))
     raw["duration"] = min(float(raw["duration"]), seconds)
     path = os.path.join(folder, "bench_scenario.yaml")
     with open(path, "w") as handle:

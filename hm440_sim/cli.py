@@ -45,7 +45,11 @@ def _sim_plant_only(args) -> int:
         from hm440_metrics.report import gear_commands
         extra["gear_commands"] = gear_commands(result.column("t"), result.target_gear)
     summ = write_outputs(result, args.out, extra=extra)
-    figures = [] if args.no_plots else _figures(args.out, scenario=scenario)
+    if args.no_plots:
+        figures = []
+    else:
+        from hm440_metrics.report import run_from_result
+        figures = _figures(run_from_result(result, args.out), args.out, scenario)
     speed = summ["vehicle_speed_at_second_km_h"]
     print(f"{scenario.name}: {scenario.duration:g} s simulated in {result.wall_integration_s:.2f} s "
           f"({summ['realtime_factor']:.0f}x real time); final vehicle speed "
@@ -57,14 +61,12 @@ def _sim_plant_only(args) -> int:
     return 0
 
 
-def _figures(run_dir: str, out_dir: str | None = None, scenario=None) -> list:
-    """Figures of a sim folder or a bag (of ``scenario``), with the shifts and phases
-    hm440_metrics detects."""
-    from hm440_metrics.report import figures, load_run, score
-    run = load_run(run_dir)
-    if scenario is not None:
-        run.name, run.variants = scenario.name, scenario.variants
-    return figures(run, score(run), out_dir or run_dir)
+def _figures(run, out_dir: str, scenario) -> list:
+    """Figures of a run of ``scenario`` (hm440_metrics.report.Run), with the shifts and
+    phases hm440_metrics detects."""
+    from hm440_metrics.report import figures, score
+    run.name, run.variants = scenario.name, scenario.variants
+    return figures(run, score(run), out_dir)
 
 
 def _default_dir(root: str, scenario: str) -> str:
@@ -92,7 +94,11 @@ def _run_stack(args, in_process: bool) -> int:
             print(f"hm440 launch: the plant exited with code {code}", file=sys.stderr)
             return code
     recorded = os.path.isfile(os.path.join(bag_dir, "metadata.yaml"))
-    figures = [] if args.no_plots or not recorded else _figures(bag_dir, out_dir, scenario)
+    if args.no_plots or not recorded:
+        figures = []
+    else:
+        from hm440_metrics.report import load_run
+        figures = _figures(load_run(bag_dir), out_dir, scenario)
     print(shift_table(bag_dir))
     print(f"wrote {out_dir}/trace.csv, summary.json" + (f", {len(figures)} figures" if figures else "")
           + f"; bag {bag_dir}")

@@ -83,6 +83,7 @@ class PlantNode(Node):
         self.trace = np.zeros((self.n_control * self.substeps, len(COLUMNS)))
         self.rows = 0
         self.k = 0                                  # control steps taken
+        self.state_stamp_ns, self.driver_now = None, None   # of the last published state (publish_state)
         self.command = np.array(self.scenario.initial.actuator_states, dtype=float)
         # a live command obeys the same bounds as a scenario's actuator profile
         self.command_limits = ACTUATOR_LIMITS[self.scenario.variants.actuator]
@@ -154,9 +155,8 @@ class PlantNode(Node):
     def advance(self):
         if self.done:
             return
-        t = self.state.t
         out = self.trace[self.rows:self.rows + self.substeps]
-        self.rows += self.plant.step(self.state, self.substeps, self.driver_inputs(t), self.command, out)
+        self.rows += self.plant.step(self.state, self.substeps, self.driver_now, self.command, out)
         self.k += 1
         if not np.all(np.isfinite(self.state.x)):
             self.health.problem(ERROR, f"plant state became non-finite at t = {self.state.t:.3f} s")
@@ -167,18 +167,22 @@ class PlantNode(Node):
             self.finish()
 
     def publish_state(self):
-        t = self.state.t
+        """Publish the state at ``state.t``; its driver input (``driver_now``) and stamp
+        (``state_stamp_ns``) are kept for the next step and the commands that answer it."""
+        stamp = stamp_from_seconds(self.state.t)
+        self.state_stamp_ns = stamp_ns(stamp)
+        self.driver_now = self.driver_inputs(self.state.t)
         row = self.trace[self.rows - 1] if self.rows else \
-            self.plant.observe(self.state, self.driver_inputs(t), self.command)
+            self.plant.observe(self.state, self.driver_now, self.command)
         # the TCU answers once it has this instant's driver input and speeds: those go
         # first, the (large) truth message for the recorder last
-        self.pub_clock.publish(ClockMsg(clock=stamp_from_seconds(t)))
-        self.pub_driver.publish(joint_state(t, topics.DRIVER_NAMES, position=self.driver_inputs(t)))
+        self.pub_clock.publish(ClockMsg(clock=stamp))
+        self.pub_driver.publish(joint_state(stamp, topics.DRIVER_NAMES, position=self.driver_now))
         now = wall_time()
-        self.published_wall[stamp_ns(stamp_from_seconds(t))] = now
+        self.published_wall[self.state_stamp_ns] = now
         self.publish_walls.append(now)
-        self.pub_speeds.publish(joint_state(t, topics.SPEED_NAMES, velocity=row[SPEED_INDEX]))
-        self.pub_truth.publish(joint_state(t, TRUTH_NAMES, position=row[1:]))
+        self.pub_speeds.publish(joint_state(stamp, topics.SPEED_NAMES, velocity=row[SPEED_INDEX]))
+        self.pub_truth.publish(joint_state(stamp, TRUTH_NAMES, position=row[1:]))
 
     def realtime_tick(self):
         """Advance to where the wall clock says simulated time should be (a few steps
@@ -215,7 +219,7 @@ class PlantNode(Node):
         if sent is not None and values is not None:
             self.latencies.append(wall_time() - sent)
         if (self.parameters["mode"] == "lockstep" and self.started and not self.done
-                and stamp == stamp_ns(stamp_from_seconds(self.state.t))):
+                and stamp == self.state_stamp_ns):
             self.advance()
 
     def check_command_timeout(self):

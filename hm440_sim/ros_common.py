@@ -50,9 +50,14 @@ def stamp_ns(stamp: Time) -> int:
     return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
 
 
-def joint_state(t: float, names: Sequence[str], position=None, velocity=None, effort=None) -> JointState:
+def stamp_seconds(stamp: Time) -> float:
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def joint_state(stamp, names: Sequence[str], position=None, velocity=None, effort=None) -> JointState:
+    """A JointState stamped ``stamp``: a builtin_interfaces Time, or seconds."""
     msg = JointState()
-    msg.header.stamp = stamp_from_seconds(t)
+    msg.header.stamp = stamp if isinstance(stamp, Time) else stamp_from_seconds(stamp)
     msg.name = list(names)
     if position is not None:
         msg.position = [float(v) for v in position]

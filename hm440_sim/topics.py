@@ -18,8 +18,6 @@ whose ``name`` says what each entry is; the header stamp is simulated time.
 """
 from __future__ import annotations
 
-from .friction import ELEMENTS
-
 CLOCK = "/clock"
 SPEEDS = "/hm440/speeds"
 DRIVER = "/hm440/driver"
@@ -32,9 +30,9 @@ SHIFT_QUALITY = "/hm440/shift_quality"
 DIAGNOSTICS = "/diagnostics"
 
 SPEED_NAMES = ("engine", "turbine", "sun1", "carrier1_ring2", "sun2", "carrier2_ring1", "wheel")
+SPEED_LIMIT = 5000.0        # rad/s: a measured speed beyond this is a broken sensor, not a shaft
 SPEED_COLUMNS = tuple(f"omega_{n}" for n in SPEED_NAMES)
 DRIVER_NAMES = ("throttle", "air_fuel", "spark")
 GEAR_NAMES = ("gear", "target_gear", "phase")
 GEAR_CODES = {"R": -1, "N": 0, "1": 1, "2": 2, "3": 3, "4": 4}
 GEAR_BY_CODE = {code: gear for gear, code in GEAR_CODES.items()}
-COMMAND_NAMES = ELEMENTS

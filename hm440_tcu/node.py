@@ -24,12 +24,11 @@ from hm440_sim import topics
 from hm440_sim.config import load_params
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.ros_common import (LATEST_ONLY_QOS, OK, STREAM_QOS, WARN, Health, declare, joint_state, publisher,
-                                  stamp_ns, steady_clock, subscription, validate_vector, with_sim_time)
+                                  stamp_ns, stamp_seconds, steady_clock, subscription, validate_vector, with_sim_time)
 from hm440_sim.scenario import TCU_CONTROLLERS, TcuSettings, load_scenario
 
 from .sequencer import PHASE_CODES
 
-SPEED_LIMIT = 5000.0
 
 
 class ProfileController:
@@ -128,8 +127,9 @@ class TcuNode(Node):
             self.answer(msg, throttle)
 
     def answer(self, msg: JointState, throttle: float):
-        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        speeds, reason = validate_vector(msg, "velocity", topics.SPEED_NAMES, -SPEED_LIMIT, SPEED_LIMIT)
+        t = stamp_seconds(msg.header.stamp)
+        speeds, reason = validate_vector(msg, "velocity", topics.SPEED_NAMES, -topics.SPEED_LIMIT,
+                                         topics.SPEED_LIMIT)
         if speeds is None:
             self.rejected += 1
             self.health.problem(WARN, f"bad {topics.SPEEDS}: {reason}; repeating the last command",
@@ -138,14 +138,10 @@ class TcuNode(Node):
         else:
             command = np.asarray(self.logic.step(t, speeds, throttle), dtype=float)
             self.last_command = command
-        out = joint_state(t, ELEMENTS, position=command)
-        out.header.stamp = msg.header.stamp
-        self.pub_command.publish(out)
-        gear = joint_state(t, topics.GEAR_NAMES, position=[
+        self.pub_command.publish(joint_state(msg.header.stamp, ELEMENTS, position=command))
+        self.pub_gear.publish(joint_state(msg.header.stamp, topics.GEAR_NAMES, position=[
             topics.GEAR_CODES[self.logic.gear], topics.GEAR_CODES[self.logic.target_gear],
-            PHASE_CODES.get(self.logic.phase, -1)])
-        gear.header.stamp = msg.header.stamp
-        self.pub_gear.publish(gear)
+            PHASE_CODES.get(self.logic.phase, -1)]))
         state = (self.logic.gear, self.logic.target_gear, self.logic.phase)
         if state != self.last_state:
             self.last_state = state
