@@ -29,7 +29,7 @@ from .config import ConfigError, ParamTree, load_params
 from .delay import history_push, history_read, make_history
 from .friction import (ELEMENTS, FRICTION_MODELS, MEMBERS, MODEL_WOODS, clamp_force_for_capacity,
                        elements_from_config, friction_coefficient, torque_box)
-from .gearset import GEAR_ELEMENTS, GearsetParams, build_gearset, gear_null_space
+from .gearset import GEAR_ELEMENTS, GearsetParams, build_gearset, locked_speeds, member_rows
 from .hybrid import N_STATS, STAT_RESET_ENERGY, Mechanism, make_mechanism, make_stepper
 from .jit import make_record, njit
 
@@ -305,17 +305,10 @@ class Powertrain:
 
     # ---------------------------------------------------------------- kinematics
     def member_row(self, member: str) -> np.ndarray:
-        """Velocity of a member as a row over the mechanism velocities."""
-        rows = {
-            "turbine": np.array([1.0, 0.0, 0.0, 0.0]),
-            "carrier2_ring1": np.array([0.0, 1.0, 0.0, 0.0]),
-            "carrier1_ring2": np.array([0.0, 0.0, 1.0, 0.0]),
-            "sun1": np.concatenate([[0.0], self.gear.body_rows["sun1"], [0.0]]),
-            "sun2": np.concatenate([[0.0], self.gear.body_rows["sun2"], [0.0]]),
-            "case": np.zeros(4),
-        }
+        """Velocity of a member as a row over the mechanism velocities (the vehicle's is 0)."""
+        rows = member_rows(self.gear)
         assert set(rows) == set(MEMBERS)
-        return rows[member]
+        return np.concatenate([rows[member], [0.0]])
 
     def jacobian(self) -> np.ndarray:
         J = np.zeros((N_ROWS, 4))
@@ -328,9 +321,7 @@ class Powertrain:
 
     def gear_speeds(self, gear: str) -> np.ndarray:
         """(turbine, C2R1, C1R2) speeds per unit C2R1 speed, with ``gear``'s elements locked."""
-        rows = [self.J[ELEMENTS.index(e), :3] for e in GEAR_ELEMENTS[gear]]
-        v = gear_null_space(rows)
-        return v / v[1]
+        return locked_speeds(member_rows(self.gear), self.members, GEAR_ELEMENTS[gear])
 
     def ratios(self) -> dict:
         """Turbine-to-output (carrier-2/ring-1) speed ratio of every gear."""

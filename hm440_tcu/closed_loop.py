@@ -22,6 +22,7 @@ import numpy as np
 
 from hm440_sim.config import ParamTree, load_params
 from hm440_sim.friction import ELEMENTS
+from hm440_sim.hybrid import eval_inputs, make_profiles
 from hm440_sim.powertrain import COLUMNS, Powertrain
 from hm440_sim.scenario import DRIVER_CHANNELS, Scenario, TcuSettings
 from hm440_sim.simulate import SimResult, make_result
@@ -30,6 +31,7 @@ from hm440_sim.topics import GEAR_CODES, SPEED_COLUMNS
 from .tcu import TransmissionControlUnit
 
 _SPEED_COLS = [COLUMNS.index(c) for c in SPEED_COLUMNS]
+N_DRIVER = len(DRIVER_CHANNELS)
 
 
 @dataclass
@@ -43,18 +45,6 @@ class ClosedLoopResult(SimResult):
     events: list = field(default_factory=list)
     shifts: list = field(default_factory=list)
     tcu: object = None
-    tcu_wall_s: float = 0.0
-
-
-def _value_at(times: np.ndarray, values: np.ndarray, t: float) -> float:
-    """Piecewise-linear, held outside, equal times make a right-continuous step (as the plant)."""
-    if t >= times[-1]:
-        return float(values[-1])
-    if t < times[0]:
-        return float(values[0])
-    i = int(np.searchsorted(times, t, side="right")) - 1
-    t0, t1 = times[i], times[i + 1]
-    return float(values[i] + (values[i + 1] - values[i]) * (t - t0) / (t1 - t0))
 
 
 def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, controller: str | None = None,
@@ -76,20 +66,21 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     use_tcu = settings.controller != "profile"
     if use_tcu and tcu is None:
         tcu = TransmissionControlUnit(params, settings, scenario.shifts, scenario.initial.gear, dt)
-    driver_ch = [scenario.driver[c] for c in DRIVER_CHANNELS]
-    act_ch = [scenario.actuators[e] for e in ELEMENTS]
+    profiles = make_profiles(scenario.channels())     # driver channels, then the elements'
+    inputs = np.zeros(len(DRIVER_CHANNELS) + len(ELEMENTS))
     raw = np.zeros((n, len(COLUMNS)))
     commands = np.zeros((n, len(ELEMENTS)))
     gear = np.zeros(n, dtype=np.int64)
     target = np.zeros(n, dtype=np.int64)
     phase = [""] * n
     row = np.zeros((1, len(COLUMNS)))
-    drv0 = [_value_at(tt, vv, state.t) for tt, vv in driver_ch]
-    speeds = plant.observe(state, drv0, scenario.initial.actuator_states)[_SPEED_COLS]
+    eval_inputs(*profiles, state.t, inputs)
+    speeds = plant.observe(state, inputs[:N_DRIVER].tolist(), scenario.initial.actuator_states)[_SPEED_COLS]
     wall_plant = wall_tcu = 0.0
     for k in range(n):
         t = state.t
-        drv = [_value_at(tt, vv, t) for tt, vv in driver_ch]
+        eval_inputs(*profiles, t, inputs)      # the plant's own interpolation
+        drv = inputs[:N_DRIVER].tolist()
         if use_tcu:
             measured = speeds if speed_filter is None else speed_filter(t, speeds.copy())
             c0 = time.perf_counter()
@@ -99,7 +90,7 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
             target[k] = GEAR_CODES[tcu.target_gear]
             phase[k] = tcu.phase
         else:
-            cmd = np.array([_value_at(tt, vv, t) for tt, vv in act_ch])
+            cmd = inputs[N_DRIVER:].copy()
         commands[k] = cmd
         c0 = time.perf_counter()
         plant.step(state, 1, drv, cmd, row)
@@ -111,4 +102,4 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     return ClosedLoopResult(base.scenario, base.columns, base.data, stats, base.wall_integration_s,
                             commands=commands, gear=gear, target_gear=target, phase=phase,
                             events=list(tcu.events) if use_tcu else [],
-                            shifts=list(tcu.shifts) if use_tcu else [], tcu=tcu, tcu_wall_s=wall_tcu)
+                            shifts=list(tcu.shifts) if use_tcu else [], tcu=tcu)

@@ -83,16 +83,16 @@ Open loop: piecewise-linear pressure profiles per shift, relative to the command
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from hm440_sim.config import ConfigError, ParamTree
-from hm440_sim.friction import ELEMENTS
+from hm440_sim.friction import ELEMENTS, MEMBERS
 
-from .params import (I_ENGINE, I_OUTPUT, I_TURBINE, I_WHEEL, MEMBERS, SPEED_INDEX, choice, line_pressure,
-                     number, profile, tcu_section)
+from .params import I_ENGINE, I_OUTPUT, I_TURBINE, I_WHEEL, SPEED_INDEX, line_pressure, profile, tcu_section
 
 ROLES = ("apply", "release")
 SHIFT_KEYS = ("1-2", "2-3", "3-4", "4-3", "3-2", "2-1")
@@ -108,7 +108,7 @@ class PID:
     ``output`` for an error ``error`` (bumpless start).
     """
 
-    __slots__ = ("kp", "ki", "kd", "lo", "hi", "tf", "integral", "_prev", "_d", "output", "clamped")
+    __slots__ = ("kp", "ki", "kd", "lo", "hi", "tf", "integral", "_prev", "_d", "output")
 
     def __init__(self, kp: float, ki: float, kd: float, lo: float, hi: float, derivative_filter: float = 0.0):
         if hi < lo:
@@ -123,7 +123,6 @@ class PID:
         self._prev = error
         self._d = 0.0
         self.output = out
-        self.clamped = False
 
     def update(self, error: float, dt: float, feedforward: float = 0.0) -> float:
         raw = (error - self._prev) / dt
@@ -137,13 +136,7 @@ class PID:
         trial = base + self.integral + step
         if not ((trial > self.hi and step > 0.0) or (trial < self.lo and step < 0.0)):
             self.integral = min(max(self.integral + step, self.lo), self.hi)
-        u = base + self.integral
-        if u > self.hi:
-            u, self.clamped = self.hi, True
-        elif u < self.lo:
-            u, self.clamped = self.lo, True
-        else:
-            self.clamped = False
+        u = min(max(base + self.integral, self.lo), self.hi)
         self.output = u
         return u
 
@@ -197,8 +190,9 @@ class OpenLoopProfile:
     to_gear: str
     profiles: dict            # element -> (times s, pressures Pa)
 
-    @property
+    @functools.cached_property
     def end(self) -> float:
+        """When the last profile ends (s after the command); read every step."""
         return max(float(t[-1]) for t, _ in self.profiles.values())
 
     def pressures(self, tau: float) -> dict:
@@ -221,24 +215,24 @@ def load_pid_designs(params: ParamTree) -> dict:
             if e not in s.node:
                 continue
             c = s.sub(e)
-            desired = choice(c, "desired", MEMBERS)
-            reference = choice(c, "reference", MEMBERS)
+            desired = c.choice("desired", MEMBERS)
+            reference = c.choice("reference", MEMBERS)
             if desired == reference:
                 raise ConfigError(c.path, c.prefix, "desired and reference speeds are the same member")
             chans.append(ChannelSpec(
-                element=e, role=choice(c, "role", ROLES), reference=reference, desired=desired,
-                desired_factor=number(c, "desired_factor"),
-                kp=number(c, "kp", minimum=0.0), ki=number(c, "ki", minimum=0.0), kd=number(c, "kd", minimum=0.0)))
+                element=e, role=c.choice("role", ROLES), reference=reference, desired=desired,
+                desired_factor=c.number("desired_factor"),
+                kp=c.number("kp", minimum=0.0), ki=c.number("ki", minimum=0.0), kd=c.number("kd", minimum=0.0)))
         if not chans:
             raise ConfigError(s.path, s.prefix, "no controller (expected one sub-section per element)")
         a, b = _shift_pair(key)
         designs[(a, b)] = PidDesign(
-            a, b, tuple(chans), gain_scale=number(s, "gain_scale", positive=True),
-            delay=number(s, "delay", minimum=0.0), duration=number(s, "duration", minimum=0.0),
-            fill_time=number(s, "fill_time", minimum=0.0), fill_delay=number(s, "fill_delay", minimum=0.0),
-            handover_progress=number(s, "handover_progress", minimum=0.0, maximum=0.99),
-            hold_margin=number(s, "hold_margin", minimum=0.0),
-            lockup_ramp=number(s, "lockup_ramp", minimum=0.0))
+            a, b, tuple(chans), gain_scale=s.number("gain_scale", positive=True),
+            delay=s.number("delay", minimum=0.0), duration=s.number("duration", minimum=0.0),
+            fill_time=s.number("fill_time", minimum=0.0), fill_delay=s.number("fill_delay", minimum=0.0),
+            handover_progress=s.number("handover_progress", minimum=0.0, maximum=0.99),
+            hold_margin=s.number("hold_margin", minimum=0.0),
+            lockup_ramp=s.number("lockup_ramp", minimum=0.0))
     return designs
 
 
@@ -270,7 +264,6 @@ class PidShiftController:
                  power_on: bool = True):
         self.design, self.model = design, shift_model
         self.elements, self.torque = element_model, torque_estimator
-        self.channels = design.channels
         self.dt = dt
         g = design.gain_scale
         self.pids, self._chan = [], []
@@ -291,7 +284,6 @@ class PidShiftController:
             self.pids.append(pid)
         self._apply = [k for k, c in enumerate(design.channels) if c.role == "apply"]
         self._release = [k for k, c in enumerate(design.channels) if c.role == "release"]
-        self.errors = [0.0] * len(self.pids)
         self.ff = [0.0] * len(self.pids)
         self._last = [0.0] * len(self.pids)
         self.sync_slip = sync_slip
@@ -384,7 +376,6 @@ class PidShiftController:
             err = o * (s - s_ref)
             if o * s < 0.0 and o * (d_from - d_to) > 0.0:
                 err = -o * s           # oncoming element slipping past sync (flare): hold it
-            self.errors[k] = err
             u = pid.update(err, self.dt, self.ff[k] + (self.damp if k == self._damp_k else 0.0))
             if self.synced and chan[k][1] * (d_from - d_to) > 0.0 and u < self._last[k]:
                 u = self._last[k]      # oncoming element has reached sync: never let go before lock-up

@@ -34,22 +34,8 @@ from typing import Mapping
 import numpy as np
 
 from hm440_sim.config import ParamTree
-from hm440_sim.friction import ELEMENTS, KINDS, elements_from_config
-from hm440_sim.gearset import GEAR_ELEMENTS, GearsetParams, build_gearset, gear_null_space
-
-from .params import MEMBERS
-
-
-def _member_rows(gear) -> dict:
-    """Velocity rows over (turbine, carrier2_ring1, carrier1_ring2)."""
-    return {
-        "turbine": np.array([1.0, 0.0, 0.0]),
-        "carrier2_ring1": np.array([0.0, 1.0, 0.0]),
-        "carrier1_ring2": np.array([0.0, 0.0, 1.0]),
-        "sun1": np.concatenate([[0.0], gear.body_rows["sun1"]]),
-        "sun2": np.concatenate([[0.0], gear.body_rows["sun2"]]),
-        "case": np.zeros(3),
-    }
+from hm440_sim.friction import ELEMENTS, KINDS, MEMBERS, elements_from_config
+from hm440_sim.gearset import GEAR_ELEMENTS, GearsetParams, build_gearset, locked_speeds, member_rows
 
 
 @dataclass(frozen=True)
@@ -84,13 +70,12 @@ class Kinematics:
         rows_elem, members = elements_from_config(params.section("friction"))
         inv_kinds = {v: k for k, v in KINDS.items()}
         kinds = {e: inv_kinds[int(rows_elem[k]["kind"])] for k, e in enumerate(ELEMENTS)}
-        rows = _member_rows(gear)
+        rows = member_rows(gear)
         per_output = {}
         for g, elems in GEAR_ELEMENTS.items():
             if g == "N":
                 continue
-            v = gear_null_space([rows[members[e][0]] - rows[members[e][1]] for e in elems])
-            v = v / v[1]
+            v = locked_speeds(rows, members, elems)
             per_output[g] = {m: float(rows[m] @ v) for m in MEMBERS}
         dl = params.section("driveline")
         M = np.zeros((3, 3))

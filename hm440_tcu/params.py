@@ -17,7 +17,6 @@ from hm440_sim.topics import SPEED_NAMES
 
 GEARS = ("1", "2", "3", "4")            # forward gears the schedule moves between
 ALL_GEARS = ("N", "1", "2", "3", "4", "R")
-MEMBERS = ("turbine", "sun1", "carrier1_ring2", "sun2", "carrier2_ring1", "case")
 SPEED_INDEX = {name: i for i, name in enumerate(SPEED_NAMES)}
 I_ENGINE, I_TURBINE, I_OUTPUT, I_WHEEL = (SPEED_INDEX[n] for n in ("engine", "turbine", "carrier2_ring1", "wheel"))
 
@@ -25,10 +24,6 @@ I_ENGINE, I_TURBINE, I_OUTPUT, I_WHEEL = (SPEED_INDEX[n] for n in ("engine", "tu
 def leaf(sec: ParamSection, name: str) -> Any:
     """The value of a ``{value, unit, source}`` leaf (any type)."""
     return sec._leaf(name)["value"]          # validates unit and source
-
-
-def number(sec: ParamSection, name: str, **kw) -> float:
-    return sec.number(name, **kw)
 
 
 def number_list(sec: ParamSection, name: str, minimum: float | None = None,
@@ -55,10 +50,6 @@ def element_list(sec: ParamSection, name: str) -> tuple:
     if not isinstance(value, list) or any(e not in ELEMENTS for e in value):
         raise ConfigError(sec.path, field, f"expected a list of elements from {', '.join(ELEMENTS)}")
     return tuple(value)
-
-
-def choice(sec: ParamSection, name: str, options: tuple) -> str:
-    return sec.choice(name, options)
 
 
 def profile(sec: ParamSection, name: str, upper: float) -> tuple[np.ndarray, np.ndarray]:

@@ -26,7 +26,7 @@ import numpy as np
 
 from hm440_sim.config import ConfigError, ParamTree
 
-from .params import GEARS, number, number_list, tcu_section
+from .params import GEARS, number_list, tcu_section
 
 UP_LINES = (("1", "2"), ("2", "3"), ("3", "4"))
 DOWN_LINES = (("2", "1"), ("3", "2"), ("4", "3"))
@@ -110,8 +110,8 @@ class ShiftSchedule:
         up = {p: number_list(sec, _key(p, "up"), minimum=0.0, length=n) for p in UP_LINES}
         down = {p: number_list(sec, _key(p, "down"), minimum=0.0, length=n) for p in DOWN_LINES}
         try:
-            return cls(throttle, up, down, number(sec, "debounce", minimum=0.0),
-                       number(sec, "min_hysteresis", minimum=0.0))
+            return cls(throttle, up, down, sec.number("debounce", minimum=0.0),
+                       sec.number("min_hysteresis", minimum=0.0))
         except ValueError as exc:
             raise ConfigError(sec.path, sec.prefix, str(exc)) from None
 

@@ -33,9 +33,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from hm440_sim.config import ParamTree
+from hm440_sim.config import ParamTree, settings_from_section
 
-from .params import SPEED_INDEX, number, tcu_section
+from .params import SPEED_INDEX, tcu_section
 
 IDLE, TORQUE, INERTIA, LOCKUP, COMPLETE = "idle", "torque", "inertia", "lockup", "complete"
 PHASES = (IDLE, TORQUE, INERTIA, LOCKUP, COMPLETE)
@@ -44,18 +44,19 @@ PHASE_CODES = {p: i for i, p in enumerate(PHASES)}
 
 @dataclass(frozen=True)
 class SequencerSettings:
-    inertia_start_progress: float = 0.03   # 1
-    lock_slip: float = 0.5                 # rad/s
-    lock_hold: float = 0.02                # s
-    min_output_speed: float = 2.0          # rad/s, below it the ratio is not used
-    torque_timeout: float = 1.5            # s
-    inertia_timeout: float = 2.5           # s
-    release_hold: float = 0.1              # s
+    """``tcu.sequencer`` of the parameter file (units and reasons there)."""
+
+    inertia_start_progress: float   # 1
+    lock_slip: float                # rad/s
+    lock_hold: float                # s
+    min_output_speed: float         # rad/s, below it the ratio is not used
+    torque_timeout: float           # s
+    inertia_timeout: float          # s
+    release_hold: float             # s
 
     @classmethod
     def from_params(cls, params: ParamTree) -> "SequencerSettings":
-        sec = tcu_section(params).sub("sequencer")
-        return cls(**{name: number(sec, name, minimum=0.0) for name in cls.__dataclass_fields__})
+        return settings_from_section(cls, tcu_section(params).sub("sequencer"))
 
 
 class ShiftSequencer:
@@ -92,6 +93,10 @@ class ShiftSequencer:
 
     def _enter(self, phase: str, t: float, note: str = ""):
         self.phase, self.t_phase, self.note = phase, t, note
+
+    def complete(self, t: float, note: str = ""):
+        """End the shift from outside the speed logic (an open-loop profile has run out)."""
+        self._enter(COMPLETE, t, note)
 
     def finish(self):
         self.phase = IDLE

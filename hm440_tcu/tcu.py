@@ -62,17 +62,17 @@ from hm440_sim.config import ConfigError, ParamTree, load_params
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.gearset import GEAR_ELEMENTS
 from hm440_sim.scenario import TcuSettings
+from hm440_sim.topics import SPEED_NAMES
 
 from .controllers import PidShiftController, load_open_loop, load_pid_designs
 from .model import ElementModel, Kinematics, ShiftModel, TurbineTorqueEstimator
-from .params import (ALL_GEARS, GEARS, I_ENGINE, I_OUTPUT, I_TURBINE, element_list, line_pressure, number,
-                     tcu_section)
+from .params import ALL_GEARS, GEARS, I_ENGINE, I_OUTPUT, I_TURBINE, element_list, line_pressure, tcu_section
 from .schedule import ScheduleTracker, ShiftSchedule
-from .sequencer import (COMPLETE, IDLE, INERTIA, LOCKUP, PHASE_CODES, TORQUE, SequencerSettings,
+from .sequencer import (COMPLETE, IDLE, INERTIA, LOCKUP, TORQUE, SequencerSettings,
                         ShiftSequencer)
 
 N_ELEMENTS = len(ELEMENTS)
-N_SPEEDS = 7
+N_SPEEDS = len(SPEED_NAMES)
 EIDX = {e: k for k, e in enumerate(ELEMENTS)}
 
 
@@ -133,7 +133,7 @@ class TransmissionControlUnit:
         self.p_line = line_pressure(params)
         sec = tcu_section(params)
         hold = sec.sub("holding_pressure")
-        self.holding = {e: number(hold, e, minimum=0.0, maximum=self.p_line) for e in ELEMENTS}
+        self.holding = {e: hold.number(e, minimum=0.0, maximum=self.p_line) for e in ELEMENTS}
         gsec = sec.sub("gear_elements")
         self.gear_elements = {"N": ()}
         for g in ("1", "2", "3", "4", "R"):
@@ -143,14 +143,14 @@ class TransmissionControlUnit:
                 raise ConfigError(gsec.path, f"{gsec.prefix}.{g}",
                                   f"must include the gear's elements {', '.join(GEAR_ELEMENTS[g])} (Table 4.1)")
             self.gear_elements[g] = elems
-        self.power_on_throttle = number(sec, "power_on_throttle", minimum=0.0, maximum=90.0)
-        self.release_ramp = number(sec, "release_ramp", minimum=0.0)
-        self.derivative_filter = number(sec.sub("pid"), "derivative_filter", minimum=0.0)
-        self.sync_slip = number(sec.sub("pid"), "sync_slip", minimum=0.0)
-        self.damping = number(sec.sub("pid"), "shaft_damping", minimum=0.0)
-        self.damping_filter = number(sec.sub("pid"), "shaft_damping_filter", minimum=0.0)
+        self.power_on_throttle = sec.number("power_on_throttle", minimum=0.0, maximum=90.0)
+        self.release_ramp = sec.number("release_ramp", minimum=0.0)
+        self.derivative_filter = sec.sub("pid").number("derivative_filter", minimum=0.0)
+        self.sync_slip = sec.sub("pid").number("sync_slip", minimum=0.0)
+        self.damping = sec.sub("pid").number("shaft_damping", minimum=0.0)
+        self.damping_filter = sec.sub("pid").number("shaft_damping_filter", minimum=0.0)
         self.actuator_lag = params.section("hydraulics").number("fast_time_constant", positive=True)
-        self.output_filter = number(sec, "output_speed_filter", minimum=0.0)
+        self.output_filter = sec.number("output_speed_filter", minimum=0.0)
         self.element_model = ElementModel(params)
         self.torque_estimator = TurbineTorqueEstimator(params)
         self.pid_designs = load_pid_designs(params)
@@ -191,14 +191,6 @@ class TransmissionControlUnit:
     @property
     def phase(self) -> str:
         return self.sequencer.phase
-
-    @property
-    def phase_code(self) -> int:
-        return PHASE_CODES[self.sequencer.phase]
-
-    @property
-    def command(self) -> np.ndarray:
-        return np.array(self._cmd)
 
     # ---------------------------------------------------------------- helpers
     def _apply_holding(self):
@@ -334,11 +326,12 @@ class TransmissionControlUnit:
             tau = t - act.t_cmd
             if tau >= act.open.end and (seq.phase == LOCKUP
                                         or tau >= act.open.end + seq.settings.inertia_timeout):
-                seq._enter(COMPLETE, t, "" if seq.phase == LOCKUP else "timeout")
+                seq.complete(t, "" if seq.phase == LOCKUP else "timeout")
                 self._event(t, COMPLETE, seq.note)
         if seq.phase == COMPLETE:
             if seq.note == "free-wheel":
-                act.record.t_lockup = act.record.t_lockup if not math.isnan(act.record.t_lockup) else t
+                if math.isnan(act.record.t_lockup):
+                    act.record.t_lockup = t
             self._finish(t, seq.note)
             return
         self._shift_commands(t, speeds)
