@@ -1,5 +1,11 @@
-"""Shared helpers: build scenarios in code and run them through the plant."""
+"""Shared helpers: build scenarios in code and run them through the plant; the hm440
+command line; a DDS domain of its own for every test that uses ROS."""
 from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -55,3 +61,38 @@ def closed_loop(name: str, controller: str | None = None):
 @pytest.fixture(scope="session")
 def plant():
     return Powertrain()
+
+
+def hm440(*args, timeout: float = 300):
+    """Run the hm440 command line in a fresh interpreter; the CompletedProcess."""
+    return subprocess.run([sys.executable, "-m", "hm440_sim.cli", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.fixture(scope="session")
+def seed53_cli_run(tmp_path_factory):
+    """``hm440 sim seed-5.3 --plant-only --no-plots`` once per session: (process, output folder)."""
+    out = tmp_path_factory.mktemp("seed53")
+    return hm440("sim", "seed-5.3", "--plant-only", "--no-plots", "--out", str(out)), out
+
+
+ROS_DOMAIN_BASE, ROS_DOMAIN_SPAN = 100, 130     # ids 100..229 (Fast DDS allows up to 232)
+
+
+def _ros_domain_env(patch):
+    patch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    patch.setenv("ROS_DOMAIN_ID", str(ROS_DOMAIN_BASE + (os.getpid() + int(time.time() * 1000)) % ROS_DOMAIN_SPAN))
+
+
+@pytest.fixture
+def ros_domain(monkeypatch):
+    """Localhost-only discovery on a domain id of this test's own."""
+    _ros_domain_env(monkeypatch)
+
+
+@pytest.fixture(scope="module")
+def module_ros_domain():
+    """The same for module-scoped fixtures that run a stack once for several tests."""
+    with pytest.MonkeyPatch.context() as patch:
+        _ros_domain_env(patch)
+        yield

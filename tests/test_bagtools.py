@@ -1,16 +1,17 @@
 """hm440 bag info / reindex: on complete, killed and bad bags."""
+import functools
 import json
 import subprocess
 import sys
 
 import pytest
 
+from conftest import hm440 as run_cli
+
 from hm440_metrics.bag import BagWriter, read_bag, read_metadata
 
 
-def hm440(*args):
-    return subprocess.run([sys.executable, "-m", "hm440_sim.cli", *args], capture_output=True, text=True,
-                          timeout=120)
+hm440 = functools.partial(run_cli, timeout=120)
 
 
 def write_bag(path, n=500, close=True, chunk_size=4096):
@@ -75,16 +76,8 @@ def test_bad_bags_give_one_line_and_exit_2(tmp_path, make):
         assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr
 
 
-@pytest.fixture
-def own_domain(monkeypatch):
-    import os
-    import time
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(200 + (os.getpid() + int(time.time() * 1000)) % 30))
-
-
 @pytest.mark.parametrize("stop", ["SIGINT", "SIGTERM"])
-def test_record_then_play_round_trip(tmp_path, own_domain, stop):
+def test_record_then_play_round_trip(tmp_path, ros_domain, stop):
     """bag play republishes a bag; bag record records it again and, stopped by SIGINT
     or SIGTERM, loses nothing."""
     import signal

@@ -1,20 +1,15 @@
 """The hm440 command line: ratios, sim outputs, bench, and one-line errors with exit code 2."""
 import csv
 import json
-import subprocess
-import sys
 
 import pytest
+from conftest import hm440
 
 REQUIRED = (["t", "omega_engine", "omega_turbine", "omega_sun1", "omega_carrier1_ring2", "omega_sun2",
              "omega_carrier2_ring1", "vehicle_speed", "vehicle_accel", "jerk", "torque_output_shaft"]
             + [f"{q}_{e}" for q in ("pressure", "capacity", "torque", "mode")
                for e in ("c1", "c2", "c3", "c4", "b12", "br")])
 
-
-def hm440(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "hm440_sim.cli", *args], capture_output=True, text=True,
-                          timeout=timeout)
 
 
 def test_ratios_json():
@@ -25,8 +20,8 @@ def test_ratios_json():
     assert ratios["R"] < 0 < ratios["4"] < ratios["3"] < ratios["2"] < ratios["1"]
 
 
-def test_sim_writes_trace_and_summary(tmp_path):
-    out = hm440("sim", "seed-5.3", "--out", str(tmp_path), "--no-plots", "--plant-only")
+def test_sim_writes_trace_and_summary(seed53_cli_run):
+    out, tmp_path = seed53_cli_run
     assert out.returncode == 0, out.stderr
     with open(tmp_path / "trace.csv") as handle:
         rows = list(csv.reader(handle))

@@ -1,5 +1,6 @@
 """The coupled planetary sets: matrices derived from Table 4.2 against the seed's closed forms."""
 import copy
+import dataclasses
 
 import numpy as np
 import pytest
@@ -54,8 +55,7 @@ def test_kinematic_matrix_matches_seed_closed_form(gp):
 
 def test_mass_matrix_matches_seed_without_pinion_spin(gp):
     """With pinion spin inertia zeroed, our derivation and the seed's B_ij agree exactly."""
-    p = copy.replace(gp, inertia_pinion1=0.0, inertia_pinion2=0.0) if hasattr(copy, "replace") else \
-        GearsetParams(**{**gp.__dict__, "inertia_pinion1": 0.0, "inertia_pinion2": 0.0})
+    p = dataclasses.replace(gp, inertia_pinion1=0.0, inertia_pinion2=0.0)
     _, seed_E = seed_coefficients(p)
     np.testing.assert_allclose(build_gearset(p).E_G, seed_E, rtol=3e-4)
 

@@ -1,7 +1,6 @@
 """The reference bags under bags/: decode, re-simulate exactly, re-score to the live numbers."""
 import json
 import os
-import time
 
 import pytest
 
@@ -11,10 +10,7 @@ ROOT = os.path.join(os.path.dirname(__file__), "..", "bags")
 BAGS = {"shift-12-pid": ("shift-12", 1000.0, 2501), "drive-wot-250hz": ("drive-wot", 250.0, 5001)}
 
 
-@pytest.fixture(autouse=True)
-def own_domain(monkeypatch):
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(160 + (os.getpid() + int(time.time() * 1000)) % 40))
+pytestmark = pytest.mark.usefixtures("ros_domain")
 
 
 @pytest.mark.parametrize("name", BAGS)

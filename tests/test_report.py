@@ -1,25 +1,19 @@
 """hm440 report: tables and JSON from bags and sim folders, open vs closed loop."""
 import json
 import os
-import subprocess
-import sys
 
 import pytest
-from conftest import closed_loop
+from conftest import closed_loop, hm440
 
 BAG = os.path.join(os.path.dirname(__file__), "..", "bags", "shift-12-pid")
 
 
-def hm440(*args):
-    return subprocess.run([sys.executable, "-m", "hm440_sim.cli", *args], capture_output=True, text=True,
-                          timeout=300)
-
 
 @pytest.fixture(scope="module")
-def seed_folder(tmp_path_factory):
-    out = tmp_path_factory.mktemp("seed53")
-    assert hm440("sim", "seed-5.3", "--plant-only", "--no-plots", "--out", str(out)).returncode == 0
-    return str(out)
+def seed_folder(seed53_cli_run):
+    out, folder = seed53_cli_run
+    assert out.returncode == 0, out.stderr
+    return str(folder)
 
 
 def test_report_json_of_a_bag_has_the_stable_keys():

@@ -21,10 +21,7 @@ from hm440_sim.friction import ELEMENTS
 ROS_TIMEOUT_S = 240
 
 
-@pytest.fixture(autouse=True)
-def own_domain(monkeypatch):
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(100 + (os.getpid() + int(time.time() * 1000)) % 100))
+pytestmark = pytest.mark.usefixtures("ros_domain")
 
 
 @pytest.fixture(scope="module")
@@ -58,13 +55,25 @@ def run_stack(scenario, tmp_path, tag, **kw):
     return out, bag, timing
 
 
+@pytest.fixture(scope="module")
+def short_seed_run(short_seed, tmp_path_factory, module_ros_domain):
+    """One in-process lockstep run of short_seed, shared by the tests that only read it."""
+    return run_stack(short_seed, tmp_path_factory.mktemp("short_seed_run"), "a")
+
+
+@pytest.fixture(scope="module")
+def shift12_run(tmp_path_factory, module_ros_domain):
+    """One in-process lockstep run of shift-12 under PID, shared likewise."""
+    return run_stack("shift-12", tmp_path_factory.mktemp("shift12_run"), "s12")
+
+
 def bag_messages(bag, topic):
     from hm440_metrics.bag import read_bag
     return [m for m in read_bag(bag) if m.topic == topic]
 
 
-def test_lockstep_is_deterministic_and_every_topic_is_recorded(short_seed, tmp_path):
-    _, bag1, timing = run_stack(short_seed, tmp_path, "a")
+def test_lockstep_is_deterministic_and_every_topic_is_recorded(short_seed, short_seed_run, tmp_path):
+    _, bag1, timing = short_seed_run
     _, bag2, _ = run_stack(short_seed, tmp_path, "b")
     speeds1, speeds2 = bag_messages(bag1, topics.SPEEDS), bag_messages(bag2, topics.SPEEDS)
     assert len(speeds1) == timing["steps"] + 1 == 3001          # t = 0 .. 3 s at 1 kHz
@@ -82,14 +91,23 @@ def test_lockstep_is_deterministic_and_every_topic_is_recorded(short_seed, tmp_p
     assert counts[topics.DIAGNOSTICS] > 0
 
 
-def test_launch_equals_sim(short_seed, tmp_path):
-    """Separate processes (hm440 launch) and one process (hm440 sim) publish the same speeds."""
-    _, bag_sim, _ = run_stack(short_seed, tmp_path, "sim")
+def test_launch_equals_sim_and_leaves_no_process(short_seed, short_seed_run, tmp_path):
+    """Separate processes (hm440 launch) and one process (hm440 sim) publish the same speeds;
+    once the launch has ended by itself, none of its processes is left."""
+    _, bag_sim, _ = short_seed_run
     bag_launch = str(tmp_path / "launch_bag")
-    out = subprocess.run([sys.executable, "-m", "hm440_sim.cli", "launch", short_seed, "--bag", bag_launch,
-                          "--out", str(tmp_path / "launch_out"), "--no-plots"],
-                         capture_output=True, text=True, timeout=ROS_TIMEOUT_S)
-    assert out.returncode == 0, out.stderr[-2000:]
+    marker = uuid.uuid4().hex
+    try:
+        out = subprocess.run([sys.executable, "-m", "hm440_sim.cli", "launch", short_seed, "--bag", bag_launch,
+                              "--out", str(tmp_path / "launch_out"), "--no-plots"],
+                             capture_output=True, text=True, timeout=ROS_TIMEOUT_S,
+                             env=dict(os.environ, HM440_TEST_MARKER=marker))
+        assert out.returncode == 0, out.stderr[-2000:]
+        time.sleep(0.5)
+        assert processes_with(f"HM440_TEST_MARKER={marker}") == []
+    finally:
+        for pid in processes_with(f"HM440_TEST_MARKER={marker}"):
+            os.kill(pid, signal.SIGKILL)
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
     a = [deserialize_message(m.data, JointState) for m in bag_messages(bag_sim, topics.SPEEDS)]
@@ -110,11 +128,9 @@ class Probe:
         rclpy.init(context=self.context)
         self.node = rclpy.create_node("probe", context=self.context)
         self.diagnostics = []
-        self.speeds = []
         from hm440_sim.ros_common import STREAM_QOS
         self.pub = self.node.create_publisher(JointState, topics.PRESSURE_COMMAND, STREAM_QOS)
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.diagnostics.append, 50)
-        self.node.create_subscription(JointState, topics.SPEEDS, self.speeds.append, STREAM_QOS)
 
     def close(self):
         self.node.destroy_node()
@@ -233,7 +249,7 @@ def processes_with(marker: str) -> list[int]:
     return found
 
 
-@pytest.mark.parametrize("how", ["end", signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGTERM])   # ending by itself: test_launch_equals_sim_...
 def test_no_process_survives_launch(how, short_seed, tmp_path):
     marker = f"HM440_TEST_MARKER={uuid.uuid4().hex}"
     env = dict(os.environ, HM440_TEST_MARKER=marker.split("=", 1)[1])
@@ -241,17 +257,13 @@ def test_no_process_survives_launch(how, short_seed, tmp_path):
            "--out", str(tmp_path / "out"), "--no-plots"]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
-        if how == "end":
-            proc.wait(timeout=ROS_TIMEOUT_S)
-            assert proc.returncode == 0
-        else:
-            deadline = time.monotonic() + 60
-            while len(processes_with(marker)) < 5 and time.monotonic() < deadline:
-                time.sleep(0.1)
-            assert len(processes_with(marker)) >= 5          # the launcher and its four nodes
-            time.sleep(1.0)
-            proc.send_signal(how)
-            proc.wait(timeout=30)
+        deadline = time.monotonic() + 60
+        while len(processes_with(marker)) < 5 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert len(processes_with(marker)) >= 5          # the launcher and its four nodes
+        time.sleep(1.0)
+        proc.send_signal(how)
+        proc.wait(timeout=30)
         time.sleep(0.5)
         assert processes_with(marker) == []
     finally:
@@ -261,12 +273,12 @@ def test_no_process_survives_launch(how, short_seed, tmp_path):
             os.kill(pid, signal.SIGKILL)
 
 
-def test_shift_12_under_pid_completes(tmp_path):
+def test_shift_12_under_pid_completes(shift12_run):
     """Chapter 6: the PID 1-2 upshift ends in 2nd. Band: 0.3-1.0 s from command to lock-up
     (Fig. 6.5 locks about 0.5 s after the torque phase starts; the seed's Monte Carlo
     gives 0.68 s mean, 0.71 s max)."""
     import json
-    out, bag, _ = run_stack("shift-12", tmp_path, "s12")
+    out, bag, _ = shift12_run
     with open(os.path.join(bag, "shift_quality.json")) as handle:
         shifts = json.load(handle)
     assert [(s["from_gear"], s["to_gear"]) for s in shifts] == [("1", "2")]
@@ -325,13 +337,13 @@ def test_tcu_and_observer_survive_bad_speeds(short_fast):
         rclpy.shutdown(context=context)
 
 
-def test_every_message_of_a_stack_bag_decodes_with_an_independent_reader(short_seed, tmp_path):
+def test_every_message_of_a_stack_bag_decodes_with_an_independent_reader(short_seed_run):
     """mcap + mcap-ros2-support decode every message; metadata.yaml agrees with the file."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
     from hm440_metrics.bag import bag_file_name, read_metadata
-    _, bag, _ = run_stack(short_seed, tmp_path, "interop")
+    _, bag, _ = short_seed_run
     counts = {}
     with open(os.path.join(bag, bag_file_name(bag)), "rb") as handle:
         reader = make_reader(handle, decoder_factories=[DecoderFactory()])
@@ -347,10 +359,10 @@ def test_every_message_of_a_stack_bag_decodes_with_an_independent_reader(short_s
             if t["message_count"]} == counts
 
 
-def test_resimulating_a_lockstep_bag_reproduces_it_exactly(tmp_path):
+def test_resimulating_a_lockstep_bag_reproduces_it_exactly(shift12_run):
     """Open-loop replay of the recorded pressure commands: the same speeds, bit for bit."""
     from hm440_sim.replay import resimulate
-    _, bag, _ = run_stack("shift-12", tmp_path, "resim")
+    _, bag, _ = shift12_run
     replay = resimulate(bag, "shift-12")
     assert len(replay.t) == 2501
     assert replay.max_abs_error == 0.0

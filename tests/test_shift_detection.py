@@ -55,9 +55,10 @@ def check_against_truth(run, shift, step: float):
 @pytest.mark.parametrize("controller", ["open", "pid"])
 @pytest.mark.parametrize("name", SHIFTS)
 def test_phases_of_every_single_shift_match_the_plant_truth(name, controller):
-    run = run_from_result(closed_loop(name, controller), f"{name}-{controller}")
+    result = closed_loop(name, controller)
+    run = run_from_result(result, f"{name}-{controller}")
     shifts = detect(run)
-    scenario_shift = closed_loop(name, controller).scenario.shifts[0]
+    scenario_shift = result.scenario.shifts[0]
     assert [(s.from_gear, s.to_gear) for s in shifts] == [(scenario_shift.from_gear, scenario_shift.to_gear)]
     check_against_truth(run, shifts[0], step=1e-3)
 

@@ -45,7 +45,6 @@ FLARE_LIMIT = 10.0              # rad/s
 TIEUP_FRACTION = 0.35
 JERK_LIMIT = 20.0               # m/s^3
 
-closed = closed_loop
 
 
 @pytest.fixture(scope="module")
@@ -277,7 +276,7 @@ def test_tcu_param_errors_name_the_field(params):
 
 
 def test_tcu_step_is_cheap():
-    r = closed("shift-12")
+    r = closed_loop("shift-12")
     assert r.stats["tcu_us_per_step"] < 50.0
 
 
@@ -307,7 +306,7 @@ def _check_shift(r):
 
 @pytest.mark.parametrize("name", SHIFT_SCENARIOS)
 def test_pid_shift_completes(name):
-    r = closed(name)
+    r = closed_loop(name)
     m = _check_shift(r)
     shift = r.scenario.shifts[0]
     assert r.tcu.gear == shift.to_gear and r.tcu.phase == IDLE
@@ -330,8 +329,8 @@ def test_pid_shift_completes(name):
 
 @pytest.mark.parametrize("name", SHIFT_SCENARIOS)
 def test_pid_beats_open_loop_jerk(name):
-    pid = _check_shift(closed(name))
-    opn = _check_shift(closed(name, "open"))
+    pid = _check_shift(closed_loop(name))
+    opn = _check_shift(closed_loop(name, "open"))
     assert opn["captured"] and opn["ratio_error"] < 1e-3       # the open-loop profiles shift too
     assert pid["jerk"] <= 0.5 * opn["jerk"], (pid, opn)
 
@@ -347,13 +346,13 @@ def test_table_6_1_gains_unscaled_ring(params):
     at_limits = np.mean((c2 <= 1.0) | (c2 >= 0.99e6))
     toggles = np.count_nonzero(np.diff((c2 >= 0.99e6).astype(int)))
     assert at_limits > 0.5 and toggles > 20
-    scaled = _check_shift(closed("shift-12"))
+    scaled = _check_shift(closed_loop("shift-12"))
     assert _check_shift(r)["jerk"] > 3.0 * scaled["jerk"]
 
 
 def test_upshift_pressures_look_like_chapter_6():
     """1-2: C2 built up in the torque phase to a few hundred kPa, then to ~1000 kPa at lock-up (Fig. 6.4)."""
-    r = closed("shift-12")
+    r = closed_loop("shift-12")
     rec = r.shifts[0]
     t = r.column("t")
     p = r.column("pressure_c2")
@@ -361,7 +360,7 @@ def test_upshift_pressures_look_like_chapter_6():
     assert 2.5e5 < np.median(p[mid]) < 7e5
     assert p[-1] == pytest.approx(1e6, rel=0.01)
     # 2-3: B12 at zero by the end of the torque phase (Fig. 6.10)
-    r = closed("shift-23")
+    r = closed_loop("shift-23")
     rec = r.shifts[0]
     t = r.column("t")
     assert np.all(r.column("pressure_b12")[t > rec.t_inertia + 0.1] < 3e4)
@@ -370,7 +369,7 @@ def test_upshift_pressures_look_like_chapter_6():
 # --------------------------------------------------------------------------- drives
 
 def test_drive_wot_shifts_near_seed_times():
-    r = closed("drive-wot")
+    r = closed_loop("drive-wot")
     ups = [s for s in r.shifts if s.source == "schedule"]
     assert [(s.from_gear, s.to_gear) for s in ups] == [("1", "2"), ("2", "3"), ("3", "4")]
     for s, target in zip(ups, (2.5, 6.0, 14.0)):
@@ -382,7 +381,7 @@ def test_drive_wot_shifts_near_seed_times():
 
 
 def test_coastdown_reaches_first():
-    r = closed("coastdown")
+    r = closed_loop("coastdown")
     downs = [(s.from_gear, s.to_gear) for s in r.shifts]
     assert downs == [("4", "3"), ("3", "2"), ("2", "1")]
     assert all(not s.power_on for s in r.shifts)

@@ -47,8 +47,12 @@ def test_discretised_filter_follows_the_analog_one(f):
 
 
 def test_corners_are_exact_thanks_to_prewarping():
-    for f in (0.4, 2.0, 100.0):
-        assert digital_response([f], FS)[0] == pytest.approx(analog_response([f])[0], rel=0.06)
+    # each section is pre-warped at its own corner: at the high-pass (0.4 Hz) and the
+    # a-v transition (2 Hz) the whole chain matches the analog filter to rounding
+    for f in (0.4, 2.0):
+        assert digital_response([f], FS)[0] == pytest.approx(analog_response([f])[0], rel=1e-5)
+    # at the 100 Hz band limit (fs / 10) the other sections' warping shows: -3.3 % at 1 kHz
+    assert digital_response([100.0], FS)[0] == pytest.approx(analog_response([100.0])[0], rel=0.06)
 
 
 def test_weighted_sine_has_the_filter_gain():
