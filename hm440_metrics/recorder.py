@@ -7,6 +7,13 @@ time is the message's own stamp when its type starts with one (a header, or
 /clock's time), so lockstep bags are identical run after run; otherwise the
 node's clock. The metrics node and ``hm440 bag record`` both use it.
 
+Flow control: a recorder acknowledges on /hm440/recorded (std_msgs/Header) the
+latest state it holds every lockstep stream up to (topics.LOCKSTEP_STREAMS, the
+ones it has heard from), every ACK_EVERY_MESSAGES of them. A lockstep plant
+that waits for recorders stays within a window of steps of that stamp, so a
+recorder starved of CPU slows the run down instead of losing messages from a
+full DDS queue.
+
 ``BagPlayer`` republishes a bag's messages with the recorded timing scaled by a
 rate, optionally looping, from an offset, for a subset of topics, and with
 /clock published from the bag's time so nodes on ``use_sim_time`` follow it.
@@ -19,7 +26,9 @@ import time
 
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
+from std_msgs.msg import Header
 
+from hm440_sim import topics as hm440_topics
 from hm440_sim.ros_common import NS_PER_S as NS
 from hm440_sim.ros_common import OK, WARN, Health, declare, publisher, steady_clock, subscription
 
@@ -29,7 +38,10 @@ DISCOVERY_PERIOD_S = 0.5
 # types whose CDR starts with a builtin_interfaces/Time (directly or as header.stamp)
 # that carries simulated time here; anything else (diagnostics are stamped by
 # whoever publishes them, often on the wall clock) is logged on the recorder's clock
-STAMPED_FIRST = {"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock"}
+STAMPED_FIRST = {"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock", "std_msgs/msg/Header"}
+# an acknowledgement per this many lockstep-stream messages (7 per control step):
+# a few control steps, far below any plant's window of unacknowledged steps
+ACK_EVERY_MESSAGES = 20
 
 
 def message_class(type_name: str):
@@ -58,6 +70,12 @@ class TopicRecorder:
         self.closed = False
         self.last_message_s = time.monotonic()
         self.health = getattr(node, "health", None)
+        # flow control: newest stamp per lockstep stream, and what was acknowledged
+        self.stream_stamps: dict[str, int] = {}
+        self.unacknowledged = 0
+        self.acknowledged_ns = -1
+        self.pub_recorded = publisher(node, Header, hm440_topics.RECORDED)
+        self.skip(hm440_topics.RECORDED, "std_msgs/msg/Header")     # flow control, not data
         for name, type_name in (known or {}).items():
             if self.wants(name):
                 self.subscribe(name, type_name)
@@ -103,6 +121,21 @@ class TopicRecorder:
             self.bag.write(name, data, t_ns)
         if self.listener:
             self.listener(name, type_name, data, t_ns)
+        if name in hm440_topics.LOCKSTEP_STREAMS:
+            self.stream_stamps[name] = max(t_ns, self.stream_stamps.get(name, t_ns))
+            self.unacknowledged += 1
+            if self.unacknowledged >= ACK_EVERY_MESSAGES:
+                self.acknowledge()
+
+    def acknowledge(self):
+        """Publish the latest state every lockstep stream heard from is recorded up to."""
+        self.unacknowledged = 0
+        held_ns = min(self.stream_stamps.values())
+        if held_ns > self.acknowledged_ns and not self.closed:
+            self.acknowledged_ns = held_ns
+            msg = Header(frame_id=self.node.get_fully_qualified_name())
+            msg.stamp.sec, msg.stamp.nanosec = divmod(held_ns, NS)
+            self.pub_recorded.publish(msg)
 
     def close(self):
         if not self.closed:

@@ -7,7 +7,12 @@ Timing modes:
 
 * ``lockstep`` -- the plant publishes the state at t_k and advances to t_k+1
   only with the TCU's command stamped t_k. Deterministic: the same scenario
-  gives the same messages, in one process or many.
+  gives the same messages, in one process or many. With ``wait_for_recorders``
+  it also stays within ``recorder_window_steps`` of the state the slowest
+  recorder has acknowledged (/hm440/recorded, hm440_metrics.recorder): a
+  recorder short of CPU slows the run instead of losing messages from a full
+  queue. A recorder silent for ``recorder_timeout_s`` is no longer waited for
+  (WARN on /diagnostics: its bag may miss messages).
 * ``realtime`` -- a steady-clock timer advances one control step per period
   (``realtime_factor`` 1.0 = wall speed, 0 = as fast as possible) with the
   latest valid command held (zero-order hold), as a TCU on a vehicle bus sees it.
@@ -20,10 +25,13 @@ car coasts) -- and reports ERROR on /diagnostics until commands return.
 """
 from __future__ import annotations
 
+from bisect import bisect_right
+
 import numpy as np
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
 
 from . import topics
 from .config import load_params
@@ -60,7 +68,14 @@ class PlantNode(Node):
             "wait_for_subscribers": declare(self, "wait_for_subscribers", 1,
                                             "start once this many nodes subscribe to the speeds", 0, 100),
             "wait_for_recorders": declare(self, "wait_for_recorders", 0,
-                                          "...and this many recorders to the commands, gear and estimates", 0, 100),
+                                          "...and this many recorders to the commands, gear and estimates "
+                                          "(lockstep: and keep within recorder_window_steps of them)", 0, 100),
+            "recorder_window_steps": declare(self, "recorder_window_steps", 200,
+                                             "lockstep: control steps the plant may run ahead of the states the "
+                                             "recorders acknowledged (well below the 2000-message queues)", 1, 1000),
+            "recorder_timeout_s": declare(self, "recorder_timeout_s", 5.0,
+                                          "lockstep: wall seconds waiting for a recorder before going on "
+                                          "without it", 0.001, 3600.0),
             "trace_out": declare(self, "trace_out", "", "folder for trace.csv and summary.json ('' = none)"),
         }
         self.health = Health(self, "hm440_plant", stamp=lambda: stamp_from_seconds(self.state.t if self.state else 0.0))
@@ -93,6 +108,13 @@ class PlantNode(Node):
         self.done = False
         self.last_valid_wall = None
         self.published_wall: dict[int, float] = {}
+        self.published_stamps: list[int] = []       # of every state, in order (k -> stamp)
+        self.answered_ns = None                     # lockstep: latest state the TCU answered
+        # flow control with the recorders (lockstep only): newest acknowledged stamp per recorder
+        self.recorder_acks: dict[str, int] = {}
+        self.recorder_gate = p["mode"] == "lockstep" and p["wait_for_recorders"] > 0
+        self.recorder_wait_since = None
+        self.recorder_wait_s, self.recorder_waits, self.recorder_lead_max = 0.0, 0, 0
         self.latencies: list[float] = []
         self.publish_walls: list[float] = []
         self.wall_start = None
@@ -102,6 +124,7 @@ class PlantNode(Node):
         self.pub_driver = publisher(self, JointState, topics.DRIVER)
         self.pub_truth = publisher(self, JointState, topics.TRUTH)
         subscription(self, JointState, topics.PRESSURE_COMMAND, self.on_command)
+        subscription(self, Header, topics.RECORDED, self.on_recorded)
         self.start_timer = self.create_timer(START_POLL_S, self.try_start, clock=steady_clock())
         self.watchdog = self.create_timer(WATCHDOG_PERIOD_S, self.check_command_timeout, clock=steady_clock())
         self.step_timer = None
@@ -171,6 +194,7 @@ class PlantNode(Node):
         (``state_stamp_ns``) are kept for the next step and the commands that answer it."""
         stamp = stamp_from_seconds(self.state.t)
         self.state_stamp_ns = stamp_ns(stamp)
+        self.published_stamps.append(self.state_stamp_ns)
         self.driver_now = self.driver_inputs(self.state.t)
         row = self.trace[self.rows - 1] if self.rows else \
             self.plant.observe(self.state, self.driver_now, self.command)
@@ -220,11 +244,74 @@ class PlantNode(Node):
             self.latencies.append(wall_time() - sent)
         if (self.parameters["mode"] == "lockstep" and self.started and not self.done
                 and stamp == self.state_stamp_ns):
-            self.advance()
+            self.answered_ns = stamp
+            self.step_when_recorded()
+
+    # ------------------------------------------------------------------ recorders (lockstep)
+    def on_recorded(self, msg: Header):
+        stamp = stamp_ns(msg.stamp)
+        self.recorder_acks[msg.frame_id] = max(stamp, self.recorder_acks.get(msg.frame_id, stamp))
+        if self.answered_ns is not None and self.answered_ns == self.state_stamp_ns and not self.done:
+            self.step_when_recorded()
+
+    def recorded_step(self) -> int:
+        """The latest state (control step) that ``wait_for_recorders`` recorders all hold; -1: none."""
+        need = self.parameters["wait_for_recorders"]
+        acks = sorted(self.recorder_acks.values(), reverse=True)
+        if len(acks) < need:
+            return -1
+        return bisect_right(self.published_stamps, acks[need - 1]) - 1
+
+    def recorders_keep_up(self) -> bool:
+        return not self.recorder_gate or self.k - self.recorded_step() <= self.parameters["recorder_window_steps"]
+
+    def waiting_for_recorders(self) -> bool:
+        """True while the recorders are more than the window behind; the wait is timed,
+        and after ``recorder_timeout_s`` the plant stops waiting for them."""
+        if self.recorders_keep_up():
+            self.end_recorder_wait()
+            return False
+        now = wall_time()
+        if self.recorder_wait_since is None:
+            self.recorder_wait_since = now
+            self.recorder_waits += 1
+        elif now - self.recorder_wait_since >= self.parameters["recorder_timeout_s"]:
+            self.health.problem(WARN, f"no recorder acknowledged on {topics.RECORDED} for "
+                                      f"{now - self.recorder_wait_since:.2f} s: lockstep goes on without "
+                                      "waiting; the bag may miss messages",
+                                recorders=", ".join(sorted(self.recorder_acks)) or "none")
+            self.recorder_gate = False
+            self.end_recorder_wait()
+            return False
+        return True
+
+    def end_recorder_wait(self):
+        if self.recorder_wait_since is None:
+            return
+        now = wall_time()
+        self.recorder_wait_s += now - self.recorder_wait_since
+        self.recorder_wait_since = None
+        if not self.failsafe:
+            # the TCU had nothing to answer while we waited: its silence counts from now
+            self.last_valid_wall = max(self.last_valid_wall, now)
+
+    def step_when_recorded(self):
+        """Advance from the answered state now, or once the recorders have caught up."""
+        if self.waiting_for_recorders():
+            return
+        if self.recorder_gate:
+            self.recorder_lead_max = max(self.recorder_lead_max, self.k - self.recorded_step())
+        self.advance()
 
     def check_command_timeout(self):
         if not self.started or self.done or self.last_valid_wall is None:
             return
+        if self.recorder_wait_since is not None:        # waiting on a recorder, not on the TCU
+            if self.waiting_for_recorders():
+                return
+            if self.answered_ns == self.state_stamp_ns:
+                self.step_when_recorded()
+                return
         silent = wall_time() - self.last_valid_wall
         if silent < self.parameters["command_timeout_s"]:
             return
@@ -237,7 +324,7 @@ class PlantNode(Node):
             # nobody answers: run on under the fail-safe (about real time, a watchdog
             # period's worth of steps per tick) so the scenario still ends
             for _ in range(FAILSAFE_STEPS_PER_TICK):
-                if self.done or not self.failsafe:
+                if self.done or not self.failsafe or self.waiting_for_recorders():
                     break
                 self.advance()
 
@@ -262,6 +349,10 @@ class PlantNode(Node):
             "latency_p50_ms": 1e3 * float(np.percentile(lat, 50)),
             "latency_p99_ms": 1e3 * float(np.percentile(lat, 99)),
             "rejected_commands": self.rejected,
+            # lockstep flow control: time spent waiting for the recorders, and the most
+            # control steps the plant ran ahead of what they held
+            "recorder_wait_s": self.recorder_wait_s, "recorder_waits": self.recorder_waits,
+            "recorder_lead_max_steps": self.recorder_lead_max,
         }
 
     def finish(self):

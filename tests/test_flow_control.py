@@ -1,0 +1,177 @@
+"""Lockstep flow control between the plant and the recorders (/hm440/recorded).
+
+The plant and the TCU spin on one context in a background thread, a recorder on
+another context in this thread, as if they were separate processes: a recorder
+slower than the lockstep loop must hold the plant back (no message lost from a
+full DDS queue), and a recorder that stops acknowledging must not hang the run.
+"""
+import threading
+import time
+
+import pytest
+import yaml
+
+from hm440_sim import topics
+
+pytestmark = pytest.mark.usefixtures("ros_domain")
+
+DURATION_S = 1.0                 # of shift-12, at 1 kHz: 1001 states
+STATES = 1001
+WINDOW = 50
+RECORD_S = 3e-3                  # the slow recorder's time per state (the loop alone: ~1 ms)
+TIMEOUT_S = 120.0
+
+
+@pytest.fixture
+def scenario(tmp_path):
+    from hm440_sim.scenario import resolve
+    raw = yaml.safe_load(open(resolve("shift-12")))
+    raw["duration"] = DURATION_S
+    path = tmp_path / "short.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return str(path)
+
+
+class Loop:
+    """The plant and the TCU on a context and executor of their own, spun in a thread."""
+
+    def __init__(self, scenario, **plant_params):
+        import rclpy
+        from rclpy.experimental import EventsExecutor
+        from rclpy.parameter import Parameter
+
+        from hm440_sim.plant_node import PlantNode
+        from hm440_tcu.node import TcuNode
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        params = {"scenario": scenario, "wait_for_subscribers": 1, "wait_for_recorders": 1,
+                  "recorder_window_steps": WINDOW, **plant_params}
+        self.plant = PlantNode(context=self.context, parameter_overrides=[Parameter(k, value=v)
+                                                                          for k, v in params.items()])
+        self.tcu = TcuNode(context=self.context, parameter_overrides=[Parameter("scenario", value=scenario)])
+        self.executor = EventsExecutor(context=self.context)
+        for node in (self.plant, self.tcu):
+            self.executor.add_node(node)
+        self.stop = False
+        self.thread = threading.Thread(target=self.spin, daemon=True)
+
+    def spin(self):
+        deadline = time.monotonic() + TIMEOUT_S
+        while not self.stop and time.monotonic() < deadline:     # on after the end: the TCU's last answer
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def close(self):
+        self.stop = True
+        self.thread.join(timeout=10)
+        self.executor.shutdown()
+        for node in (self.plant, self.tcu):
+            node.destroy_node()
+        self.rclpy.shutdown(context=self.context)
+
+
+class Recorder:
+    """A TopicRecorder (the metrics node's topics) on its own context; ``listener``
+    sees each message after it is written, as the metrics node's scorer does."""
+
+    def __init__(self, bag_dir, listener):
+        import rclpy
+        from rclpy.experimental import EventsExecutor
+
+        from hm440_metrics.bag import BagWriter
+        from hm440_metrics.node import KNOWN_TOPICS
+        from hm440_metrics.recorder import TopicRecorder
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("slow_recorder", context=self.context)
+        self.recorder = TopicRecorder(self.node, BagWriter(str(bag_dir)), list(KNOWN_TOPICS),
+                                      known=KNOWN_TOPICS, listener=listener)
+        self.executor = EventsExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, done, seconds):
+        deadline = time.monotonic() + seconds
+        while not done() and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def close(self):
+        self.recorder.close()
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.context)
+
+
+def count(bag_dir):
+    from hm440_metrics.bag import read_bag
+    counts = {}
+    for m in read_bag(str(bag_dir)):
+        counts[m.topic] = counts.get(m.topic, 0) + 1
+    return counts
+
+
+def test_a_slow_recorder_holds_the_lockstep_plant_back_and_loses_nothing(scenario, tmp_path):
+    """The recorder spends 3 ms on every speeds message (the loop alone does ~1,000
+    steps/s, ~500 on a loaded machine): the plant never gets more than the window ahead of what it has taken,
+    and the bag holds every state of every stream."""
+    loop = None
+    leads, seen = [], {"speeds": 0}
+
+    def slow(name, type_name, data, t_ns):
+        if name == topics.SPEEDS:
+            seen["speeds"] += 1
+            # control steps the plant has taken beyond the state being recorded now
+            leads.append(loop.plant.k - round(t_ns * 1e-9 / loop.plant.control_period))
+            time.sleep(RECORD_S)
+    recorder = Recorder(tmp_path / "bag", slow)
+    loop = Loop(scenario)
+    try:
+        loop.thread.start()
+        recorder.spin_until(lambda: loop.plant.done and seen["speeds"] >= STATES, TIMEOUT_S)
+        recorder.spin_until(lambda: False, 0.3)          # the last commands and estimates
+    finally:
+        loop.close()
+        recorder.close()
+    timing = loop.plant.timing()
+    assert loop.plant.done and loop.plant.k == STATES - 1
+    # the recorder was the bottleneck (the plant waited for it and reached the window) ...
+    assert timing["recorder_waits"] > 0 and timing["recorder_lead_max_steps"] == WINDOW
+    assert max(leads) >= WINDOW // 2
+    # ... and it held the plant within the window (+1: the step taken on the last ack)
+    assert max(leads) <= WINDOW + 1
+    counts = count(tmp_path / "bag")
+    for stream in (topics.CLOCK, topics.SPEEDS, topics.DRIVER, topics.TRUTH, topics.PRESSURE_COMMAND,
+                   topics.GEAR):
+        assert counts.get(stream) == STATES, (stream, counts)
+    assert topics.RECORDED not in counts                  # flow control is not recorded
+
+
+def test_a_silent_recorder_stalls_the_plant_only_for_its_timeout(scenario, tmp_path):
+    """A recorder that never acknowledges: the plant waits at the window for
+    recorder_timeout_s (without mistaking that for a silent TCU), warns, and runs on."""
+    recorder = Recorder(tmp_path / "bag", None)
+    recorder.recorder.acknowledge = lambda: None
+    loop = Loop(scenario, recorder_timeout_s=3.0, command_timeout_s=0.3)
+    problems = []
+    report = loop.plant.health.problem
+
+    def spy(level, message, **values):
+        problems.append((level, message))
+        report(level, message, **values)
+    loop.plant.health.problem = spy
+    try:
+        loop.thread.start()
+        recorder.spin_until(lambda: loop.plant.k >= WINDOW, TIMEOUT_S)
+        stalled_at = loop.plant.k
+        recorder.spin_until(lambda: False, 0.5)
+        assert loop.plant.k == stalled_at == WINDOW                # waiting at the window
+        recorder.spin_until(lambda: loop.plant.done, TIMEOUT_S)
+    finally:
+        loop.close()
+        recorder.close()
+    timing = loop.plant.timing()
+    assert loop.plant.done and loop.plant.k == STATES - 1
+    assert not loop.plant.failsafe
+    assert timing["recorder_waits"] == 1 and timing["recorder_wait_s"] >= 3.0
+    assert [m for level, m in problems if "no recorder acknowledged" in m]
+    assert not [m for level, m in problems if "fail-safe" in m]
