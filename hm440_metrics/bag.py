@@ -47,7 +47,7 @@ import yaml
 __all__ = [
     "BagError", "BagWriter", "BagMessage", "ScanResult", "DEFAULT_QOS_YAML", "DEFAULT_CHUNK_SIZE",
     "qos_profile_yaml", "schema_text", "type_hash", "normalize_type_name", "type_name_of",
-    "read_bag", "read_metadata", "scan_bag", "recover_bag", "bag_file_name",
+    "read_bag", "read_metadata", "scan_bag", "recover_bag", "bag_file_name", "PARAMS_FILE_KEY",
 ]
 
 DEFAULT_CHUNK_SIZE = 256 * 1024
@@ -289,8 +289,14 @@ def bag_file_name(bag_dir: Union[str, os.PathLike]) -> str:
     return f"{Path(bag_dir).resolve().name}_0.mcap"
 
 
+# custom_data key under which hm440 recorders note the plant's parameter file
+# (hm440_sim.config.params_reference: '' = the packaged one); reports read it
+PARAMS_FILE_KEY = "hm440.params_file"
+
+
 def _bag_information(file_name: str, topics: List[Dict[str, Any]], counts: Dict[str, int],
-                     start_ns: Optional[int], end_ns: Optional[int]) -> Dict[str, Any]:
+                     start_ns: Optional[int], end_ns: Optional[int],
+                     custom_data: Optional[Dict[str, str]] = None) -> Dict[str, Any]:
     total = sum(counts.values())
     start = start_ns if start_ns is not None else 0
     duration = (end_ns - start_ns) if (start_ns is not None and end_ns is not None) else 0
@@ -312,7 +318,7 @@ def _bag_information(file_name: str, topics: List[Dict[str, Any]], counts: Dict[
             "duration": {"nanoseconds": int(duration)},
             "message_count": int(total),
         }],
-        "custom_data": {},
+        "custom_data": dict(custom_data or {}),
         "ros_distro": ROS_DISTRO,
     }
 
@@ -410,11 +416,13 @@ class BagWriter:
     (rosbag2's default), ``"zstd"`` or ``"lz4"`` (needs the Python package).
     ``fsync`` also syncs each chunk to disk (survives power loss, costs time).
     ``metadata_every_chunk`` rewrites metadata.yaml after each chunk so that it
-    always describes what is on disk.
+    always describes what is on disk. ``custom_data`` (string keys and values) is
+    metadata.yaml's ``custom_data``, as rosbag2 keeps a recorder's own notes.
     """
 
     def __init__(self, path: Union[str, os.PathLike], chunk_size: int = DEFAULT_CHUNK_SIZE, *,
-                 compression: str = "none", fsync: bool = False, metadata_every_chunk: bool = True):
+                 compression: str = "none", fsync: bool = False, metadata_every_chunk: bool = True,
+                 custom_data: Optional[Dict[str, str]] = None):
         from mcap.writer import CompressionType, Writer
 
         self.path = Path(path)
@@ -435,6 +443,7 @@ class BagWriter:
         self.metadata_path = self.path / METADATA_FILE
         self.chunk_size = int(chunk_size)
         self.metadata_every_chunk = metadata_every_chunk
+        self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self._lock = threading.RLock()
         self._topics: Dict[str, _Topic] = {}
         self._schemas: Dict[str, int] = {}
@@ -592,7 +601,8 @@ class BagWriter:
                 "offered_qos_profiles": t.qos_list,
                 "type_description_hash": t.type_hash,
             } for t in self._topics.values()]
-            return _bag_information(self.file_name, topics, self.counts, self._start, self._end)
+            return _bag_information(self.file_name, topics, self.counts, self._start, self._end,
+                                    self.custom_data)
 
     def _write_metadata_yaml(self) -> None:
         _write_text_atomic(self.metadata_path, _dump_yaml({"rosbag2_bagfile_information": self.metadata()}))
@@ -767,9 +777,13 @@ def scan_bag(path: Union[str, os.PathLike]) -> ScanResult:
 def recover_bag(src: Union[str, os.PathLike], dst: Union[str, os.PathLike],
                 chunk_size: int = DEFAULT_CHUNK_SIZE) -> ScanResult:
     """Write a complete bag at ``dst`` (new folder) from everything :func:`scan_bag`
-    finds in ``src`` (same topics, schemas, QoS and times). Returns the scan."""
+    finds in ``src`` (same topics, schemas, QoS, times and custom_data). Returns the scan."""
     scan = scan_bag(src)
-    with BagWriter(dst, chunk_size=chunk_size) as out:
+    try:
+        custom_data = read_metadata(src).get("custom_data") or {}
+    except (BagError, OSError, yaml.YAMLError):
+        custom_data = {}            # no readable metadata.yaml: nothing to carry over
+    with BagWriter(dst, chunk_size=chunk_size, custom_data=custom_data) as out:
         for topic, (tname, qos, thash) in scan.topics.items():
             out.add_topic(topic, tname, qos or DEFAULT_QOS_YAML, schema=scan.schemas.get(tname),
                           type_description_hash=thash)

@@ -30,12 +30,13 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from hm440_sim import topics
+from hm440_sim.config import params_reference
 from hm440_sim.powertrain import COLUMNS
 from hm440_sim.ros_common import OK, WARN, Health, declare, publisher, steady_clock, with_sim_time
 
-from .bag import BagWriter
+from .bag import PARAMS_FILE_KEY, BagWriter
 from .recorder import TopicRecorder
-from .quality import SETTLE_S, json_ready, shift_quality
+from .quality import default_scoring, json_ready, shift_quality
 from .shifts import default_detection, default_layout, detect_from_speeds
 
 KNOWN_TOPICS = {
@@ -63,13 +64,19 @@ class MetricsNode(Node):
         super().__init__("hm440_metrics", **with_sim_time(node_kwargs))
         self.bag_dir = declare(self, "bag_dir", "", "folder for the MCAP bag ('' = do not record)")
         compression = declare(self, "compression", "none", "chunk compression", choices=("none", "zstd", "lz4"))
+        params_file = declare(self, "params_file", "", "the plant's parameter YAML ('' = packaged hm440.yaml): "
+                                                       "gear ratios, element members, detection and scoring")
         self.health = Health(self, "hm440_metrics")
-        self.bag = BagWriter(self.bag_dir, compression=compression) if self.bag_dir else None
+        # the gear set's ratios, the detection thresholds and the scoring windows,
+        # read before the stream starts; the bag notes which file they came from
+        path = params_file or None
+        self.layout, self.detection, self.scoring = default_layout(path), default_detection(path), \
+            default_scoring(path)
+        self.bag = BagWriter(self.bag_dir, compression=compression,
+                             custom_data={PARAMS_FILE_KEY: params_reference(path)}) if self.bag_dir else None
         self.published = 0
         self.samples = {"t": [], "speeds": [], "accel": [], "torque": [], "t_gear": [], "gear": []}
         self.scored: dict[float, dict] = {}
-        # the gear set's ratios and the detection thresholds, read before the stream starts
-        self.layout, self.detection = default_layout(), default_detection()
         self.pub_quality = publisher(self, DiagnosticArray, topics.SHIFT_QUALITY)
         # its own output is written straight into the bag, not received back
         if self.bag:
@@ -124,10 +131,11 @@ class MetricsNode(Node):
         for shift in detect_from_speeds(t, gear, speeds, accel, settings=self.detection, layout=self.layout):
             if shift.t_command in self.scored:
                 continue
-            settled = shift.complete and t[-1] >= shift.t_end + SETTLE_S
+            settled = shift.complete and t[-1] >= shift.t_end + self.scoring.settle
             if not settled and not final:
                 continue
-            quality = shift_quality(t, accel, torque, shift)
+            quality = shift_quality(t, accel, torque, shift, pre_window=self.detection.pre_window,
+                                    **self.scoring.keywords())
             self.scored[shift.t_command] = quality
             self.publish_quality(quality)
 

@@ -71,6 +71,11 @@ class ScoringSettings:
     def from_params(cls, tree: ParamTree) -> "ScoringSettings":
         return settings_from_section(cls, tree.section("metrics").sub("scoring"))
 
+    def keywords(self) -> dict:
+        """These windows as :func:`shift_quality`'s keyword arguments."""
+        return {"settle": self.settle, "settle_window": self.settle_window, "map_window": self.map_window,
+                "hysteresis": self.oscillation_hysteresis}
+
 
 @functools.lru_cache(maxsize=None)
 def default_scoring(path: str | None = None) -> ScoringSettings:

@@ -2,7 +2,10 @@
 
 A run is a bag folder (the stack's recording: speeds, truth and the TCU's gear
 topic) or a ``sim`` output folder (trace.csv + summary.json, whose scenario
-names the commanded shifts). Shifts are detected from the commanded gear and
+names the commanded shifts). The gear ratios, element members, detection
+thresholds and scoring windows come from the run's own parameter file (the
+bag's custom_data, summary.json's ``params_file``; '' = the packaged one)
+unless ``params_file`` overrides it. Shifts are detected from the commanded gear and
 the measured speed ratio (quality.detect_shifts); each is scored on the plant's
 truth (quality.shift_quality), plus the overshoot and oscillation count of the
 oncoming element's torque as Tables 6.2-6.4 report them. Given two runs (open
@@ -23,9 +26,9 @@ from hm440_sim import topics
 from hm440_sim.powertrain import COLUMNS
 from hm440_sim.scenario import Shift as ScenarioShift
 
-from .bag import BagError
-from .quality import jerk, json_ready, shift_quality
-from .shifts import detect_from_speeds, default_layout
+from .bag import PARAMS_FILE_KEY, BagError, read_metadata
+from .quality import default_scoring, jerk, json_ready, shift_quality
+from .shifts import default_detection, default_layout, detect_from_speeds
 
 ROWS = [  # (label, key, format) of a Table 6.2-style comparison
     ("Shift duration (s)", "duration_s", "{:.3f}"),
@@ -58,6 +61,7 @@ class Run:
     gear_cmd: np.ndarray      # commanded/target gear per sample ("" = none)
     name: str
     variants: object = None   # the plant's model variants, where known (sim folders)
+    params_file: str = ""     # the plant's parameter YAML (config.params_reference: '' = packaged)
 
     def column(self, name: str) -> np.ndarray:
         return self.data[:, self.columns.index(name)]
@@ -85,7 +89,8 @@ def _from_bag(path: str) -> Run:
         for i, j in enumerate(idx):
             if j >= 0:
                 cmd[i] = topics.GEAR_BY_CODE.get(int(gear[gear_stamps[j]].position[1]), "")
-    return _run(path, rows, cmd)
+    custom = read_metadata(path).get("custom_data") or {}
+    return _run(path, rows, cmd, params_file=str(custom.get(PARAMS_FILE_KEY) or ""))
 
 
 def _from_trace(path: str) -> Run:
@@ -100,7 +105,7 @@ def _from_trace(path: str) -> Run:
     # the TCU's own target gear where the run recorded it (a schedule decides the shifts),
     # else the scenario's commanded shifts
     changes = summary.get("gear_commands") or scenario_gear_commands(scenario, float(rows[0, 0]))
-    return _run(path, rows, _per_sample(rows[:, 0], changes), scenario.variants)
+    return _run(path, rows, _per_sample(rows[:, 0], changes), scenario.variants, summary.get("params_file") or "")
 
 
 def run_from_result(result, name: str) -> Run:
@@ -110,7 +115,7 @@ def run_from_result(result, name: str) -> Run:
     t = rows[:, 0]
     target = getattr(result, "target_gear", None) if getattr(result, "tcu", None) is not None else None
     changes = gear_commands(t, target) if target is not None else scenario_gear_commands(result.scenario, t[0])
-    return _run(name, rows, _per_sample(t, changes), result.scenario.variants)
+    return _run(name, rows, _per_sample(t, changes), result.scenario.variants, result.params_file)
 
 
 def scenario_gear_commands(scenario, t0: float) -> list:
@@ -134,14 +139,22 @@ def gear_commands(t, target_gear_codes) -> list:
     return [[float(t[i]), topics.GEAR_BY_CODE.get(int(codes[i]), "")] for i in change]
 
 
-def _run(path: str, rows: np.ndarray, cmd: np.ndarray, variants=None) -> Run:
+def _run(path: str, rows: np.ndarray, cmd: np.ndarray, variants=None, params_file: str = "") -> Run:
     accel = rows[:, COLUMNS.index("vehicle_accel")]
     data = np.column_stack([rows[:, :10], jerk(rows[:, 0], accel), rows[:, 10:]])
     return Run(path, COLUMNS[:10] + ["jerk"] + COLUMNS[10:], data, cmd, os.path.basename(os.path.normpath(path)),
-               variants)
+               variants, params_file)
 
 
-def load_run(path: str) -> Run:
+def load_run(path: str, params_file: str | None = None) -> Run:
+    """A bag or sim folder; ``params_file`` overrides the parameter file it names."""
+    run = _load(path)
+    if params_file is not None:
+        run.params_file = params_file
+    return run
+
+
+def _load(path: str) -> Run:
     if os.path.isfile(os.path.join(path, "metadata.yaml")):
         return _from_bag(path)
     if os.path.isfile(os.path.join(path, "trace.csv")) and os.path.isfile(os.path.join(path, "summary.json")):
@@ -151,22 +164,27 @@ def load_run(path: str) -> Run:
 
 def member_speeds(run) -> dict:
     """Member speeds (rad/s) of a run, keyed by member name, for slips and the ratio."""
-    members = {m for pair in default_layout().members.values() for m in pair if m != "case"}
+    members = {m for pair in default_layout(run.params_file or None).members.values() for m in pair if m != "case"}
     return {m: run.column(f"omega_{m}") for m in sorted(members | {"turbine", "carrier2_ring1"})}
 
 
 def detect(run) -> list:
     """The run's shifts, detected from its commanded gear, member speeds and acceleration."""
-    return detect_from_speeds(run.column("t"), run.gear_cmd, member_speeds(run), run.column("vehicle_accel"))
+    path = run.params_file or None
+    return detect_from_speeds(run.column("t"), run.gear_cmd, member_speeds(run), run.column("vehicle_accel"),
+                              settings=default_detection(path), layout=default_layout(path))
 
 
 def score(run: Run) -> list[dict]:
     t = run.column("t")
     results = []
+    path = run.params_file or None
+    scoring, pre_window = default_scoring(path), default_detection(path).pre_window
     for shift in detect(run):
         oncoming = np.abs(run.column(f"torque_{shift.oncoming}")) if shift.oncoming else None
         results.append(shift_quality(t, run.column("vehicle_accel"), run.column("torque_output_shaft"), shift,
-                                     extra_signals={"oncoming_torque": oncoming}))
+                                     extra_signals={"oncoming_torque": oncoming}, pre_window=pre_window,
+                                     **scoring.keywords()))
     return results
 
 
@@ -214,8 +232,10 @@ def figures(run: Run, qs: list[dict], out_dir: str) -> list[str]:
     return write_figures(result, out_dir, phases=[SimpleNamespace(**q) for q in qs])
 
 
-def report(paths: list[str], as_json: bool = False, figure_dir: str | None = None) -> str:
-    runs = [(run, score(run)) for run in (load_run(p) for p in paths)]
+def report(paths: list[str], as_json: bool = False, figure_dir: str | None = None,
+           params_file: str | None = None) -> str:
+    """``params_file``: the parameter YAML for every run instead of the one each names."""
+    runs = [(run, score(run)) for run in (load_run(p, params_file) for p in paths)]
     if figure_dir:
         for run, qs in runs:
             figures(run, qs, os.path.join(figure_dir, run.name))

@@ -195,8 +195,8 @@ def _cmd_report(args) -> int:
     from hm440_metrics.bag import BagError
     from hm440_metrics.report import report
     try:
-        print(report(args.paths, as_json=args.json, figure_dir=args.figures))
-    except BagError as exc:
+        print(report(args.paths, as_json=args.json, figure_dir=args.figures, params_file=args.params))
+    except (BagError, ConfigError) as exc:
         print(f"hm440 report: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     return 0
@@ -280,6 +280,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("paths", nargs="+", help="bag folders or sim output folders; two = open then closed loop")
     p.add_argument("--json", action="store_true", help="every number under stable keys")
     p.add_argument("--figures", help="write the figures of each shift under this folder")
+    p.add_argument("--params", help="the plant's parameter YAML for every run (default: the one each run names)")
     p.set_defaults(func=_cmd_report)
     p = sub.add_parser("scenarios", help="list the named scenarios")
     p.set_defaults(func=_cmd_scenarios)

@@ -127,6 +127,14 @@ class ParamSection:
         return ParamSection(self.path, f"{self.prefix}.{name}", node)
 
 
+def params_reference(path: str | None) -> str:
+    """How a run records its parameter file: '' for the packaged one (so the record
+    holds on any machine), else the file's absolute path."""
+    if not path or os.path.abspath(path) == os.path.abspath(DEFAULT_PARAMS):
+        return ""
+    return os.path.abspath(path)
+
+
 def load_params(path: str | None = None) -> ParamTree:
     path = path or DEFAULT_PARAMS
     raw = load_yaml(path)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import ParamTree
+from .config import ParamTree, params_reference
 from .friction import ELEMENTS, MODE_NAMES
 from .hybrid import STAT_EVENTS, STAT_LCP_FALLBACKS, STAT_RESET_ENERGY, STAT_STEPS, make_profiles
 from .powertrain import COLUMNS, Powertrain
@@ -26,6 +26,7 @@ class SimResult:
     data: np.ndarray           # rows x columns (TRACE_COLUMNS)
     stats: dict
     wall_integration_s: float
+    params_file: str = ""      # the plant's parameter YAML (config.params_reference: '' = packaged)
 
     def column(self, name: str) -> np.ndarray:
         return self.data[:, self.columns.index(name)]
@@ -64,7 +65,7 @@ def make_result(scenario: Scenario, plant: Powertrain, state, raw: np.ndarray, w
     if not np.all(np.isfinite(data)):
         bad = sorted({TRACE_COLUMNS[j] for j in np.where(~np.isfinite(data))[1]})
         raise FloatingPointError(f"scenario {scenario.name}: non-finite values in {', '.join(bad)}")
-    return SimResult(scenario, list(TRACE_COLUMNS), data, stats, wall)
+    return SimResult(scenario, list(TRACE_COLUMNS), data, stats, wall, params_reference(plant.params.path))
 
 
 def summary(result: SimResult) -> dict:
@@ -80,6 +81,7 @@ def summary(result: SimResult) -> dict:
         seconds[str(s)] = float(np.interp(s, t, v)) if s >= t[0] else 0.0
     return {
         "scenario": result.scenario.name,
+        "params_file": result.params_file,
         "model": vars(result.scenario.variants),
         "duration_s": result.scenario.duration,
         "final": final,

@@ -47,7 +47,8 @@ def node_parameters(options: StackOptions) -> dict:
                 "wait_for_recorders": 1 if options.bag_dir else 0,
                 "wait_for_command_subscribers": 2 + (1 if options.bag_dir else 0)},
         "observer": {**common, "wait_for_recorders": 1 if options.bag_dir else 0},
-        "metrics": {"bag_dir": options.bag_dir, "compression": options.compression},
+        "metrics": {"bag_dir": options.bag_dir, "compression": options.compression,
+                    "params_file": options.physics_params},
     }
 
 

@@ -99,7 +99,7 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
         speeds = row[0, _SPEED_COLS]
     base = make_result(scenario, plant, state, raw, wall_plant)
     stats = dict(base.stats, controller=settings.controller, tcu_us_per_step=1e6 * wall_tcu / max(n, 1))
-    return ClosedLoopResult(base.scenario, base.columns, base.data, stats, base.wall_integration_s,
+    return ClosedLoopResult(base.scenario, base.columns, base.data, stats, base.wall_integration_s, base.params_file,
                             commands=commands, gear=gear, target_gear=target, phase=phase,
                             events=list(tcu.events) if use_tcu else [],
                             shifts=list(tcu.shifts) if use_tcu else [], tcu=tcu)

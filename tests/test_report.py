@@ -61,3 +61,78 @@ def test_pid_cuts_map_and_output_torque_overshoot_at_least_in_half(shift):
         quality[controller] = q
     for key in ("map", "output_torque_overshoot_pct"):
         assert quality["pid"][key] < 0.5 * quality["open"][key], key
+
+
+def _params_variant(path, edit):
+    """A copy of the packaged parameter file with ``edit(raw)`` applied."""
+    import yaml
+    from hm440_sim.config import DEFAULT_PARAMS
+    raw = yaml.safe_load(open(DEFAULT_PARAMS))
+    edit(raw)
+    path.write_text(yaml.safe_dump(raw))
+    return str(path)
+
+
+def _other_gearing(raw):
+    """Other sun and pinion teeth on both planetary sets (same rings, same module):
+    1st 2.857 instead of 2.921, 2nd 1.486 instead of 1.568."""
+    g = raw["gearset"]
+    for sun, pinion, teeth_sun, teeth_pinion in (("sun1", "pinion1", 22, 20), ("sun2", "pinion2", 36, 19)):
+        module = g[f"radius_{sun}"]["value"] / g[f"teeth_{sun}"]["value"]
+        g[f"teeth_{sun}"]["value"], g[f"teeth_{pinion}"]["value"] = teeth_sun, teeth_pinion
+        g[f"radius_{sun}"]["value"], g[f"radius_{pinion}"]["value"] = teeth_sun * module, teeth_pinion * module
+
+
+def test_a_bag_is_scored_with_the_gearing_its_recorder_noted(tmp_path):
+    """The metrics node notes its parameter file in the bag's custom_data; the report
+    detects with that file's ratios. The reference bag (packaged gearing) under another
+    gearing never reaches the '2nd' ratio; --params puts the right file back."""
+    import shutil
+
+    import yaml
+    from hm440_metrics.bag import PARAMS_FILE_KEY, read_metadata
+    other = _params_variant(tmp_path / "other_gearing.yaml", _other_gearing)
+    bag = tmp_path / "shift-12-pid"
+    shutil.copytree(BAG, bag)
+    meta_path = bag / "metadata.yaml"
+    doc = yaml.safe_load(meta_path.read_text())
+    doc["rosbag2_bagfile_information"]["custom_data"] = {PARAMS_FILE_KEY: other}
+    meta_path.write_text(yaml.safe_dump(doc))
+    assert read_metadata(bag)["custom_data"][PARAMS_FILE_KEY] == other
+
+    def shift(*extra):
+        out = hm440("report", str(bag), "--json", *extra)
+        assert out.returncode == 0, out.stderr
+        [q] = json.loads(out.stdout)["shift-12-pid"]
+        return q
+    live = json.load(open(os.path.join(BAG, "shift_quality.json")))[0]
+    assert not shift()["complete"]
+    from hm440_sim.config import DEFAULT_PARAMS
+    right = shift("--params", DEFAULT_PARAMS)
+    assert right["complete"] and right["duration_s"] == pytest.approx(live["duration_s"], rel=1e-9)
+    missing = hm440("report", str(bag), "--params", str(tmp_path / "none.yaml"))
+    assert missing.returncode != 0 and "none.yaml" in missing.stderr and "Traceback" not in missing.stderr
+
+
+def test_a_sim_result_records_its_parameter_file_and_is_scored_with_it(tmp_path):
+    """summary.json keeps the plant's parameter file ('' for the packaged one); the
+    report's scoring windows come from it: MAP over a 0.2 s window (2.1) of the same
+    trace differs from the 0.1 s one."""
+    import dataclasses
+
+    from hm440_metrics.report import load_run, run_from_result, score
+    from hm440_sim.simulate import write_outputs
+    result = closed_loop("shift-12", "pid")
+    assert result.params_file == ""                         # built from the packaged file
+
+    def wider(raw):
+        raw["metrics"]["scoring"]["map_window"]["value"] = 0.2
+    variant = _params_variant(tmp_path / "wide_map.yaml", wider)
+    relabelled = dataclasses.replace(result, params_file=variant)
+    summary = write_outputs(relabelled, str(tmp_path / "run"))
+    assert summary["params_file"] == variant
+    assert load_run(str(tmp_path / "run")).params_file == variant
+    [narrow] = score(run_from_result(result, "packaged"))
+    [wide] = score(run_from_result(relabelled, "wide"))
+    assert wide["duration_s"] == narrow["duration_s"]       # same detection thresholds
+    assert wide["map"] != pytest.approx(narrow["map"], rel=1e-3)

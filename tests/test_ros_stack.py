@@ -89,6 +89,8 @@ def test_lockstep_is_deterministic_and_every_topic_is_recorded(short_seed, short
     for topic in (topics.PRESSURE_COMMAND, topics.GEAR, topics.TORQUE_ESTIMATE):
         assert counts[topic] == 3001, topic                     # one answer per state
     assert counts[topics.DIAGNOSTICS] > 0
+    from hm440_metrics.bag import PARAMS_FILE_KEY
+    assert meta["custom_data"] == {PARAMS_FILE_KEY: ""}         # the packaged parameter file
 
 
 def test_launch_equals_sim_and_leaves_no_process(short_seed, short_seed_run, tmp_path):
