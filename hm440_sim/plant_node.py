@@ -143,8 +143,7 @@ class PlantNode(Node):
                and self.pub_clock.get_subscription_count() >= consumers + recorders
                and self.pub_driver.get_subscription_count() >= tcu + recorders
                and self.pub_truth.get_subscription_count() >= recorders)
-        return (own and self.count_subscribers(topics.SPEEDS) >= p["wait_for_subscribers"]
-                and self.count_subscribers(topics.PRESSURE_COMMAND) >= 1 + recorders
+        return (own and self.count_subscribers(topics.PRESSURE_COMMAND) >= 1 + recorders
                 and self.count_subscribers(topics.GEAR) >= recorders
                 and self.count_subscribers(topics.TORQUE_ESTIMATE) >= recorders
                 and (p["wait_for_subscribers"] == 0 or self.count_publishers(topics.PRESSURE_COMMAND) >= 1))

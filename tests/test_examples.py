@@ -155,8 +155,13 @@ def test_two_shaft_momentum_continuous_over_capture(two):
     jump = np.abs(np.diff(balance[i - 5:i + 5]))
     assert np.max(jump) < 1e-9 * np.max(np.abs(mom))
     assert np.max(np.abs(balance - balance[0])) < 1e-8 * np.max(np.abs(mom))
-    # the velocity reset itself: the lighter shaft did not simply take the heavier's speed
-    assert abs(w2[i] - w2[i - 1]) < 1.0      # both keep accelerating smoothly
+    # no speed jump at the capture: it is located inside the step, at zero slip, so each
+    # shaft's change over that step lies between its change over the steps before and
+    # after (its free and its locked acceleration); a reset of the lighter shaft to the
+    # heavier's speed at the row's slip (0.39 rad/s here) would fall outside
+    for w in (w1, w2):
+        before, during, after = w[i - 1] - w[i - 2], w[i] - w[i - 1], w[i + 1] - w[i]
+        assert min(before, after) - 1e-9 <= during <= max(before, after) + 1e-9
     # the inelastic capture removes (almost) no energy: the event put it at zero slip
     assert 0.0 <= two.stats["energy_reset"] < 1e-6
 
