@@ -112,6 +112,7 @@ class PlantNode(Node):
         self.answered_ns = None                     # lockstep: latest state the TCU answered
         # flow control with the recorders (lockstep only): newest acknowledged stamp per recorder
         self.recorder_acks: dict[str, int] = {}
+        self.recorders_dropped: set[str] = set()        # timed out: no longer waited for
         self.recorder_gate = p["mode"] == "lockstep" and p["wait_for_recorders"] > 0
         self.recorder_wait_since = None
         self.recorder_wait_s, self.recorder_waits, self.recorder_lead_max = 0.0, 0, 0
@@ -248,18 +249,20 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ recorders (lockstep)
     def on_recorded(self, msg: Header):
+        if msg.frame_id in self.recorders_dropped:
+            return
         stamp = stamp_ns(msg.stamp)
         self.recorder_acks[msg.frame_id] = max(stamp, self.recorder_acks.get(msg.frame_id, stamp))
         if self.answered_ns is not None and self.answered_ns == self.state_stamp_ns and not self.done:
             self.step_when_recorded()
 
     def recorded_step(self) -> int:
-        """The latest state (control step) that ``wait_for_recorders`` recorders all hold; -1: none."""
-        need = self.parameters["wait_for_recorders"]
-        acks = sorted(self.recorder_acks.values(), reverse=True)
-        if len(acks) < need:
+        """The latest state (control step) every recorder holds, once ``wait_for_recorders``
+        of them have acknowledged; -1: none yet. Every acknowledging recorder counts (a
+        second ``hm440 bag record`` is held to as well), so the slowest sets the pace."""
+        if len(self.recorder_acks) < self.parameters["wait_for_recorders"]:
             return -1
-        return bisect_right(self.published_stamps, acks[need - 1]) - 1
+        return bisect_right(self.published_stamps, min(self.recorder_acks.values())) - 1
 
     def recorders_keep_up(self) -> bool:
         return not self.recorder_gate or self.k - self.recorded_step() <= self.parameters["recorder_window_steps"]
@@ -275,14 +278,30 @@ class PlantNode(Node):
             self.recorder_wait_since = now
             self.recorder_waits += 1
         elif now - self.recorder_wait_since >= self.parameters["recorder_timeout_s"]:
-            self.health.problem(WARN, f"no recorder acknowledged on {topics.RECORDED} for "
-                                      f"{now - self.recorder_wait_since:.2f} s: lockstep goes on without "
-                                      "waiting; the bag may miss messages",
-                                recorders=", ".join(sorted(self.recorder_acks)) or "none")
-            self.recorder_gate = False
+            self.drop_stalled_recorders(now - self.recorder_wait_since)
             self.end_recorder_wait()
-            return False
+            return self.waiting_for_recorders()
         return True
+
+    def drop_stalled_recorders(self, waited: float):
+        """Stop waiting for the recorders that hold the plant back (the slowest ones);
+        with fewer than ``wait_for_recorders`` left, for any."""
+        need, acks = self.parameters["wait_for_recorders"], self.recorder_acks
+        if len(acks) >= need:
+            slowest = min(acks.values())
+            stalled = sorted(name for name, stamp in acks.items() if stamp == slowest)
+            who = ", ".join(stalled)
+        else:                       # some never acknowledged at all
+            stalled, who = [], f"{need - len(acks)} of the {need} recorders waited for"
+        for name in stalled:
+            del acks[name]
+            self.recorders_dropped.add(name)
+        if len(acks) < need:
+            self.recorder_gate = False
+        self.health.problem(WARN, f"no acknowledgement on {topics.RECORDED} for {waited:.2f} s from {who}: "
+                                  "lockstep goes on without waiting for it; its bag may miss messages",
+                            recorders_dropped=", ".join(sorted(self.recorders_dropped)) or "none",
+                            recorders=", ".join(sorted(self.recorder_acks)) or "none")
 
     def end_recorder_wait(self):
         if self.recorder_wait_since is None:

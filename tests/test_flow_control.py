@@ -70,25 +70,31 @@ class Loop:
         self.rclpy.shutdown(context=self.context)
 
 
-class Recorder:
-    """A TopicRecorder (the metrics node's topics) on its own context; ``listener``
-    sees each message after it is written, as the metrics node's scorer does."""
+class Recorders:
+    """TopicRecorders (the metrics node's topics), one node each, on a context and
+    executor of their own; a recorder's ``listener`` sees each message after it is
+    written, as the metrics node's scorer does."""
 
-    def __init__(self, bag_dir, listener):
+    def __init__(self):
         import rclpy
         from rclpy.experimental import EventsExecutor
-
-        from hm440_metrics.bag import BagWriter
-        from hm440_metrics.node import KNOWN_TOPICS
-        from hm440_metrics.recorder import TopicRecorder
         self.rclpy = rclpy
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
-        self.node = rclpy.create_node("slow_recorder", context=self.context)
-        self.recorder = TopicRecorder(self.node, BagWriter(str(bag_dir)), list(KNOWN_TOPICS),
-                                      known=KNOWN_TOPICS, listener=listener)
         self.executor = EventsExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        self.nodes, self.recorders = [], []
+
+    def add(self, name, bag_dir, listener=None):
+        from hm440_metrics.bag import BagWriter
+        from hm440_metrics.node import KNOWN_TOPICS
+        from hm440_metrics.recorder import TopicRecorder
+        node = self.rclpy.create_node(name, context=self.context)
+        recorder = TopicRecorder(node, BagWriter(str(bag_dir)), list(KNOWN_TOPICS), known=KNOWN_TOPICS,
+                                 listener=listener)
+        self.executor.add_node(node)
+        self.nodes.append(node)
+        self.recorders.append(recorder)
+        return recorder
 
     def spin_until(self, done, seconds):
         deadline = time.monotonic() + seconds
@@ -96,10 +102,17 @@ class Recorder:
             self.executor.spin_once(timeout_sec=0.01)
 
     def close(self):
-        self.recorder.close()
+        for recorder in self.recorders:
+            recorder.close()
         self.executor.shutdown()
-        self.node.destroy_node()
+        for node in self.nodes:
+            node.destroy_node()
         self.rclpy.shutdown(context=self.context)
+
+
+def lead(loop, t_ns):
+    """Control steps the plant has taken beyond the state stamped ``t_ns``."""
+    return loop.plant.k - round(t_ns * 1e-9 / loop.plant.control_period)
 
 
 def count(bag_dir):
@@ -120,10 +133,10 @@ def test_a_slow_recorder_holds_the_lockstep_plant_back_and_loses_nothing(scenari
     def slow(name, type_name, data, t_ns):
         if name == topics.SPEEDS:
             seen["speeds"] += 1
-            # control steps the plant has taken beyond the state being recorded now
-            leads.append(loop.plant.k - round(t_ns * 1e-9 / loop.plant.control_period))
+            leads.append(lead(loop, t_ns))
             time.sleep(RECORD_S)
-    recorder = Recorder(tmp_path / "bag", slow)
+    recorder = Recorders()
+    recorder.add("slow_recorder", tmp_path / "bag", slow)
     loop = Loop(scenario)
     try:
         loop.thread.start()
@@ -149,8 +162,8 @@ def test_a_slow_recorder_holds_the_lockstep_plant_back_and_loses_nothing(scenari
 def test_a_silent_recorder_stalls_the_plant_only_for_its_timeout(scenario, tmp_path):
     """A recorder that never acknowledges: the plant waits at the window for
     recorder_timeout_s (without mistaking that for a silent TCU), warns, and runs on."""
-    recorder = Recorder(tmp_path / "bag", None)
-    recorder.recorder.acknowledge = lambda: None
+    recorder = Recorders()
+    recorder.add("silent_recorder", tmp_path / "bag").acknowledge = lambda: None
     loop = Loop(scenario, recorder_timeout_s=3.0, command_timeout_s=0.3)
     problems = []
     report = loop.plant.health.problem
@@ -173,5 +186,55 @@ def test_a_silent_recorder_stalls_the_plant_only_for_its_timeout(scenario, tmp_p
     assert loop.plant.done and loop.plant.k == STATES - 1
     assert not loop.plant.failsafe
     assert timing["recorder_waits"] == 1 and timing["recorder_wait_s"] >= 3.0
-    assert [m for level, m in problems if "no recorder acknowledged" in m]
+    assert [m for level, m in problems if "no acknowledgement" in m]
     assert not [m for level, m in problems if "fail-safe" in m]
+
+
+def test_the_slowest_recorder_sets_the_pace_until_it_stops_answering(scenario, tmp_path):
+    """Two recorders, the plant told to wait for at least one: every recorder that
+    acknowledges is waited for. One (3 ms per state) records to the end; the other goes
+    silent at state ``stop_at``, so its stale acknowledgement holds the plant at the
+    window until recorder_timeout_s. Then the plant drops it (one WARN, naming it) and
+    goes on, still held within the window of the live one, which gets every state."""
+    stop_at = 300
+    loop = None
+    leads, seen = [], {"speeds": 0}
+
+    def slow(name, type_name, data, t_ns):
+        if name == topics.SPEEDS:
+            seen["speeds"] += 1
+            leads.append(lead(loop, t_ns))
+            time.sleep(RECORD_S)
+    recorders = Recorders()
+    recorders.add("slow_recorder", tmp_path / "slow", slow)
+    quitter = recorders.add("quitting_recorder", tmp_path / "quitter")
+    answer = quitter.acknowledge
+
+    def acknowledge_until_stop():
+        if max(quitter.stream_stamps.values()) < stop_at * loop.plant.control_period * 1e9:
+            answer()
+    quitter.acknowledge = acknowledge_until_stop
+    loop = Loop(scenario, recorder_timeout_s=1.0)
+    problems = []
+    report = loop.plant.health.problem
+
+    def spy(level, message, **values):
+        problems.append((level, message))
+        report(level, message, **values)
+    loop.plant.health.problem = spy
+    try:
+        loop.thread.start()
+        recorders.spin_until(lambda: loop.plant.done and seen["speeds"] >= STATES, TIMEOUT_S)
+        recorders.spin_until(lambda: False, 0.3)
+    finally:
+        loop.close()
+        recorders.close()
+    timing = loop.plant.timing()
+    assert loop.plant.done and loop.plant.k == STATES - 1 and not loop.plant.failsafe
+    assert max(leads) <= WINDOW + 1                          # held to the slow one throughout
+    assert loop.plant.recorders_dropped == {"/quitting_recorder"}
+    assert loop.plant.recorder_gate                          # the slow one is still waited for
+    warned = [m for level, m in problems if "no acknowledgement" in m]
+    assert len(warned) == 1 and "/quitting_recorder" in warned[0]
+    assert timing["recorder_wait_s"] >= 1.0
+    assert count(tmp_path / "slow")[topics.SPEEDS] == STATES
