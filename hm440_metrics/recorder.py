@@ -8,11 +8,15 @@ time is the message's own stamp when its type starts with one (a header, or
 node's clock. The metrics node and ``hm440 bag record`` both use it.
 
 Flow control: a recorder acknowledges on /hm440/recorded (std_msgs/Header) the
-latest state it holds every lockstep stream up to (topics.LOCKSTEP_STREAMS, the
-ones it has heard from), every ACK_EVERY_MESSAGES of them. A lockstep plant
-that waits for recorders stays within a window of steps of that stamp, so a
-recorder starved of CPU slows the run down instead of losing messages from a
-full DDS queue.
+latest state up to which it has taken every lockstep stream it has heard from
+(topics.LOCKSTEP_STREAMS; a stream whose publisher has left the graph no longer
+holds it back), every ACK_EVERY_MESSAGES of them, and again while its streams
+are quiet (ACK_IDLE_PERIOD_S, for ACK_IDLE_FOR_S: a plant waiting for it gets
+the last word even if an acknowledgement was lost or the window is only a few
+steps). A lockstep plant that waits for recorders stays within a window of steps
+of that stamp, so a recorder starved of CPU slows the run down instead of losing
+messages from a full DDS queue. When the stamps start again from an earlier
+time (a new run), the recorder starts over.
 
 ``BagPlayer`` republishes a bag's messages with the recorded timing scaled by a
 rate, optionally looping, from an offset, for a subset of topics, and with
@@ -21,6 +25,7 @@ rate, optionally looping, from an offset, for a subset of topics, and with
 from __future__ import annotations
 
 import importlib
+import os
 import struct
 import time
 
@@ -42,6 +47,8 @@ STAMPED_FIRST = {"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock", "std_m
 # an acknowledgement per this many lockstep-stream messages (7 per control step):
 # a few control steps, far below any plant's window of unacknowledged steps
 ACK_EVERY_MESSAGES = 20
+ACK_IDLE_PERIOD_S = 0.02        # while no stream message comes: acknowledge again this often ...
+ACK_IDLE_FOR_S = 1.0            # ... for this long after the last one
 
 
 def message_class(type_name: str):
@@ -70,16 +77,19 @@ class TopicRecorder:
         self.closed = False
         self.last_message_s = time.monotonic()
         self.health = getattr(node, "health", None)
-        # flow control: newest stamp per lockstep stream, and what was acknowledged
+        # flow control: newest stamp per lockstep stream, and what was acknowledged, as
+        # this recorder (node name and process: two `bag record`s share a node name)
         self.stream_stamps: dict[str, int] = {}
         self.unacknowledged = 0
         self.acknowledged_ns = -1
+        self.identity = f"{node.get_fully_qualified_name()} (pid {os.getpid()})"
         self.pub_recorded = publisher(node, Header, hm440_topics.RECORDED)
         self.skip(hm440_topics.RECORDED, "std_msgs/msg/Header")     # flow control, not data
         for name, type_name in (known or {}).items():
             if self.wants(name):
                 self.subscribe(name, type_name)
         node.create_timer(DISCOVERY_PERIOD_S, self.discover, clock=steady_clock())
+        node.create_timer(ACK_IDLE_PERIOD_S, self.acknowledge_when_idle, clock=steady_clock())
 
     def wants(self, name: str) -> bool:
         return self.wanted is None or name in self.wanted
@@ -122,20 +132,36 @@ class TopicRecorder:
         if self.listener:
             self.listener(name, type_name, data, t_ns)
         if name in hm440_topics.LOCKSTEP_STREAMS:
-            self.stream_stamps[name] = max(t_ns, self.stream_stamps.get(name, t_ns))
+            if t_ns < self.stream_stamps.get(name, t_ns):
+                self.stream_stamps.clear()          # time went back: a new run
+                self.acknowledged_ns = -1
+            self.stream_stamps[name] = t_ns
             self.unacknowledged += 1
             if self.unacknowledged >= ACK_EVERY_MESSAGES:
                 self.acknowledge()
 
-    def acknowledge(self):
-        """Publish the latest state every lockstep stream heard from is recorded up to."""
+    def held_ns(self) -> int:
+        """The stamp up to which every live lockstep stream has been taken: a stream behind
+        the newest counts while its topic still has a publisher."""
+        newest = max(self.stream_stamps.values())
+        return min(stamp for name, stamp in self.stream_stamps.items()
+                   if stamp == newest or self.node.count_publishers(name) > 0)
+
+    def acknowledge(self, again: bool = False):
+        """Publish the latest state held (``again``: even if it was acknowledged already)."""
         self.unacknowledged = 0
-        held_ns = min(self.stream_stamps.values())
-        if held_ns > self.acknowledged_ns and not self.closed:
-            self.acknowledged_ns = held_ns
-            msg = Header(frame_id=self.node.get_fully_qualified_name())
+        if not self.stream_stamps or self.closed:
+            return
+        held_ns = self.held_ns()
+        if held_ns > self.acknowledged_ns or again:
+            self.acknowledged_ns = max(held_ns, self.acknowledged_ns)
+            msg = Header(frame_id=self.identity)
             msg.stamp.sec, msg.stamp.nanosec = divmod(held_ns, NS)
             self.pub_recorded.publish(msg)
+
+    def acknowledge_when_idle(self):
+        if self.stream_stamps and ACK_IDLE_PERIOD_S <= self.quiet_for() <= ACK_IDLE_FOR_S:
+            self.acknowledge(again=True)
 
     def close(self):
         if not self.closed:

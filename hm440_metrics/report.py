@@ -151,6 +151,11 @@ def load_run(path: str, params_file: str | None = None) -> Run:
     run = _load(path)
     if params_file is not None:
         run.params_file = params_file
+    elif run.params_file and not os.path.isfile(run.params_file):
+        named_in = (f"custom_data {PARAMS_FILE_KEY} of its metadata.yaml"
+                    if os.path.isfile(os.path.join(path, "metadata.yaml")) else "params_file of its summary.json")
+        raise BagError(f"{path}: made with the parameter file {run.params_file} ({named_in}), which is not "
+                       "here; give the run's parameter file with --params FILE")
     return run
 
 

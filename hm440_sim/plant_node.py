@@ -8,10 +8,11 @@ Timing modes:
 * ``lockstep`` -- the plant publishes the state at t_k and advances to t_k+1
   only with the TCU's command stamped t_k. Deterministic: the same scenario
   gives the same messages, in one process or many. With ``wait_for_recorders``
-  it also stays within ``recorder_window_steps`` of the state the slowest
-  recorder has acknowledged (/hm440/recorded, hm440_metrics.recorder): a
-  recorder short of CPU slows the run instead of losing messages from a full
-  queue. A recorder silent for ``recorder_timeout_s`` is no longer waited for
+  it also publishes no state more than ``recorder_window_steps`` beyond the
+  latest one every acknowledging recorder holds (/hm440/recorded,
+  hm440_metrics.recorder; the slowest sets the pace): a recorder short of CPU
+  slows the run instead of losing messages from a full queue. A recorder silent
+  for ``recorder_timeout_s`` while the plant waits is no longer waited for
   (WARN on /diagnostics: its bag may miss messages).
 * ``realtime`` -- a steady-clock timer advances one control step per period
   (``realtime_factor`` 1.0 = wall speed, 0 = as fast as possible) with the
@@ -71,7 +72,7 @@ class PlantNode(Node):
                                           "...and this many recorders to the commands, gear and estimates "
                                           "(lockstep: and keep within recorder_window_steps of them)", 0, 100),
             "recorder_window_steps": declare(self, "recorder_window_steps", 200,
-                                             "lockstep: control steps the plant may run ahead of the states the "
+                                             "lockstep: states the plant may publish beyond the latest one the "
                                              "recorders acknowledged (well below the 2000-message queues)", 1, 1000),
             "recorder_timeout_s": declare(self, "recorder_timeout_s", 5.0,
                                           "lockstep: wall seconds waiting for a recorder before going on "
@@ -113,6 +114,7 @@ class PlantNode(Node):
         # flow control with the recorders (lockstep only): newest acknowledged stamp per recorder
         self.recorder_acks: dict[str, int] = {}
         self.recorders_dropped: set[str] = set()        # timed out: no longer waited for
+        self.recorders_needed = p["wait_for_recorders"]  # ... and fewer needed if some never answered
         self.recorder_gate = p["mode"] == "lockstep" and p["wait_for_recorders"] > 0
         self.recorder_wait_since = None
         self.recorder_wait_s, self.recorder_waits, self.recorder_lead_max = 0.0, 0, 0
@@ -249,9 +251,9 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ recorders (lockstep)
     def on_recorded(self, msg: Header):
-        if msg.frame_id in self.recorders_dropped:
-            return
         stamp = stamp_ns(msg.stamp)
+        if msg.frame_id in self.recorders_dropped or not self.published_stamps or stamp > self.published_stamps[-1]:
+            return          # dropped, or about a state we never published (another run's)
         self.recorder_acks[msg.frame_id] = max(stamp, self.recorder_acks.get(msg.frame_id, stamp))
         if self.answered_ns is not None and self.answered_ns == self.state_stamp_ns and not self.done:
             self.step_when_recorded()
@@ -260,12 +262,14 @@ class PlantNode(Node):
         """The latest state (control step) every recorder holds, once ``wait_for_recorders``
         of them have acknowledged; -1: none yet. Every acknowledging recorder counts (a
         second ``hm440 bag record`` is held to as well), so the slowest sets the pace."""
-        if len(self.recorder_acks) < self.parameters["wait_for_recorders"]:
+        if len(self.recorder_acks) < self.recorders_needed:
             return -1
         return bisect_right(self.published_stamps, min(self.recorder_acks.values())) - 1
 
     def recorders_keep_up(self) -> bool:
-        return not self.recorder_gate or self.k - self.recorded_step() <= self.parameters["recorder_window_steps"]
+        """The next state (k + 1) would be within the window of what the recorders hold."""
+        return not self.recorder_gate or \
+            self.k + 1 - self.recorded_step() <= self.parameters["recorder_window_steps"]
 
     def waiting_for_recorders(self) -> bool:
         """True while the recorders are more than the window behind; the wait is timed,
@@ -284,19 +288,22 @@ class PlantNode(Node):
         return True
 
     def drop_stalled_recorders(self, waited: float):
-        """Stop waiting for the recorders that hold the plant back (the slowest ones);
-        with fewer than ``wait_for_recorders`` left, for any."""
-        need, acks = self.parameters["wait_for_recorders"], self.recorder_acks
+        """Stop waiting for the recorders that hold the plant back (the slowest ones), or,
+        if some of those waited for never acknowledged, wait only for those that did;
+        with none left, for none."""
+        need, acks = self.recorders_needed, self.recorder_acks
         if len(acks) >= need:
             slowest = min(acks.values())
             stalled = sorted(name for name, stamp in acks.items() if stamp == slowest)
             who = ", ".join(stalled)
-        else:                       # some never acknowledged at all
-            stalled, who = [], f"{need - len(acks)} of the {need} recorders waited for"
-        for name in stalled:
-            del acks[name]
-            self.recorders_dropped.add(name)
-        if len(acks) < need:
+            for name in stalled:
+                del acks[name]
+                self.recorders_dropped.add(name)
+            self.recorders_needed = min(need, len(acks))
+        else:                       # some never acknowledged at all: wait for those that do
+            who = f"{need - len(acks)} of the {need} recorders waited for"
+            self.recorders_needed = len(acks)
+        if self.recorders_needed == 0:
             self.recorder_gate = False
         self.health.problem(WARN, f"no acknowledgement on {topics.RECORDED} for {waited:.2f} s from {who}: "
                                   "lockstep goes on without waiting for it; its bag may miss messages",
@@ -318,7 +325,7 @@ class PlantNode(Node):
         if self.waiting_for_recorders():
             return
         if self.recorder_gate:
-            self.recorder_lead_max = max(self.recorder_lead_max, self.k - self.recorded_step())
+            self.recorder_lead_max = max(self.recorder_lead_max, self.k + 1 - self.recorded_step())
         self.advance()
 
     def check_command_timeout(self):
@@ -368,7 +375,7 @@ class PlantNode(Node):
             "latency_p99_ms": 1e3 * float(np.percentile(lat, 99)),
             "rejected_commands": self.rejected,
             # lockstep flow control: time spent waiting for the recorders, and the most
-            # control steps the plant ran ahead of what they held
+            # states the plant published beyond the latest one they held
             "recorder_wait_s": self.recorder_wait_s, "recorder_waits": self.recorder_waits,
             "recorder_lead_max_steps": self.recorder_lead_max,
         }

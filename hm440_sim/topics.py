@@ -14,7 +14,7 @@ whose ``name`` says what each entry is; the header stamp is simulated time.
 | /hm440/shift_event | std_msgs/String | TCU | JSON {t, gear, target_gear, phase} whenever one of them changes |
 | /hm440/torque_estimate | sensor_msgs/JointState | observer | effort[i] = estimated torque of ELEMENTS[i], N*m |
 | /hm440/shift_quality | diagnostic_msgs/DiagnosticArray | metrics | one status per finished shift, metrics as KeyValue |
-| /hm440/recorded | std_msgs/Header | recorders | stamp = latest state whose LOCKSTEP_STREAMS messages have all been recorded; frame_id = the recorder's node |
+| /hm440/recorded | std_msgs/Header | recorders | stamp = latest state up to which the recorder has taken every LOCKSTEP_STREAMS stream it hears (and whose publisher is still there); frame_id = the recorder's node and process id |
 | /diagnostics | diagnostic_msgs/DiagnosticArray | all | node health, ~1 Hz |
 """
 from __future__ import annotations
@@ -31,8 +31,8 @@ SHIFT_QUALITY = "/hm440/shift_quality"
 RECORDED = "/hm440/recorded"
 DIAGNOSTICS = "/diagnostics"
 # one message per control step, each stamped with the state's simulated time: a
-# recorder acknowledges a state (RECORDED) once it holds all of these up to it,
-# and a lockstep plant does not run more than a window of steps ahead of that
+# recorder acknowledges a state (RECORDED) once it has taken those of these it hears
+# up to it, and a lockstep plant publishes no more than a window of states beyond that
 LOCKSTEP_STREAMS = (CLOCK, SPEEDS, DRIVER, TRUTH, PRESSURE_COMMAND, GEAR, TORQUE_ESTIMATE)
 
 SPEED_NAMES = ("engine", "turbine", "sun1", "carrier1_ring2", "sun2", "carrier2_ring1", "wheel")

@@ -18,7 +18,7 @@ pytestmark = pytest.mark.usefixtures("ros_domain")
 DURATION_S = 1.0                 # of shift-12, at 1 kHz: 1001 states
 STATES = 1001
 WINDOW = 50
-RECORD_S = 3e-3                  # the slow recorder's time per state (the loop alone: ~1 ms)
+RECORD_S = 5e-3                  # the slow recorder's time per state (the loop alone: ~1 ms, ~2 loaded)
 TIMEOUT_S = 120.0
 
 
@@ -124,9 +124,11 @@ def count(bag_dir):
 
 
 def test_a_slow_recorder_holds_the_lockstep_plant_back_and_loses_nothing(scenario, tmp_path):
-    """The recorder spends 3 ms on every speeds message (the loop alone does ~1,000
-    steps/s, ~500 on a loaded machine): the plant never gets more than the window ahead of what it has taken,
-    and the bag holds every state of every stream."""
+    """The recorder spends 5 ms on every speeds message (the loop alone does ~1,000
+    steps/s, ~500 on a loaded machine): the plant never gets more than the window
+    ahead of the state the recorder is taking (what the test can fail on: without the
+    gate the lead grows to hundreds of steps), and the bag holds every state of every
+    stream once."""
     loop = None
     leads, seen = [], {"speeds": 0}
 
@@ -150,8 +152,8 @@ def test_a_slow_recorder_holds_the_lockstep_plant_back_and_loses_nothing(scenari
     # the recorder was the bottleneck (the plant waited for it and reached the window) ...
     assert timing["recorder_waits"] > 0 and timing["recorder_lead_max_steps"] == WINDOW
     assert max(leads) >= WINDOW // 2
-    # ... and it held the plant within the window (+1: the step taken on the last ack)
-    assert max(leads) <= WINDOW + 1
+    # ... and it held the plant within the window of the state it was taking
+    assert max(leads) <= WINDOW
     counts = count(tmp_path / "bag")
     for stream in (topics.CLOCK, topics.SPEEDS, topics.DRIVER, topics.TRUTH, topics.PRESSURE_COMMAND,
                    topics.GEAR):
@@ -163,8 +165,8 @@ def test_a_silent_recorder_stalls_the_plant_only_for_its_timeout(scenario, tmp_p
     """A recorder that never acknowledges: the plant waits at the window for
     recorder_timeout_s (without mistaking that for a silent TCU), warns, and runs on."""
     recorder = Recorders()
-    recorder.add("silent_recorder", tmp_path / "bag").acknowledge = lambda: None
-    loop = Loop(scenario, recorder_timeout_s=3.0, command_timeout_s=0.3)
+    recorder.add("silent_recorder", tmp_path / "bag").acknowledge = lambda again=False: None
+    loop = Loop(scenario, recorder_timeout_s=3.0, command_timeout_s=1.0)
     problems = []
     report = loop.plant.health.problem
 
@@ -174,10 +176,10 @@ def test_a_silent_recorder_stalls_the_plant_only_for_its_timeout(scenario, tmp_p
     loop.plant.health.problem = spy
     try:
         loop.thread.start()
-        recorder.spin_until(lambda: loop.plant.k >= WINDOW, TIMEOUT_S)
+        recorder.spin_until(lambda: loop.plant.k >= WINDOW - 1, TIMEOUT_S)
         stalled_at = loop.plant.k
         recorder.spin_until(lambda: False, 0.5)
-        assert loop.plant.k == stalled_at == WINDOW                # waiting at the window
+        assert loop.plant.k == stalled_at == WINDOW - 1            # states 0 .. W-1 out, none held
         recorder.spin_until(lambda: loop.plant.done, TIMEOUT_S)
     finally:
         loop.close()
@@ -210,9 +212,9 @@ def test_the_slowest_recorder_sets_the_pace_until_it_stops_answering(scenario, t
     quitter = recorders.add("quitting_recorder", tmp_path / "quitter")
     answer = quitter.acknowledge
 
-    def acknowledge_until_stop():
+    def acknowledge_until_stop(again=False):
         if max(quitter.stream_stamps.values()) < stop_at * loop.plant.control_period * 1e9:
-            answer()
+            answer(again)
     quitter.acknowledge = acknowledge_until_stop
     loop = Loop(scenario, recorder_timeout_s=1.0)
     problems = []
@@ -231,10 +233,58 @@ def test_the_slowest_recorder_sets_the_pace_until_it_stops_answering(scenario, t
         recorders.close()
     timing = loop.plant.timing()
     assert loop.plant.done and loop.plant.k == STATES - 1 and not loop.plant.failsafe
-    assert max(leads) <= WINDOW + 1                          # held to the slow one throughout
-    assert loop.plant.recorders_dropped == {"/quitting_recorder"}
+    assert max(leads) <= WINDOW                              # held to the slow one throughout
+    assert loop.plant.recorders_dropped == {quitter.identity}
+    assert quitter.identity.startswith("/quitting_recorder (pid ")
     assert loop.plant.recorder_gate                          # the slow one is still waited for
     warned = [m for level, m in problems if "no acknowledgement" in m]
-    assert len(warned) == 1 and "/quitting_recorder" in warned[0]
+    assert len(warned) == 1 and quitter.identity in warned[0]
     assert timing["recorder_wait_s"] >= 1.0
     assert count(tmp_path / "slow")[topics.SPEEDS] == STATES
+
+
+def test_what_a_recorder_acknowledges():
+    """Without spinning: the acknowledged stamp is the slowest live stream's; a stream
+    whose topic has no publisher left does not hold it back; a new run (time going
+    back) starts it over; while the streams are quiet it says its last word again."""
+    import rclpy
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    from hm440_metrics import recorder as recorder_module
+    from hm440_metrics.recorder import TopicRecorder
+    from hm440_sim.ros_common import joint_state
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("ack_probe", context=context)
+    try:
+        rec = TopicRecorder(node, None, [])
+        sent = []
+        rec.pub_recorded.publish = lambda msg: sent.append(msg.stamp.sec * 10**9 + msg.stamp.nanosec)
+
+        def feed(topic, t):
+            rec.on_message(topic, "sensor_msgs/msg/JointState", serialize_message(joint_state(t, ["x"], [0.0])))
+        # an observer output publisher exists: its stream lags and holds the stamp back
+        estimates = node.create_publisher(JointState, topics.TORQUE_ESTIMATE, 10)
+        for k in range(30):
+            feed(topics.SPEEDS, 1e-3 * k)
+            if k < 10:
+                feed(topics.TORQUE_ESTIMATE, 1e-3 * k)
+        assert sent == [9_000_000]                       # 20 stream messages: one acknowledgement
+        node.destroy_publisher(estimates)                # the observer is gone
+        rec.acknowledge()
+        assert sent[-1] == 29_000_000                    # only the speeds count now
+        feed(topics.SPEEDS, 0.0)                         # a new run from t = 0
+        assert rec.stream_stamps == {topics.SPEEDS: 0} and rec.acknowledged_ns == -1
+        rec.acknowledge()
+        assert sent[-1] == 0
+        count = len(sent)
+        rec.last_message_s -= recorder_module.ACK_IDLE_PERIOD_S     # quiet for a while
+        rec.acknowledge_when_idle()
+        assert len(sent) == count + 1 and sent[-1] == 0  # the same stamp, said again
+        rec.last_message_s -= recorder_module.ACK_IDLE_FOR_S        # quiet for long: silent
+        rec.acknowledge_when_idle()
+        assert len(sent) == count + 1
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)

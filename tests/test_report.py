@@ -112,6 +112,10 @@ def test_a_bag_is_scored_with_the_gearing_its_recorder_noted(tmp_path):
     assert right["complete"] and right["duration_s"] == pytest.approx(live["duration_s"], rel=1e-9)
     missing = hm440("report", str(bag), "--params", str(tmp_path / "none.yaml"))
     assert missing.returncode != 0 and "none.yaml" in missing.stderr and "Traceback" not in missing.stderr
+    os.remove(other)                    # the run's own file is not on this machine
+    gone = hm440("report", str(bag))
+    assert gone.returncode != 0 and "Traceback" not in gone.stderr
+    assert other in gone.stderr and "custom_data" in gone.stderr and "--params" in gone.stderr
 
 
 def test_a_sim_result_records_its_parameter_file_and_is_scored_with_it(tmp_path):
