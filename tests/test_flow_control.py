@@ -110,9 +110,29 @@ class Recorders:
         self.rclpy.shutdown(context=self.context)
 
 
-def lead(loop, t_ns):
-    """Control steps the plant has taken beyond the state stamped ``t_ns``."""
-    return loop.plant.k - round(t_ns * 1e-9 / loop.plant.control_period)
+class SlowListener:
+    """A recorder's listener that spends RECORD_S on every speeds message and notes how
+    many control steps the plant (``loop``, set once built) has taken beyond it."""
+
+    def __init__(self):
+        self.loop, self.leads, self.speeds = None, [], 0
+
+    def __call__(self, name, type_name, data, t_ns):
+        if name == topics.SPEEDS:
+            self.speeds += 1
+            self.leads.append(self.loop.plant.k - round(t_ns * 1e-9 / self.loop.plant.control_period))
+            time.sleep(RECORD_S)
+
+
+def watch_problems(plant) -> list:
+    """(level, message) of every problem the plant reports, as it reports it."""
+    problems, report = [], plant.health.problem
+
+    def spy(level, message, **values):
+        problems.append((level, message))
+        report(level, message, **values)
+    plant.health.problem = spy
+    return problems
 
 
 def count(bag_dir):
@@ -129,20 +149,14 @@ def test_a_slow_recorder_holds_the_lockstep_plant_back_and_loses_nothing(scenari
     ahead of the state the recorder is taking (what the test can fail on: without the
     gate the lead grows to hundreds of steps), and the bag holds every state of every
     stream once."""
-    loop = None
-    leads, seen = [], {"speeds": 0}
-
-    def slow(name, type_name, data, t_ns):
-        if name == topics.SPEEDS:
-            seen["speeds"] += 1
-            leads.append(lead(loop, t_ns))
-            time.sleep(RECORD_S)
+    slow = SlowListener()
     recorder = Recorders()
     recorder.add("slow_recorder", tmp_path / "bag", slow)
-    loop = Loop(scenario)
+    loop = slow.loop = Loop(scenario)
+    leads = slow.leads
     try:
         loop.thread.start()
-        recorder.spin_until(lambda: loop.plant.done and seen["speeds"] >= STATES, TIMEOUT_S)
+        recorder.spin_until(lambda: loop.plant.done and slow.speeds >= STATES, TIMEOUT_S)
         recorder.spin_until(lambda: False, 0.3)          # the last commands and estimates
     finally:
         loop.close()
@@ -167,13 +181,7 @@ def test_a_silent_recorder_stalls_the_plant_only_for_its_timeout(scenario, tmp_p
     recorder = Recorders()
     recorder.add("silent_recorder", tmp_path / "bag").acknowledge = lambda again=False: None
     loop = Loop(scenario, recorder_timeout_s=3.0, command_timeout_s=1.0)
-    problems = []
-    report = loop.plant.health.problem
-
-    def spy(level, message, **values):
-        problems.append((level, message))
-        report(level, message, **values)
-    loop.plant.health.problem = spy
+    problems = watch_problems(loop.plant)
     try:
         loop.thread.start()
         recorder.spin_until(lambda: loop.plant.k >= WINDOW - 1, TIMEOUT_S)
@@ -194,19 +202,13 @@ def test_a_silent_recorder_stalls_the_plant_only_for_its_timeout(scenario, tmp_p
 
 def test_the_slowest_recorder_sets_the_pace_until_it_stops_answering(scenario, tmp_path):
     """Two recorders, the plant told to wait for at least one: every recorder that
-    acknowledges is waited for. One (3 ms per state) records to the end; the other goes
+    acknowledges is waited for. One (5 ms per state) records to the end; the other goes
     silent at state ``stop_at``, so its stale acknowledgement holds the plant at the
     window until recorder_timeout_s. Then the plant drops it (one WARN, naming it) and
     goes on, still held within the window of the live one, which gets every state."""
     stop_at = 300
     loop = None
-    leads, seen = [], {"speeds": 0}
-
-    def slow(name, type_name, data, t_ns):
-        if name == topics.SPEEDS:
-            seen["speeds"] += 1
-            leads.append(lead(loop, t_ns))
-            time.sleep(RECORD_S)
+    slow = SlowListener()
     recorders = Recorders()
     recorders.add("slow_recorder", tmp_path / "slow", slow)
     quitter = recorders.add("quitting_recorder", tmp_path / "quitter")
@@ -216,24 +218,18 @@ def test_the_slowest_recorder_sets_the_pace_until_it_stops_answering(scenario, t
         if max(quitter.stream_stamps.values()) < stop_at * loop.plant.control_period * 1e9:
             answer(again)
     quitter.acknowledge = acknowledge_until_stop
-    loop = Loop(scenario, recorder_timeout_s=1.0)
-    problems = []
-    report = loop.plant.health.problem
-
-    def spy(level, message, **values):
-        problems.append((level, message))
-        report(level, message, **values)
-    loop.plant.health.problem = spy
+    loop = slow.loop = Loop(scenario, recorder_timeout_s=1.0)
+    problems = watch_problems(loop.plant)
     try:
         loop.thread.start()
-        recorders.spin_until(lambda: loop.plant.done and seen["speeds"] >= STATES, TIMEOUT_S)
+        recorders.spin_until(lambda: loop.plant.done and slow.speeds >= STATES, TIMEOUT_S)
         recorders.spin_until(lambda: False, 0.3)
     finally:
         loop.close()
         recorders.close()
     timing = loop.plant.timing()
     assert loop.plant.done and loop.plant.k == STATES - 1 and not loop.plant.failsafe
-    assert max(leads) <= WINDOW                              # held to the slow one throughout
+    assert max(slow.leads) <= WINDOW                         # held to the slow one throughout
     assert loop.plant.recorders_dropped == {quitter.identity}
     assert quitter.identity.startswith("/quitting_recorder (pid ")
     assert loop.plant.recorder_gate                          # the slow one is still waited for
