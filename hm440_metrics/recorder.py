@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import secrets
 import struct
 import time
 
@@ -82,7 +83,8 @@ class TopicRecorder:
         self.stream_stamps: dict[str, int] = {}
         self.unacknowledged = 0
         self.acknowledged_ns = -1
-        self.identity = f"{node.get_fully_qualified_name()} (pid {os.getpid()})"
+        self.identity = f"{node.get_fully_qualified_name()} (pid {os.getpid()}, {secrets.token_hex(3)})"
+        self.last_stream_message_s = None       # of the lockstep streams only (idle acknowledgements)
         self.pub_recorded = publisher(node, Header, hm440_topics.RECORDED)
         self.skip(hm440_topics.RECORDED, "std_msgs/msg/Header")     # flow control, not data
         for name, type_name in (known or {}).items():
@@ -132,6 +134,7 @@ class TopicRecorder:
         if self.listener:
             self.listener(name, type_name, data, t_ns)
         if name in hm440_topics.LOCKSTEP_STREAMS:
+            self.last_stream_message_s = self.last_message_s
             if t_ns < self.stream_stamps.get(name, t_ns):
                 self.stream_stamps.clear()          # time went back: a new run
                 self.acknowledged_ns = -1
@@ -160,7 +163,12 @@ class TopicRecorder:
             self.pub_recorded.publish(msg)
 
     def acknowledge_when_idle(self):
-        if self.stream_stamps and ACK_IDLE_PERIOD_S <= self.quiet_for() <= ACK_IDLE_FOR_S:
+        """Say the last word again while the streams are quiet (other topics, such as our
+        own /diagnostics, do not count), for ACK_IDLE_FOR_S after their last message."""
+        if self.last_stream_message_s is None:
+            return
+        quiet = time.monotonic() - self.last_stream_message_s
+        if ACK_IDLE_PERIOD_S <= quiet <= ACK_IDLE_FOR_S:
             self.acknowledge(again=True)
 
     def close(self):

@@ -73,7 +73,9 @@ class PlantNode(Node):
                                           "(lockstep: and keep within recorder_window_steps of them)", 0, 100),
             "recorder_window_steps": declare(self, "recorder_window_steps", 200,
                                              "lockstep: states the plant may publish beyond the latest one the "
-                                             "recorders acknowledged (well below the 2000-message queues)", 1, 1000),
+                                             "recorders acknowledged (well below the 2000-message queues; at "
+                                             "least 10: a recorder acknowledges every 20 stream messages, about "
+                                             "3 steps)", 10, 1000),
             "recorder_timeout_s": declare(self, "recorder_timeout_s", 5.0,
                                           "lockstep: wall seconds waiting for a recorder before going on "
                                           "without it", 0.001, 3600.0),

@@ -6,6 +6,7 @@ import sys
 import time
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 
@@ -31,7 +32,7 @@ def run_node(node_class, argv=None, until_done: bool = False) -> int:
     signal.signal(signal.SIGINT, on_signal)
     try:
         node = node_class(context=context)
-    except (ConfigError, ValueError) as exc:
+    except (ConfigError, ValueError, ParameterException) as exc:     # bad file, field or ROS parameter
         print(f"{getattr(node_class, '__name__', 'node')}: {exc}", file=sys.stderr)
         rclpy.shutdown(context=context)
         return 2

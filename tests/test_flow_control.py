@@ -166,8 +166,9 @@ def test_a_slow_recorder_holds_the_lockstep_plant_back_and_loses_nothing(scenari
     # the recorder was the bottleneck (the plant waited for it and reached the window) ...
     assert timing["recorder_waits"] > 0 and timing["recorder_lead_max_steps"] == WINDOW
     assert max(leads) >= WINDOW // 2
-    # ... and it held the plant within the window of the state it was taking
-    assert max(leads) <= WINDOW
+    # ... and it held the plant within the window: the state it is taking is at most
+    # the one after those it acknowledged, and the plant at most W beyond those
+    assert max(leads) <= WINDOW - 1
     counts = count(tmp_path / "bag")
     for stream in (topics.CLOCK, topics.SPEEDS, topics.DRIVER, topics.TRUTH, topics.PRESSURE_COMMAND,
                    topics.GEAR):
@@ -229,7 +230,7 @@ def test_the_slowest_recorder_sets_the_pace_until_it_stops_answering(scenario, t
         recorders.close()
     timing = loop.plant.timing()
     assert loop.plant.done and loop.plant.k == STATES - 1 and not loop.plant.failsafe
-    assert max(slow.leads) <= WINDOW                         # held to the slow one throughout
+    assert max(slow.leads) <= WINDOW - 1                     # held to the slow one throughout
     assert loop.plant.recorders_dropped == {quitter.identity}
     assert quitter.identity.startswith("/quitting_recorder (pid ")
     assert loop.plant.recorder_gate                          # the slow one is still waited for
@@ -274,13 +275,74 @@ def test_what_a_recorder_acknowledges():
         assert rec.stream_stamps == {topics.SPEEDS: 0} and rec.acknowledged_ns == -1
         rec.acknowledge()
         assert sent[-1] == 0
-        count = len(sent)
-        rec.last_message_s -= recorder_module.ACK_IDLE_PERIOD_S     # quiet for a while
-        rec.acknowledge_when_idle()
-        assert len(sent) == count + 1 and sent[-1] == 0  # the same stamp, said again
-        rec.last_message_s -= recorder_module.ACK_IDLE_FOR_S        # quiet for long: silent
-        rec.acknowledge_when_idle()
-        assert len(sent) == count + 1
+        # the streams go quiet while other topics (our own /diagnostics) go on: the timer
+        # says the last word again for ACK_IDLE_FOR_S, then stops
+        from rclpy.executors import SingleThreadedExecutor
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        count, start = len(sent), time.monotonic()
+        said = []
+        while time.monotonic() - start < recorder_module.ACK_IDLE_FOR_S + 0.5:
+            executor.spin_once(timeout_sec=0.005)
+            rec.on_message(topics.DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", b"\0\1\0\0")
+            said.append((time.monotonic() - start, len(sent)))
+        executor.shutdown()
+        early = [n for t, n in said if t < 0.8 * recorder_module.ACK_IDLE_FOR_S]
+        late = [n for t, n in said if t > recorder_module.ACK_IDLE_FOR_S + 0.1]
+        assert early[-1] - count >= 10 and set(sent[count:]) == {0}     # the same stamp, again
+        assert late[0] == late[-1]                                       # then silent
     finally:
         node.destroy_node()
         rclpy.shutdown(context=context)
+
+
+def test_the_plant_takes_acknowledgements_only_of_states_it_published():
+    """An acknowledgement stamped beyond the plant's latest state is another run's (a
+    recorder still running from before): it must not open the window."""
+    import rclpy
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Header
+
+    from hm440_sim.plant_node import PlantNode
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        plant = PlantNode(context=context, parameter_overrides=[
+            Parameter("scenario", value="shift-12"), Parameter("wait_for_recorders", value=1)])
+
+        def ack(frame_id, seconds):
+            msg = Header(frame_id=frame_id)
+            msg.stamp.sec, msg.stamp.nanosec = int(seconds), int(round((seconds % 1) * 1e9))
+            plant.on_recorded(msg)
+        ack("/old_run", 20.0)                 # nothing published yet
+        assert plant.recorder_acks == {}
+        plant.publish_state()                 # state 0, t = 0
+        ack("/old_run", 20.0)
+        ack("/recorder", 0.0)
+        assert plant.recorder_acks == {"/recorder": 0}
+        assert plant.recorded_step() == 0
+        plant.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def test_recorders_that_never_acknowledge_are_given_up_and_the_others_still_waited_for(scenario, tmp_path):
+    """wait_for_recorders 2, one of them silent: after the timeout the plant waits only
+    for the one that acknowledges, and holds to its window to the end."""
+    slow = SlowListener()
+    recorders = Recorders()
+    recorders.add("slow_recorder", tmp_path / "slow", slow)
+    recorders.add("mute_recorder", tmp_path / "mute").acknowledge = lambda again=False: None
+    loop = slow.loop = Loop(scenario, wait_for_recorders=2, recorder_timeout_s=1.0)
+    problems = watch_problems(loop.plant)
+    try:
+        loop.thread.start()
+        recorders.spin_until(lambda: loop.plant.done and slow.speeds >= STATES, TIMEOUT_S)
+    finally:
+        loop.close()
+        recorders.close()
+    assert loop.plant.done and loop.plant.k == STATES - 1 and not loop.plant.failsafe
+    assert loop.plant.recorder_gate and loop.plant.recorders_needed == 1
+    assert [m for level, m in problems if "1 of the 2 recorders" in m]
+    assert max(slow.leads) <= WINDOW - 1
+    assert count(tmp_path / "slow")[topics.SPEEDS] == STATES

@@ -412,3 +412,11 @@ def test_a_killed_recorder_keeps_every_written_chunk(short_seed, tmp_path):
     assert after["complete"] and after["message_count"] == before["message_count"] == done["messages"]
     print(f"killed recorder: {after['message_count']} messages kept, {before['truncated_bytes']} bytes of "
           f"the chunk in progress lost")
+
+
+def test_a_node_given_an_out_of_range_ros_parameter_says_so_in_one_line():
+    out = subprocess.run([sys.executable, "-m", "hm440_sim.plant_node", "--ros-args", "-p", "scenario:=shift-12",
+                          "-p", "recorder_window_steps:=5"], capture_output=True, text=True, timeout=ROS_TIMEOUT_S)
+    assert out.returncode == 2
+    assert "recorder_window_steps" in out.stderr and "Traceback" not in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1
