@@ -13,7 +13,10 @@ Timing modes:
   hm440_metrics.recorder; the slowest sets the pace): a recorder short of CPU
   slows the run instead of losing messages from a full queue. A recorder silent
   for ``recorder_timeout_s`` while the plant waits is no longer waited for
-  (WARN on /diagnostics: its bag may miss messages).
+  (WARN on /diagnostics: its bag may miss messages). At the end the plant
+  exits (exit_ready) only once the recorders hold the final state, at most
+  ``recorder_timeout_s`` later: DDS repairs lost samples from the writer, so a
+  process that leaves early takes the states still in flight with it.
 * ``realtime`` -- a steady-clock timer advances one control step per period
   (``realtime_factor`` 1.0 = wall speed, 0 = as fast as possible) with the
   latest valid command held (zero-order hold), as a TCU on a vehicle bus sees it.
@@ -109,6 +112,8 @@ class PlantNode(Node):
         self.failsafe = False
         self.started = False
         self.done = False
+        self.done_wall = None
+        self.final_state_unrecorded = False
         self.last_valid_wall = None
         self.published_wall: dict[int, float] = {}
         self.published_stamps: list[int] = []       # of every state, in order (k -> stamp)
@@ -382,10 +387,28 @@ class PlantNode(Node):
             "recorder_lead_max_steps": self.recorder_lead_max,
         }
 
+    def exit_ready(self) -> bool:
+        """Done, and the recorders waited for hold the final state: a process that left
+        before then would take the last states, still unacknowledged in its writers, with
+        it. At most ``recorder_timeout_s`` after the end (then a WARN)."""
+        if not self.done:
+            return False
+        if not self.recorder_gate or self.recorded_step() >= self.k:
+            return True
+        waited = wall_time() - self.done_wall
+        if waited < self.parameters["recorder_timeout_s"]:
+            return False
+        if not self.final_state_unrecorded:
+            self.final_state_unrecorded = True
+            self.health.problem(WARN, f"the recorders hold state {self.recorded_step()} of {self.k} "
+                                      f"{waited:.2f} s after the end: their bags may miss the last states")
+        return True
+
     def finish(self):
         if self.done:
             return
         self.done = True
+        self.done_wall = wall_time()
         if self.step_timer is not None:
             self.step_timer.cancel()
         timing = self.timing()

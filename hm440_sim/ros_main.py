@@ -19,6 +19,12 @@ DRAIN_QUIET_S = 0.5
 DRAIN_MAX_S = 3.0
 
 
+def node_finished(node) -> bool:
+    """A node that ends by itself (the plant) is finished when it says it may exit."""
+    ready = getattr(node, "exit_ready", None)
+    return ready() if ready is not None else getattr(node, "done", False)
+
+
 def run_node(node_class, argv=None, until_done: bool = False) -> int:
     """Run one node in its own process until it is done (plant) or told to stop."""
     argv = sys.argv if argv is None else argv
@@ -39,7 +45,7 @@ def run_node(node_class, argv=None, until_done: bool = False) -> int:
     executor = EventsExecutor(context=context)
     executor.add_node(node)
     try:
-        while context.ok() and not stop["flag"] and not (until_done and getattr(node, "done", False)):
+        while context.ok() and not stop["flag"] and not (until_done and node_finished(node)):
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
         if getattr(node, "drain_on_stop", False) and context.ok():
             deadline = time.monotonic() + DRAIN_MAX_S

@@ -109,7 +109,7 @@ def run_in_process(options: StackOptions, timeout_s: float = 3600.0) -> dict:
             executor.add_node(node)
         plant = nodes["plant"]
         deadline = time.monotonic() + timeout_s
-        while not plant.done and time.monotonic() < deadline:
+        while not plant.exit_ready() and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=POLL_S)
         # let the last messages reach the recorder and the scorer
         for _ in range(20):

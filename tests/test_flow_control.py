@@ -116,11 +116,15 @@ class SlowListener:
 
     def __init__(self):
         self.loop, self.leads, self.speeds = None, [], 0
+        self.exit_ready_while_taking = []   # the plant's exit_ready() once done, seen from here
 
     def __call__(self, name, type_name, data, t_ns):
         if name == topics.SPEEDS:
             self.speeds += 1
-            self.leads.append(self.loop.plant.k - round(t_ns * 1e-9 / self.loop.plant.control_period))
+            plant = self.loop.plant
+            self.leads.append(plant.k - round(t_ns * 1e-9 / plant.control_period))
+            if plant.done:
+                self.exit_ready_while_taking.append(plant.exit_ready())
             time.sleep(RECORD_S)
 
 
@@ -169,6 +173,10 @@ def test_a_slow_recorder_holds_the_lockstep_plant_back_and_loses_nothing(scenari
     # ... and it held the plant within the window: the state it is taking is at most
     # the one after those it acknowledged, and the plant at most W beyond those
     assert max(leads) <= WINDOW - 1
+    # the plant finished while the recorder was still taking states, and would not exit
+    # (its writers would take the unacknowledged states with them) until it held them all
+    assert slow.exit_ready_while_taking and not any(slow.exit_ready_while_taking)
+    assert loop.plant.exit_ready() and loop.plant.recorded_step() == loop.plant.k
     counts = count(tmp_path / "bag")
     for stream in (topics.CLOCK, topics.SPEEDS, topics.DRIVER, topics.TRUTH, topics.PRESSURE_COMMAND,
                    topics.GEAR):
