@@ -37,7 +37,7 @@ from hm440_sim.ros_common import OK, WARN, Health, declare, publisher, steady_cl
 from .bag import PARAMS_FILE_KEY, BagWriter
 from .recorder import TopicRecorder
 from .quality import default_scoring, json_ready, shift_quality
-from .shifts import default_detection, default_layout, detect_from_speeds
+from .shifts import default_detection, default_layout, detect_from_speeds, held_per_sample
 
 KNOWN_TOPICS = {
     topics.CLOCK: "rosgraph_msgs/msg/Clock",
@@ -69,11 +69,10 @@ class MetricsNode(Node):
         self.health = Health(self, "hm440_metrics")
         # the gear set's ratios, the detection thresholds and the scoring windows,
         # read before the stream starts; the bag notes which file they came from
-        path = params_file or None
-        self.layout, self.detection, self.scoring = default_layout(path), default_detection(path), \
-            default_scoring(path)
+        self.layout, self.detection, self.scoring = default_layout(params_file), default_detection(params_file), \
+            default_scoring(params_file)
         self.bag = BagWriter(self.bag_dir, compression=compression,
-                             custom_data={PARAMS_FILE_KEY: params_reference(path)}) if self.bag_dir else None
+                             custom_data={PARAMS_FILE_KEY: params_reference(params_file)}) if self.bag_dir else None
         self.published = 0
         self.samples = {"t": [], "speeds": [], "accel": [], "torque": [], "t_gear": [], "gear": []}
         self.scored: dict[float, dict] = {}
@@ -115,11 +114,7 @@ class MetricsNode(Node):
     def series(self):
         n = min(len(self.samples["t"]), len(self.samples["accel"]), len(self.samples["torque"]))
         t = np.array(self.samples["t"][:n])
-        gear = np.array([""] * n, dtype=object)
-        if self.samples["t_gear"]:
-            idx = np.searchsorted(np.array(self.samples["t_gear"]), t, side="right") - 1
-            known = idx >= 0
-            gear[known] = np.array(self.samples["gear"], dtype=object)[idx[known]]
+        gear = held_per_sample(t, self.samples["t_gear"], self.samples["gear"])
         velocity = np.array(self.samples["speeds"][:n], dtype=float).reshape(n, len(topics.SPEED_NAMES))
         speeds = {name: velocity[:, i] for i, name in enumerate(topics.SPEED_NAMES)}
         return t, gear, speeds, np.array(self.samples["accel"][:n]), np.array(self.samples["torque"][:n])

@@ -78,8 +78,13 @@ class ScoringSettings:
 
 
 @functools.lru_cache(maxsize=None)
-def default_scoring(path: str | None = None) -> ScoringSettings:
+def _scoring(path: str | None) -> ScoringSettings:
     return ScoringSettings.from_params(load_params(path))
+
+
+def default_scoring(path: str | None = None) -> ScoringSettings:
+    """Scoring windows from the parameter file ('' or None: the package's)."""
+    return _scoring(path or None)
 
 
 _DEFAULT = default_scoring()

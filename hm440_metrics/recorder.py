@@ -12,9 +12,10 @@ latest state up to which it has taken every lockstep stream it has heard from
 (topics.LOCKSTEP_STREAMS; a stream whose publisher has left the graph no longer
 holds it back), every ACK_EVERY_MESSAGES of them, and again while its streams
 are quiet (ACK_IDLE_PERIOD_S, for ACK_IDLE_FOR_S: a plant waiting for it gets
-the last word even if an acknowledgement was lost). A lockstep plant that waits for recorders stays within a window of steps
-of that stamp, so a recorder starved of CPU slows the run down instead of losing
-messages from a full DDS queue. When the stamps start again from an earlier
+the last word even if an acknowledgement was lost). A lockstep plant that waits
+for recorders publishes no more than a window of states beyond that stamp, so a
+recorder starved of CPU slows the run down instead of losing messages from a
+full DDS queue. When the stamps start again from an earlier
 time (a new run), the recorder starts over.
 
 ``BagPlayer`` republishes a bag's messages with the recorded timing scaled by a

@@ -28,7 +28,7 @@ from hm440_sim.scenario import Shift as ScenarioShift
 
 from .bag import PARAMS_FILE_KEY, BagError, read_metadata
 from .quality import default_scoring, jerk, json_ready, shift_quality
-from .shifts import default_detection, default_layout, detect_from_speeds
+from .shifts import default_detection, default_layout, detect_from_speeds, held_per_sample
 
 ROWS = [  # (label, key, format) of a Table 6.2-style comparison
     ("Shift duration (s)", "duration_s", "{:.3f}"),
@@ -83,12 +83,8 @@ def _from_bag(path: str) -> Run:
     if rows.shape[1] != len(COLUMNS):
         raise BagError(f"{path}: {topics.TRUTH} has {rows.shape[1] - 1} values, expected {len(COLUMNS) - 1}")
     gear_stamps = sorted(gear)
-    cmd = np.array([""] * len(stamps), dtype=object)
-    if gear_stamps:
-        idx = np.searchsorted(np.array(gear_stamps), np.array(stamps), side="right") - 1
-        for i, j in enumerate(idx):
-            if j >= 0:
-                cmd[i] = topics.GEAR_BY_CODE.get(int(gear[gear_stamps[j]].position[1]), "")
+    cmd = held_per_sample(stamps, gear_stamps,
+                          [topics.GEAR_BY_CODE.get(int(gear[s].position[1]), "") for s in gear_stamps])
     custom = read_metadata(path).get("custom_data") or {}
     return _run(path, rows, cmd, params_file=str(custom.get(PARAMS_FILE_KEY) or ""))
 
@@ -169,22 +165,20 @@ def _load(path: str) -> Run:
 
 def member_speeds(run) -> dict:
     """Member speeds (rad/s) of a run, keyed by member name, for slips and the ratio."""
-    members = {m for pair in default_layout(run.params_file or None).members.values() for m in pair if m != "case"}
+    members = {m for pair in default_layout(run.params_file).members.values() for m in pair if m != "case"}
     return {m: run.column(f"omega_{m}") for m in sorted(members | {"turbine", "carrier2_ring1"})}
 
 
 def detect(run) -> list:
     """The run's shifts, detected from its commanded gear, member speeds and acceleration."""
-    path = run.params_file or None
     return detect_from_speeds(run.column("t"), run.gear_cmd, member_speeds(run), run.column("vehicle_accel"),
-                              settings=default_detection(path), layout=default_layout(path))
+                              settings=default_detection(run.params_file), layout=default_layout(run.params_file))
 
 
 def score(run: Run) -> list[dict]:
     t = run.column("t")
     results = []
-    path = run.params_file or None
-    scoring, pre_window = default_scoring(path), default_detection(path).pre_window
+    scoring, pre_window = default_scoring(run.params_file), default_detection(run.params_file).pre_window
     for shift in detect(run):
         oncoming = np.abs(run.column(f"torque_{shift.oncoming}")) if shift.oncoming else None
         results.append(shift_quality(t, run.column("vehicle_accel"), run.column("torque_output_shaft"), shift,

@@ -112,13 +112,27 @@ def _defaults(path: str | None):
 
 
 def default_detection(path: str | None = None) -> DetectionSettings:
-    """Detection thresholds from the parameter file (default: the package's)."""
-    return _defaults(path)[0]
+    """Detection thresholds from the parameter file ('' or None: the package's)."""
+    return _defaults(path or None)[0]
 
 
 def default_layout(path: str | None = None) -> Layout:
-    """Gear ratios, gear elements and element members from the parameter file."""
-    return _defaults(path)[1]
+    """Gear ratios, gear elements and element members from the parameter file ('' or None:
+    the package's)."""
+    return _defaults(path or None)[1]
+
+
+def held_per_sample(t, t_changes, values) -> np.ndarray:
+    """The value last set at or before each sample time ``t`` (zero-order hold) of a
+    signal set to ``values[i]`` at sorted ``t_changes[i]``; "" before the first: the
+    commanded gear of every sample from the TCU's gear messages."""
+    t = np.asarray(t)
+    held = np.array([""] * len(t), dtype=object)
+    if len(t_changes):
+        idx = np.searchsorted(np.asarray(t_changes), t, side="right") - 1
+        known = idx >= 0
+        held[known] = np.array(values, dtype=object)[idx[known]]
+    return held
 
 
 def speed_ratio(omega_turbine, omega_output, min_output_speed: float) -> np.ndarray:

@@ -259,7 +259,7 @@ class PlantNode(Node):
     # ------------------------------------------------------------------ recorders (lockstep)
     def on_recorded(self, msg: Header):
         stamp = stamp_ns(msg.stamp)
-        if msg.frame_id in self.recorders_dropped or not self.published_stamps or stamp > self.published_stamps[-1]:
+        if msg.frame_id in self.recorders_dropped or self.state_stamp_ns is None or stamp > self.state_stamp_ns:
             return          # dropped, or about a state we never published (another run's)
         self.recorder_acks[msg.frame_id] = max(stamp, self.recorder_acks.get(msg.frame_id, stamp))
         if self.answered_ns is not None and self.answered_ns == self.state_stamp_ns and not self.done:
