@@ -24,6 +24,7 @@ from sensor_msgs.msg import JointState
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000, reliability=ReliabilityPolicy.RELIABLE)
 LATEST_ONLY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
 DIAGNOSTICS_PERIOD_S = 1.0
+MESSAGE_LIMIT = 2000            # characters of a status message (a rejected message may be huge)
 NS_PER_S = 1_000_000_000
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
@@ -106,6 +107,7 @@ class Health:
         self.stamp = stamp or (lambda: node.get_clock().now().to_msg())
         self.level, self.message = OK, "starting"
         self.values: dict[str, str] = {}
+        self.report_failures = 0           # logs or publications that failed (never fatal)
         self.publisher = publisher(node, DiagnosticArray, "/diagnostics", 10)
         self.timer = node.create_timer(DIAGNOSTICS_PERIOD_S, self.publish, clock=steady_clock())
 
@@ -117,17 +119,34 @@ class Health:
 
     def problem(self, level: int, message: str, **values):
         """Log and publish a problem at once; the status stays until set() again."""
-        log = self.node.get_logger()
-        (log.error if level == ERROR else log.warning)(message)
+        self.log(level, message)
         self.set(level, message, publish_now=True, **values)
 
+    def log(self, level: int, message: str):
+        """Log at the status's severity. rclpy ties a severity to each call site (it raises
+        "Logger severity cannot be changed between calls"), so every severity has a line
+        of its own; a failure to log is counted, never fatal."""
+        try:
+            log = self.node.get_logger()
+            if level >= ERROR:
+                log.error(message)
+            elif level == WARN:
+                log.warning(message)
+            else:
+                log.info(message)
+        except Exception:           # noqa: BLE001 -- reporting must not end the node
+            self.report_failures += 1
+
     def publish(self):
-        status = DiagnosticStatus(level=self.level, name=self.name, message=self.message,
-                                  hardware_id=self.hardware_id,
-                                  values=[KeyValue(key=k, value=v) for k, v in sorted(self.values.items())])
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.stamp()
-        self.publisher.publish(msg)
+        try:
+            status = DiagnosticStatus(level=self.level, name=self.name, message=self.message[:MESSAGE_LIMIT],
+                                      hardware_id=self.hardware_id,
+                                      values=[KeyValue(key=k, value=v) for k, v in sorted(self.values.items())])
+            msg = DiagnosticArray(status=[status])
+            msg.header.stamp = self.stamp()
+            self.publisher.publish(msg)
+        except Exception:           # noqa: BLE001 -- e.g. the context is shutting down
+            self.report_failures += 1
 
 
 def finite(values: Iterable[float]) -> bool:

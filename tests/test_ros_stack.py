@@ -237,6 +237,49 @@ def test_silent_tcu_triggers_the_fail_safe(short_fast):
         bench.close()
 
 
+def test_the_fail_safe_after_rejected_commands_keeps_the_plant_running(short_fast):
+    """WARN (a rejected command) then ERROR (the fail-safe) from the same reporter: rclpy
+    forbids one log call site two severities, which used to end the plant."""
+    from hm440_sim.ros_common import joint_state
+    bench = PlantBench(short_fast, command_timeout_s=0.3)
+    plant, probe = bench.plant, bench.probe
+    try:
+        bench.pump(2000, until=lambda: probe.pub.get_subscription_count() >= 1)
+        for _ in range(3):
+            probe.pub.publish(joint_state(0.0, ELEMENTS, position=[float("nan")] * 6))
+        bench.pump(300, until=lambda: plant.failsafe)
+        assert plant.rejected == 3 and plant.failsafe
+        bench.pump(100)
+        from hm440_sim.ros_common import ERROR
+        assert plant.health.level == ERROR and not plant.done
+        levels = [level for level, _ in statuses(probe, "hm440_plant")]
+        assert 1 in levels and 2 in levels
+    finally:
+        bench.close()
+
+
+def test_health_changes_severity_without_raising():
+    import rclpy
+
+    from hm440_sim.ros_common import ERROR, OK, WARN, Health
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("health_probe", context=context)
+    try:
+        health = Health(node, "health_probe")
+        for level in (WARN, ERROR, WARN, OK, ERROR):
+            health.problem(level, f"level {level}")
+        assert health.level == ERROR and health.report_failures == 0
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+        health.problem(WARN, "after shutdown")          # never raises, only counted
+        assert health.report_failures >= 1
+    finally:
+        if context.ok():
+            node.destroy_node()
+            rclpy.shutdown(context=context)
+
+
 def processes_with(marker: str) -> list[int]:
     found = []
     for pid in os.listdir("/proc"):
