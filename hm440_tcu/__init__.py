@@ -6,7 +6,6 @@
 * :mod:`.sequencer`   -- shift phases from measured speed ratios and the TCU's own commands
 * :mod:`.controllers` -- the PID controllers of Table 6.1 and calibrated open-loop profiles
 * :mod:`.tcu`         -- :class:`TransmissionControlUnit`, one ``step`` per control period
-* :mod:`.closed_loop` -- :func:`run_closed_loop`: plant + TCU in lockstep without ROS
 
 The ROS node wraps :class:`TransmissionControlUnit` only.
 """
@@ -15,10 +14,4 @@ from .sequencer import PHASE_CODES, PHASES
 from .tcu import ShiftEvent, ShiftRecord, TransmissionControlUnit
 
 __all__ = ["TransmissionControlUnit", "ShiftEvent", "ShiftRecord", "ShiftSchedule", "ScheduleTracker",
-           "PHASES", "PHASE_CODES", "run_closed_loop"]
-
-
-def run_closed_loop(*args, **kwargs):
-    """See :func:`hm440_tcu.closed_loop.run_closed_loop` (imported lazily: it builds the plant)."""
-    from .closed_loop import run_closed_loop as _run
-    return _run(*args, **kwargs)
+           "PHASES", "PHASE_CODES"]

@@ -50,7 +50,7 @@ _CLOSED = {}
 def closed_loop(name: str, controller: str | None = None):
     """A named scenario with the TCU's logic in the loop (no ROS), run once per session;
     controller None = the scenario's own."""
-    from hm440_tcu.closed_loop import run_closed_loop
+    from hm440.closed_loop import run_closed_loop
     scenario = load_scenario(name)
     key = (name, controller or scenario.tcu.controller)
     if key not in _CLOSED:
@@ -65,7 +65,7 @@ def plant():
 
 def hm440(*args, timeout: float = 300):
     """Run the hm440 command line in a fresh interpreter; the CompletedProcess."""
-    return subprocess.run([sys.executable, "-m", "hm440_sim.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "hm440.cli", *args], capture_output=True, text=True,
                           timeout=timeout)
 
 

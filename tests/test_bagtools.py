@@ -83,7 +83,7 @@ def test_record_then_play_round_trip(tmp_path, ros_domain, stop):
     import signal
     import time
     write_bag(tmp_path / "src", n=200)
-    recorder = subprocess.Popen([sys.executable, "-m", "hm440_sim.cli", "bag", "record", "/speeds",
+    recorder = subprocess.Popen([sys.executable, "-m", "hm440.cli", "bag", "record", "/speeds",
                                  "-o", str(tmp_path / "copy")], stderr=subprocess.PIPE, text=True)
     try:
         time.sleep(3.0)                              # the recorder is up and subscribed

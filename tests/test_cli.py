@@ -88,6 +88,6 @@ def test_bench_json_reports_the_realtime_factor():
 def test_every_node_of_the_stack_reads_the_same_physics_file():
     """The plant, the TCU, the observer and the metrics node (ratios, detection, scoring)
     all get --physics."""
-    from hm440_sim.stack import NODES, StackOptions, node_parameters
+    from hm440.stack import NODES, StackOptions, node_parameters
     params = node_parameters(StackOptions(scenario="shift-12", physics_params="/some/physics.yaml", bag_dir="b"))
     assert {name: params[name]["params_file"] for name in NODES} == {name: "/some/physics.yaml" for name in NODES}

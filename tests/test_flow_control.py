@@ -40,8 +40,8 @@ class Loop:
         from rclpy.experimental import EventsExecutor
         from rclpy.parameter import Parameter
 
-        from hm440_sim.plant_node import PlantNode
-        from hm440_tcu.node import TcuNode
+        from hm440_sim.ros.plant_node import PlantNode
+        from hm440_tcu.ros.node import TcuNode
         self.rclpy = rclpy
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
@@ -86,8 +86,8 @@ class Recorders:
 
     def add(self, name, bag_dir, listener=None):
         from hm440_metrics.bag import BagWriter
-        from hm440_metrics.node import KNOWN_TOPICS
-        from hm440_metrics.recorder import TopicRecorder
+        from hm440_metrics.ros.node import KNOWN_TOPICS
+        from hm440_metrics.ros.recorder import TopicRecorder
         node = self.rclpy.create_node(name, context=self.context)
         recorder = TopicRecorder(node, BagWriter(str(bag_dir)), list(KNOWN_TOPICS), known=KNOWN_TOPICS,
                                  listener=listener)
@@ -256,9 +256,9 @@ def test_what_a_recorder_acknowledges():
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
-    from hm440_metrics import recorder as recorder_module
-    from hm440_metrics.recorder import TopicRecorder
-    from hm440_sim.ros_common import joint_state
+    from hm440_metrics.ros import recorder as recorder_module
+    from hm440_metrics.ros.recorder import TopicRecorder
+    from hm440_ros.common import joint_state
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node("ack_probe", context=context)
@@ -311,7 +311,7 @@ def test_the_plant_takes_acknowledgements_only_of_states_it_published():
     from rclpy.parameter import Parameter
     from std_msgs.msg import Header
 
-    from hm440_sim.plant_node import PlantNode
+    from hm440_sim.ros.plant_node import PlantNode
     context = rclpy.Context()
     rclpy.init(context=context)
     try:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hm440_sim.friction import ELEMENTS
-from hm440_sim.plots import (LOCKUP_MARGIN, _shift_file, _View, actuation_panel,
+from hm440.figures import (LOCKUP_MARGIN, _shift_file, _View, actuation_panel,
                              shift_elements, shift_window, write_figures)
 from hm440_sim.scenario import Shift
 
@@ -94,7 +94,7 @@ def test_shift_window_stretches_to_lockup_and_clips():
 def test_phases_are_shaded_where_they_are_and_named_once(tmp_path):
     import matplotlib.pyplot as plt
 
-    from hm440_sim.plots import PHASE_SPANS, _mark_phases
+    from hm440.figures import PHASE_SPANS, _mark_phases
     phases = [SimpleNamespace(t_command=1.0, t_torque_start=1.05, t_inertia_start=1.2, t_end=1.6),
               # a zero-length torque phase (power-on downshift) and an unfinished shift
               SimpleNamespace(t_command=2.5, t_torque_start=2.6, t_inertia_start=2.6, t_end=float("nan"))]

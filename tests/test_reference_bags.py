@@ -30,7 +30,7 @@ def test_reference_bag_decodes_and_matches_its_metadata(name):
 
 @pytest.mark.parametrize("name", BAGS)
 def test_reference_bag_resimulates_exactly(name):
-    from hm440_sim.replay import resimulate
+    from hm440.replay import resimulate
     scenario, rate, n = BAGS[name]
     replay = resimulate(os.path.join(ROOT, name), scenario, rate_hz=rate)
     assert len(replay.t) == n
@@ -44,8 +44,8 @@ def test_replaying_a_shift_into_the_metrics_node_gives_the_live_scores(tmp_path)
     from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
 
-    from hm440_metrics.node import MetricsNode
-    from hm440_metrics.recorder import BagPlayer
+    from hm440_metrics.ros.node import MetricsNode
+    from hm440_metrics.ros.recorder import BagPlayer
     bag = os.path.join(ROOT, "shift-12-pid")
     context = rclpy.Context()
     rclpy.init(context=context)

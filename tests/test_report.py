@@ -53,7 +53,7 @@ def test_report_of_a_non_run_is_one_line_and_exit_2(tmp_path):
 @pytest.mark.parametrize("shift", ["shift-12", "shift-23"])
 def test_pid_cuts_map_and_output_torque_overshoot_at_least_in_half(shift):
     """Chapter 6's claim (Tables 6.2-6.3), on our plant: PID against our own open loop."""
-    from hm440_metrics.report import run_from_result, score
+    from hm440.report import run_from_result, score
     quality = {}
     for controller in ("open", "pid"):
         (q,) = score(run_from_result(closed_loop(shift, controller), controller))
@@ -124,7 +124,7 @@ def test_a_sim_result_records_its_parameter_file_and_is_scored_with_it(tmp_path)
     trace differs from the 0.1 s one."""
     import dataclasses
 
-    from hm440_metrics.report import load_run, run_from_result, score
+    from hm440.report import load_run, run_from_result, score
     from hm440_sim.simulate import write_outputs
     result = closed_loop("shift-12", "pid")
     assert result.params_file == ""                         # built from the packaged file

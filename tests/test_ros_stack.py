@@ -49,7 +49,7 @@ def short_fast(tmp_path_factory):
 
 
 def run_stack(scenario, tmp_path, tag, **kw):
-    from hm440_sim.stack import StackOptions, run_in_process
+    from hm440.stack import StackOptions, run_in_process
     out, bag = str(tmp_path / f"{tag}_out"), str(tmp_path / f"{tag}_bag")
     timing = run_in_process(StackOptions(scenario=scenario, out_dir=out, bag_dir=bag, **kw), timeout_s=ROS_TIMEOUT_S)
     return out, bag, timing
@@ -100,7 +100,7 @@ def test_launch_equals_sim_and_leaves_no_process(short_seed, short_seed_run, tmp
     bag_launch = str(tmp_path / "launch_bag")
     marker = uuid.uuid4().hex
     try:
-        out = subprocess.run([sys.executable, "-m", "hm440_sim.cli", "launch", short_seed, "--bag", bag_launch,
+        out = subprocess.run([sys.executable, "-m", "hm440.cli", "launch", short_seed, "--bag", bag_launch,
                               "--out", str(tmp_path / "launch_out"), "--no-plots"],
                              capture_output=True, text=True, timeout=ROS_TIMEOUT_S,
                              env=dict(os.environ, HM440_TEST_MARKER=marker))
@@ -130,7 +130,7 @@ class Probe:
         rclpy.init(context=self.context)
         self.node = rclpy.create_node("probe", context=self.context)
         self.diagnostics = []
-        from hm440_sim.ros_common import STREAM_QOS
+        from hm440_ros.common import STREAM_QOS
         self.pub = self.node.create_publisher(JointState, topics.PRESSURE_COMMAND, STREAM_QOS)
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.diagnostics.append, 50)
 
@@ -143,7 +143,7 @@ def plant_in_process(scenario, **params):
     import rclpy
     from rclpy.parameter import Parameter
 
-    from hm440_sim.plant_node import PlantNode
+    from hm440_sim.ros.plant_node import PlantNode
     context = rclpy.Context()
     rclpy.init(context=context)
     overrides = [Parameter(k, value=v) for k, v in {"scenario": scenario, **params}.items()]
@@ -200,7 +200,7 @@ class PlantBench:
     {"names": list(reversed(ELEMENTS)), "position": [0.0] * 6},
 ])
 def test_bad_commands_are_rejected_and_the_last_good_one_held(bad, short_fast):
-    from hm440_sim.ros_common import joint_state
+    from hm440_ros.common import joint_state
     bench = PlantBench(short_fast, command_timeout_s=30.0)
     plant, probe = bench.plant, bench.probe
     try:
@@ -240,7 +240,7 @@ def test_silent_tcu_triggers_the_fail_safe(short_fast):
 def test_the_fail_safe_after_rejected_commands_keeps_the_plant_running(short_fast):
     """WARN (a rejected command) then ERROR (the fail-safe) from the same reporter: rclpy
     forbids one log call site two severities, which used to end the plant."""
-    from hm440_sim.ros_common import joint_state
+    from hm440_ros.common import joint_state
     bench = PlantBench(short_fast, command_timeout_s=0.3)
     plant, probe = bench.plant, bench.probe
     try:
@@ -250,7 +250,7 @@ def test_the_fail_safe_after_rejected_commands_keeps_the_plant_running(short_fas
         bench.pump(300, until=lambda: plant.failsafe)
         assert plant.rejected == 3 and plant.failsafe
         bench.pump(100)
-        from hm440_sim.ros_common import ERROR
+        from hm440_ros.common import ERROR
         assert plant.health.level == ERROR and not plant.done
         levels = [level for level, _ in statuses(probe, "hm440_plant")]
         assert 1 in levels and 2 in levels
@@ -261,7 +261,7 @@ def test_the_fail_safe_after_rejected_commands_keeps_the_plant_running(short_fas
 def test_health_changes_severity_without_raising():
     import rclpy
 
-    from hm440_sim.ros_common import ERROR, OK, WARN, Health
+    from hm440_ros.common import ERROR, OK, WARN, Health
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node("health_probe", context=context)
@@ -298,7 +298,7 @@ def processes_with(marker: str) -> list[int]:
 def test_no_process_survives_launch(how, short_seed, tmp_path):
     marker = f"HM440_TEST_MARKER={uuid.uuid4().hex}"
     env = dict(os.environ, HM440_TEST_MARKER=marker.split("=", 1)[1])
-    cmd = [sys.executable, "-m", "hm440_sim.cli", "launch", short_seed, "--bag", str(tmp_path / "bag"),
+    cmd = [sys.executable, "-m", "hm440.cli", "launch", short_seed, "--bag", str(tmp_path / "bag"),
            "--out", str(tmp_path / "out"), "--no-plots"]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
@@ -347,9 +347,9 @@ def test_tcu_and_observer_survive_bad_speeds(short_fast):
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
 
-    from hm440_observer.node import ObserverNode
-    from hm440_sim.ros_common import STREAM_QOS, joint_state
-    from hm440_tcu.node import TcuNode
+    from hm440_observer.ros.node import ObserverNode
+    from hm440_ros.common import STREAM_QOS, joint_state
+    from hm440_tcu.ros.node import TcuNode
     context = rclpy.Context()
     rclpy.init(context=context)
     overrides = [Parameter("scenario", value=short_fast), Parameter("mode", value="realtime")]
@@ -406,7 +406,7 @@ def test_every_message_of_a_stack_bag_decodes_with_an_independent_reader(short_s
 
 def test_resimulating_a_lockstep_bag_reproduces_it_exactly(shift12_run):
     """Open-loop replay of the recorded pressure commands: the same speeds, bit for bit."""
-    from hm440_sim.replay import resimulate
+    from hm440.replay import resimulate
     _, bag, _ = shift12_run
     replay = resimulate(bag, "shift-12")
     assert len(replay.t) == 2501
@@ -421,7 +421,7 @@ def test_a_killed_recorder_keeps_every_written_chunk(short_seed, tmp_path):
     from hm440_metrics.bagtools import bag_info, reindex
     import threading
 
-    from hm440_sim.stack import StackOptions, launch
+    from hm440.stack import StackOptions, launch
     bag = str(tmp_path / "killed")
     killed = {}
 
@@ -435,7 +435,7 @@ def test_a_killed_recorder_keeps_every_written_chunk(short_seed, tmp_path):
                     cmd = open(f"/proc/{pid}/cmdline", "rb").read().split(b"\0")
                 except OSError:
                     continue
-                if b"hm440_metrics.node" in cmd and f"bag_dir:={bag}".encode() in cmd:
+                if b"hm440_metrics.ros.node" in cmd and f"bag_dir:={bag}".encode() in cmd:
                     # wait for some chunks to be written, then kill
                     meta = os.path.join(bag, "metadata.yaml")
                     if os.path.exists(meta) and read_metadata(bag)["message_count"] > 2000:
@@ -458,7 +458,7 @@ def test_a_killed_recorder_keeps_every_written_chunk(short_seed, tmp_path):
 
 
 def test_a_node_given_an_out_of_range_ros_parameter_says_so_in_one_line():
-    out = subprocess.run([sys.executable, "-m", "hm440_sim.plant_node", "--ros-args", "-p", "scenario:=shift-12",
+    out = subprocess.run([sys.executable, "-m", "hm440_sim.ros.plant_node", "--ros-args", "-p", "scenario:=shift-12",
                           "-p", "recorder_window_steps:=5"], capture_output=True, text=True, timeout=ROS_TIMEOUT_S)
     assert out.returncode == 2
     assert "recorder_window_steps" in out.stderr and "Traceback" not in out.stderr

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from conftest import closed_loop
 
-from hm440_metrics.report import detect, load_run, run_from_result
+from hm440.report import detect, load_run, run_from_result
 from hm440_metrics.shifts import phases_in_order
 from hm440_sim.analysis import TORQUE_THRESHOLD_NM, shift_phases
 from hm440_sim.friction import MODE_CAPTURED_STATIC

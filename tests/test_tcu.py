@@ -32,7 +32,7 @@ from hm440_sim.friction import ELEMENTS, MODE_CAPTURED_STATIC
 from hm440_sim.scenario import Shift, TcuSettings, load_scenario
 from hm440_sim.topics import SPEED_NAMES
 from conftest import closed_loop
-from hm440_tcu.closed_loop import run_closed_loop
+from hm440.closed_loop import run_closed_loop
 from hm440_tcu.controllers import PID, load_pid_designs, progress_plan
 from hm440_tcu.model import Kinematics, ShiftModel
 from hm440_tcu.schedule import ScheduleTracker, ShiftSchedule

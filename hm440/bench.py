@@ -17,9 +17,9 @@ import tempfile
 import time
 
 
-from .hybrid import make_profiles
-from .scenario import load_scenario
-from .simulate import build_plant, run, write_outputs
+from hm440_sim.hybrid import make_profiles
+from hm440_sim.scenario import load_scenario
+from hm440_sim.simulate import build_plant, run, write_outputs
 
 TARGET_REALTIME_FACTOR = 200.0
 
@@ -81,8 +81,8 @@ REALTIME_RATES_HZ = (500.0, 1000.0)
 def _short_scenario(name: str, seconds: float, folder: str) -> str:
     import yaml
 
-    from .config import load_yaml
-    from .scenario import resolve
+    from hm440_sim.config import load_yaml
+    from hm440_sim.scenario import resolve
     raw = load_yaml(resolve(name))
     raw["duration"] = min(float(raw["duration"]), seconds)
     path = os.path.join(folder, "bench_scenario.yaml")
@@ -110,7 +110,7 @@ def recorder_report(bag: str, published_each: int, streams=STREAMS) -> dict:
 
 def bench_ros(scenario_name: str, seconds: float = ROS_SECONDS) -> dict:
     """The stack as separate processes (hm440 launch): lockstep rate, realtime timing."""
-    from .stack import StackOptions, launch
+    from hm440.stack import StackOptions, launch
 
     def run(folder: str, tag: str, **kw) -> dict:
         out, bag = os.path.join(folder, tag), os.path.join(folder, tag + "_bag")
@@ -178,7 +178,7 @@ def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = 
     report = {"plant": bench_plant(scenario)}
     report["realtime_factor"] = report["plant"]["realtime_factor"]
     if ros:
-        from .scenario import scenario_names
+        from hm440_sim.scenario import scenario_names
         name = ros_scenario if ros_scenario in scenario_names() else "seed-5.3"
         ros_report = bench_ros(name)
         report["ros"] = ros_report

@@ -10,7 +10,7 @@ Timing modes:
   gives the same messages, in one process or many. With ``wait_for_recorders``
   it also publishes no state more than ``recorder_window_steps`` beyond the
   latest one every acknowledging recorder holds (/hm440/recorded,
-  hm440_metrics.recorder; the slowest sets the pace): a recorder short of CPU
+  hm440_metrics.ros.recorder; the slowest sets the pace): a recorder short of CPU
   slows the run instead of losing messages from a full queue. A recorder silent
   for ``recorder_timeout_s`` while the plant waits is no longer waited for
   (WARN on /diagnostics: its bag may miss messages). At the end the plant
@@ -37,15 +37,15 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
-from . import topics
-from .config import load_params
-from .friction import ELEMENTS
-from .hybrid import STAT_EVENTS
-from .powertrain import COLUMNS, Powertrain
-from .ros_common import (ERROR, OK, WARN, Health, declare, joint_state, publisher, stamp_from_seconds, stamp_ns,
+from hm440_sim import topics
+from hm440_sim.config import load_params
+from hm440_sim.friction import ELEMENTS
+from hm440_sim.hybrid import STAT_EVENTS
+from hm440_sim.powertrain import COLUMNS, Powertrain
+from hm440_ros.common import (ERROR, OK, WARN, Health, declare, joint_state, publisher, stamp_from_seconds, stamp_ns,
                          steady_clock, subscription, validate_vector, wall_time)
-from .scenario import ACTUATOR_LIMITS, DRIVER_CHANNELS, load_scenario
-from .simulate import make_result, write_outputs
+from hm440_sim.scenario import ACTUATOR_LIMITS, DRIVER_CHANNELS, load_scenario
+from hm440_sim.simulate import make_result, write_outputs
 
 MODES = ("lockstep", "realtime")
 TRUTH_NAMES = tuple(COLUMNS[1:])
@@ -425,7 +425,7 @@ class PlantNode(Node):
 
 
 def main(argv=None):
-    from .ros_main import run_node
+    from hm440_ros.process import run_node
     return run_node(PlantNode, argv, until_done=True)
 
 

@@ -15,11 +15,11 @@ from hm440_sim import topics
 from hm440_sim.config import load_params
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.powertrain import Variants
-from hm440_sim.ros_common import (OK, WARN, Health, declare, joint_state, publisher, stamp_seconds, subscription,
+from hm440_ros.common import (OK, WARN, Health, declare, joint_state, publisher, stamp_seconds, subscription,
                                   validate_vector, with_sim_time)
 from hm440_sim.scenario import load_scenario
 
-from .thau import ThauObserver
+from hm440_observer.thau import ThauObserver
 
 ESTIMATORS = {"thau": ThauObserver}
 
@@ -72,7 +72,7 @@ class ObserverNode(Node):
 
 
 def main(argv=None):
-    from hm440_sim.ros_main import run_node
+    from hm440_ros.process import run_node
     return run_node(ObserverNode, argv)
 
 

@@ -28,7 +28,7 @@ from hm440_sim.scenario import DRIVER_CHANNELS, Scenario, TcuSettings
 from hm440_sim.simulate import SimResult, make_result
 from hm440_sim.topics import GEAR_CODES, SPEED_COLUMNS
 
-from .tcu import TransmissionControlUnit
+from hm440_tcu.tcu import TransmissionControlUnit
 
 _SPEED_COLS = [COLUMNS.index(c) for c in SPEED_COLUMNS]
 N_DRIVER = len(DRIVER_CHANNELS)

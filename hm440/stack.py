@@ -11,11 +11,11 @@ import sys
 import time
 from dataclasses import dataclass
 
-from .config import ConfigError
+from hm440_sim.config import ConfigError
 
 NODES = ("metrics", "observer", "tcu", "plant")
-MODULES = {"plant": "hm440_sim.plant_node", "tcu": "hm440_tcu.node", "observer": "hm440_observer.node",
-           "metrics": "hm440_metrics.node"}
+MODULES = {"plant": "hm440_sim.ros.plant_node", "tcu": "hm440_tcu.ros.node", "observer": "hm440_observer.ros.node",
+           "metrics": "hm440_metrics.ros.node"}
 STOP_GRACE_S = 10.0
 POLL_S = 0.05
 
@@ -59,7 +59,7 @@ def params_file_values(path: str, node: str) -> dict:
     """ros__parameters for ``node`` from a ROS parameter file ("/**" applies to all)."""
     if not path:
         return {}
-    from .config import load_yaml
+    from hm440_sim.config import load_yaml
     raw = load_yaml(path) or {}
     if not isinstance(raw, dict):
         raise ConfigError(path, "", "expected node sections with ros__parameters")
@@ -85,11 +85,11 @@ def run_in_process(options: StackOptions, timeout_s: float = 3600.0) -> dict:
     from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
 
-    from hm440_metrics.node import MetricsNode
-    from hm440_observer.node import ObserverNode
-    from hm440_tcu.node import TcuNode
+    from hm440_metrics.ros.node import MetricsNode
+    from hm440_observer.ros.node import ObserverNode
+    from hm440_tcu.ros.node import TcuNode
 
-    from .plant_node import PlantNode
+    from hm440_sim.ros.plant_node import PlantNode
     classes = {"plant": PlantNode, "tcu": TcuNode, "observer": ObserverNode, "metrics": MetricsNode}
     params = node_parameters(options)
     context = rclpy.Context()

@@ -31,8 +31,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (after the backend choice)
 import numpy as np  # noqa: E402
 
-from .friction import ELEMENTS, MODE_NAMES  # noqa: E402
-from .gearset import GEAR_ELEMENTS  # noqa: E402
+from hm440_sim.friction import ELEMENTS, MODE_NAMES  # noqa: E402
+from hm440_sim.gearset import GEAR_ELEMENTS  # noqa: E402
 
 # --------------------------------------------------------------------------- constants
 

@@ -7,13 +7,13 @@ import os
 import sys
 import time
 
-from .config import ConfigError, load_params
+from hm440_sim.config import ConfigError, load_params
 
 EXIT_BAD_INPUT = 2
 
 
 def _cmd_ratios(args) -> int:
-    from .powertrain import Powertrain
+    from hm440_sim.powertrain import Powertrain
     ratios = Powertrain(load_params(args.params)).ratios()
     if args.json:
         print(json.dumps(ratios, indent=2))
@@ -30,25 +30,25 @@ def _cmd_sim(args) -> int:
 
 
 def _sim_plant_only(args) -> int:
-    from .scenario import load_scenario
-    from .simulate import run, write_outputs
+    from hm440_sim.scenario import load_scenario
+    from hm440_sim.simulate import run, write_outputs
     scenario = load_scenario(args.scenario)
     params = load_params(args.params)
     controller = args.controller or (scenario.tcu.controller if scenario.tcu else "profile")
     if controller == "profile":
         result = run(scenario, params)
-    else:   # the TCU's logic in the loop, without ROS (hm440_tcu.closed_loop)
-        from hm440_tcu.closed_loop import run_closed_loop
+    else:   # the TCU's logic in the loop, without ROS (hm440.closed_loop)
+        from hm440.closed_loop import run_closed_loop
         result = run_closed_loop(scenario, params, controller=controller)
     extra = {}
     if getattr(result, "tcu", None) is not None:      # the TCU decided when to shift
-        from hm440_metrics.report import gear_commands
+        from hm440.report import gear_commands
         extra["gear_commands"] = gear_commands(result.column("t"), result.target_gear)
     summ = write_outputs(result, args.out, extra=extra)
     if args.no_plots:
         figures = []
     else:
-        from hm440_metrics.report import run_from_result
+        from hm440.report import run_from_result
         figures = _figures(run_from_result(result, args.out), args.out, scenario)
     speed = summ["vehicle_speed_at_second_km_h"]
     print(f"{scenario.name}: {scenario.duration:g} s simulated in {result.wall_integration_s:.2f} s "
@@ -62,9 +62,9 @@ def _sim_plant_only(args) -> int:
 
 
 def _figures(run, out_dir: str, scenario) -> list:
-    """Figures of a run of ``scenario`` (hm440_metrics.report.Run), with the shifts and
+    """Figures of a run of ``scenario`` (hm440.report.Run), with the shifts and
     phases hm440_metrics detects."""
-    from hm440_metrics.report import figures, score
+    from hm440.report import figures, score
     run.name, run.variants = scenario.name, scenario.variants
     return figures(run, score(run), out_dir)
 
@@ -75,8 +75,8 @@ def _default_dir(root: str, scenario: str) -> str:
 
 
 def _run_stack(args, in_process: bool) -> int:
-    from .scenario import load_scenario
-    from .stack import StackOptions, launch, run_in_process, shift_table
+    from hm440_sim.scenario import load_scenario
+    from hm440.stack import StackOptions, launch, run_in_process, shift_table
     scenario = load_scenario(args.scenario)          # fail early, with exit code 2
     out_dir = args.out or _default_dir("out", args.scenario)
     bag_dir = args.bag or _default_dir("bags", args.scenario)
@@ -97,7 +97,7 @@ def _run_stack(args, in_process: bool) -> int:
     if args.no_plots or not recorded:
         figures = []
     else:
-        from hm440_metrics.report import load_run
+        from hm440.report import load_run
         figures = _figures(load_run(bag_dir), out_dir, scenario)
     print(shift_table(bag_dir))
     print(f"wrote {out_dir}/trace.csv, summary.json" + (f", {len(figures)} figures" if figures else "")
@@ -112,7 +112,7 @@ def _cmd_launch(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from .bench import main
+    from hm440.bench import main
     return main(as_json=args.json, scenario=args.scenario, ros_scenario=args.ros_scenario, ros=not args.plant_only)
 
 
@@ -128,7 +128,7 @@ def _cmd_bag(args) -> int:
             info = bag_info(args.path)
             print(json.dumps(info, indent=2) if args.json else format_info(info))
         elif args.bag_command == "resim":
-            from .replay import resimulate
+            from hm440.replay import resimulate
             replay = resimulate(args.path, args.scenario, rate_hz=args.rate)
             print(f"re-simulated {len(replay.t)} states of {args.path} from its pressure commands: "
                   f"largest speed difference {replay.max_abs_error:.3g} rad/s")
@@ -150,9 +150,9 @@ def _bag_record(args) -> int:
     from rclpy.parameter import Parameter
 
     from hm440_metrics.bag import BagError
-    from hm440_metrics.recorder import RecorderNode
+    from hm440_metrics.ros.recorder import RecorderNode
 
-    from .ros_main import run_node
+    from hm440_ros.process import run_node
 
     def recorder(context):
         return RecorderNode(context=context, parameter_overrides=[
@@ -169,7 +169,7 @@ def _bag_play(args) -> int:
     from rclpy.experimental import EventsExecutor
 
     from hm440_metrics.bag import BagError
-    from hm440_metrics.recorder import BagPlayer
+    from hm440_metrics.ros.recorder import BagPlayer
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
@@ -193,7 +193,7 @@ def _bag_play(args) -> int:
 
 def _cmd_report(args) -> int:
     from hm440_metrics.bag import BagError
-    from hm440_metrics.report import report
+    from hm440.report import report
     try:
         print(report(args.paths, as_json=args.json, figure_dir=args.figures, params_file=args.params))
     except (BagError, ConfigError) as exc:
@@ -203,7 +203,7 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_scenarios(args) -> int:
-    from .scenario import load_scenario, scenario_names
+    from hm440_sim.scenario import load_scenario, scenario_names
     for name in scenario_names():
         print(f"{name:16} {load_scenario(name).description.strip().splitlines()[0][:90]}")
     return 0

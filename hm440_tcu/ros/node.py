@@ -23,11 +23,11 @@ from std_msgs.msg import String
 from hm440_sim import topics
 from hm440_sim.config import load_params
 from hm440_sim.friction import ELEMENTS
-from hm440_sim.ros_common import (LATEST_ONLY_QOS, OK, STREAM_QOS, WARN, Health, declare, joint_state, publisher,
+from hm440_ros.common import (LATEST_ONLY_QOS, OK, STREAM_QOS, WARN, Health, declare, joint_state, publisher,
                                   stamp_ns, stamp_seconds, steady_clock, subscription, validate_vector, with_sim_time)
 from hm440_sim.scenario import TCU_CONTROLLERS, TcuSettings, load_scenario
 
-from .sequencer import PHASE_CODES
+from hm440_tcu.sequencer import PHASE_CODES
 
 
 
@@ -71,7 +71,7 @@ class TcuNode(Node):
         if settings.controller == "profile":
             self.logic = ProfileController(self.scenario)
         else:
-            from .tcu import TransmissionControlUnit
+            from hm440_tcu.tcu import TransmissionControlUnit
             self.logic = TransmissionControlUnit(load_params(params_file or None), settings, self.scenario.shifts,
                                                  self.scenario.initial.gear, 1.0 / rate_hz)
         self.health = Health(self, "hm440_tcu")
@@ -151,7 +151,7 @@ class TcuNode(Node):
 
 
 def main(argv=None):
-    from hm440_sim.ros_main import run_node
+    from hm440_ros.process import run_node
     return run_node(TcuNode, argv)
 
 

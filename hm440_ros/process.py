@@ -10,7 +10,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 
-from .config import ConfigError
+from hm440_sim.config import ConfigError
 
 SPIN_TIMEOUT_S = 0.1
 # after a stop a recorder keeps taking queued messages until none has come for

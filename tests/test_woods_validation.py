@@ -1,7 +1,7 @@
 """Physics of the seed's two- and three-shaft clutch examples (sections 4.6, 4.7).
 
 The closed forms below are written out here from the seed's equations, not taken
-from hm440_sim.examples, so they check the stepper (box LCP, projection, events)
+from hm440_sim.woods_validation, so they check the stepper (box LCP, projection, events)
 against the dissertation independently.
 """
 from __future__ import annotations
@@ -13,7 +13,7 @@ import pytest
 
 from hm440_sim import hydraulics
 from hm440_sim.config import load_params
-from hm440_sim.examples import (ExampleResult, TwoShaftParams, mode_sequence, run_three_shaft,
+from hm440_sim.woods_validation import (ExampleResult, TwoShaftParams, mode_sequence, run_three_shaft,
                                 run_two_shaft)
 
 OPEN, IN_MOTION, CAPTURED_ACC, CAPTURED_STATIC = 0, 1, 2, 3

@@ -35,10 +35,10 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Header
 
 from hm440_sim import topics as hm440_topics
-from hm440_sim.ros_common import NS_PER_S as NS
-from hm440_sim.ros_common import OK, WARN, Health, declare, publisher, steady_clock, subscription
+from hm440_ros.common import NS_PER_S as NS
+from hm440_ros.common import OK, WARN, Health, declare, publisher, steady_clock, subscription
 
-from .bag import BagWriter, read_bag, scan_bag
+from hm440_metrics.bag import BagWriter, read_bag, scan_bag
 
 DISCOVERY_PERIOD_S = 0.5
 # types whose CDR starts with a builtin_interfaces/Time (directly or as header.stamp)

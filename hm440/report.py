@@ -26,9 +26,9 @@ from hm440_sim import topics
 from hm440_sim.powertrain import COLUMNS
 from hm440_sim.scenario import Shift as ScenarioShift
 
-from .bag import PARAMS_FILE_KEY, BagError, read_metadata
-from .quality import default_scoring, jerk, json_ready, shift_quality
-from .shifts import default_detection, default_layout, detect_from_speeds, held_per_sample
+from hm440_metrics.bag import PARAMS_FILE_KEY, BagError, read_metadata
+from hm440_metrics.quality import default_scoring, jerk, json_ready, shift_quality
+from hm440_metrics.shifts import default_detection, default_layout, detect_from_speeds, held_per_sample
 
 ROWS = [  # (label, key, format) of a Table 6.2-style comparison
     ("Shift duration (s)", "duration_s", "{:.3f}"),
@@ -71,7 +71,7 @@ def _from_bag(path: str) -> Run:
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
 
-    from .bag import read_bag
+    from hm440_metrics.bag import read_bag
     truth, gear = {}, {}
     for m in read_bag(path, topics=[topics.TRUTH, topics.GEAR]):
         msg = deserialize_message(m.data, JointState)
@@ -224,7 +224,7 @@ def tables(runs: list[tuple[Run, list[dict]]]) -> str:
 def figures(run: Run, qs: list[dict], out_dir: str) -> list[str]:
     """The seed's chapter-6 figures per shift (pressures, speeds, torques, output torque,
     acceleration, jerk), with the commanded shifts marked and their phases shaded."""
-    from hm440_sim.plots import write_figures
+    from hm440.figures import write_figures
     shifts = [ScenarioShift(q["t_command"], q["from_gear"], q["to_gear"]) for q in qs]
     scenario = SimpleNamespace(name=run.name, shifts=shifts, variants=run.variants or {})
     result = SimpleNamespace(scenario=scenario, columns=run.columns, data=run.data, column=run.column)

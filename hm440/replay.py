@@ -13,12 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import topics
-from .config import ParamTree
-from .friction import ELEMENTS
-from .powertrain import COLUMNS
-from .scenario import load_scenario
-from .simulate import build_plant
+from hm440_sim import topics
+from hm440_sim.config import ParamTree
+from hm440_sim.friction import ELEMENTS
+from hm440_sim.powertrain import COLUMNS
+from hm440_sim.scenario import load_scenario
+from hm440_sim.simulate import build_plant
 
 SPEED_INDEX = [COLUMNS.index(c) for c in topics.SPEED_COLUMNS]
 
@@ -41,7 +41,7 @@ def resimulate(bag_dir: str, scenario_name: str, params: ParamTree | None = None
 
     from hm440_metrics.bag import read_bag
 
-    from .ros_common import stamp_ns
+    from hm440_ros.common import stamp_ns
     scenario = load_scenario(scenario_name)
     plant = build_plant(scenario, params)
     substeps = int(round(1.0 / (rate_hz * plant.time_step)))

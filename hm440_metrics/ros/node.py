@@ -32,12 +32,12 @@ from rclpy.serialization import deserialize_message
 from hm440_sim import topics
 from hm440_sim.config import params_reference
 from hm440_sim.powertrain import COLUMNS
-from hm440_sim.ros_common import OK, WARN, Health, declare, publisher, steady_clock, with_sim_time
+from hm440_ros.common import OK, WARN, Health, declare, publisher, steady_clock, with_sim_time
 
-from .bag import PARAMS_FILE_KEY, BagWriter
-from .recorder import TopicRecorder
-from .quality import default_scoring, json_ready, shift_quality
-from .shifts import default_detection, default_layout, detect_from_speeds, held_per_sample
+from hm440_metrics.bag import PARAMS_FILE_KEY, BagWriter
+from hm440_metrics.ros.recorder import TopicRecorder
+from hm440_metrics.quality import default_scoring, json_ready, shift_quality
+from hm440_metrics.shifts import default_detection, default_layout, detect_from_speeds, held_per_sample
 
 KNOWN_TOPICS = {
     topics.CLOCK: "rosgraph_msgs/msg/Clock",
@@ -167,7 +167,7 @@ class MetricsNode(Node):
 
 
 def main(argv=None):
-    from hm440_sim.ros_main import run_node
+    from hm440_ros.process import run_node
     return run_node(MetricsNode, argv)
 
 

@@ -1,0 +1,1 @@
+"""The TCU as a ROS 2 node (a thin adapter around a registered shift controller)."""
