@@ -1,4 +1,5 @@
-"""``hm440`` command line: ratios, sim, bench, scenarios."""
+"""``hm440`` command line: ratios, sim, launch, bench, bag (record, play, info, resim,
+reindex), report, scenarios (README, "Command line")."""
 from __future__ import annotations
 
 import argparse
@@ -7,14 +8,14 @@ import os
 import sys
 import time
 
-from hm440_sim.config import ConfigError, load_params
+from hm440_sim.config import ConfigError, load_params, parse_assignments
 
 EXIT_BAD_INPUT = 2
 
 
 def _cmd_ratios(args) -> int:
-    from hm440_sim.powertrain import Powertrain
-    ratios = Powertrain(load_params(args.params)).ratios()
+    from hm440_sim.kinematics import Kinematics
+    ratios = Kinematics.from_params(load_params(args.params)).ratios()
     if args.json:
         print(json.dumps(ratios, indent=2))
     else:
@@ -29,21 +30,32 @@ def _cmd_sim(args) -> int:
     return _run_stack(args, in_process=True)
 
 
+def _trees(args, truth_file: str | None):
+    """(truth, belief) parameter trees from the command line: the plant's truth is
+    ``truth_file`` with ``--set``; the controller's belief is ``--belief`` (default the
+    same file) with ``--set-belief`` -- not the truth's overrides."""
+    truth = load_params(truth_file, parse_assignments(args.set or [], "--set"), source="--set")
+    belief = load_params(args.belief or truth_file, parse_assignments(args.set_belief or [], "--set-belief"),
+                         source="--set-belief")
+    return truth, belief
+
+
 def _sim_plant_only(args) -> int:
     from hm440_sim.scenario import load_scenario
     from hm440_sim.simulate import run, write_outputs
+    from hm440_tcu.controllers import check_controller
     scenario = load_scenario(args.scenario)
-    params = load_params(args.params)
-    controller = args.controller or (scenario.tcu.controller if scenario.tcu else "profile")
-    if controller == "profile":
-        result = run(scenario, params)
-    else:   # the TCU's logic in the loop, without ROS (hm440.closed_loop)
+    truth, belief = _trees(args, args.params)
+    controller = check_controller(args.controller or scenario.tcu.controller, scenario.path, "tcu.controller")
+    if controller == "profile" and not args.estimator:
+        result = run(scenario, truth)       # the plant's own interpolation of the profiles
+    else:   # the controller in the loop, without ROS (hm440.closed_loop)
         from hm440.closed_loop import run_closed_loop
-        result = run_closed_loop(scenario, params, controller=controller)
+        result = run_closed_loop(scenario, truth, controller=controller, belief=belief, estimator=args.estimator)
     extra = {}
     if getattr(result, "tcu", None) is not None:      # the TCU decided when to shift
         from hm440.report import gear_commands
-        extra["gear_commands"] = gear_commands(result.column("t"), result.target_gear)
+        extra["gear_commands"] = gear_commands(result.step_end_t, result.target_gear)
     summ = write_outputs(result, args.out, extra=extra)
     if args.no_plots:
         figures = []
@@ -77,14 +89,17 @@ def _default_dir(root: str, scenario: str) -> str:
 def _run_stack(args, in_process: bool) -> int:
     from hm440_sim.scenario import load_scenario
     from hm440.stack import StackOptions, launch, run_in_process, shift_table
+    from hm440_tcu.controllers import check_controller
     scenario = load_scenario(args.scenario)          # fail early, with exit code 2
+    check_controller(args.controller or scenario.tcu.controller, scenario.path, "tcu.controller")
+    _trees(args, args.physics)                       # the parameter files and overrides, too
     out_dir = args.out or _default_dir("out", args.scenario)
     bag_dir = args.bag or _default_dir("bags", args.scenario)
-    if args.physics:
-        load_params(args.physics)
     options = StackOptions(scenario=args.scenario, mode=args.mode, out_dir=out_dir, bag_dir=bag_dir,
                            params_file=args.ros_params or "", physics_params=args.physics or "",
-                           controller=args.controller or "", rate_hz=args.rate, realtime_factor=args.rtf,
+                           truth_overrides=tuple(args.set or ()), belief_params=args.belief or "",
+                           belief_overrides=tuple(args.set_belief or ()), controller=args.controller or "",
+                           estimator=args.estimator or "thau", rate_hz=args.rate, realtime_factor=args.rtf,
                            compression=args.compression)
     if in_process:
         run_in_process(options)
@@ -210,6 +225,8 @@ def _cmd_scenarios(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from hm440_observer.estimator import estimator_names
+    from hm440_tcu.controllers import controller_names
     parser = argparse.ArgumentParser(prog="hm440", description="GM Hydramatic 440 powertrain simulator")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("ratios", help="gear ratios from the gear set's kinematic matrices")
@@ -223,8 +240,17 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--out", help="folder for trace.csv, summary.json, figures (default out/NAME_TIME)")
         p.add_argument("--bag", help="bag folder (default bags/NAME_TIME)")
         p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
-        p.add_argument("--controller", choices=("profile", "open", "pid"),
+        p.add_argument("--controller", choices=controller_names(),
                        help="shift control (default: the scenario's)")
+        p.add_argument("--estimator", choices=estimator_names(),
+                       help="torque estimator (the stack's observer: default thau; --plant-only: none unless "
+                            "named)")
+        p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                       help="override a parameter of the plant's truth, e.g. friction.mu_a=0.07 (repeatable)")
+        p.add_argument("--set-belief", action="append", metavar="NAME=VALUE",
+                       help="override a parameter of the TCU's and the observer's belief only (repeatable)")
+        p.add_argument("--belief", metavar="FILE",
+                       help="parameter YAML of the TCU's and the observer's belief (default: the plant's file)")
         p.add_argument("--ros-params", "--params-file", dest="ros_params",
                        help="ROS parameter file (--ros-args --params-file) for every node")
         p.add_argument("--physics", help="physics/TCU parameter YAML (default: the packaged hm440.yaml)")

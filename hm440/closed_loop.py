@@ -1,105 +1,163 @@
-"""ROS-free closed loop: the plant and the TCU in one process, in lockstep.
+"""The ROS-free lockstep loop: the plant, an estimator and a controller in one process.
 
-``run_closed_loop(scenario)`` builds the Powertrain for the scenario's model
-variants (chapter 6: Woods friction, compliant shaft, fast actuator), and for
-every control period (one plant step, 1 ms) hands the TCU the measured speeds
-at time t (SPEED_NAMES order) and the driver's throttle, then advances the plant
-one step with the TCU's pressure commands held -- the same exchange as the ROS
-stack's lockstep mode. The result has the columns of
-:class:`hm440_sim.simulate.SimResult` (trace.csv) plus, per row, the TCU's
-commands, gear, target gear and phase, and the TCU's event and shift lists.
+One control step k (period: the plant's time step times ``substeps``), exactly the
+stack's lockstep exchange (docs/architecture.md, "One control step"):
 
-A scenario whose ``tcu.controller`` is ``profile`` (or ``controller="profile"``)
-bypasses the TCU and replays the scenario's actuator profiles step by step,
-which is what ``hm440 sim`` does in one call.
+1. the plant's state at t_k gives the measured speeds (the trace row's speeds);
+2. the estimator, if any, updates with them and the command applied over the step
+   into t_k (u_(k-1); before the first, the scenario's initial actuator states);
+3. the controller gets the Measurements of t_k -- the time as a stamp carries it
+   (topics.stamp_time), the speeds, the driver inputs, the estimate, the plant's
+   element torques for an oracle -- and returns u_k;
+4. the plant advances one period with u_k and the driver inputs held.
+
+The plant is built on the truth tree, the controller and the estimator on the
+belief tree (by default the same file without the truth's overrides). The result
+has the columns of :class:`hm440_sim.simulate.SimResult` (trace.csv) plus, per
+control step, the stamp times, commands, estimates, gear, target gear and phase,
+and the controller's event and shift lists. ``hm440 bag resim`` runs the same loop
+with the recorded commands as the controller (:class:`RecordedCommands`).
 """
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
+from hm440_observer.estimator import TorqueEstimator, make_estimator
+from hm440_sim.columns import C_TORQUE, COLUMNS
 from hm440_sim.config import ParamTree, load_params
 from hm440_sim.friction import ELEMENTS
-from hm440_sim.hybrid import eval_inputs, make_profiles
-from hm440_sim.powertrain import COLUMNS, Powertrain
-from hm440_sim.scenario import DRIVER_CHANNELS, Scenario, TcuSettings
+from hm440_sim.powertrain import Powertrain
+from hm440_sim.scenario import Scenario
 from hm440_sim.simulate import SimResult, make_result
-from hm440_sim.topics import GEAR_CODES, SPEED_COLUMNS
+from hm440_sim.topics import GEAR_CODES, SPEED_IN_ROW, stamp_ns_of, stamp_time
+from hm440_tcu.controllers import Controller, Measurements, make_controller
+from hm440_tcu.interface import TORQUE_ESTIMATE, TORQUE_TRUTH
 
-from hm440_tcu.tcu import TransmissionControlUnit
-
-_SPEED_COLS = [COLUMNS.index(c) for c in SPEED_COLUMNS]
-N_DRIVER = len(DRIVER_CHANNELS)
+TRUTH_TORQUES = slice(C_TORQUE, C_TORQUE + len(ELEMENTS))
 
 
 @dataclass
 class ClosedLoopResult(SimResult):
-    """SimResult plus the TCU's side: per-row commands, gear codes, phases; events and shifts."""
+    """SimResult plus the controller's side, per control step: stamp times, commands,
+    estimates, gear codes, phases; and its events and shifts."""
 
-    commands: np.ndarray = None          # rows x 6, Pa, command applied over the step ending at the row
-    gear: np.ndarray = None              # rows, GEAR_CODES of the TCU's gear at the row's start
+    control_t: np.ndarray = None         # steps, s: the time each controller step ran on
+    control_speeds: np.ndarray = None    # steps x 7: the speeds it measured (SPEED_NAMES)
+    commands: np.ndarray = None          # steps x 6, the command answering the state at control_t
+    estimates: np.ndarray | None = None  # steps x 6, N*m (None: no estimator)
+    gear: np.ndarray = None              # steps, GEAR_CODES of the controller's gear after its step
     target_gear: np.ndarray = None
     phase: list = field(default_factory=list)
     events: list = field(default_factory=list)
     shifts: list = field(default_factory=list)
-    tcu: object = None
+    tcu: object = None                   # the controller
+    observer: object = None              # the estimator (None: none)
+
+    @property
+    def step_end_t(self) -> np.ndarray:
+        """The trace time at the end of each control step (the row its command led to)."""
+        substeps = self.data.shape[0] // max(len(self.commands), 1)
+        return self.column("t")[substeps - 1::substeps]
+
+    @property
+    def row_commands(self) -> np.ndarray:
+        """The command applied over the step ending at each trace row (rows x 6)."""
+        return np.repeat(self.commands, self.data.shape[0] // max(len(self.commands), 1), axis=0)
+
+
+class RecordedCommands(Controller):
+    """A controller that answers each state with a recorded command (``commands[stamp_ns]``)."""
+
+    def __init__(self, commands: dict, gear: str = "N"):
+        super().__init__()
+        self.commands = commands
+        self.gear = self.target_gear = gear
+        self.phase = "idle"
+
+    def step(self, m: Measurements) -> np.ndarray:
+        return np.asarray(self.commands[stamp_ns_of(m.t)], dtype=float)
+
+
+def belief_of(truth: ParamTree) -> ParamTree:
+    """The controller's default belief: the truth's file without the truth's overrides."""
+    return load_params(truth.path) if truth.overrides else truth
 
 
 def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, controller: str | None = None,
-                    plant: Powertrain | None = None, tcu: TransmissionControlUnit | None = None,
-                    speed_filter=None) -> ClosedLoopResult:
-    """Run ``scenario`` with the TCU in the loop (``controller`` overrides ``scenario.tcu.controller``).
+                    belief: ParamTree | None = None, estimator: str | None = None, rate_hz: float | None = None,
+                    plant: Powertrain | None = None, tcu: Controller | None = None,
+                    speed_filter: Callable | None = None, driver_at: Callable | None = None,
+                    stop_after: int | None = None) -> ClosedLoopResult:
+    """Run ``scenario`` in lockstep (module docstring).
 
-    ``speed_filter(t, speeds) -> speeds`` (optional) alters what the TCU measures
-    (noise, dropped samples) without touching the plant.
+    params: the plant's truth (default: the packaged file); belief: the controller's and
+    the estimator's (default belief_of(params)); controller: a registered name (default
+    the scenario's) unless ``tcu`` gives the controller itself; estimator: a registered
+    name or None (a controller that measures torque estimates needs one); rate_hz: the
+    control rate (default one step per plant time step); ``speed_filter(t, speeds)``
+    alters what the controller and the estimator measure (noise, dropped samples), not
+    the plant; ``driver_at(t)`` replaces the scenario's driver inputs; ``stop_after``
+    ends after that many control steps.
     """
     params = params or load_params()
-    settings = scenario.tcu or TcuSettings()
-    if controller is not None:
-        settings = replace(settings, controller=controller)
+    belief = belief or belief_of(params)
     plant = plant or Powertrain(params, scenario.variants)
-    state = plant.initial_state(scenario.initial)
     dt = plant.time_step
-    n = int(round(scenario.duration / dt))
-    use_tcu = settings.controller != "profile"
-    if use_tcu and tcu is None:
-        tcu = TransmissionControlUnit(params, settings, scenario.shifts, scenario.initial.gear, dt)
-    profiles = make_profiles(scenario.channels())     # driver channels, then the elements'
-    inputs = np.zeros(len(DRIVER_CHANNELS) + len(ELEMENTS))
-    raw = np.zeros((n, len(COLUMNS)))
-    commands = np.zeros((n, len(ELEMENTS)))
-    gear = np.zeros(n, dtype=np.int64)
-    target = np.zeros(n, dtype=np.int64)
-    phase = [""] * n
-    row = np.zeros((1, len(COLUMNS)))
-    eval_inputs(*profiles, state.t, inputs)
-    speeds = plant.observe(state, inputs[:N_DRIVER].tolist(), scenario.initial.actuator_states)[_SPEED_COLS]
+    substeps = 1 if rate_hz is None else int(round(1.0 / (rate_hz * dt)))
+    if substeps < 1 or abs(substeps * dt * (rate_hz or 1.0 / dt) - 1.0) > 1e-9:
+        raise ValueError(f"rate {rate_hz} Hz is not a whole number of {dt * 1e3:g} ms plant steps")
+    period = substeps * dt
+    if tcu is None:
+        tcu = make_controller(controller or scenario.tcu.controller, belief, scenario, period)
+    if TORQUE_ESTIMATE in tcu.measures and estimator is None:
+        raise ValueError(f"controller {controller!r} measures torque estimates: name an estimator")
+    observer: TorqueEstimator | None = make_estimator(estimator, belief, scenario.variants) if estimator else None
+    driver_at = driver_at or scenario.driver_at
+    state = plant.initial_state(scenario.initial)
+    steps = int(round(scenario.duration / period)) if stop_after is None else int(stop_after)
+    raw = np.zeros((steps * substeps, len(COLUMNS)))
+    commands = np.zeros((steps, len(ELEMENTS)))
+    estimates = np.zeros((steps, len(ELEMENTS))) if observer else None
+    control_t = np.zeros(steps)
+    control_speeds = np.zeros((steps, len(SPEED_IN_ROW)))
+    gear = np.zeros(steps, dtype=np.int64)
+    target = np.zeros(steps, dtype=np.int64)
+    phase = [""] * steps
+    previous = np.array(scenario.initial.actuator_states, dtype=float)
+    row = plant.observe(state, driver_at(state.t).tolist(), previous)
+    oracle = TORQUE_TRUTH in tcu.measures
     wall_plant = wall_tcu = 0.0
-    for k in range(n):
-        t = state.t
-        eval_inputs(*profiles, t, inputs)      # the plant's own interpolation
-        drv = inputs[:N_DRIVER].tolist()
-        if use_tcu:
-            measured = speeds if speed_filter is None else speed_filter(t, speeds.copy())
-            c0 = time.perf_counter()
-            cmd = tcu.step(t, measured, drv[0])
-            wall_tcu += time.perf_counter() - c0
-            gear[k] = GEAR_CODES[tcu.gear]
-            target[k] = GEAR_CODES[tcu.target_gear]
-            phase[k] = tcu.phase
-        else:
-            cmd = inputs[N_DRIVER:].copy()
-        commands[k] = cmd
+    for k in range(steps):
+        t = stamp_time(state.t)
+        drv = driver_at(state.t)
+        speeds = row[SPEED_IN_ROW]
+        if speed_filter is not None:
+            speeds = speed_filter(t, speeds.copy())
         c0 = time.perf_counter()
-        plant.step(state, 1, drv, cmd, row)
+        estimate = None
+        if observer is not None:
+            estimate = estimates[k] = observer.update(t, speeds, previous)
+        m = Measurements(t, speeds, drv, estimate, row[TRUTH_TORQUES].copy() if oracle else None)
+        cmd = np.asarray(tcu.step(m), dtype=float)
+        wall_tcu += time.perf_counter() - c0
+        control_t[k] = t
+        control_speeds[k] = speeds
+        commands[k] = cmd
+        gear[k], target[k], phase[k] = GEAR_CODES[tcu.gear], GEAR_CODES[tcu.target_gear], tcu.phase
+        c0 = time.perf_counter()
+        out = raw[k * substeps:(k + 1) * substeps]
+        plant.step(state, substeps, drv.tolist(), cmd, out)
         wall_plant += time.perf_counter() - c0
-        raw[k] = row[0]
-        speeds = row[0, _SPEED_COLS]
+        row = out[-1]
+        previous = cmd
     base = make_result(scenario, plant, state, raw, wall_plant)
-    stats = dict(base.stats, controller=settings.controller, tcu_us_per_step=1e6 * wall_tcu / max(n, 1))
+    stats = dict(base.stats, controller=controller or scenario.tcu.controller,
+                 controller_us_per_step=1e6 * wall_tcu / max(steps, 1))
     return ClosedLoopResult(base.scenario, base.columns, base.data, stats, base.wall_integration_s, base.params_file,
-                            commands=commands, gear=gear, target_gear=target, phase=phase,
-                            events=list(tcu.events) if use_tcu else [],
-                            shifts=list(tcu.shifts) if use_tcu else [], tcu=tcu)
+                            base.params_overrides, control_t=control_t, control_speeds=control_speeds, commands=commands, estimates=estimates,
+                            gear=gear, target_gear=target, phase=phase, events=list(tcu.events),
+                            shifts=list(tcu.shifts), tcu=tcu, observer=observer)

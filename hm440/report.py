@@ -4,7 +4,7 @@ A run is a bag folder (the stack's recording: speeds, truth and the TCU's gear
 topic) or a ``sim`` output folder (trace.csv + summary.json, whose scenario
 names the commanded shifts). The gear ratios, element members, detection
 thresholds and scoring windows come from the run's own parameter file (the
-bag's custom_data, summary.json's ``params_file``; '' = the packaged one)
+bag's custom_data, summary.json's ``params_file`` and ``params_overrides``; '' = the packaged one)
 unless ``params_file`` overrides it. Shifts are detected from the commanded gear and
 the measured speed ratio (quality.detect_shifts); each is scored on the plant's
 truth (quality.shift_quality), plus the overshoot and oscillation count of the
@@ -23,12 +23,12 @@ from types import SimpleNamespace
 import numpy as np
 
 from hm440_sim import topics
-from hm440_sim.powertrain import COLUMNS
+from hm440_sim.columns import COLUMNS, TRACE_COLUMNS, with_jerk
 from hm440_sim.scenario import Shift as ScenarioShift
 
-from hm440_metrics.bag import PARAMS_FILE_KEY, BagError, read_metadata
+from hm440_metrics.bag import PARAMS_FILE_KEY, PARAMS_OVERRIDES_KEY, BagError, read_metadata
 from hm440_metrics.quality import default_scoring, jerk, json_ready, shift_quality
-from hm440_metrics.shifts import default_detection, default_layout, detect_from_speeds, held_per_sample
+from hm440_metrics.shifts import default_detection, default_kinematics, detect_from_speeds, held_per_sample
 
 ROWS = [  # (label, key, format) of a Table 6.2-style comparison
     ("Shift duration (s)", "duration_s", "{:.3f}"),
@@ -62,6 +62,7 @@ class Run:
     name: str
     variants: object = None   # the plant's model variants, where known (sim folders)
     params_file: str = ""     # the plant's parameter YAML (config.params_reference: '' = packaged)
+    params_overrides: str = ""  # ... and the overrides over it (ParamTree.overrides_json; '' = none)
 
     def column(self, name: str) -> np.ndarray:
         return self.data[:, self.columns.index(name)]
@@ -86,7 +87,8 @@ def _from_bag(path: str) -> Run:
     cmd = held_per_sample(stamps, gear_stamps,
                           [topics.GEAR_BY_CODE.get(int(gear[s].position[1]), "") for s in gear_stamps])
     custom = read_metadata(path).get("custom_data") or {}
-    return _run(path, rows, cmd, params_file=str(custom.get(PARAMS_FILE_KEY) or ""))
+    return _run(path, rows, cmd, params_file=str(custom.get(PARAMS_FILE_KEY) or ""),
+                params_overrides=str(custom.get(PARAMS_OVERRIDES_KEY) or ""))
 
 
 def _from_trace(path: str) -> Run:
@@ -101,7 +103,8 @@ def _from_trace(path: str) -> Run:
     # the TCU's own target gear where the run recorded it (a schedule decides the shifts),
     # else the scenario's commanded shifts
     changes = summary.get("gear_commands") or scenario_gear_commands(scenario, float(rows[0, 0]))
-    return _run(path, rows, _per_sample(rows[:, 0], changes), scenario.variants, summary.get("params_file") or "")
+    return _run(path, rows, _per_sample(rows[:, 0], changes), scenario.variants, summary.get("params_file") or "",
+                json.dumps(summary.get("params_overrides") or {}, sort_keys=True))
 
 
 def run_from_result(result, name: str) -> Run:
@@ -111,7 +114,8 @@ def run_from_result(result, name: str) -> Run:
     t = rows[:, 0]
     target = getattr(result, "target_gear", None) if getattr(result, "tcu", None) is not None else None
     changes = gear_commands(t, target) if target is not None else scenario_gear_commands(result.scenario, t[0])
-    return _run(name, rows, _per_sample(t, changes), result.scenario.variants, result.params_file)
+    return _run(name, rows, _per_sample(t, changes), result.scenario.variants, result.params_file,
+                result.params_overrides)
 
 
 def scenario_gear_commands(scenario, t0: float) -> list:
@@ -135,11 +139,12 @@ def gear_commands(t, target_gear_codes) -> list:
     return [[float(t[i]), topics.GEAR_BY_CODE.get(int(codes[i]), "")] for i in change]
 
 
-def _run(path: str, rows: np.ndarray, cmd: np.ndarray, variants=None, params_file: str = "") -> Run:
+def _run(path: str, rows: np.ndarray, cmd: np.ndarray, variants=None, params_file: str = "",
+         params_overrides: str = "") -> Run:
     accel = rows[:, COLUMNS.index("vehicle_accel")]
-    data = np.column_stack([rows[:, :10], jerk(rows[:, 0], accel), rows[:, 10:]])
-    return Run(path, COLUMNS[:10] + ["jerk"] + COLUMNS[10:], data, cmd, os.path.basename(os.path.normpath(path)),
-               variants, params_file)
+    data = with_jerk(rows, jerk(rows[:, 0], accel))
+    return Run(path, list(TRACE_COLUMNS), data, cmd, os.path.basename(os.path.normpath(path)), variants, params_file,
+               params_overrides)
 
 
 def load_run(path: str, params_file: str | None = None) -> Run:
@@ -165,20 +170,20 @@ def _load(path: str) -> Run:
 
 def member_speeds(run) -> dict:
     """Member speeds (rad/s) of a run, keyed by member name, for slips and the ratio."""
-    members = {m for pair in default_layout(run.params_file).members.values() for m in pair if m != "case"}
+    members = {m for pair in default_kinematics(run.params_file, run.params_overrides).connects.values() for m in pair if m != "case"}
     return {m: run.column(f"omega_{m}") for m in sorted(members | {"turbine", "carrier2_ring1"})}
 
 
 def detect(run) -> list:
     """The run's shifts, detected from its commanded gear, member speeds and acceleration."""
     return detect_from_speeds(run.column("t"), run.gear_cmd, member_speeds(run), run.column("vehicle_accel"),
-                              settings=default_detection(run.params_file), layout=default_layout(run.params_file))
+                              settings=default_detection(run.params_file, run.params_overrides), kinematics=default_kinematics(run.params_file, run.params_overrides))
 
 
 def score(run: Run) -> list[dict]:
     t = run.column("t")
     results = []
-    scoring, pre_window = default_scoring(run.params_file), default_detection(run.params_file).pre_window
+    scoring, pre_window = default_scoring(run.params_file, run.params_overrides), default_detection(run.params_file, run.params_overrides).pre_window
     for shift in detect(run):
         oncoming = np.abs(run.column(f"torque_{shift.oncoming}")) if shift.oncoming else None
         results.append(shift_quality(t, run.column("vehicle_accel"), run.column("torque_output_shaft"), shift,

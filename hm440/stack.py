@@ -11,7 +11,11 @@ import sys
 import time
 from dataclasses import dataclass
 
+from hm440_ros.common import OVERRIDES_PARAMETER
 from hm440_sim.config import ConfigError
+from hm440_sim.scenario import load_scenario
+from hm440_tcu.controllers import controller_measures
+from hm440_tcu.interface import TORQUE_ESTIMATE, TORQUE_TRUTH
 
 NODES = ("metrics", "observer", "tcu", "plant")
 MODULES = {"plant": "hm440_sim.ros.plant_node", "tcu": "hm440_tcu.ros.node", "observer": "hm440_observer.ros.node",
@@ -27,8 +31,12 @@ class StackOptions:
     out_dir: str = ""
     bag_dir: str = ""
     params_file: str = ""          # ROS --params-file for every node
-    physics_params: str = ""       # physics/TCU YAML (hm440.yaml format)
+    physics_params: str = ""       # the plant's truth: hm440.yaml-format file ('' = packaged)
+    truth_overrides: tuple = ()    # NAME=VALUE over it, for the plant (and the scoring)
+    belief_params: str = ""        # the TCU's and the observer's belief ('' = physics_params)
+    belief_overrides: tuple = ()   # NAME=VALUE over the belief
     controller: str = ""
+    estimator: str = "thau"
     rate_hz: float = 1000.0
     realtime_factor: float = 1.0
     command_timeout_s: float = 1.0
@@ -36,19 +44,24 @@ class StackOptions:
 
 
 def node_parameters(options: StackOptions) -> dict:
-    """ROS parameters per node for a run."""
-    common = {"scenario": options.scenario, "params_file": options.physics_params}
+    """ROS parameters per node for a run: the plant and the scorer on the truth, the TCU
+    and the observer on the belief (hm440_ros.common.declare_params_tree)."""
+    truth = {"params_file": options.physics_params, OVERRIDES_PARAMETER: list(options.truth_overrides) or [""]}
+    belief = {"params_file": options.belief_params or options.physics_params,
+              OVERRIDES_PARAMETER: list(options.belief_overrides) or [""]}
+    recorders = 1 if options.bag_dir else 0
+    measures = controller_measures(options.controller or load_scenario(options.scenario).tcu.controller)
     return {
-        "plant": {**common, "mode": options.mode, "rate_hz": options.rate_hz,
+        "plant": {"scenario": options.scenario, **truth, "mode": options.mode, "rate_hz": options.rate_hz,
                   "realtime_factor": options.realtime_factor, "command_timeout_s": options.command_timeout_s,
-                  "wait_for_subscribers": 3, "wait_for_recorders": 1 if options.bag_dir else 0,
-                  "trace_out": options.out_dir},
-        "tcu": {**common, "controller": options.controller, "rate_hz": options.rate_hz, "mode": options.mode,
-                "wait_for_recorders": 1 if options.bag_dir else 0,
-                "wait_for_command_subscribers": 2 + (1 if options.bag_dir else 0)},
-        "observer": {**common, "wait_for_recorders": 1 if options.bag_dir else 0},
-        "metrics": {"bag_dir": options.bag_dir, "compression": options.compression,
-                    "params_file": options.physics_params},
+                  "wait_for_subscribers": 3, "wait_for_recorders": recorders, "trace_out": options.out_dir,
+                  "truth_consumers": 1 if TORQUE_TRUTH in measures else 0},
+        "tcu": {"scenario": options.scenario, **belief, "controller": options.controller, "rate_hz": options.rate_hz,
+                "mode": options.mode, "wait_for_recorders": recorders,
+                "wait_for_command_subscribers": 2 + recorders},
+        "observer": {"scenario": options.scenario, **belief, "estimator": options.estimator, "mode": options.mode,
+                     "wait_for_subscribers": recorders + (1 if TORQUE_ESTIMATE in measures else 0)},
+        "metrics": {"bag_dir": options.bag_dir, "compression": options.compression, **truth},
     }
 
 

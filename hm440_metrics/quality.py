@@ -34,7 +34,7 @@ from typing import Mapping
 
 import numpy as np
 
-from hm440_sim.config import ParamTree, load_params, settings_from_section
+from hm440_sim.config import ParamTree, recorded_params, settings_from_section
 
 from .shifts import Shift, default_detection, detect_shifts
 
@@ -78,13 +78,14 @@ class ScoringSettings:
 
 
 @functools.lru_cache(maxsize=None)
-def _scoring(path: str | None) -> ScoringSettings:
-    return ScoringSettings.from_params(load_params(path))
+def _scoring(path: str | None, overrides_json: str) -> ScoringSettings:
+    return ScoringSettings.from_params(recorded_params(path, overrides_json))
 
 
-def default_scoring(path: str | None = None) -> ScoringSettings:
-    """Scoring windows from the parameter file ('' or None: the package's)."""
-    return _scoring(path or None)
+def default_scoring(path: str | None = None, overrides_json: str = "") -> ScoringSettings:
+    """Scoring windows from the parameter file ('' or None: the package's) with the
+    run's overrides (JSON, config.recorded_params)."""
+    return _scoring(path or None, overrides_json or "")
 
 
 _DEFAULT = default_scoring()

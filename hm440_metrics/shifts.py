@@ -23,7 +23,7 @@ plant's own tests use; ``tests/test_shift_detection.py`` checks the two agree):
 
 Every threshold is a parameter (``metrics.detection`` in the parameter file,
 :class:`DetectionSettings`); the gear ratios and the members each element
-connects come from the plant's own parameters (:class:`Layout`).
+connects come from the run's parameters (hm440_sim.kinematics).
 """
 from __future__ import annotations
 
@@ -34,10 +34,11 @@ from typing import Mapping
 import numpy as np
 
 from hm440_sim.analysis import PhaseTimes, shift_elements
-from hm440_sim.config import ParamTree, load_params, settings_from_section
+from hm440_sim.config import ParamTree, recorded_params, settings_from_section
+from hm440_sim.kinematics import Kinematics
 
-__all__ = ["DetectionSettings", "Layout", "Shift", "detect_shifts", "detect_from_speeds",
-           "default_layout", "default_detection", "speed_ratio", "phases_in_order", "FORWARD_GEARS"]
+__all__ = ["DetectionSettings", "Shift", "detect_shifts", "detect_from_speeds",
+           "default_kinematics", "default_detection", "speed_ratio", "phases_in_order", "FORWARD_GEARS"]
 
 FORWARD_GEARS = ("1", "2", "3", "4")
 NAN = float("nan")
@@ -67,33 +68,9 @@ class DetectionSettings:
         return settings_from_section(cls, tree.section("metrics").sub("detection"))
 
 
-@dataclass(frozen=True)
-class Layout:
-    """What detection needs to know of the transmission, derived from the plant's
-    parameters: each forward gear's ratio w_t / w_C2R1 (from the gear set's
-    kinematic matrices) and the two members each element connects (its slip is
-    w_a - w_b). Which elements a shift hands over comes from Table 4.1
-    (``hm440_sim.analysis.shift_elements``)."""
-
-    ratios: Mapping[str, float]
-    members: Mapping[str, tuple]
-
-    @classmethod
-    def from_params(cls, tree: ParamTree) -> "Layout":
-        from hm440_sim.friction import elements_from_config
-        from hm440_sim.powertrain import Powertrain
-        ratios = Powertrain(tree).ratios()
-        _, members = elements_from_config(tree.section("friction"))
-        return cls({g: ratios[g] for g in FORWARD_GEARS}, members)
-
-    def slips(self, speeds: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """Slip w_a - w_b of every element from member speeds (rad/s) keyed by member
-        name (``turbine``, ``sun1``, ...; the case is at rest). Elements whose
-        members are missing from ``speeds`` are left out."""
-        def speed(member):
-            return 0.0 if member == "case" else np.asarray(speeds[member], dtype=float)
-        return {element: speed(a) - speed(b) for element, (a, b) in self.members.items()
-                if all(m == "case" or m in speeds for m in (a, b))}
+def forward_ratios(kinematics: Kinematics) -> dict:
+    """w_t / w_C2R1 of each forward gear."""
+    return {g: kinematics.ratio(g) for g in FORWARD_GEARS}
 
 
 def handover_elements(from_gear: str, to_gear: str) -> tuple[str, str] | None:
@@ -106,20 +83,20 @@ def handover_elements(from_gear: str, to_gear: str) -> tuple[str, str] | None:
 
 
 @functools.lru_cache(maxsize=None)
-def _defaults(path: str | None):
-    tree = load_params(path)
-    return DetectionSettings.from_params(tree), Layout.from_params(tree)
+def _defaults(path: str | None, overrides_json: str):
+    tree = recorded_params(path, overrides_json)
+    return DetectionSettings.from_params(tree), Kinematics.from_params(tree)
 
 
-def default_detection(path: str | None = None) -> DetectionSettings:
-    """Detection thresholds from the parameter file ('' or None: the package's)."""
-    return _defaults(path or None)[0]
+def default_detection(path: str | None = None, overrides_json: str = "") -> DetectionSettings:
+    """Detection thresholds from the parameter file ('' or None: the package's) with the
+    run's overrides (JSON, config.recorded_params)."""
+    return _defaults(path or None, overrides_json or "")[0]
 
 
-def default_layout(path: str | None = None) -> Layout:
-    """Gear ratios, gear elements and element members from the parameter file ('' or None:
-    the package's)."""
-    return _defaults(path or None)[1]
+def default_kinematics(path: str | None = None, overrides_json: str = "") -> Kinematics:
+    """The transmission's kinematics (gear ratios, element members), as default_detection."""
+    return _defaults(path or None, overrides_json or "")[1]
 
 
 def held_per_sample(t, t_changes, values) -> np.ndarray:
@@ -265,7 +242,7 @@ def _torque_phase_start(t, accel, i_cmd, i_stop, s: DetectionSettings) -> int | 
 def detect_shifts(t, gear_cmd, ratio, ratios: Mapping | None = None, *,
                   slips: Mapping[str, np.ndarray] | None = None, accel=None,
                   settings: DetectionSettings | None = None,
-                  layout: Layout | None = None) -> list[Shift]:
+                  kinematics: Kinematics | None = None) -> list[Shift]:
     """Find every commanded shift and its phases.
 
     Parameters
@@ -275,18 +252,18 @@ def detect_shifts(t, gear_cmd, ratio, ratios: Mapping | None = None, *,
         between messages); ints, floats or strings; nan/None/'' = no command yet.
         Gears without a ratio (N, P, R) delimit shifts but are not shifts.
     ratio : measured w_t / w_C2R1 (nan where undefined, e.g. standing still).
-    ratios : gear -> ratio; default the layout's (derived from the gear set).
-    slips : element -> measured slip (rad/s), e.g. ``layout.slips(speeds)``.
+    ratios : gear -> ratio; default the kinematics' (derived from the gear set).
+    slips : element -> measured slip (rad/s), e.g. ``kinematics.slips(speeds)``.
         Without them the inertia phase and lock-up are read off the ratio alone.
     accel : vehicle acceleration (m/s^2); without it ``t_torque_start`` is nan.
-    settings, layout : default from the parameter file.
+    settings, kinematics : default from the parameter file.
 
     A shift's search ends at the next command; a shift not finished by then
     (or by the end of the record) is reported incomplete (``t_end`` nan).
     Returns the shifts in command order.
     """
     s = settings or default_detection()
-    layout = layout or default_layout()
+    kinematics = kinematics or default_kinematics()
     t = np.asarray(t, dtype=float).ravel()
     r = np.asarray(ratio, dtype=float).ravel()
     if r.shape != t.shape:
@@ -300,7 +277,7 @@ def detect_shifts(t, gear_cmd, ratio, ratios: Mapping | None = None, *,
     for k, v in slips.items():
         if v.shape != t.shape:
             raise ValueError(f"t and the slip of {k} differ in length")
-    table = {gear_key(k): float(v) for k, v in (layout.ratios if ratios is None else ratios).items()}
+    table = {gear_key(k): float(v) for k, v in (forward_ratios(kinematics) if ratios is None else ratios).items()}
     r = np.where(np.isfinite(r), r, np.nan)
     idx, keys = _gear_events(gear_cmd)
     n = t.size
@@ -356,15 +333,15 @@ def detect_shifts(t, gear_cmd, ratio, ratios: Mapping | None = None, *,
 
 def detect_from_speeds(t, gear_cmd, speeds: Mapping[str, np.ndarray], accel=None, *,
                        settings: DetectionSettings | None = None,
-                       layout: Layout | None = None) -> list[Shift]:
+                       kinematics: Kinematics | None = None) -> list[Shift]:
     """:func:`detect_shifts` on member speeds (rad/s, keyed ``turbine``, ``sun1``,
     ``carrier1_ring2``, ``sun2``, ``carrier2_ring1``): the ratio and every
     element's slip are computed from them."""
     s = settings or default_detection()
-    layout = layout or default_layout()
+    kinematics = kinematics or default_kinematics()
     ratio = speed_ratio(speeds["turbine"], speeds["carrier2_ring1"], s.min_output_speed)
-    return detect_shifts(t, gear_cmd, ratio, slips=layout.slips(speeds), accel=accel,
-                         settings=s, layout=layout)
+    return detect_shifts(t, gear_cmd, ratio, slips=kinematics.slips(speeds), accel=accel,
+                         settings=s, kinematics=kinematics)
 
 
 def phases_in_order(shift: Shift) -> bool:

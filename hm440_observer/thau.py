@@ -1,8 +1,8 @@
 """The seed's modified Thau observer (section 6.4.2, eqs. 6.69-6.77), without ROS.
 
 State x_hat = (omega_turbine, omega_C2R1, omega_C1R2, omega_wheel, T_D): the
-mechanism's velocities (same M and J as the plant, powertrain.py) and the
-drive-shaft torque. The model is
+mechanism's velocities (M and J of hm440_sim.kinematics, from the observer's own
+parameter tree) and the drive-shaft torque. The model is
 
     M v_dot = f(x_hat) - J^T T_f2(x_hat, P_hat) + K_v (y - C x_hat)
     T_D_dot = k (omega_C2R1 / R_FD - omega_wheel) + K_T (omega_wheel_meas - omega_wheel)
@@ -14,8 +14,8 @@ the actuator model (6.2) and the friction coefficient at zero slip, saturated
 with a linear band of ``speed_tolerance``. The torque estimates are f_2 at the
 estimated state -- exactly why the seed found they do not converge: f_2 is not
 the Woods model the plant uses, and inside the band the estimate is the slip
-times a huge slope. It is kept as the seed built it, behind an interface
-(``TorqueEstimator``) that other estimators can implement.
+times a huge slope. It is kept as the seed built it, behind the estimator interface
+(estimator.py).
 """
 from __future__ import annotations
 
@@ -25,18 +25,14 @@ import numpy as np
 
 from hm440_sim import converter, driveline
 from hm440_sim.config import ParamTree, load_params
-from hm440_sim.friction import ELEMENTS, torque_box
+from hm440_sim.friction import ELEMENTS, FrictionLaw, elements_from_config, torque_box
 from hm440_sim.jit import njit
-from hm440_sim.powertrain import ROW_ROAD, Powertrain, Variants
+from hm440_sim.kinematics import ROW_ROAD, Kinematics
+from hm440_sim.powertrain import Variants
+
+from .estimator import TorqueEstimator
 
 N_ELEMENTS = len(ELEMENTS)
-
-
-class TorqueEstimator:
-    """Interface: update with measured speeds and commands, read element torques (N*m)."""
-
-    def update(self, t: float, speeds: np.ndarray, commands: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
 
 
 @dataclass(frozen=True)
@@ -109,16 +105,21 @@ class ThauObserver(TorqueEstimator):
 
     def __init__(self, params: ParamTree | None = None, variants: Variants = Variants()):
         params = params or load_params()
-        self.plant = Powertrain(params, variants)        # only for its matrices and records
+        kinematics = Kinematics.from_params(params)
+        self.Minv = np.ascontiguousarray(np.linalg.inv(kinematics.mass_matrix))
+        self.J = np.ascontiguousarray(kinematics.jacobian())
+        self.elems, _ = elements_from_config(params.section("friction"))
+        self.cp = converter.params_from_config(params.section("converter"))
+        self.dp = driveline.params_from_config(params.section("driveline"))
         self.config = ThauConfig.from_params(params)
-        self.mu0 = self.plant.mu[0] + self.plant.mu[1]
-        self.tau = self.plant.hp.fast_time_constant
+        self.mu0 = FrictionLaw.from_params(params).at_rest
+        self.tau = params.section("hydraulics").number("fast_time_constant", positive=True)
         self.x = np.zeros(5)
         self.pressures = np.zeros(N_ELEMENTS)
         self.torques = np.zeros(N_ELEMENTS)
         self.t = None
 
-    def update(self, t: float, speeds: np.ndarray, commands: np.ndarray) -> np.ndarray:
+    def update(self, t: float, speeds: np.ndarray, command: np.ndarray) -> np.ndarray:
         # speeds: engine, turbine, sun1, carrier1_ring2, sun2, carrier2_ring1, wheel
         y_vel = np.array([speeds[1], speeds[5], speeds[3], speeds[6]], dtype=float)
         if self.t is None:
@@ -130,10 +131,10 @@ class ThauObserver(TorqueEstimator):
         if dt <= 0.0:
             return self.torques.copy()
         # the TCU's commands through the actuator model (6.2)
-        self.pressures += (np.clip(commands, 0.0, None) - self.pressures) * (1.0 - np.exp(-dt / self.tau))
+        self.pressures += (np.clip(command, 0.0, None) - self.pressures) * (1.0 - np.exp(-dt / self.tau))
         c = self.config
-        _thau_step(self.x, y_vel, float(speeds[0]), self.pressures, dt, c.substeps, self.plant.mech.Minv,
-                   self.plant.J, self.plant.elems, self.plant.cp, self.plant.dp, self.mu0, c.speed_tolerance,
+        _thau_step(self.x, y_vel, float(speeds[0]), self.pressures, dt, c.substeps, self.Minv,
+                   self.J, self.elems, self.cp, self.dp, self.mu0, c.speed_tolerance,
                    c.velocity_gain, c.shaft_torque_gain, self.torques)
         return self.torques.copy()
 

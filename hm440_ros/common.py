@@ -19,13 +19,15 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+from hm440_sim.config import ParamTree, load_params, parse_assignments
+from hm440_sim.topics import NS_PER_S, seconds_of, stamp_ns_of
+
 # Reliable and deep enough that a lockstep run never drops a message and a
 # recorder that lags a little still gets everything.
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000, reliability=ReliabilityPolicy.RELIABLE)
 LATEST_ONLY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
 DIAGNOSTICS_PERIOD_S = 1.0
 MESSAGE_LIMIT = 2000            # characters of a status message (a rejected message may be huge)
-NS_PER_S = 1_000_000_000
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -43,7 +45,10 @@ def subscription(node: Node, msg_type, topic: str, callback, qos=STREAM_QOS, raw
 
 
 def stamp_from_seconds(t: float) -> Time:
-    ns = int(round(t * NS_PER_S))
+    return stamp_from_ns(stamp_ns_of(t))
+
+
+def stamp_from_ns(ns: int) -> Time:
     return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
 
 
@@ -52,7 +57,7 @@ def stamp_ns(stamp: Time) -> int:
 
 
 def stamp_seconds(stamp: Time) -> float:
-    return stamp.sec + 1e-9 * stamp.nanosec
+    return seconds_of(stamp_ns(stamp))
 
 
 def joint_state(stamp, names: Sequence[str], position=None, velocity=None, effort=None) -> JointState:
@@ -82,6 +87,20 @@ def declare(node: Node, name: str, default, description: str, lo=None, hi=None, 
     if choices and value not in choices:
         raise ValueError(f"parameter {name}: expected one of {', '.join(choices)}, got {value!r}")
     return value
+
+
+OVERRIDES_PARAMETER = "params_overrides"
+
+
+def declare_params_tree(node: Node, whose: str) -> ParamTree:
+    """``params_file`` and ``params_overrides`` (NAME=VALUE strings) of a node: the
+    parameter tree its model is built from (``whose``: the plant's truth, the TCU's
+    belief, ...)."""
+    path = declare(node, "params_file", "", f"parameter YAML of {whose} ('' = the packaged hm440.yaml)")
+    texts = declare(node, OVERRIDES_PARAMETER, [""],
+                    f"NAME=VALUE overrides of {whose}, e.g. friction.mu_a=0.07 ('' = none)")
+    return load_params(path or None, parse_assignments(texts, f"parameter {OVERRIDES_PARAMETER}"),
+                       source=f"parameter {OVERRIDES_PARAMETER}")
 
 
 def with_sim_time(node_kwargs: dict) -> dict:

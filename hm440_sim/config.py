@@ -6,12 +6,15 @@ command line can print one line and exit 2.
 """
 from __future__ import annotations
 
+import copy
+import dataclasses
+import functools
+import json
 import math
 import os
 import re
-import dataclasses
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Iterable, Mapping
 
 import yaml
 
@@ -60,10 +63,35 @@ def load_yaml(path: str) -> Any:
 
 @dataclass(frozen=True)
 class ParamTree:
-    """Read access to a validated parameter file, by dotted path."""
+    """Read access to a validated parameter file, by dotted path; ``overrides`` are the
+    (dotted name, value) pairs applied over the file's values (with_overrides)."""
 
     path: str
     raw: Mapping[str, Any]
+    overrides: tuple = ()
+
+    def with_overrides(self, overrides: Mapping[str, Any] | Iterable[tuple[str, Any]],
+                       source: str = "override") -> "ParamTree":
+        """A copy with leaves replaced by dotted name (``friction.mu_a``). The leaf must
+        exist and the value have its kind (a finite number for a number, a list for a
+        list, ...); ranges are checked where the value is read. Errors name ``source``."""
+        pairs = list(overrides.items() if isinstance(overrides, Mapping) else overrides)
+        if not pairs:
+            return self
+        raw = copy.deepcopy(dict(self.raw))
+        for name, value in pairs:
+            leaf = _leaf_at(raw, name, source, self.path)
+            leaf["value"] = _same_kind(leaf["value"], value, source, name)
+        return ParamTree(self.path, raw, self.overrides + tuple((n, v) for n, v in pairs))
+
+    def value(self, name: str) -> Any:
+        """The value of the leaf at a dotted name."""
+        return _leaf_at(self.raw, name, self.path, self.path)["value"]
+
+    @property
+    def overrides_json(self) -> str:
+        """The overrides as a JSON object ('{}' for none), as runs record them."""
+        return json.dumps(dict(self.overrides), sort_keys=True)
 
     def section(self, name: str) -> "ParamSection":
         node = self.raw.get(name)
@@ -127,6 +155,68 @@ class ParamSection:
         return ParamSection(self.path, f"{self.prefix}.{name}", node)
 
 
+def _leaf_at(raw: Mapping, name: str, source: str, path: str) -> dict:
+    node: Any = raw
+    parts = name.split(".") if isinstance(name, str) else []
+    for i, part in enumerate(parts):
+        if not isinstance(node, Mapping) or part not in node:
+            raise ConfigError(source, name, f"no such parameter in {path}"
+                              + (f" (no {'.'.join(parts[:i + 1])})" if i < len(parts) - 1 else ""))
+        node = node[part]
+    if not parts or not isinstance(node, dict) or "value" not in node:
+        raise ConfigError(source, str(name), f"not a parameter of {path} (a {{value, unit, source}} leaf)")
+    return node
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _same_kind(old: Any, new: Any, source: str, name: str) -> Any:
+    if _is_number(old):
+        if not _is_number(new) or not math.isfinite(new):
+            raise ConfigError(source, name, f"expected a finite number, got {new!r}")
+        return new
+    for kind in (bool, list, str):
+        if isinstance(old, kind):
+            if not isinstance(new, kind):
+                raise ConfigError(source, name, f"expected a {kind.__name__} like the file's {old!r}, got {new!r}")
+            return copy.deepcopy(new)
+    raise ConfigError(source, name, f"cannot override a value of type {type(old).__name__}")
+
+
+def parse_assignments(texts: Iterable[str], source: str) -> list[tuple[str, Any]]:
+    """``["friction.mu_a=0.07", ...]`` -> [("friction.mu_a", 0.07), ...]; each value is
+    YAML (numbers, lists, strings); empty strings are skipped."""
+    out = []
+    for text in texts:
+        if not text:
+            continue
+        name, sep, value = str(text).partition("=")
+        if not sep or not name.strip():
+            raise ConfigError(source, str(text), "expected NAME=VALUE (a dotted parameter name, e.g. "
+                                                 "friction.mu_a=0.07)")
+        try:
+            parsed = yaml.load(value, Loader=_Loader)
+        except yaml.YAMLError:
+            raise ConfigError(source, name.strip(), f"cannot read the value {value!r}") from None
+        out.append((name.strip(), parsed))
+    return out
+
+
+def overrides_from_json(text: str, source: str) -> list[tuple[str, Any]]:
+    """The inverse of ParamTree.overrides_json ('' or '{}': none)."""
+    if not text:
+        return []
+    try:
+        value = json.loads(text)
+    except ValueError:
+        raise ConfigError(source, "", f"overrides are not a JSON object: {text[:80]!r}") from None
+    if not isinstance(value, dict):
+        raise ConfigError(source, "", f"overrides are not a JSON object: {text[:80]!r}")
+    return sorted(value.items())
+
+
 def params_reference(path: str | None) -> str:
     """How a run records its parameter file: '' for the packaged one (so the record
     holds on any machine), else the file's absolute path."""
@@ -135,12 +225,21 @@ def params_reference(path: str | None) -> str:
     return os.path.abspath(path)
 
 
-def load_params(path: str | None = None) -> ParamTree:
+def load_params(path: str | None = None, overrides: Mapping[str, Any] | Iterable[tuple[str, Any]] = (),
+                source: str = "override") -> ParamTree:
+    """The parameter file (None or '': the packaged one) with ``overrides`` applied."""
     path = path or DEFAULT_PARAMS
     raw = load_yaml(path)
     if not isinstance(raw, Mapping):
         raise ConfigError(path, "", "expected a mapping of sections at the top level")
-    return ParamTree(path, raw)
+    return ParamTree(path, raw).with_overrides(overrides, source)
+
+
+@functools.lru_cache(maxsize=None)
+def recorded_params(path: str | None, overrides_json: str = "") -> ParamTree:
+    """The tree a run was made with, from what it recorded: its file (config.params_reference,
+    '' = packaged) and its overrides (ParamTree.overrides_json); cached."""
+    return load_params(path or None, overrides_from_json(overrides_json, f"overrides of {path or DEFAULT_PARAMS}"))
 
 
 def settings_from_section(cls, sec: ParamSection, minimum: float = 0.0):

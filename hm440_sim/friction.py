@@ -25,10 +25,11 @@ How the modes are solved is in hybrid.py (generic) and powertrain.py.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from .config import ConfigError, ParamSection
+from .config import ConfigError, ParamSection, ParamTree
 from .jit import njit
 
 ELEMENTS = ("c1", "c2", "c3", "c4", "b12", "br")
@@ -75,6 +76,29 @@ def elements_from_config(sec: ParamSection):
             raise ConfigError(sec.path, field, f"expected value: [side_a, side_b] from {', '.join(MEMBERS)}")
         members[name] = tuple(pair["value"])
     return rows, members
+
+
+@dataclass(frozen=True)
+class FrictionLaw:
+    """mu = A + B exp(-C |dw|) (6.11): the one reader of ``friction.mu_a/b/c``. The plant
+    builds it from its truth, the TCU and the observer from their belief."""
+
+    mu_a: float
+    mu_b: float
+    mu_c: float
+
+    @classmethod
+    def from_params(cls, params: ParamTree) -> "FrictionLaw":
+        sec = params.section("friction")
+        return cls(sec.number("mu_a", minimum=0.0), sec.number("mu_b", minimum=0.0), sec.number("mu_c", minimum=0.0))
+
+    @property
+    def at_rest(self) -> float:
+        """mu at zero slip, A + B (the classical model's constant mu)."""
+        return self.mu_a + self.mu_b
+
+    def coefficient(self, slip: float) -> float:
+        return friction_coefficient(self.mu_a, self.mu_b, self.mu_c, slip)
 
 
 @njit

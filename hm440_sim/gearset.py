@@ -160,32 +160,3 @@ GEAR_ELEMENTS = {
     "4": ("c2", "c4"),
     "R": ("c1", "br"),
 }
-
-
-def member_rows(gear: "GearsetModel") -> dict:
-    """Speed of every member as a row over (w_turbine, w_C2R1, w_C1R2); the case is at rest."""
-    return {
-        "turbine": np.array([1.0, 0.0, 0.0]),
-        "carrier2_ring1": np.array([0.0, 1.0, 0.0]),
-        "carrier1_ring2": np.array([0.0, 0.0, 1.0]),
-        "sun1": np.concatenate([[0.0], gear.body_rows["sun1"]]),
-        "sun2": np.concatenate([[0.0], gear.body_rows["sun2"]]),
-        "case": np.zeros(3),
-    }
-
-
-def locked_speeds(rows: dict, members: dict, elements) -> np.ndarray:
-    """(w_turbine, w_C2R1, w_C1R2) per unit w_C2R1 with ``elements`` locked (zero slip);
-    ``rows`` from :func:`member_rows`, ``members``: element -> (side a, side b)."""
-    v = gear_null_space([rows[members[e][0]] - rows[members[e][1]] for e in elements])
-    return v / v[1]
-
-
-def gear_null_space(rows: list[np.ndarray]) -> np.ndarray:
-    """Speeds (turbine, theta1, theta2) allowed by the given constraint rows."""
-    A = np.vstack(rows)
-    _, s, vt = np.linalg.svd(A)
-    rank = int(np.sum(s > 1e-10 * s[0]))
-    if A.shape[1] - rank != 1:
-        raise ValueError(f"constraints leave {A.shape[1] - rank} degrees of freedom, expected 1")
-    return vt[-1]

@@ -27,11 +27,12 @@ import numpy as np
 from . import converter, driveline, engine, hydraulics
 from .config import ConfigError, ParamTree, load_params
 from .delay import history_push, history_read, make_history
-from .friction import (ELEMENTS, FRICTION_MODELS, MEMBERS, MODEL_WOODS, clamp_force_for_capacity,
+from .friction import (ELEMENTS, FRICTION_MODELS, MODEL_WOODS, FrictionLaw, clamp_force_for_capacity,
                        elements_from_config, friction_coefficient, torque_box)
-from .gearset import GEAR_ELEMENTS, GearsetParams, build_gearset, locked_speeds, member_rows
 from .hybrid import N_STATS, STAT_RESET_ENERGY, Mechanism, make_mechanism, make_stepper
+from .columns import C_CAPACITY, C_MODE, C_PRESSURE, C_SLIP, C_TORQUE, COL, COLUMNS  # noqa: F401 (re-exported)
 from .jit import make_record, njit
+from .kinematics import N_ROWS, ROW_ROAD, ROW_STIFF_SHAFT, Kinematics
 
 # state layout
 X_MASS_AIR, X_OMEGA_ENGINE, X_FUEL_FLOW = 0, 1, 2
@@ -42,8 +43,6 @@ X_ACTUATOR = 8                 # 6 actuator states
 X_WORK_INDICATED, X_WORK_ENGINE_FRICTION, X_WORK_CONVERTER, X_WORK_CLUTCHES, X_WORK_ROAD = 14, 15, 16, 17, 18
 NX = 19
 N_ELEMENTS = 6
-ROW_ROAD, ROW_STIFF_SHAFT = 6, 7
-N_ROWS = 8
 # inputs
 U_THROTTLE, U_AIR_FUEL, U_SPARK, U_ACTUATOR = 0, 1, 2, 3
 N_INPUTS = 9
@@ -54,19 +53,6 @@ SHAFTS = ("compliant", "stiff")
 ACTUATORS = tuple(hydraulics.ACTUATORS)
 
 PlantSystem = namedtuple("PlantSystem", "ep cp hp dp elems misc rows_sun mass")
-
-COLUMNS = (
-    ["t", "omega_engine", "omega_turbine", "omega_sun1", "omega_carrier1_ring2", "omega_sun2",
-     "omega_carrier2_ring1", "omega_wheel", "vehicle_speed", "vehicle_accel", "torque_output_shaft",
-     "torque_transmission_output", "torque_turbine", "torque_pump", "torque_indicated", "throttle",
-     "manifold_pressure"]
-    + [f"{q}_{e}" for q in ("pressure", "capacity", "torque", "mode", "slip") for e in ELEMENTS]
-    + ["torque_road", "work_indicated", "work_engine_friction", "work_converter", "work_clutches",
-       "work_road", "energy_reset", "kinetic_energy"]
-)
-COL = {name: i for i, name in enumerate(COLUMNS)}
-C_PRESSURE, C_CAPACITY, C_TORQUE, C_MODE, C_SLIP = (COL[f"{q}_c1"] for q in
-                                                    ("pressure", "capacity", "torque", "mode", "slip"))
 
 
 @dataclass(frozen=True)
@@ -267,69 +253,39 @@ class Powertrain:
         self.ep = engine.params_from_config(params.section("engine"))
         self.cp = converter.params_from_config(params.section("converter"))
         fric = params.section("friction")
-        self.elems, self.members = elements_from_config(fric)
+        self.elems, _ = elements_from_config(fric)
         areas = set(float(a) for a in self.elems["area"])
         if len(areas) != 1:
             raise ConfigError(params.path, "friction.elements.*.area",
                               "all elements share one actuator model (Table 4.3): use one area")
         self.hp = hydraulics.params_from_config(params.section("hydraulics"), areas.pop())
         self.dp = driveline.params_from_config(params.section("driveline"))
-        self.gear = build_gearset(GearsetParams.from_config(params.section("gearset")))
+        self.kinematics = Kinematics.from_params(params)
         solver = params.section("solver")
         self.time_step = solver.number("time_step", positive=True, maximum=0.01)
         self.output_step = solver.number("output_step", positive=True)
         self.output_every = max(1, int(round(self.output_step / self.time_step)))
         tol = fric.number("capture_tolerance", positive=True)
-        self.mu = (fric.number("mu_a", minimum=0.0), fric.number("mu_b", minimum=0.0),
-                   fric.number("mu_c", minimum=0.0))
+        self.friction_law = FrictionLaw.from_params(params)
         max_delay = self.ep.delay_intake_to_torque / self.ep.omega_min_for_delay
         self.history_capacity = int(math.ceil(max_delay / self.time_step)) + 4
 
-        E = self.gear.E_G
-        M = np.zeros((4, 4))
-        M[0, 0] = self.cp.inertia_turbine
-        M[1:3, 1:3] = E
-        M[3, 3] = self.dp.inertia_vehicle
-        self.J = self.jacobian()
-        self.mech: Mechanism = make_mechanism(M, self.J, X_VEL, tol)
+        self.J = self.kinematics.jacobian()
+        self.mech: Mechanism = make_mechanism(self.kinematics.mass_matrix, self.J, X_VEL, tol)
+        law = self.friction_law
         misc = make_record([
-            ("mu_a", self.mu[0]), ("mu_b", self.mu[1]), ("mu_c", self.mu[2]),
+            ("mu_a", law.mu_a), ("mu_b", law.mu_b), ("mu_c", law.mu_c),
             ("friction_model", float(FRICTION_MODELS[variants.friction])),
             ("actuator", float(hydraulics.ACTUATORS[variants.actuator])),
             ("stiff", 1.0 if variants.shaft == "stiff" else 0.0),
             ("time_step", self.time_step), ("history_capacity", float(self.history_capacity)),
         ])
-        rows_sun = np.vstack([self.gear.body_rows["sun1"], self.gear.body_rows["sun2"]])
         self.system = PlantSystem(self.ep, self.cp, self.hp, self.dp, self.elems, misc,
-                                  np.ascontiguousarray(rows_sun), self.mech.M)
-
-    # ---------------------------------------------------------------- kinematics
-    def member_row(self, member: str) -> np.ndarray:
-        """Velocity of a member as a row over the mechanism velocities (the vehicle's is 0)."""
-        rows = member_rows(self.gear)
-        assert set(rows) == set(MEMBERS)
-        return np.concatenate([rows[member], [0.0]])
-
-    def jacobian(self) -> np.ndarray:
-        J = np.zeros((N_ROWS, 4))
-        for k, name in enumerate(ELEMENTS):
-            a, b = self.members[name]
-            J[k] = self.member_row(a) - self.member_row(b)
-        J[ROW_ROAD] = [0.0, 0.0, 0.0, 1.0]
-        J[ROW_STIFF_SHAFT] = [0.0, 1.0 / self.dp.final_drive_ratio, 0.0, -1.0]
-        return J
-
-    def gear_speeds(self, gear: str) -> np.ndarray:
-        """(turbine, C2R1, C1R2) speeds per unit C2R1 speed, with ``gear``'s elements locked."""
-        return locked_speeds(member_rows(self.gear), self.members, GEAR_ELEMENTS[gear])
+                                  self.kinematics.sun_rows, self.mech.M)
 
     def ratios(self) -> dict:
-        """Turbine-to-output (carrier-2/ring-1) speed ratio of every gear."""
-        out = {g: float(self.gear_speeds(g)[0]) for g in ("1", "2", "3", "4", "R")}
-        v2 = self.gear_speeds("2")
-        sun1 = self.gear.body_rows["sun1"] @ v2[1:3]
-        out["sun1_per_turbine_2nd"] = float(sun1 / v2[0])
-        return out
+        """Turbine-to-output (carrier-2/ring-1) speed ratio of every gear (kinematics.py)."""
+        return self.kinematics.ratios()
 
     # ---------------------------------------------------------------- state
     def initial_state(self, ic: InitialConditions = InitialConditions(), t0: float = 0.0) -> PlantState:
@@ -347,7 +303,7 @@ class Powertrain:
             x[X_OMEGA_C1R2] = c2r1
             x[X_OMEGA_TURBINE] = 0.0 if ic.omega_turbine is None else ic.omega_turbine
         else:
-            speeds = self.gear_speeds(ic.gear) * c2r1
+            speeds = self.kinematics.gear_speeds(ic.gear) * c2r1
             x[X_OMEGA_TURBINE], x[X_OMEGA_C2R1], x[X_OMEGA_C1R2] = speeds
             if ic.omega_turbine is not None:
                 x[X_OMEGA_TURBINE] = ic.omega_turbine

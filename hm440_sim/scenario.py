@@ -19,7 +19,7 @@ A scenario is YAML::
       b12: [[0, 1.0]]              # pressure in Pa (fast), torque capacity in N*m (capacity)
     shifts:                        # optional: shifts the profiles make / the TCU is told to make
       - {t: 2.5, from: "1", to: "2"}
-    tcu: {controller: profile, schedule: false}   # ROS stack only: profile | open | pid
+    tcu: {controller: profile, schedule: false}   # a registered controller (hm440_tcu.controllers)
 
 Every error names the file and the field.
 """
@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -35,16 +36,18 @@ import numpy as np
 from .config import PACKAGE_DIR, ConfigError, load_yaml
 from .friction import ELEMENTS
 from .gearset import GEAR_ELEMENTS
+from .hybrid import eval_inputs, make_profiles
 from .powertrain import InitialConditions, Variants
 
 SCENARIO_DIR = os.path.join(PACKAGE_DIR, "scenarios")
 DRIVER_CHANNELS = ("throttle", "air_fuel", "spark")
+N_DRIVER = len(DRIVER_CHANNELS)
 INITIAL_DEFAULTS = InitialConditions()
 DRIVER_DEFAULTS = {"throttle": 90.0, "air_fuel": 13.5, "spark": 0.0}
 DRIVER_LIMITS = {"throttle": (0.0, 90.0), "air_fuel": (1.0, 30.0), "spark": (-60.0, 60.0)}
 ACTUATOR_LIMITS = {"valve": (-1.0, 1.0), "fast": (0.0, 5.0e6), "capacity": (0.0, 1.0e5)}
 TOP_KEYS = {"name", "description", "duration", "model", "initial", "driver", "actuators", "shifts", "tcu"}
-TCU_CONTROLLERS = ("profile", "open", "pid")
+CONTROLLER_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 
 
 @dataclass(frozen=True)
@@ -55,14 +58,11 @@ class Shift:
 
 
 @dataclass(frozen=True)
-class TcuSettings:
-    """How the ROS stack's TCU drives this scenario.
-
-    controller: ``profile`` replays the scenario's ``actuators`` profiles (the seed's
-    open-loop experiments), ``open`` uses the TCU's calibrated open-loop shift
-    profiles, ``pid`` the PID controllers of Table 6.1. schedule: shift by the
-    throttle/speed schedule; the scenario's ``shifts`` are commanded either way.
-    """
+class ScenarioControl:
+    """What the scenario asks of the TCU (its ``tcu:`` field). ``controller`` names a
+    controller of hm440_tcu's registry (profile, open, pid, ...), which gives it meaning
+    and checks the name; ``schedule``: shift by the throttle/speed schedule too (the
+    scenario's ``shifts`` are commanded either way)."""
     controller: str = "profile"
     schedule: bool = False
 
@@ -78,11 +78,29 @@ class Scenario:
     actuators: dict         # element -> (times, values)
     description: str = ""
     shifts: list = field(default_factory=list)
-    tcu: "TcuSettings" = None
+    tcu: ScenarioControl = field(default_factory=ScenarioControl)
+    _profiles: tuple | None = field(default=None, init=False, repr=False, compare=False)   # inputs_at's
 
     def channels(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """Input channels in the plant's order: throttle, A/F, spark, then C1..BR."""
         return [self.driver[c] for c in DRIVER_CHANNELS] + [self.actuators[e] for e in ELEMENTS]
+
+    def inputs_at(self, t: float) -> np.ndarray:
+        """Every channel at time ``t`` (driver, then the elements), by the plant's own
+        interpolation (hybrid.eval_inputs): the one reading of the profiles."""
+        if self._profiles is None:
+            self._profiles = make_profiles(self.channels())
+        out = np.zeros(N_DRIVER + len(ELEMENTS))
+        eval_inputs(*self._profiles, t, out)
+        return out
+
+    def driver_at(self, t: float) -> np.ndarray:
+        """throttle (deg), A/F (-), spark (deg) at ``t``."""
+        return self.inputs_at(t)[:N_DRIVER]
+
+    def commands_at(self, t: float) -> np.ndarray:
+        """The actuator profiles at ``t``, ELEMENTS order."""
+        return self.inputs_at(t)[N_DRIVER:]
 
 
 def scenario_names() -> list[str]:
@@ -200,12 +218,12 @@ def load_scenario(name_or_path: str) -> Scenario:
         shifts.append(Shift(_number(path, f"{where}.t", s.get("t"), 0.0), gears[0], gears[1]))
     tcu_raw = _mapping(path, "tcu", raw.get("tcu"), {"controller", "schedule"})
     controller = tcu_raw.get("controller", "profile")
-    if controller not in TCU_CONTROLLERS:
-        raise ConfigError(path, "tcu.controller", f"expected one of {', '.join(TCU_CONTROLLERS)}, got {controller!r}")
+    if not isinstance(controller, str) or not CONTROLLER_NAME.match(controller):
+        raise ConfigError(path, "tcu.controller", f"expected a controller name, got {controller!r}")
     schedule = tcu_raw.get("schedule", False)
     if not isinstance(schedule, bool):
         raise ConfigError(path, "tcu.schedule", f"expected true or false, got {schedule!r}")
     description = raw.get("description", "")
     return Scenario(name=name, path=path, duration=duration, variants=variants, initial=initial,
                     driver=driver, actuators=actuators, description=str(description), shifts=shifts,
-                    tcu=TcuSettings(controller, schedule))
+                    tcu=ScenarioControl(controller, schedule))

@@ -13,10 +13,10 @@ import numpy as np
 from .config import ParamTree, params_reference
 from .friction import ELEMENTS, MODE_NAMES
 from .hybrid import STAT_EVENTS, STAT_LCP_FALLBACKS, STAT_RESET_ENERGY, STAT_STEPS, make_profiles
-from .powertrain import COLUMNS, Powertrain
+from .columns import COLUMNS, TRACE_COLUMNS, with_jerk
+from .powertrain import Powertrain
 from .scenario import Scenario
 
-TRACE_COLUMNS = COLUMNS[:10] + ["jerk"] + COLUMNS[10:]
 
 
 @dataclass
@@ -27,6 +27,7 @@ class SimResult:
     stats: dict
     wall_integration_s: float
     params_file: str = ""      # the plant's parameter YAML (config.params_reference: '' = packaged)
+    params_overrides: str = "{}"   # ... and the overrides over it (ParamTree.overrides_json)
 
     def column(self, name: str) -> np.ndarray:
         return self.data[:, self.columns.index(name)]
@@ -54,7 +55,7 @@ def make_result(scenario: Scenario, plant: Powertrain, state, raw: np.ndarray, w
     t = raw[:, 0]
     accel = raw[:, COLUMNS.index("vehicle_accel")]
     jerk = np.gradient(accel, t) if rows > 2 else np.zeros(rows)
-    data = np.column_stack([raw[:, :10], jerk, raw[:, 10:]])
+    data = with_jerk(raw, jerk)
     stats = {
         "steps": int(state.stats[STAT_STEPS]),
         "events": int(state.stats[STAT_EVENTS]),
@@ -65,7 +66,8 @@ def make_result(scenario: Scenario, plant: Powertrain, state, raw: np.ndarray, w
     if not np.all(np.isfinite(data)):
         bad = sorted({TRACE_COLUMNS[j] for j in np.where(~np.isfinite(data))[1]})
         raise FloatingPointError(f"scenario {scenario.name}: non-finite values in {', '.join(bad)}")
-    return SimResult(scenario, list(TRACE_COLUMNS), data, stats, wall, params_reference(plant.params.path))
+    return SimResult(scenario, list(TRACE_COLUMNS), data, stats, wall, params_reference(plant.params.path),
+                     plant.params.overrides_json)
 
 
 def summary(result: SimResult) -> dict:
@@ -82,6 +84,7 @@ def summary(result: SimResult) -> dict:
     return {
         "scenario": result.scenario.name,
         "params_file": result.params_file,
+        "params_overrides": json.loads(result.params_overrides),
         "model": vars(result.scenario.variants),
         "duration_s": result.scenario.duration,
         "final": final,

@@ -8,7 +8,7 @@ whose ``name`` says what each entry is; the header stamp is simulated time.
 | /clock | rosgraph_msgs/Clock | plant | simulated time, every control step |
 | /hm440/speeds | sensor_msgs/JointState | plant | velocity[i] of SPEED_NAMES[i], rad/s |
 | /hm440/driver | sensor_msgs/JointState | plant | position[i] of DRIVER_NAMES[i] (deg, -, deg) |
-| /hm440/truth | sensor_msgs/JointState | plant | position[i] = value of trace column name[i] (TRUTH_NAMES, SI units as trace.csv) |
+| /hm440/truth | sensor_msgs/JointState | plant | position[i] = value of TRUTH_NAMES[i] (columns.COLUMNS after t, SI units as trace.csv) |
 | /hm440/pressure_command | sensor_msgs/JointState | TCU | position[i] = command for ELEMENTS[i] (Pa for the fast actuator); header.stamp = stamp of the speeds it answers |
 | /hm440/gear | sensor_msgs/JointState | TCU | position of GEAR_NAMES: gear, target gear (R = -1, N = 0), shift phase code |
 | /hm440/shift_event | std_msgs/String | TCU | JSON {t, gear, target_gear, phase} whenever one of them changes |
@@ -18,6 +18,8 @@ whose ``name`` says what each entry is; the header stamp is simulated time.
 | /diagnostics | diagnostic_msgs/DiagnosticArray | all | node health, ~1 Hz |
 """
 from __future__ import annotations
+
+from .columns import COLUMNS
 
 CLOCK = "/clock"
 SPEEDS = "/hm440/speeds"
@@ -38,7 +40,30 @@ LOCKSTEP_STREAMS = (CLOCK, SPEEDS, DRIVER, TRUTH, PRESSURE_COMMAND, GEAR, TORQUE
 SPEED_NAMES = ("engine", "turbine", "sun1", "carrier1_ring2", "sun2", "carrier2_ring1", "wheel")
 SPEED_LIMIT = 5000.0        # rad/s: a measured speed beyond this is a broken sensor, not a shaft
 SPEED_COLUMNS = tuple(f"omega_{n}" for n in SPEED_NAMES)
+SPEED_IN_ROW = [COLUMNS.index(c) for c in SPEED_COLUMNS]     # where the speeds sit in a plant row
 DRIVER_NAMES = ("throttle", "air_fuel", "spark")
 GEAR_NAMES = ("gear", "target_gear", "phase")
+TRUTH_NAMES = tuple(COLUMNS[1:])            # the plant's row (columns.py) without its time
+TRUTH_INDEX = {name: i for i, name in enumerate(TRUTH_NAMES)}
 GEAR_CODES = {"R": -1, "N": 0, "1": 1, "2": 2, "3": 3, "4": 4}
 GEAR_BY_CODE = {code: gear for gear, code in GEAR_CODES.items()}
+TORQUE_LIMIT = 1.0e5        # N*m: an element torque beyond this is a broken estimate, not a clutch
+
+NS_PER_S = 1_000_000_000
+
+
+def stamp_ns_of(t: float) -> int:
+    """The stamp (integer nanoseconds) of a state at simulated time ``t`` (s)."""
+    return int(round(t * NS_PER_S))
+
+
+def seconds_of(stamp_ns: int) -> float:
+    """A stamp's time in seconds, as every node reads it (sec + 1e-9 nanosec)."""
+    sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
+    return sec + 1e-9 * nanosec
+
+
+def stamp_time(t: float) -> float:
+    """What a node sees of the time ``t`` after the trip through a stamp: the time a
+    controller or an estimator runs on, in the stack and in the ROS-free loop alike."""
+    return seconds_of(stamp_ns_of(t))

@@ -17,6 +17,7 @@ from hm440_sim.topics import SPEED_NAMES
 
 GEARS = ("1", "2", "3", "4")            # forward gears the schedule moves between
 ALL_GEARS = ("N", "1", "2", "3", "4", "R")
+SHIFT_KEYS = ("1-2", "2-3", "3-4", "4-3", "3-2", "2-1")   # the shifts a shift law is calibrated for
 SPEED_INDEX = {name: i for i, name in enumerate(SPEED_NAMES)}
 I_ENGINE, I_TURBINE, I_OUTPUT, I_WHEEL = (SPEED_INDEX[n] for n in ("engine", "turbine", "carrier2_ring1", "wheel"))
 
@@ -72,6 +73,12 @@ def profile(sec: ParamSection, name: str, upper: float) -> tuple[np.ndarray, np.
         times.append(t)
         values.append(v)
     return np.array(times), np.array(values)
+
+
+def shift_pair(key: str) -> tuple[str, str]:
+    """'1-2' -> ('1', '2')."""
+    a, b = key.split("-")
+    return a, b
 
 
 def tcu_section(params: ParamTree) -> ParamSection:

@@ -2,17 +2,21 @@
 
 ::
 
-    tcu = TransmissionControlUnit(params, settings, commanded_shifts, initial_gear="1",
-                                  control_period=1e-3)
-    command = tcu.step(t, speeds, throttle_deg)   # speeds: 7 values, SPEED_NAMES order, rad/s
+    tcu = TransmissionControlUnit(params, PidFamily(params, 1e-3), commanded_shifts,
+                                  initial_gear="1", control_period=1e-3, schedule=False)
+    command = tcu.step(Measurements(t, speeds, driver))   # speeds: SPEED_NAMES order, rad/s
     # command: 6 desired pressures, Pa, ELEMENTS order (c1 c2 c3 c4 b12 br)
     tcu.gear, tcu.target_gear, tcu.phase, tcu.events, tcu.shifts
 
+(``hm440_tcu.controllers.make_controller`` builds it by name.) The shift laws
+(``family``: open-loop profiles, PID, ...) command a shift's controlled elements
+from the command to lock-up; this class does the rest, the same for all.
+
 ``step`` is deterministic (same inputs, same outputs), keeps all its state in
-the object, uses only the measured speeds, the throttle and its own commands,
-and costs ~5-10 us in CPython (p99 below 50 us). A step whose inputs are not
-finite or not 7 speeds (a NaN speed, a dropped sample) changes nothing and
-returns the previous command (``bad_inputs`` counts them).
+the object, uses only what it measures (the speeds, the throttle; the shift
+law may declare more) and its own commands (``hm440 bench`` times it). A step
+whose inputs are not finite or not 7 speeds (a NaN speed, a dropped sample)
+changes nothing and returns the previous command (``bad_inputs`` counts them).
 
 The output (carrier-2/ring-1) and turbine speeds also pass a first-order
 low-pass (``tcu.output_speed_filter``) below the ~12 Hz drive-shaft mode: the
@@ -21,7 +25,7 @@ speed ratio for the sequencer's progress, and the PID plans use it.
 
 Commanded shifts (the scenario's ``shifts``) start at their time when the TCU
 is in their from-gear and not shifting (else they wait; one that finds another
-gear is skipped with an event); with ``settings.schedule`` the schedule shifts
+gear is skipped with an event); with ``schedule`` the schedule shifts
 too. Forward shifts go one gear at a time.
 
 What the elements get
@@ -58,14 +62,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hm440_sim.config import ConfigError, ParamTree, load_params
+from hm440_sim.config import ConfigError, ParamTree
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.gearset import GEAR_ELEMENTS
-from hm440_sim.scenario import TcuSettings
+from hm440_sim.kinematics import Kinematics
 from hm440_sim.topics import SPEED_NAMES
 
-from .controllers import PidShiftController, load_open_loop, load_pid_designs
-from .model import ElementModel, Kinematics, ShiftModel, TurbineTorqueEstimator
+from .interface import DRIVER, SPEEDS, Controller, Measurements, ShiftLawFamily
 from .params import ALL_GEARS, GEARS, I_ENGINE, I_OUTPUT, I_TURBINE, element_list, line_pressure, tcu_section
 from .schedule import ScheduleTracker, ShiftSchedule
 from .sequencer import (COMPLETE, IDLE, INERTIA, LOCKUP, TORQUE, SequencerSettings,
@@ -109,27 +112,27 @@ class ShiftRecord:
 
 class _ActiveShift:
     __slots__ = ("record", "t_cmd", "controlled", "hold", "aux_release", "aux_apply", "release_elems",
-                 "pid", "open", "lock_values", "t_lock", "power_on", "ramp", "rel_start")
+                 "law", "lock_values", "t_lock", "power_on", "ramp", "rel_start")
 
 
-class TransmissionControlUnit:
-    """Shift schedule, sequencer and controllers of the HM440 (pure Python, no ROS)."""
+class TransmissionControlUnit(Controller):
+    """Shift schedule, sequencer and holding pressures of the HM440 around a family of
+    shift laws (pure Python, no ROS)."""
 
-    def __init__(self, params: ParamTree | None = None, settings: TcuSettings | None = None,
-                 commanded_shifts: list | tuple = (), initial_gear: str = "1",
-                 control_period: float = 1.0e-3):
-        params = params or load_params()
-        settings = settings or TcuSettings(controller="pid")
-        if settings.controller not in ("open", "pid"):
-            raise ValueError(f"TCU controller must be 'open' or 'pid' (got {settings.controller!r}; "
-                             f"'profile' replays the scenario's actuators and needs no TCU)")
+    base_measures = frozenset({SPEEDS, DRIVER})      # the schedule and the power-on test need the throttle
+
+    def __init__(self, params: ParamTree, family: ShiftLawFamily, commanded_shifts: list | tuple = (),
+                 initial_gear: str = "1", control_period: float = 1.0e-3, schedule: bool = False,
+                 kinematics: Kinematics | None = None):
+        super().__init__()
         if initial_gear not in ALL_GEARS:
             raise ValueError(f"initial gear must be one of {', '.join(ALL_GEARS)}")
         if not control_period > 0.0:
             raise ValueError("control period must be > 0")
-        self.params, self.settings = params, settings
+        self.params, self.family = params, family
+        self.measures = self.base_measures | family.measures
         self.dt = float(control_period)
-        self.kin = Kinematics.from_params(params)
+        self.kin = kinematics or Kinematics.from_params(params)
         self.p_line = line_pressure(params)
         sec = tcu_section(params)
         hold = sec.sub("holding_pressure")
@@ -145,19 +148,9 @@ class TransmissionControlUnit:
             self.gear_elements[g] = elems
         self.power_on_throttle = sec.number("power_on_throttle", minimum=0.0, maximum=90.0)
         self.release_ramp = sec.number("release_ramp", minimum=0.0)
-        self.derivative_filter = sec.sub("pid").number("derivative_filter", minimum=0.0)
-        self.sync_slip = sec.sub("pid").number("sync_slip", minimum=0.0)
-        self.damping = sec.sub("pid").number("shaft_damping", minimum=0.0)
-        self.damping_filter = sec.sub("pid").number("shaft_damping_filter", minimum=0.0)
-        self.actuator_lag = params.section("hydraulics").number("fast_time_constant", positive=True)
         self.output_filter = sec.number("output_speed_filter", minimum=0.0)
-        self.element_model = ElementModel(params)
-        self.torque_estimator = TurbineTorqueEstimator(params)
-        self.pid_designs = load_pid_designs(params)
-        self.shift_models = {k: ShiftModel.build(self.kin, *k) for k in self.pid_designs}
-        self.open_profiles = load_open_loop(params)
         self.schedule = ShiftSchedule.from_params(params)
-        self.tracker = ScheduleTracker(self.schedule) if settings.schedule else None
+        self.tracker = ScheduleTracker(self.schedule) if schedule else None
         self.sequencer = ShiftSequencer(SequencerSettings.from_params(params), self.kin)
         for s in commanded_shifts:
             for g in (s.from_gear, s.to_gear):
@@ -172,8 +165,6 @@ class TransmissionControlUnit:
         self._active: _ActiveShift | None = None
         self._cmd = [0.0] * N_ELEMENTS
         self._apply_holding()
-        self.events: list[ShiftEvent] = []
-        self.shifts: list[ShiftRecord] = []
         self.bad_inputs = 0
         self.vehicle_speed = 0.0
         self.output_speed = None         # low-passed output speed, rad/s
@@ -215,7 +206,7 @@ class TransmissionControlUnit:
         act.t_cmd = t
         self._active = act
         self._target = b_gear
-        if a_gear not in GEARS or b_gear not in GEARS or (a_gear, b_gear) not in self.pid_designs:
+        if a_gear not in GEARS or b_gear not in GEARS or not self.family.covers(a_gear, b_gear):
             # garage shift (N -> 1 etc.): the target gear's elements at once
             self.events.append(ShiftEvent(t, a_gear, b_gear, COMPLETE, "engage"))
             rec.t_inertia = rec.t_lockup = rec.t_complete = t
@@ -225,21 +216,9 @@ class TransmissionControlUnit:
             return
         src, dst = self.gear_elements[a_gear], self.gear_elements[b_gear]
         act.power_on = power_on
-        if self.settings.controller == "pid":
-            design = self.pid_designs[(a_gear, b_gear)]
-            act.pid = PidShiftController(design, self.kin, self.shift_models[(a_gear, b_gear)],
-                                         self.element_model, self.torque_estimator, self.p_line, self.dt,
-                                         self.derivative_filter, self.sync_slip, self.damping,
-                                         self.actuator_lag, self.damping_filter, power_on)
-            act.open = None
-            act.controlled = tuple(c.element for c in design.channels)
-            ramp = design.lockup_ramp
-        else:
-            act.pid = None
-            act.open = self.open_profiles[(a_gear, b_gear)]
-            act.controlled = tuple(act.open.profiles)
-            ramp = 1e9           # the profile itself ramps; completion waits for its end
-        act.ramp = ramp
+        act.law = law = self.family.start(a_gear, b_gear, power_on)
+        act.controlled = tuple(law.controlled)
+        act.ramp = ramp = law.lockup_ramp      # inf: the law commands through lock-up
         act.hold = tuple(e for e in src if e in dst and e not in act.controlled)
         act.aux_release = tuple(e for e in src if e not in dst and e not in act.controlled)
         act.aux_apply = tuple(e for e in dst if e not in src and e not in act.controlled)
@@ -270,17 +249,15 @@ class TransmissionControlUnit:
         if self.tracker is not None:
             self.tracker.reset()
 
-    def _shift_commands(self, t: float, speeds):
+    def _shift_commands(self, t: float, m: Measurements):
         act = self._active
         seq = self.sequencer
         tau = t - act.t_cmd
         phase = seq.phase
         cmd = self._cmd
+        law = act.law
         if phase in (TORQUE, INERTIA):
-            if act.pid is not None:
-                out = act.pid.update(tau, speeds, self.output_speed, seq.progress, {})
-            else:
-                out = act.open.pressures(tau)
+            out = law.pressures(tau, m, self.output_speed, seq.progress)
             if not act.power_on:
                 # power-off: released elements ramp to zero, nothing to hold back
                 for e in act.release_elems:
@@ -292,8 +269,8 @@ class TransmissionControlUnit:
             if not act.lock_values:
                 act.lock_values = {e: cmd[EIDX[e]] for e in act.controlled}
                 act.t_lock = t
-            if act.open is not None:
-                for e, p in act.open.pressures(tau).items():
+            if math.isinf(act.ramp):
+                for e, p in law.pressures(tau, m, self.output_speed, seq.progress).items():
                     cmd[EIDX[e]] = p
             else:
                 x = 1.0 if act.ramp <= 0.0 else min(1.0, (t - act.t_lock) / act.ramp)
@@ -306,8 +283,9 @@ class TransmissionControlUnit:
         for e in act.hold:
             cmd[EIDX[e]] = self.holding[e]
 
-    def _update_shift(self, t: float, speeds):
+    def _update_shift(self, t: float, m: Measurements):
         act = self._active
+        speeds = m.speeds
         seq = self.sequencer
         released = all(self._cmd[EIDX[e]] <= 0.0 for e in act.release_elems)
         if seq.update(t, speeds, self.turbine_speed, self.output_speed, released):
@@ -321,11 +299,11 @@ class TransmissionControlUnit:
                     rec.t_inertia = t
             if seq.note:
                 rec.note = (rec.note + "; " + f"{seq.phase}: {seq.note}").strip("; ")
-        if act.open is not None and seq.phase in (TORQUE, INERTIA, LOCKUP):
-            # open loop: complete when the profile has ended and the oncoming element holds
+        end = act.law.end
+        if end is not None and seq.phase in (TORQUE, INERTIA, LOCKUP):
+            # a law with an end (a profile): complete when it has ended and the oncoming element holds
             tau = t - act.t_cmd
-            if tau >= act.open.end and (seq.phase == LOCKUP
-                                        or tau >= act.open.end + seq.settings.inertia_timeout):
+            if tau >= end and (seq.phase == LOCKUP or tau >= end + seq.settings.inertia_timeout):
                 seq.complete(t, "" if seq.phase == LOCKUP else "timeout")
                 self._event(t, COMPLETE, seq.note)
         if seq.phase == COMPLETE:
@@ -334,16 +312,16 @@ class TransmissionControlUnit:
                     act.record.t_lockup = t
             self._finish(t, seq.note)
             return
-        self._shift_commands(t, speeds)
+        self._shift_commands(t, m)
 
     # ---------------------------------------------------------------- the control step
-    def step(self, t: float, speeds, throttle_deg: float) -> np.ndarray:
-        """Pressure commands (Pa, ELEMENTS order) for the measured ``speeds`` at time ``t``."""
+    def step(self, m: Measurements) -> np.ndarray:
+        """Pressure commands (Pa, ELEMENTS order) for the state ``m`` measures."""
         try:
-            sp = [float(x) for x in speeds]
-            t = float(t)
-            throttle = float(throttle_deg)
-        except (TypeError, ValueError):
+            sp = [float(x) for x in m.speeds]
+            t = float(m.t)
+            throttle = float(m.driver[0])
+        except (TypeError, ValueError, IndexError):
             self.bad_inputs += 1
             return np.array(self._cmd)
         if len(sp) != N_SPEEDS or not all(map(math.isfinite, sp)) or not math.isfinite(throttle) \
@@ -373,5 +351,6 @@ class TransmissionControlUnit:
                 if want is not None:
                     self._start(t, want, sp, throttle, "schedule")
         if self._active is not None:
-            self._update_shift(t, sp)
+            # the law reads plain floats, as checked above
+            self._update_shift(t, Measurements(t, sp, m.driver, m.torque_estimate, m.torque_truth))
         return np.array(self._cmd)

@@ -71,7 +71,8 @@ def _messages():
 
 def _write_bag(path, chunk_size=bagmod.DEFAULT_CHUNK_SIZE):
     msgs = _messages()
-    w = BagWriter(path, chunk_size=chunk_size)
+    from rclpy.serialization import serialize_message
+    w = BagWriter(path, chunk_size=chunk_size, serialize=serialize_message)
     for topic, type_name in TOPIC_TYPES.items():
         w.add_topic(topic, type_name)
     for topic, msg, t in msgs:
@@ -250,7 +251,8 @@ def test_type_checks(tmp_path):
     from std_msgs.msg import String
     from sensor_msgs.msg import JointState
 
-    with BagWriter(tmp_path / "b") as w:
+    from rclpy.serialization import serialize_message
+    with BagWriter(tmp_path / "b", serialize=serialize_message) as w:
         w.write("/auto", String(data="x"), 1)  # registers /auto as std_msgs/msg/String
         assert w.topics == {"/auto": "std_msgs/msg/String"}
         with pytest.raises(BagError, match="JointState"):
@@ -279,9 +281,10 @@ def test_import_needs_no_ros():
 KILLED_WRITER = """
 import os, sys
 sys.path.insert(0, {root!r})
+from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 from hm440_metrics.bag import BagWriter
-w = BagWriter({path!r}, chunk_size={chunk})
+w = BagWriter({path!r}, chunk_size={chunk}, serialize=serialize_message)
 w.add_topic("/hm440/note", "std_msgs/msg/String")
 for i in range({n}):
     w.write("/hm440/note", String(data="message %05d " % i + "x" * 40), 1000 + i)

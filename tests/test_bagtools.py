@@ -15,8 +15,9 @@ hm440 = functools.partial(run_cli, timeout=120)
 
 
 def write_bag(path, n=500, close=True, chunk_size=4096):
+    from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
-    writer = BagWriter(str(path), chunk_size=chunk_size)
+    writer = BagWriter(str(path), chunk_size=chunk_size, serialize=serialize_message)
     for i in range(n):
         msg = JointState()
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(i * 1_000_000, 1_000_000_000)

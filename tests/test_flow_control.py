@@ -176,7 +176,7 @@ def test_a_slow_recorder_holds_the_lockstep_plant_back_and_loses_nothing(scenari
     # the plant finished while the recorder was still taking states, and would not exit
     # (its writers would take the unacknowledged states with them) until it held them all
     assert slow.exit_ready_while_taking and not any(slow.exit_ready_while_taking)
-    assert loop.plant.exit_ready() and loop.plant.recorded_step() == loop.plant.k
+    assert loop.plant.exit_ready() and loop.plant.gate.recorded_step() == loop.plant.k
     counts = count(tmp_path / "bag")
     for stream in (topics.CLOCK, topics.SPEEDS, topics.DRIVER, topics.TRUTH, topics.PRESSURE_COMMAND,
                    topics.GEAR):
@@ -239,9 +239,9 @@ def test_the_slowest_recorder_sets_the_pace_until_it_stops_answering(scenario, t
     timing = loop.plant.timing()
     assert loop.plant.done and loop.plant.k == STATES - 1 and not loop.plant.failsafe
     assert max(slow.leads) <= WINDOW - 1                     # held to the slow one throughout
-    assert loop.plant.recorders_dropped == {quitter.identity}
+    assert loop.plant.gate.dropped == {quitter.identity}
     assert quitter.identity.startswith("/quitting_recorder (pid ")
-    assert loop.plant.recorder_gate                          # the slow one is still waited for
+    assert loop.plant.gate.enabled                          # the slow one is still waited for
     warned = [m for level, m in problems if "no acknowledgement" in m]
     assert len(warned) == 1 and quitter.identity in warned[0]
     assert timing["recorder_wait_s"] >= 1.0
@@ -323,12 +323,12 @@ def test_the_plant_takes_acknowledgements_only_of_states_it_published():
             msg.stamp.sec, msg.stamp.nanosec = int(seconds), int(round((seconds % 1) * 1e9))
             plant.on_recorded(msg)
         ack("/old_run", 20.0)                 # nothing published yet
-        assert plant.recorder_acks == {}
+        assert plant.gate.acks == {}
         plant.publish_state()                 # state 0, t = 0
         ack("/old_run", 20.0)
         ack("/recorder", 0.0)
-        assert plant.recorder_acks == {"/recorder": 0}
-        assert plant.recorded_step() == 0
+        assert plant.gate.acks == {"/recorder": 0}
+        assert plant.gate.recorded_step() == 0
         plant.destroy_node()
     finally:
         rclpy.shutdown(context=context)
@@ -350,7 +350,7 @@ def test_recorders_that_never_acknowledge_are_given_up_and_the_others_still_wait
         loop.close()
         recorders.close()
     assert loop.plant.done and loop.plant.k == STATES - 1 and not loop.plant.failsafe
-    assert loop.plant.recorder_gate and loop.plant.recorders_needed == 1
+    assert loop.plant.gate.enabled and loop.plant.gate.needed == 1
     assert [m for level, m in problems if "1 of the 2 recorders" in m]
     assert max(slow.leads) <= WINDOW - 1
     assert count(tmp_path / "slow")[topics.SPEEDS] == STATES

@@ -20,9 +20,9 @@ from hm440_metrics.quality import (
     torque_phase_dip,
     vdv,
 )
-from hm440_metrics.shifts import default_detection, default_layout, phases_in_order
+from hm440_metrics.shifts import default_detection, default_kinematics, phases_in_order
 
-GEAR_RATIOS = default_layout().ratios        # derived from the gear set's parameters
+GEAR_RATIOS = default_kinematics().ratios()        # derived from the gear set's parameters
 
 R1, R2, R3 = GEAR_RATIOS["1"], GEAR_RATIOS["2"], GEAR_RATIOS["3"]
 DT = 1e-3
@@ -308,7 +308,7 @@ def _synthetic_12(t, *, t_torque=1.05, t_letgo=1.20, t_ratio=1.25, dur=0.35, noi
     out = np.full_like(t, 40.0)                                        # carrier-2/ring-1, rad/s
     ratio = _transition(t, t_ratio, dur, R1, R2)
     turbine = ratio * out
-    layout = default_layout()
+    kinematics = default_kinematics()
     # member speeds consistent with the element slips the detector reads
     slip_c1 = np.where(t < t_letgo, 0.0, -30.0 * np.clip((t - t_letgo) / 0.1, 0, 1))   # sun-1 over-runs
     slip_c2 = turbine - R2 * out
@@ -318,15 +318,15 @@ def _synthetic_12(t, *, t_torque=1.05, t_letgo=1.20, t_ratio=1.25, dur=0.35, noi
     accel = np.where(t < t_torque, 1.8, np.where(t < t_ratio, 1.8 - (t - t_torque) / (t_ratio - t_torque) * 0.7,
                                                   1.1))
     accel = accel + rng.normal(0.0, noise, t.size)
-    return speeds, accel, layout
+    return speeds, accel, kinematics
 
 
 def test_phases_from_slips_and_acceleration_are_found_where_they_were_made():
     from hm440_metrics.shifts import detect_from_speeds
     t = np.arange(0.0, 3.0, DT)
     gear = np.where(t < 1.0, 1, 2)
-    speeds, accel, layout = _synthetic_12(t)
-    (s,) = detect_from_speeds(t, gear, speeds, accel, layout=layout)
+    speeds, accel, kinematics = _synthetic_12(t)
+    (s,) = detect_from_speeds(t, gear, speeds, accel, kinematics=kinematics)
     d = default_detection()
     assert (s.oncoming, s.offgoing) == ("c2", "c1")
     # the acceleration passes the 0.02 m/s^2 band (0.7 m/s^2 over 0.2 s) a few ms after 1.05
@@ -353,8 +353,8 @@ def test_torque_phase_threshold_rises_above_the_noise():
     from hm440_metrics.shifts import detect_from_speeds
     t = np.arange(0.0, 3.0, DT)
     gear = np.where(t < 1.0, 1, 2)
-    speeds, accel, layout = _synthetic_12(t, noise=0.01, seed=5)
-    (s,) = detect_from_speeds(t, gear, speeds, accel, layout=layout)
+    speeds, accel, kinematics = _synthetic_12(t, noise=0.01, seed=5)
+    (s,) = detect_from_speeds(t, gear, speeds, accel, kinematics=kinematics)
     assert 1.05 <= s.t_torque_start <= 1.05 + 0.015
     assert phases_in_order(s)
 
@@ -363,8 +363,8 @@ def test_no_acceleration_change_before_the_ratio_means_a_zero_length_torque_phas
     from hm440_metrics.shifts import detect_from_speeds
     t = np.arange(0.0, 3.0, DT)
     gear = np.where(t < 1.0, 1, 2)
-    speeds, _, layout = _synthetic_12(t)
-    (s,) = detect_from_speeds(t, gear, speeds, np.full_like(t, 0.5), layout=layout)
+    speeds, _, kinematics = _synthetic_12(t)
+    (s,) = detect_from_speeds(t, gear, speeds, np.full_like(t, 0.5), kinematics=kinematics)
     assert s.t_torque_start == s.t_inertia_start and s.torque_phase_s == 0.0
 
 

@@ -79,8 +79,8 @@ def test_lockstep_is_deterministic_and_every_topic_is_recorded(short_seed, short
     assert len(speeds1) == timing["steps"] + 1 == 3001          # t = 0 .. 3 s at 1 kHz
     assert [m.data for m in speeds1] == [m.data for m in speeds2]
     assert [m.t_ns for m in speeds1] == [m.t_ns for m in speeds2]
-    assert [m.data for m in bag_messages(bag1, topics.PRESSURE_COMMAND)] == \
-        [m.data for m in bag_messages(bag2, topics.PRESSURE_COMMAND)]
+    for topic in (topics.PRESSURE_COMMAND, topics.TORQUE_ESTIMATE):
+        assert [m.data for m in bag_messages(bag1, topic)] == [m.data for m in bag_messages(bag2, topic)], topic
     from hm440_metrics.bag import read_metadata
     meta = read_metadata(bag1)
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
@@ -89,8 +89,8 @@ def test_lockstep_is_deterministic_and_every_topic_is_recorded(short_seed, short
     for topic in (topics.PRESSURE_COMMAND, topics.GEAR, topics.TORQUE_ESTIMATE):
         assert counts[topic] == 3001, topic                     # one answer per state
     assert counts[topics.DIAGNOSTICS] > 0
-    from hm440_metrics.bag import PARAMS_FILE_KEY
-    assert meta["custom_data"] == {PARAMS_FILE_KEY: ""}         # the packaged parameter file
+    from hm440_metrics.bag import PARAMS_FILE_KEY, PARAMS_OVERRIDES_KEY
+    assert meta["custom_data"] == {PARAMS_FILE_KEY: "", PARAMS_OVERRIDES_KEY: "{}"}   # the packaged file as is
 
 
 def test_launch_equals_sim_and_leaves_no_process(short_seed, short_seed_run, tmp_path):

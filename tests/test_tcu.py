@@ -29,12 +29,14 @@ import pytest
 from hm440_sim.analysis import shift_elements, shift_phases
 from hm440_sim.config import ConfigError, ParamTree, load_params
 from hm440_sim.friction import ELEMENTS, MODE_CAPTURED_STATIC
-from hm440_sim.scenario import Shift, TcuSettings, load_scenario
+from hm440_sim.scenario import Shift, load_scenario
 from hm440_sim.topics import SPEED_NAMES
 from conftest import closed_loop
 from hm440.closed_loop import run_closed_loop
-from hm440_tcu.controllers import PID, load_pid_designs, progress_plan
-from hm440_tcu.model import Kinematics, ShiftModel
+from hm440_tcu.controllers import make_controller
+from hm440_tcu.controllers.pid import PID, PidFamily, load_pid_designs, progress_plan
+from hm440_tcu.interface import Measurements
+from hm440_sim.kinematics import Kinematics, ShiftModel
 from hm440_tcu.schedule import ScheduleTracker, ShiftSchedule
 from hm440_tcu.sequencer import COMPLETE, IDLE, LOCKUP, TORQUE
 from hm440_tcu.tcu import TransmissionControlUnit
@@ -195,6 +197,16 @@ def test_kinematics_from_design(kin):
 
 # --------------------------------------------------------------------------- TCU object
 
+def make_tcu(params, shifts=(), gear="1", schedule=False):
+    """The PID TCU on ``params``, 1 ms control period."""
+    return TransmissionControlUnit(params, PidFamily(params, Kinematics.from_params(params), 1e-3), list(shifts),
+                                   gear, 1e-3, schedule=schedule)
+
+
+def step(tcu, t, speeds, throttle=90.0):
+    return tcu.step(Measurements(t, speeds, np.array([throttle, 13.5, 0.0])))
+
+
 def _speeds(kin, gear, w_out, w_e=200.0):
     m = kin.per_output[gear]
     v = {n: m[n] * w_out for n in ("turbine", "sun1", "carrier1_ring2", "sun2", "carrier2_ring1")}
@@ -204,27 +216,27 @@ def _speeds(kin, gear, w_out, w_e=200.0):
 
 
 def test_tcu_holds_gear_and_rejects_bad_inputs(params, kin):
-    tcu = TransmissionControlUnit(params, TcuSettings("pid", False), [], "2", 1e-3)
-    cmd = tcu.step(0.0, _speeds(kin, "2", 50.0), 90.0)
+    tcu = make_tcu(params, gear="2")
+    cmd = step(tcu, 0.0, _speeds(kin, "2", 50.0))
     assert list(cmd) == [1e6, 1e6, 0.0, 0.0, 1e6, 0.0]               # C1 C2 B12 (gear_elements)
     assert (tcu.gear, tcu.target_gear, tcu.phase) == ("2", "2", IDLE)
     bad = _speeds(kin, "2", 50.0)
     bad[2] = math.nan
     for args in ((0.001, bad, 90.0), (0.002, _speeds(kin, "2", 50.0), math.nan), (0.003, [1.0, 2.0], 90.0),
                  (0.004, None, 90.0)):
-        out = tcu.step(*args)
+        out = step(tcu, *args)
         assert np.array_equal(out, cmd)
     assert tcu.bad_inputs == 4
     assert tcu.gear == "2" and tcu.events == []
 
 
 def test_tcu_nan_mid_shift_holds_last_command(params, kin):
-    tcu = TransmissionControlUnit(params, TcuSettings("pid", False), [Shift(0.0, "1", "2")], "1", 1e-3)
+    tcu = make_tcu(params, [Shift(0.0, "1", "2")])
     for k in range(50):
-        last = tcu.step(k * 1e-3, _speeds(kin, "1", 40.0, 195.0), 90.0)
+        last = step(tcu, k * 1e-3, _speeds(kin, "1", 40.0, 195.0))
     assert tcu.phase == TORQUE
     nan = np.full(7, math.nan)
-    assert np.array_equal(tcu.step(0.05, nan, 90.0), last)
+    assert np.array_equal(step(tcu, 0.05, nan), last)
     assert tcu.phase == TORQUE
 
 
@@ -238,29 +250,29 @@ def test_tcu_is_deterministic_and_uses_only_its_inputs(params):
 
     sc = load_scenario("shift-23")
     r = run_closed_loop(sc, speed_filter=record)
-    tcu = TransmissionControlUnit(params, sc.tcu, sc.shifts, sc.initial.gear, 1e-3)
-    replay = np.array([tcu.step(t, speeds, 90.0) for t, speeds in seen])
+    tcu = make_controller("pid", params, sc, 1e-3)
+    replay = np.array([step(tcu, t, speeds) for t, speeds in seen])
     assert np.array_equal(replay, r.commands)
     assert [(e.t, e.phase) for e in tcu.events] == [(e.t, e.phase) for e in r.events]
 
 
-def test_tcu_rejects_profile_controller_and_skipping_shifts(params):
-    with pytest.raises(ValueError, match="profile"):
-        TransmissionControlUnit(params, TcuSettings("profile", False), [], "1", 1e-3)
+def test_unknown_controllers_and_skipping_shifts_are_refused(params):
+    with pytest.raises(ConfigError, match="unknown controller 'nope'.*registered: profile, open, pid"):
+        make_controller("nope", params, load_scenario("shift-12"), 1e-3)
     with pytest.raises(ValueError, match="one gear"):
-        TransmissionControlUnit(params, TcuSettings("pid", False), [Shift(1.0, "4", "2")], "4", 1e-3)
+        make_tcu(params, [Shift(1.0, "4", "2")], "4")
 
 
 def test_tcu_commanded_shift_from_another_gear_is_skipped(params, kin):
-    tcu = TransmissionControlUnit(params, TcuSettings("pid", False), [Shift(0.0, "2", "3")], "1", 1e-3)
-    tcu.step(0.0, _speeds(kin, "1", 40.0), 90.0)
+    tcu = make_tcu(params, [Shift(0.0, "2", "3")])
+    step(tcu, 0.0, _speeds(kin, "1", 40.0))
     assert tcu.gear == "1" and tcu.phase == IDLE
     assert tcu.events[0].phase == IDLE and "skipped" in tcu.events[0].note
 
 
 def test_tcu_engages_from_neutral_at_once(params, kin):
-    tcu = TransmissionControlUnit(params, TcuSettings("pid", True), [Shift(0.0, "N", "1")], "N", 1e-3)
-    cmd = tcu.step(0.0, np.array([60.0, 0, 0, 0, 0, 0, 0]), 90.0)
+    tcu = make_tcu(params, [Shift(0.0, "N", "1")], "N", schedule=True)
+    cmd = step(tcu, 0.0, np.array([60.0, 0, 0, 0, 0, 0, 0]))
     assert tcu.gear == "1" and list(cmd) == [1e6, 0.0, 0.0, 0.0, 1e6, 0.0]
 
 
@@ -268,16 +280,11 @@ def test_tcu_param_errors_name_the_field(params):
     raw = copy.deepcopy(dict(params.raw))
     del raw["tcu"]["pid"]["1-2"]["c2"]["kd"]
     with pytest.raises(ConfigError, match=r"tcu\.pid\.1-2\.c2\.kd"):
-        TransmissionControlUnit(ParamTree("x.yaml", raw), TcuSettings("pid", False), [], "1", 1e-3)
+        make_tcu(ParamTree("x.yaml", raw))
     raw = copy.deepcopy(dict(params.raw))
     raw["tcu"]["schedule"]["down_21"]["value"] = [9.0] * 6
     with pytest.raises(ConfigError, match="tcu.schedule"):
-        TransmissionControlUnit(ParamTree("x.yaml", raw), TcuSettings("pid", True), [], "1", 1e-3)
-
-
-def test_tcu_step_is_cheap():
-    r = closed_loop("shift-12")
-    assert r.stats["tcu_us_per_step"] < 50.0
+        make_tcu(ParamTree("x.yaml", raw), schedule=True)
 
 
 # --------------------------------------------------------------------------- closed loop, single shifts

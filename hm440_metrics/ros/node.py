@@ -27,17 +27,17 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from sensor_msgs.msg import JointState
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 
 from hm440_sim import topics
 from hm440_sim.config import params_reference
-from hm440_sim.powertrain import COLUMNS
-from hm440_ros.common import OK, WARN, Health, declare, publisher, steady_clock, with_sim_time
+from hm440_sim.kinematics import Kinematics
+from hm440_ros.common import OK, WARN, Health, declare, declare_params_tree, publisher, steady_clock, with_sim_time
 
-from hm440_metrics.bag import PARAMS_FILE_KEY, BagWriter
+from hm440_metrics.bag import PARAMS_FILE_KEY, PARAMS_OVERRIDES_KEY, BagWriter
 from hm440_metrics.ros.recorder import TopicRecorder
-from hm440_metrics.quality import default_scoring, json_ready, shift_quality
-from hm440_metrics.shifts import default_detection, default_layout, detect_from_speeds, held_per_sample
+from hm440_metrics.quality import ScoringSettings, json_ready, shift_quality
+from hm440_metrics.shifts import DetectionSettings, detect_from_speeds, held_per_sample
 
 KNOWN_TOPICS = {
     topics.CLOCK: "rosgraph_msgs/msg/Clock",
@@ -52,9 +52,7 @@ KNOWN_TOPICS = {
 }
 SCORED_TOPICS = (topics.SPEEDS, topics.TRUTH, topics.GEAR)     # all sensor_msgs/JointState
 SCORE_PERIOD_S = 0.5
-I_ACCEL = COLUMNS.index("vehicle_accel") - 1          # truth carries COLUMNS[1:]
-I_TORQUE = COLUMNS.index("torque_output_shaft") - 1
-N_TRUTH = len(COLUMNS) - 1
+I_ACCEL, I_TORQUE = topics.TRUTH_INDEX["vehicle_accel"], topics.TRUTH_INDEX["torque_output_shaft"]
 
 
 class MetricsNode(Node):
@@ -64,15 +62,15 @@ class MetricsNode(Node):
         super().__init__("hm440_metrics", **with_sim_time(node_kwargs))
         self.bag_dir = declare(self, "bag_dir", "", "folder for the MCAP bag ('' = do not record)")
         compression = declare(self, "compression", "none", "chunk compression", choices=("none", "zstd", "lz4"))
-        params_file = declare(self, "params_file", "", "the plant's parameter YAML ('' = packaged hm440.yaml): "
-                                                       "gear ratios, element members, detection and scoring")
+        # the plant's truth: gear ratios, element members, detection thresholds and scoring
+        # windows, read before the stream starts; the bag notes the file and the overrides
+        tree = declare_params_tree(self, "the plant's truth (for scoring)")
         self.health = Health(self, "hm440_metrics")
-        # the gear set's ratios, the detection thresholds and the scoring windows,
-        # read before the stream starts; the bag notes which file they came from
-        self.layout, self.detection, self.scoring = default_layout(params_file), default_detection(params_file), \
-            default_scoring(params_file)
-        self.bag = BagWriter(self.bag_dir, compression=compression,
-                             custom_data={PARAMS_FILE_KEY: params_reference(params_file)}) if self.bag_dir else None
+        self.kinematics, self.detection = Kinematics.from_params(tree), DetectionSettings.from_params(tree)
+        self.scoring = ScoringSettings.from_params(tree)
+        self.bag = BagWriter(self.bag_dir, compression=compression, serialize=serialize_message,
+                             custom_data={PARAMS_FILE_KEY: params_reference(tree.path),
+                                          PARAMS_OVERRIDES_KEY: tree.overrides_json}) if self.bag_dir else None
         self.published = 0
         self.samples = {"t": [], "speeds": [], "accel": [], "torque": [], "t_gear": [], "gear": []}
         self.scored: dict[float, dict] = {}
@@ -94,7 +92,7 @@ class MetricsNode(Node):
         if name == topics.SPEEDS:
             self.on_speeds(t_ns, msg.velocity if len(msg.velocity) == len(topics.SPEED_NAMES) else None)
         elif name == topics.TRUTH:
-            self.on_truth(msg.position if len(msg.position) == N_TRUTH else None)
+            self.on_truth(msg.position if len(msg.position) == len(topics.TRUTH_NAMES) else None)
         elif len(msg.position) >= 2 and math.isfinite(msg.position[1]):
             self.samples["t_gear"].append(t_ns * 1e-9)      # the same conversion as the speeds' times
             self.samples["gear"].append(topics.GEAR_BY_CODE.get(int(msg.position[1]), ""))
@@ -123,7 +121,7 @@ class MetricsNode(Node):
         t, gear, speeds, accel, torque = self.series()
         if len(t) < 3:
             return
-        for shift in detect_from_speeds(t, gear, speeds, accel, settings=self.detection, layout=self.layout):
+        for shift in detect_from_speeds(t, gear, speeds, accel, settings=self.detection, kinematics=self.kinematics):
             if shift.t_command in self.scored:
                 continue
             settled = shift.complete and t[-1] >= shift.t_end + self.scoring.settle

@@ -2,8 +2,16 @@
 
 Subscribes /hm440/speeds and /hm440/pressure_command (what a TCU has), publishes
 /hm440/torque_estimate (JointState, effort in N*m, element order c1 c2 c3 c4 b12
-br) once per speeds message. The estimator is chosen by the ``estimator``
-parameter; the seed's modified Thau observer is the only one so far.
+br) once per state, stamped with the state's stamp. ``estimator`` picks one of the
+registry (hm440_observer.estimator), built on the observer's parameter tree (its
+belief: ``params_file`` and ``params_overrides``).
+
+Pairing (hm440_ros.pairing.PreviousCommandPairing): the estimate of the state at
+t_k uses the command that answered the state t_(k-1) -- the one the plant applied
+over the step into t_k -- found by stamp, in whatever order DDS delivered the two
+(lockstep); in realtime the newest command received. Every message is validated on
+arrival; a bad one is a WARN and is not used (a state with bad speeds repeats the
+last estimate).
 """
 from __future__ import annotations
 
@@ -11,64 +19,77 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from hm440_ros.common import (OK, WARN, Health, declare, declare_params_tree, joint_state, publisher,
+                              stamp_from_ns, stamp_ns, subscription, validate_vector, with_sim_time)
+from hm440_ros.pairing import PreviousCommandPairing
 from hm440_sim import topics
-from hm440_sim.config import load_params
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.powertrain import Variants
-from hm440_ros.common import (OK, WARN, Health, declare, joint_state, publisher, stamp_seconds, subscription,
-                                  validate_vector, with_sim_time)
 from hm440_sim.scenario import load_scenario
 
-from hm440_observer.thau import ThauObserver
+from ..estimator import estimator_names, make_estimator
 
-ESTIMATORS = {"thau": ThauObserver}
+COMMAND_LIMIT = 1.0e9           # |command| beyond this is garbage in any actuator's unit
 
 
 class ObserverNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__("hm440_observer", **with_sim_time(node_kwargs))
-        estimator = declare(self, "estimator", "thau", "torque estimator", choices=tuple(ESTIMATORS))
-        params_file = declare(self, "params_file", "", "physics parameter YAML ('' = packaged)")
-        scenario = declare(self, "scenario", "", "scenario (its model variants); '' = defaults")
-        variants = load_scenario(scenario).variants if scenario else Variants()
-        self.estimator = ESTIMATORS[estimator](load_params(params_file or None), variants)
-        self.recorders = declare(self, "wait_for_recorders", 0,
-                                 "publish once this many recorders hear the estimates", 0, 100)
-        self.waiting: list = []
+        estimator = declare(self, "estimator", "thau", "torque estimator", choices=estimator_names())
+        belief = declare_params_tree(self, "the observer's belief")
+        scenario_name = declare(self, "scenario", "", "scenario (its model variants, initial actuator states); "
+                                                      "'' = defaults")
+        realtime = declare(self, "mode", "lockstep", "lockstep: pair each state with its command by stamp",
+                           choices=("lockstep", "realtime")) == "realtime"
+        scenario = load_scenario(scenario_name) if scenario_name else None
+        self.estimator = make_estimator(estimator, belief, scenario.variants if scenario else Variants())
+        initial = np.array(scenario.initial.actuator_states if scenario else np.zeros(len(ELEMENTS)), dtype=float)
+        self.pairing = PreviousCommandPairing(initial, hold_latest=realtime)
+        self.listeners = declare(self, "wait_for_subscribers", 0,
+                                 "publish once this many nodes hear the estimates (recorders, a TCU that "
+                                 "measures them)", 0, 100)
+        self.ready: list = []               # paired states waiting for the listeners to match
+        self.torques = np.zeros(len(ELEMENTS))
         self.health = Health(self, "hm440_observer")
-        self.commands = np.zeros(len(ELEMENTS))
         self.rejected = 0
         self.pub = publisher(self, JointState, topics.TORQUE_ESTIMATE)
         subscription(self, JointState, topics.SPEEDS, self.on_speeds)
         subscription(self, JointState, topics.PRESSURE_COMMAND, self.on_command)
         self.health.set(OK, "running", estimator=estimator)
 
+    def reject(self, topic: str, reason: str):
+        self.rejected += 1
+        self.health.problem(WARN, f"ignored {topic}: {reason}", rejected=self.rejected)
+
     def on_command(self, msg: JointState):
-        values, reason = validate_vector(msg, "position", ELEMENTS, -1e9, 1e9)
+        values, reason = validate_vector(msg, "position", ELEMENTS, -COMMAND_LIMIT, COMMAND_LIMIT)
         if values is None:
-            self.rejected += 1
-            self.health.problem(WARN, f"ignored {topics.PRESSURE_COMMAND}: {reason}", rejected=self.rejected)
+            self.reject(topics.PRESSURE_COMMAND, reason)
             return
-        self.commands = values
+        self.pairing.command(stamp_ns(msg.header.stamp), values)
+        self.publish_ready(self.pairing.ready())
 
     def on_speeds(self, msg: JointState):
-        # a recorder that is not matched yet would miss the first estimates: hold them
-        if self.pub.get_subscription_count() < self.recorders:
-            self.waiting.append(msg)
-            return
-        while self.waiting:
-            self.estimate(self.waiting.pop(0))
-        self.estimate(msg)
-
-    def estimate(self, msg: JointState):
         values, reason = validate_vector(msg, "velocity", topics.SPEED_NAMES, -topics.SPEED_LIMIT,
                                          topics.SPEED_LIMIT)
-        if values is None:
-            self.rejected += 1
-            self.health.problem(WARN, f"ignored {topics.SPEEDS}: {reason}", rejected=self.rejected)
+        if values is None:          # the state still counts: its estimate repeats the last one
+            self.reject(topics.SPEEDS, reason)
+        held = self.pairing.held
+        self.publish_ready(self.pairing.state(stamp_ns(msg.header.stamp), values))
+        if self.pairing.held > held:
+            self.health.problem(WARN, f"no command for {self.pairing.held} state(s): estimated with the last one",
+                                unpaired=self.pairing.held)
+
+    def publish_ready(self, paired: list):
+        # a listener that is not matched yet would miss the first estimates: hold them
+        self.ready.extend(paired)
+        if self.pub.get_subscription_count() < self.listeners:
             return
-        torques = self.estimator.update(stamp_seconds(msg.header.stamp), values, self.commands)
-        self.pub.publish(joint_state(msg.header.stamp, ELEMENTS, effort=torques))
+        for stamp, speeds, command in self.ready:
+            if speeds is not None:
+                self.torques = self.estimator.update(topics.seconds_of(stamp), speeds, command)
+            self.pub.publish(joint_state(stamp_from_ns(stamp), ELEMENTS, effort=self.torques))
+        self.ready.clear()
 
 
 def main(argv=None):

@@ -29,27 +29,24 @@ car coasts) -- and reports ERROR on /diagnostics until commands return.
 """
 from __future__ import annotations
 
-from bisect import bisect_right
-
 import numpy as np
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
+from hm440_ros.common import (ERROR, OK, WARN, Health, declare, declare_params_tree, joint_state, publisher,
+                              stamp_from_seconds, stamp_ns, steady_clock, subscription, validate_vector, wall_time)
 from hm440_sim import topics
-from hm440_sim.config import load_params
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.hybrid import STAT_EVENTS
 from hm440_sim.powertrain import COLUMNS, Powertrain
-from hm440_ros.common import (ERROR, OK, WARN, Health, declare, joint_state, publisher, stamp_from_seconds, stamp_ns,
-                         steady_clock, subscription, validate_vector, wall_time)
-from hm440_sim.scenario import ACTUATOR_LIMITS, DRIVER_CHANNELS, load_scenario
+from hm440_sim.scenario import ACTUATOR_LIMITS, load_scenario
 from hm440_sim.simulate import make_result, write_outputs
 
+from .flow_control import RecorderGate
+
 MODES = ("lockstep", "realtime")
-TRUTH_NAMES = tuple(COLUMNS[1:])
-SPEED_INDEX = [COLUMNS.index(c) for c in topics.SPEED_COLUMNS]
 START_POLL_S = 0.02
 START_SETTLE_S = 0.5
 MAX_CATCH_UP_STEPS = 5
@@ -62,7 +59,6 @@ class PlantNode(Node):
         super().__init__("hm440_plant", **node_kwargs)
         p = self.parameters = {
             "scenario": declare(self, "scenario", "seed-5.3", "scenario name or YAML path"),
-            "params_file": declare(self, "params_file", "", "physics parameter YAML ('' = packaged hm440.yaml)"),
             "mode": declare(self, "mode", "lockstep", "timing mode", choices=MODES),
             "rate_hz": declare(self, "rate_hz", 1000.0, "control/publish rate, Hz", 1.0, 5000.0),
             "realtime_factor": declare(self, "realtime_factor", 1.0,
@@ -74,6 +70,9 @@ class PlantNode(Node):
             "wait_for_recorders": declare(self, "wait_for_recorders", 0,
                                           "...and this many recorders to the commands, gear and estimates "
                                           "(lockstep: and keep within recorder_window_steps of them)", 0, 100),
+            "truth_consumers": declare(self, "truth_consumers", 0,
+                                       "start once this many nodes besides the recorders subscribe to the truth "
+                                       "(a TCU that measures the true torques)", 0, 100),
             "recorder_window_steps": declare(self, "recorder_window_steps", 200,
                                              "lockstep: states the plant may publish beyond the latest one the "
                                              "recorders acknowledged (well below the 2000-message queues; at "
@@ -87,7 +86,7 @@ class PlantNode(Node):
         self.health = Health(self, "hm440_plant", stamp=lambda: stamp_from_seconds(self.state.t if self.state else 0.0))
         self.state = None
         self.scenario = load_scenario(p["scenario"])
-        self.plant = Powertrain(load_params(p["params_file"] or None), self.scenario.variants)
+        self.plant = Powertrain(declare_params_tree(self, "the plant's truth"), self.scenario.variants)
         steps = 1.0 / (p["rate_hz"] * self.plant.time_step)
         if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
             raise ValueError(f"parameter rate_hz: {p['rate_hz']} Hz is not a whole number of "
@@ -118,13 +117,10 @@ class PlantNode(Node):
         self.published_wall: dict[int, float] = {}
         self.published_stamps: list[int] = []       # of every state, in order (k -> stamp)
         self.answered_ns = None                     # lockstep: latest state the TCU answered
-        # flow control with the recorders (lockstep only): newest acknowledged stamp per recorder
-        self.recorder_acks: dict[str, int] = {}
-        self.recorders_dropped: set[str] = set()        # timed out: no longer waited for
-        self.recorders_needed = p["wait_for_recorders"]  # ... and fewer needed if some never answered
-        self.recorder_gate = p["mode"] == "lockstep" and p["wait_for_recorders"] > 0
-        self.recorder_wait_since = None
-        self.recorder_wait_s, self.recorder_waits, self.recorder_lead_max = 0.0, 0, 0
+        # flow control with the recorders (lockstep only)
+        self.gate = RecorderGate(self.published_stamps, p["wait_for_recorders"], p["recorder_window_steps"],
+                                 p["recorder_timeout_s"], p["mode"] == "lockstep", wall_time,
+                                 lambda message, **values: self.health.problem(WARN, message, **values))
         self.latencies: list[float] = []
         self.publish_walls: list[float] = []
         self.wall_start = None
@@ -152,7 +148,7 @@ class PlantNode(Node):
         own = (self.pub_speeds.get_subscription_count() >= consumers
                and self.pub_clock.get_subscription_count() >= consumers + recorders
                and self.pub_driver.get_subscription_count() >= tcu + recorders
-               and self.pub_truth.get_subscription_count() >= recorders)
+               and self.pub_truth.get_subscription_count() >= recorders + p["truth_consumers"])
         return (own and self.count_subscribers(topics.PRESSURE_COMMAND) >= 1 + recorders
                 and self.count_subscribers(topics.GEAR) >= recorders
                 and self.count_subscribers(topics.TORQUE_ESTIMATE) >= recorders
@@ -182,7 +178,7 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ stepping
     def driver_inputs(self, t: float) -> list[float]:
-        return [float(np.interp(t, *self.scenario.driver[c])) for c in DRIVER_CHANNELS]
+        return self.scenario.driver_at(t).tolist()
 
     def advance(self):
         if self.done:
@@ -214,8 +210,8 @@ class PlantNode(Node):
         now = wall_time()
         self.published_wall[self.state_stamp_ns] = now
         self.publish_walls.append(now)
-        self.pub_speeds.publish(joint_state(stamp, topics.SPEED_NAMES, velocity=row[SPEED_INDEX]))
-        self.pub_truth.publish(joint_state(stamp, TRUTH_NAMES, position=row[1:]))
+        self.pub_speeds.publish(joint_state(stamp, topics.SPEED_NAMES, velocity=row[topics.SPEED_IN_ROW]))
+        self.pub_truth.publish(joint_state(stamp, topics.TRUTH_NAMES, position=row[1:]))
 
     def realtime_tick(self):
         """Advance to where the wall clock says simulated time should be (a few steps
@@ -258,87 +254,34 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ recorders (lockstep)
     def on_recorded(self, msg: Header):
-        stamp = stamp_ns(msg.stamp)
-        if msg.frame_id in self.recorders_dropped or self.state_stamp_ns is None or stamp > self.state_stamp_ns:
-            return          # dropped, or about a state we never published (another run's)
-        self.recorder_acks[msg.frame_id] = max(stamp, self.recorder_acks.get(msg.frame_id, stamp))
-        if self.answered_ns is not None and self.answered_ns == self.state_stamp_ns and not self.done:
+        if self.gate.on_ack(msg.frame_id, stamp_ns(msg.stamp), self.state_stamp_ns) \
+                and self.answered_ns is not None and self.answered_ns == self.state_stamp_ns and not self.done:
             self.step_when_recorded()
 
-    def recorded_step(self) -> int:
-        """The latest state (control step) every recorder holds, once ``wait_for_recorders``
-        of them have acknowledged; -1: none yet. Every acknowledging recorder counts (a
-        second ``hm440 bag record`` is held to as well), so the slowest sets the pace."""
-        if len(self.recorder_acks) < self.recorders_needed:
-            return -1
-        return bisect_right(self.published_stamps, min(self.recorder_acks.values())) - 1
-
-    def recorders_keep_up(self) -> bool:
-        """The next state (k + 1) would be within the window of what the recorders hold."""
-        return not self.recorder_gate or \
-            self.k + 1 - self.recorded_step() <= self.parameters["recorder_window_steps"]
-
     def waiting_for_recorders(self) -> bool:
-        """True while the recorders are more than the window behind; the wait is timed,
-        and after ``recorder_timeout_s`` the plant stops waiting for them."""
-        if self.recorders_keep_up():
+        waiting = self.gate.waiting(self.k)
+        if not waiting:
             self.end_recorder_wait()
-            return False
-        now = wall_time()
-        if self.recorder_wait_since is None:
-            self.recorder_wait_since = now
-            self.recorder_waits += 1
-        elif now - self.recorder_wait_since >= self.parameters["recorder_timeout_s"]:
-            self.drop_stalled_recorders(now - self.recorder_wait_since)
-            self.end_recorder_wait()
-            return self.waiting_for_recorders()
-        return True
-
-    def drop_stalled_recorders(self, waited: float):
-        """Stop waiting for the recorders that hold the plant back (the slowest ones), or,
-        if some of those waited for never acknowledged, wait only for those that did;
-        with none left, for none."""
-        need, acks = self.recorders_needed, self.recorder_acks
-        if len(acks) >= need:
-            slowest = min(acks.values())
-            stalled = sorted(name for name, stamp in acks.items() if stamp == slowest)
-            who = ", ".join(stalled)
-            for name in stalled:
-                del acks[name]
-                self.recorders_dropped.add(name)
-            self.recorders_needed = min(need, len(acks))
-        else:                       # some never acknowledged at all: wait for those that do
-            who = f"{need - len(acks)} of the {need} recorders waited for"
-            self.recorders_needed = len(acks)
-        if self.recorders_needed == 0:
-            self.recorder_gate = False
-        self.health.problem(WARN, f"no acknowledgement on {topics.RECORDED} for {waited:.2f} s from {who}: "
-                                  "lockstep goes on without waiting for it; its bag may miss messages",
-                            recorders_dropped=", ".join(sorted(self.recorders_dropped)) or "none",
-                            recorders=", ".join(sorted(self.recorder_acks)) or "none")
+        return waiting
 
     def end_recorder_wait(self):
-        if self.recorder_wait_since is None:
-            return
-        now = wall_time()
-        self.recorder_wait_s += now - self.recorder_wait_since
-        self.recorder_wait_since = None
-        if not self.failsafe:
+        self.gate.end_wait()
+        ended, self.gate.ended_at = self.gate.ended_at, None
+        if ended is not None and not self.failsafe:
             # the TCU had nothing to answer while we waited: its silence counts from now
-            self.last_valid_wall = max(self.last_valid_wall, now)
+            self.last_valid_wall = max(self.last_valid_wall, ended)
 
     def step_when_recorded(self):
         """Advance from the answered state now, or once the recorders have caught up."""
         if self.waiting_for_recorders():
             return
-        if self.recorder_gate:
-            self.recorder_lead_max = max(self.recorder_lead_max, self.k + 1 - self.recorded_step())
+        self.gate.note_step(self.k)
         self.advance()
 
     def check_command_timeout(self):
         if not self.started or self.done or self.last_valid_wall is None:
             return
-        if self.recorder_wait_since is not None:        # waiting on a recorder, not on the TCU
+        if self.gate.wait_since is not None:            # waiting on a recorder, not on the TCU
             if self.waiting_for_recorders():
                 return
             if self.answered_ns == self.state_stamp_ns:
@@ -381,10 +324,7 @@ class PlantNode(Node):
             "latency_p50_ms": 1e3 * float(np.percentile(lat, 50)),
             "latency_p99_ms": 1e3 * float(np.percentile(lat, 99)),
             "rejected_commands": self.rejected,
-            # lockstep flow control: time spent waiting for the recorders, and the most
-            # states the plant published beyond the latest one they held
-            "recorder_wait_s": self.recorder_wait_s, "recorder_waits": self.recorder_waits,
-            "recorder_lead_max_steps": self.recorder_lead_max,
+            **self.gate.timing(),
         }
 
     def exit_ready(self) -> bool:
@@ -393,14 +333,14 @@ class PlantNode(Node):
         it. At most ``recorder_timeout_s`` after the end (then a WARN)."""
         if not self.done:
             return False
-        if not self.recorder_gate or self.recorded_step() >= self.k:
+        if self.gate.holds_final(self.k):
             return True
         waited = wall_time() - self.done_wall
         if waited < self.parameters["recorder_timeout_s"]:
             return False
         if not self.final_state_unrecorded:
             self.final_state_unrecorded = True
-            self.health.problem(WARN, f"the recorders hold state {self.recorded_step()} of {self.k} "
+            self.health.problem(WARN, f"the recorders hold state {self.gate.recorded_step()} of {self.k} "
                                       f"{waited:.2f} s after the end: their bags may miss the last states")
         return True
 

@@ -1,15 +1,18 @@
-"""``hm440-tcu``: the transmission control unit as a ROS 2 node (adapter around tcu.py).
+"""``hm440-tcu``: the transmission control unit as a ROS 2 node (an adapter around one
+registered controller, hm440_tcu.controllers).
 
-Subscribes /hm440/speeds and /hm440/driver (throttle); publishes, for every
-speeds message, /hm440/pressure_command stamped with that message's stamp (the
-state it answers -- what makes lockstep exact) and /hm440/gear (gear, target
-gear, shift phase code). The answer to the state at t uses the driver inputs of
-the same t: if they have not arrived yet the answer waits for them, so the
-result does not depend on the order DDS delivers the two topics.
+Subscribes every state's /hm440/speeds and /hm440/driver, and whatever else its
+controller declares it measures (``Controller.measures``: /hm440/torque_estimate,
+/hm440/truth for oracle studies); publishes, for every state, /hm440/pressure_command stamped with
+that state's stamp (the state it answers: what makes lockstep exact), /hm440/gear
+(gear, target gear, shift phase code) and, on a change, /hm440/shift_event.
 
-``controller`` picks the shift control: ``profile`` replays the scenario's
-actuator profiles (the seed's open-loop experiments), ``open`` the calibrated
-open-loop shift profiles, ``pid`` the PID controllers of Table 6.1.
+Lockstep: the answer to the state at t waits until every declared input stamped t
+has arrived, in whatever order DDS delivers them (hm440_ros.pairing). Every message
+is validated on arrival: a bad one is a WARN and its slot holds the last good value;
+a state whose inputs can no longer complete (a lost or mismatched message) is given
+up once a newer one completes, so nothing waits for ever. Realtime: every speeds
+message is answered at once with the newest of the other inputs.
 """
 from __future__ import annotations
 
@@ -20,64 +23,47 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from hm440_ros.common import (LATEST_ONLY_QOS, OK, STREAM_QOS, WARN, Health, declare, declare_params_tree, joint_state,
+                              publisher, stamp_from_ns, stamp_ns, steady_clock, subscription, validate_vector,
+                              with_sim_time)
+from hm440_ros.pairing import StampPairing
 from hm440_sim import topics
-from hm440_sim.config import load_params
 from hm440_sim.friction import ELEMENTS
-from hm440_ros.common import (LATEST_ONLY_QOS, OK, STREAM_QOS, WARN, Health, declare, joint_state, publisher,
-                                  stamp_ns, stamp_seconds, steady_clock, subscription, validate_vector, with_sim_time)
-from hm440_sim.scenario import TCU_CONTROLLERS, TcuSettings, load_scenario
+from hm440_sim.scenario import load_scenario
 
-from hm440_tcu.sequencer import PHASE_CODES
+from ..controllers import INPUTS, Measurements, check_controller, controller_names, make_controller
+from ..interface import DRIVER, SPEEDS, TORQUE_ESTIMATE, TORQUE_TRUTH
+from ..sequencer import PHASE_CODES
 
-
-
-class ProfileController:
-    """Replays the scenario's actuator profiles (held over each control step)."""
-
-    def __init__(self, scenario):
-        self.scenario = scenario
-        self.gear = scenario.initial.gear
-        if self.gear == "N" and scenario.shifts:
-            self.gear = scenario.shifts[0].from_gear     # the seed's "immediate engagement of 1st"
-        self.target_gear = self.gear
-        self.phase = "idle"
-
-    def step(self, t, speeds, throttle):
-        for s in self.scenario.shifts:
-            if s.t <= t:
-                self.gear = self.target_gear = s.to_gear
-        return np.array([np.interp(t, *self.scenario.actuators[e]) for e in ELEMENTS])
+ANSWER_POLL_S = 0.05
+STATE_INPUTS = frozenset({SPEEDS, DRIVER})     # every state's own messages: always taken (the plant waits
+                                               # for a TCU on both before it starts)
+TRUTH_TORQUES = [topics.TRUTH_NAMES.index(f"torque_{e}") for e in ELEMENTS]
 
 
 class TcuNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__("hm440_tcu", **with_sim_time(node_kwargs))
         scenario_name = declare(self, "scenario", "seed-5.3", "scenario name or YAML path")
-        params_file = declare(self, "params_file", "", "physics/TCU parameter YAML ('' = packaged)")
-        controller = declare(self, "controller", "", "'' = the scenario's; or profile | open | pid",
-                             choices=("",) + TCU_CONTROLLERS)
+        belief = declare_params_tree(self, "the TCU's belief")
+        controller = declare(self, "controller", "", "'' = the scenario's; or one of " + ", ".join(controller_names()))
         rate_hz = declare(self, "rate_hz", 1000.0, "control rate, Hz (the plant's publish rate)", 1.0, 5000.0)
-        self.realtime = declare(self, "mode", "lockstep", "lockstep: answer with the same-stamp driver input",
+        self.realtime = declare(self, "mode", "lockstep", "lockstep: answer with the same-stamp inputs",
                                 choices=("lockstep", "realtime")) == "realtime"
         self.recorders = declare(self, "wait_for_recorders", 0,
                                  "answer once this many recorders hear the gear topic", 0, 100)
         self.command_listeners = declare(self, "wait_for_command_subscribers", 1,
                                          "...and this many nodes the commands (plant, observer, recorders)", 0, 100)
         self.scenario = load_scenario(scenario_name)
-        settings = self.scenario.tcu or TcuSettings()
-        if controller:
-            settings = TcuSettings(controller=controller, schedule=settings.schedule)
-        self.settings = settings
-        if settings.controller == "profile":
-            self.logic = ProfileController(self.scenario)
-        else:
-            from hm440_tcu.tcu import TransmissionControlUnit
-            self.logic = TransmissionControlUnit(load_params(params_file or None), settings, self.scenario.shifts,
-                                                 self.scenario.initial.gear, 1.0 / rate_hz)
+        name = check_controller(controller or self.scenario.tcu.controller, self.scenario.path, "tcu.controller")
+        self.logic = make_controller(name, belief, self.scenario, 1.0 / rate_hz)
+        self.measures = frozenset(self.logic.measures) | STATE_INPUTS
         self.health = Health(self, "hm440_tcu")
-        self.driver: dict[int, float] = {}
-        self.latest_throttle = float(self.scenario.driver["throttle"][1][0])
-        self.pending: list[JointState] = []
+        self.pairing = StampPairing(self.measures)
+        self.realtime_states: list = []       # realtime: states to answer with the newest inputs
+        # the newest good value of every input (realtime; and what a bad message holds)
+        self.latest = {DRIVER: self.scenario.driver_at(0.0), TORQUE_ESTIMATE: np.zeros(len(ELEMENTS)),
+                       TORQUE_TRUTH: np.zeros(len(ELEMENTS)), SPEEDS: None}
         self.last_command = np.array(self.scenario.initial.actuator_states, dtype=float)
         self.rejected = 0
         self.answered = 0
@@ -88,23 +74,45 @@ class TcuNode(Node):
         # lockstep answers every state (deep, reliable queue); realtime controls from the
         # newest state only, like a TCU reading its sensors, so no backlog builds up
         qos = LATEST_ONLY_QOS if self.realtime else STREAM_QOS
-        subscription(self, JointState, topics.SPEEDS, self.on_speeds, qos)
-        subscription(self, JointState, topics.DRIVER, self.on_driver, qos)
-        self.create_timer(0.05, self.answer_pending, clock=steady_clock())
-        self.health.set(OK, "running", controller=settings.controller, schedule=settings.schedule)
+        readers = {SPEEDS: (topics.SPEEDS, self.read_speeds), DRIVER: (topics.DRIVER, self.read_driver),
+                   TORQUE_ESTIMATE: (topics.TORQUE_ESTIMATE, self.read_estimate),
+                   TORQUE_TRUTH: (topics.TRUTH, self.read_truth)}
+        assert set(readers) == set(INPUTS)
+        for input_name in sorted(self.measures):
+            topic, read = readers[input_name]
+            subscription(self, JointState, topic,
+                         lambda msg, n=input_name, tp=topic, r=read: self.on_input(n, tp, r, msg), qos)
+        self.create_timer(ANSWER_POLL_S, self.answer_pending, clock=steady_clock())
+        self.health.set(OK, "running", controller=name, schedule=self.scenario.tcu.schedule,
+                        measures=", ".join(sorted(self.measures)))
 
-    def on_driver(self, msg: JointState):
-        values, reason = validate_vector(msg, "position", topics.DRIVER_NAMES, -1e3, 1e3)
+    # ------------------------------------------------------------------ inputs
+    def read_speeds(self, msg):
+        return validate_vector(msg, "velocity", topics.SPEED_NAMES, -topics.SPEED_LIMIT, topics.SPEED_LIMIT)
+
+    def read_driver(self, msg):
+        return validate_vector(msg, "position", topics.DRIVER_NAMES, -1e3, 1e3)
+
+    def read_estimate(self, msg):
+        return validate_vector(msg, "effort", ELEMENTS, -topics.TORQUE_LIMIT, topics.TORQUE_LIMIT)
+
+    def read_truth(self, msg):
+        values, reason = validate_vector(msg, "position", topics.TRUTH_NAMES, -1e12, 1e12)
+        return (None, reason) if values is None else (values[TRUTH_TORQUES], None)
+
+    def on_input(self, name: str, topic: str, read, msg: JointState):
+        """Validate, then file by stamp (lockstep) or keep as the newest (realtime)."""
+        values, reason = read(msg)
         if values is None:
             self.rejected += 1
-            self.health.problem(WARN, f"ignored {topics.DRIVER}: {reason}", rejected=self.rejected)
-            return
-        self.latest_throttle = float(values[0])
-        self.driver[stamp_ns(msg.header.stamp)] = float(values[0])
-        self.answer_pending()
-
-    def on_speeds(self, msg: JointState):
-        self.pending.append(msg)
+            self.health.problem(WARN, f"bad {topic}: {reason}; holding the last good value", rejected=self.rejected)
+        elif name != SPEEDS:
+            self.latest[name] = values
+        stamp = stamp_ns(msg.header.stamp)
+        if not self.realtime:
+            self.pairing.put(name, stamp, values)
+        elif name == SPEEDS:
+            self.realtime_states.append((stamp, {SPEEDS: values}))
         self.answer_pending()
 
     def answer_pending(self):
@@ -112,41 +120,41 @@ class TcuNode(Node):
         if self.pub_command.get_subscription_count() < self.command_listeners or \
                 self.pub_gear.get_subscription_count() < self.recorders:
             return
-        while self.pending:
-            msg = self.pending[0]
-            stamp = stamp_ns(msg.header.stamp)
-            if self.realtime:
-                throttle = self.latest_throttle
-            elif stamp in self.driver:
-                throttle = self.driver.pop(stamp)
-            else:
-                return                 # lockstep: wait for this instant's driver input
-            self.pending.pop(0)
-            for old in [s for s in self.driver if s < stamp]:
-                del self.driver[old]
-            self.answer(msg, throttle)
+        if self.realtime:
+            ready, self.realtime_states = self.realtime_states, []
+        else:
+            before = self.pairing.dropped
+            ready = self.pairing.take()
+            if self.pairing.dropped > before:
+                self.health.problem(WARN, f"gave up {self.pairing.dropped - before} state(s) whose inputs never "
+                                          f"all arrived ({', '.join(sorted(self.measures))})",
+                                    unanswered=self.pairing.dropped)
+        for stamp, inputs in ready:
+            self.answer(stamp, inputs)
 
-    def answer(self, msg: JointState, throttle: float):
-        t = stamp_seconds(msg.header.stamp)
-        speeds, reason = validate_vector(msg, "velocity", topics.SPEED_NAMES, -topics.SPEED_LIMIT,
-                                         topics.SPEED_LIMIT)
-        if speeds is None:
-            self.rejected += 1
-            self.health.problem(WARN, f"bad {topics.SPEEDS}: {reason}; repeating the last command",
-                                rejected=self.rejected)
+    def answer(self, stamp: int, inputs: dict):
+        """The command for the state stamped ``stamp`` (held inputs fill any bad slot)."""
+        held = {name: inputs.get(name) if inputs.get(name) is not None else self.latest[name]
+                for name in (DRIVER, TORQUE_ESTIMATE, TORQUE_TRUTH)}
+        speeds = inputs.get(SPEEDS)
+        if speeds is None:          # a bad speeds message: nothing to control from
             command = self.last_command
         else:
-            command = np.asarray(self.logic.step(t, speeds, throttle), dtype=float)
+            m = Measurements(topics.seconds_of(stamp), speeds, held[DRIVER], held[TORQUE_ESTIMATE],
+                             held[TORQUE_TRUTH])
+            command = np.asarray(self.logic.step(m), dtype=float)
             self.last_command = command
-        self.pub_command.publish(joint_state(msg.header.stamp, ELEMENTS, position=command))
-        self.pub_gear.publish(joint_state(msg.header.stamp, topics.GEAR_NAMES, position=[
+        header_stamp = stamp_from_ns(stamp)
+        self.pub_command.publish(joint_state(header_stamp, ELEMENTS, position=command))
+        self.pub_gear.publish(joint_state(header_stamp, topics.GEAR_NAMES, position=[
             topics.GEAR_CODES[self.logic.gear], topics.GEAR_CODES[self.logic.target_gear],
             PHASE_CODES.get(self.logic.phase, -1)]))
         state = (self.logic.gear, self.logic.target_gear, self.logic.phase)
         if state != self.last_state:
             self.last_state = state
             self.pub_event.publish(String(data=json.dumps(
-                {"t": round(t, 9), "gear": state[0], "target_gear": state[1], "phase": state[2]})))
+                {"t": round(topics.seconds_of(stamp), 9), "gear": state[0], "target_gear": state[1],
+                 "phase": state[2]})))
         self.answered += 1
 
 

@@ -1,0 +1,44 @@
+"""The torque-estimator interface and its registry (the pattern the shift controllers follow).
+
+An estimator is built on the observer's parameter tree (its belief) and updated once
+per state: ``update(t, speeds, command)`` with the measured speeds of the state at
+``t`` (topics.SPEED_NAMES order, rad/s) and the command in force over the step into
+that state (the answer to the previous state, ELEMENTS order) -- so an estimate never
+depends on the command it may feed. It returns the element torques, ELEMENTS order,
+N*m. Adding one: a module with a TorqueEstimator subclass, and a line in REGISTRY.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from hm440_sim.config import ConfigError, ParamTree
+from hm440_sim.powertrain import Variants
+
+
+class TorqueEstimator(ABC):
+    """Element torques from what a TCU measures (module docstring)."""
+
+    @abstractmethod
+    def update(self, t: float, speeds: np.ndarray, command: np.ndarray) -> np.ndarray:
+        """Estimated torques of the state at ``t`` (ELEMENTS order, N*m)."""
+
+
+def _thau(params: ParamTree, variants: Variants) -> TorqueEstimator:
+    from .thau import ThauObserver
+    return ThauObserver(params, variants)
+
+
+REGISTRY = {"thau": _thau}
+
+
+def estimator_names() -> tuple:
+    return tuple(REGISTRY)
+
+
+def make_estimator(name: str, params: ParamTree, variants: Variants = Variants()) -> TorqueEstimator:
+    """The registered estimator ``name`` on ``params`` (the observer's belief)."""
+    if name not in REGISTRY:
+        raise ConfigError("estimator", name, f"unknown estimator (registered: {', '.join(REGISTRY)})")
+    return REGISTRY[name](params, variants)

@@ -1,0 +1,115 @@
+"""Pairing a control step's inputs by stamp (no rclpy: the nodes feed it validated values).
+
+Every per-step message carries the stamp of the plant state it belongs to (the
+speeds, the driver inputs, the truth, an estimate; a command carries the stamp of
+the state it answers). In lockstep a node acts on a state only once it holds all
+of that state's inputs, whatever order DDS delivered them in; in realtime it acts
+on the newest state with the newest value of every other input (zero-order hold).
+"""
+from __future__ import annotations
+
+from collections import deque
+
+DEFAULT_CAPACITY = 1000        # states waiting for an input before the oldest is given up
+
+
+class StampPairing:
+    """The inputs of one step, gathered by stamp.
+
+    ``put(name, stamp_ns, value)`` files an input (``value`` None: it arrived but was
+    invalid; the node holds its last good one). A stamp is *complete* when every
+    name in ``required`` has arrived; :meth:`take` returns the complete stamps in
+    stamp order. A stamp that completes makes every older, incomplete one obsolete:
+    those are dropped and counted (``dropped``), so one lost or mismatched message
+    never blocks the states after it. At most ``capacity`` stamps wait.
+    """
+
+    def __init__(self, required, capacity: int = DEFAULT_CAPACITY):
+        self.required = frozenset(required)
+        self.capacity = int(capacity)
+        self.pending: dict[int, dict] = {}
+        self.dropped = 0
+        self.taken_ns: int | None = None        # newest stamp taken
+
+    def put(self, name: str, stamp_ns: int, value) -> None:
+        if self.taken_ns is not None and stamp_ns <= self.taken_ns:
+            self.dropped += 1                   # a state already acted on (or older)
+            return
+        self.pending.setdefault(stamp_ns, {})[name] = value
+        while len(self.pending) > self.capacity:
+            del self.pending[min(self.pending)]
+            self.dropped += 1
+
+    def complete(self, stamp_ns: int) -> bool:
+        return self.required <= self.pending.get(stamp_ns, {}).keys()
+
+    def take(self) -> list[tuple[int, dict]]:
+        """Every complete stamp, oldest first, with its inputs; older incomplete ones are dropped."""
+        done = sorted(s for s in self.pending if self.complete(s))
+        if not done:
+            return []
+        out = []
+        for stamp in sorted(self.pending):
+            if stamp > done[-1]:
+                break
+            inputs = self.pending.pop(stamp)
+            if stamp in done:
+                out.append((stamp, inputs))
+            else:
+                self.dropped += 1
+        self.taken_ns = done[-1]
+        return out
+
+
+class PreviousCommandPairing:
+    """A state's speeds with the command in force over the step into it: the command
+    that answered the previous state (the first state: ``initial``). That is what the
+    plant applied, and it keeps an estimate free of the command it may feed.
+
+    Lockstep: a state waits for that command; if ``patience`` later states arrive
+    first (a silent TCU, a lost command), the oldest goes on with the last command
+    (counted in ``held``). Realtime (``hold_latest``): the newest command received.
+    """
+
+    def __init__(self, initial, hold_latest: bool = False, patience: int = 100):
+        self.last = initial
+        self.hold_latest = hold_latest
+        self.patience = int(patience)
+        self.commands: dict[int, object] = {}
+        self.waiting: deque = deque()           # (stamp, speeds)
+        self.previous_ns: int | None = None     # the last state paired
+        self.held = 0
+
+    def command(self, stamp_ns: int, value) -> None:
+        if self.previous_ns is not None and stamp_ns < self.previous_ns:
+            return                              # answers a state already past
+        self.commands[stamp_ns] = value
+        if self.hold_latest:
+            self.last = value
+
+    def state(self, stamp_ns: int, speeds) -> list[tuple[int, object, object]]:
+        """File a state; returns (stamp, speeds, command) of every state ready, in order."""
+        if self.previous_ns is not None and stamp_ns <= self.previous_ns:
+            return []
+        self.waiting.append((stamp_ns, speeds))
+        return self.ready()
+
+    def ready(self) -> list[tuple[int, object, object]]:
+        out = []
+        while self.waiting:
+            stamp, speeds = self.waiting[0]
+            if self.hold_latest or self.previous_ns is None:
+                command = self.last
+            elif self.previous_ns in self.commands:
+                command = self.last = self.commands[self.previous_ns]
+            elif len(self.waiting) > self.patience:
+                command = self.last
+                self.held += 1
+            else:
+                break
+            self.waiting.popleft()
+            self.previous_ns = stamp
+            for old in [s for s in self.commands if s < stamp]:
+                del self.commands[old]
+            out.append((stamp, speeds, command))
+        return out

@@ -1,0 +1,99 @@
+"""The shift-controller interface: what a TCU strategy measures and what it returns.
+
+Two levels, as ros2_control separates a controller from the manager that wires it:
+
+* :class:`Controller` -- a whole TCU strategy: once per control step it gets the
+  step's :class:`Measurements` (every input stamped with the same state time) and
+  returns one command per element (ELEMENTS order). It declares the inputs it
+  needs in ``measures`` (a subset of :data:`INPUTS`); the ROS node subscribes to
+  exactly those topics and pairs them by stamp, the ROS-free closed loop fills
+  the same fields. ``profile`` (the scenario's actuator profiles) is one; every
+  shift-by-shift strategy is a :class:`~hm440_tcu.tcu.TransmissionControlUnit`
+  (schedule, sequencer, holding pressures) running a :class:`ShiftLaw`.
+* :class:`ShiftLaw` -- how one shift's controlled elements are commanded, from
+  the command to lock-up; :class:`ShiftLawFamily` makes one per shift. ``open``
+  and ``pid`` are families; a new controller is a new family in a module of its
+  own plus a line in the registry (``hm440_tcu.controllers``).
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+# what a controller may measure, each a field of Measurements:
+SPEEDS, DRIVER, TORQUE_ESTIMATE, TORQUE_TRUTH = "speeds", "driver", "torque_estimate", "torque_truth"
+INPUTS = (SPEEDS, DRIVER, TORQUE_ESTIMATE, TORQUE_TRUTH)
+
+
+@dataclass(frozen=True)
+class Measurements:
+    """One control step's inputs, all of the state at time ``t`` (s).
+
+    speeds: topics.SPEED_NAMES order, rad/s (always present: the state's own message);
+    driver: topics.DRIVER_NAMES order (throttle deg, A/F, spark deg);
+    torque_estimate: an estimator's element torques, ELEMENTS order, N*m;
+    torque_truth: the plant's element torques, ELEMENTS order, N*m (oracle studies only).
+    A field a controller did not declare may be None.
+    """
+
+    t: float
+    speeds: np.ndarray
+    driver: np.ndarray | None = None
+    torque_estimate: np.ndarray | None = None
+    torque_truth: np.ndarray | None = None
+
+    @property
+    def throttle(self) -> float:
+        return float(self.driver[0])
+
+
+class Controller(ABC):
+    """A TCU strategy: one command per element per control step (module docstring)."""
+
+    measures: frozenset = frozenset({SPEEDS})
+    gear: str
+    target_gear: str
+    phase: str
+
+    def __init__(self):
+        self.events: list = []          # ShiftEvent, in order
+        self.shifts: list = []          # ShiftRecord, in order
+
+    @abstractmethod
+    def step(self, m: Measurements) -> np.ndarray:
+        """Commands for the state ``m`` describes: ELEMENTS order, in the actuator's unit."""
+
+
+class ShiftLaw(ABC):
+    """How the controlled elements of one shift in progress are commanded."""
+
+    controlled: tuple = ()      # elements it commands from the command to lock-up
+    # after lock-up the TCU ramps them to holding pressure (oncoming) or zero (off-going)
+    # over this time; math.inf: the law itself keeps commanding them (a profile)
+    lockup_ramp: float = 0.0
+    # s after the command when the law has done its part (a profile's end); None: at lock-up
+    end: float | None = None
+
+    @abstractmethod
+    def pressures(self, tau: float, m: Measurements, w_out: float, progress: float) -> dict:
+        """{element: command} at ``tau`` s after the command; ``w_out`` the TCU's output speed
+        low-passed below the drive-shaft mode, ``progress`` the measured shift progress."""
+
+
+class ShiftLawFamily(ABC):
+    """Makes the :class:`ShiftLaw` of each shift it covers; built as
+    ``Family(params, kinematics, control_period)`` on the TCU's belief."""
+
+    name: ClassVar[str]
+    measures: frozenset = frozenset()       # beyond the speeds and driver inputs every TCU reads
+
+    @abstractmethod
+    def covers(self, from_gear: str, to_gear: str) -> bool:
+        """Whether it has a law for this shift (others are engaged at once)."""
+
+    @abstractmethod
+    def start(self, from_gear: str, to_gear: str, power_on: bool) -> ShiftLaw:
+        """The law of a shift commanded now."""

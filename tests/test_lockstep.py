@@ -1,0 +1,52 @@
+"""One lockstep semantics: the ROS-free closed loop (hm440.closed_loop) and the stack as
+four separate processes (hm440 launch) exchange the same speeds, commands and
+estimates, state by state (docs/architecture.md, "One control step")."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hm440_sim import topics
+from hm440_sim.scenario import load_scenario
+
+pytestmark = pytest.mark.usefixtures("ros_domain")
+TOLERANCE = 1e-9
+
+
+def recorded(bag: str) -> dict:
+    """{topic: {stamp_ns: JointState}} of the per-state streams of a bag."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    from hm440_metrics.bag import read_bag
+    out = {t: {} for t in (topics.SPEEDS, topics.PRESSURE_COMMAND, topics.TORQUE_ESTIMATE)}
+    for m in read_bag(bag, topics=list(out)):
+        msg = deserialize_message(m.data, JointState)
+        out[m.topic][msg.header.stamp.sec * topics.NS_PER_S + msg.header.stamp.nanosec] = msg
+    return out
+
+
+@pytest.mark.parametrize("scenario", ["shift-12", "drive-wot"])
+def test_the_closed_loop_equals_the_four_process_stack(scenario, tmp_path, capsys):
+    from hm440.closed_loop import run_closed_loop
+    from hm440.stack import StackOptions, launch
+    bag = str(tmp_path / "bag")
+    assert launch(StackOptions(scenario=scenario, out_dir=str(tmp_path / "out"), bag_dir=bag,
+                               estimator="thau")) == 0
+    loop = run_closed_loop(load_scenario(scenario), estimator="thau")
+    streams = recorded(bag)
+    stamps = sorted(streams[topics.SPEEDS])
+    assert len(stamps) == len(loop.control_t) + 1                       # the final state is not answered
+    stamps = stamps[:-1]
+    np.testing.assert_array_equal(stamps, [topics.stamp_ns_of(t) for t in loop.control_t])
+    speeds = np.array([streams[topics.SPEEDS][s].velocity for s in stamps])
+    commands = np.array([streams[topics.PRESSURE_COMMAND][s].position for s in stamps])
+    estimates = np.array([streams[topics.TORQUE_ESTIMATE][s].effort for s in stamps])
+    worst = {"speeds": np.max(np.abs(speeds - loop.control_speeds)),
+             "commands": np.max(np.abs(commands - loop.commands)),
+             "estimates": np.max(np.abs(estimates - loop.estimates))}
+    with capsys.disabled():
+        print(f"\n{scenario}: largest difference loop vs stack over {len(stamps)} states: "
+              + ", ".join(f"{k} {v:.3g}" for k, v in worst.items()))
+    assert all(v <= TOLERANCE for v in worst.values()), worst
+    assert loop.shifts and all(np.isfinite(s.t_complete) for s in loop.shifts)   # the run shifted
