@@ -74,6 +74,44 @@ def bench_plant(scenario_name: str = "seed-5.3", repeats: int = 3) -> dict:
     }
 
 
+TARGET_CONTROLLER_US = 50.0       # a 1 kHz TCU step, p99: a twentieth of its period
+
+
+def bench_closed_loop(scenario_name: str = "shift-12", controller: str = "pid", repeats: int = 3) -> dict:
+    """The ROS-free closed loop (plant + controller, hm440.closed_loop) on a single shift:
+    its real-time factor, and the controller's step alone, each step timed when the
+    measurements of a run are replayed into a fresh controller."""
+    import numpy as np
+
+    from hm440_sim.config import load_params
+    from hm440_tcu.controllers import make_controller
+    from hm440_tcu.interface import Measurements
+
+    from .closed_loop import run_closed_loop
+    scenario = load_scenario(scenario_name)
+    seen = []
+    walls = []
+    for k in range(repeats):
+        start = time.perf_counter()
+        result = run_closed_loop(scenario, controller=controller,
+                                 speed_filter=(lambda t, y: seen.append((t, y.copy())) or y) if k == 0 else None)
+        walls.append(time.perf_counter() - start)
+    params = load_params()
+    fresh = make_controller(controller, params, scenario, float(np.diff(result.control_t[:2])[0]))
+    steps = []
+    for (t, speeds), driver in zip(seen, [scenario.driver_at(t) for t, _ in seen]):
+        m = Measurements(t, speeds, driver)
+        start = time.perf_counter()
+        fresh.step(m)
+        steps.append(time.perf_counter() - start)
+    us = 1e6 * np.array(steps)
+    return {"scenario": scenario.name, "controller": controller, "simulated_s": scenario.duration,
+            "closed_loop_realtime_factor": scenario.duration / min(walls),
+            "controller_step_us_p50": float(np.percentile(us, 50)),
+            "controller_step_us_p99": float(np.percentile(us, 99)),
+            "target_controller_step_us_p99": TARGET_CONTROLLER_US}
+
+
 ROS_SECONDS = 3.0
 REALTIME_RATES_HZ = (500.0, 1000.0)
 
@@ -175,8 +213,9 @@ def format_report(r: dict) -> str:
 
 def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = "shift-12",
          ros: bool = True) -> int:
-    report = {"plant": bench_plant(scenario)}
+    report = {"plant": bench_plant(scenario), "closed_loop": bench_closed_loop()}
     report["realtime_factor"] = report["plant"]["realtime_factor"]
+    report["closed_loop_realtime_factor"] = report["closed_loop"]["closed_loop_realtime_factor"]
     if ros:
         from hm440_sim.scenario import scenario_names
         name = ros_scenario if ros_scenario in scenario_names() else "seed-5.3"
@@ -188,6 +227,11 @@ def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = 
         print(json.dumps(report, indent=2))
     else:
         print(format_report(report["plant"]))
+        c = report["closed_loop"]
+        print(f"hm440 bench: ROS-free closed loop on {c['scenario']} ({c['controller']}): "
+              f"{c['closed_loop_realtime_factor']:.1f}x real time; controller step p50/p99 "
+              f"{c['controller_step_us_p50']:.1f} / {c['controller_step_us_p99']:.1f} us "
+              f"(target p99 < {c['target_controller_step_us_p99']:.0f} us)")
         if ros:
             print(format_ros_report(report["ros"]))
     return 0

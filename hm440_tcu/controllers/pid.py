@@ -1,6 +1,6 @@
 """``pid``: the PID controllers of Table 6.1 (seed 6.1, (6.1)), one per element a shift
 lists, each on a planned speed trajectory, over a model feed-forward, with active
-damping of the drive shaft. Design and reasons: docs/tcu.md ("The PID shift law").
+damping of the drive shaft. Design and reasons: docs/model.md ("The PID shift law in detail").
 
 u = clamp(ff + K_P e + K_I int e dt + K_D de/dt, 0, line pressure) per element, the
 desired pressure for the fast actuator (6.2).
@@ -185,7 +185,7 @@ class _Channel:
 
 
 class PidShiftLaw(ShiftLaw):
-    """The Table 6.1 controllers of one shift in progress (docs/tcu.md)."""
+    """The Table 6.1 controllers of one shift in progress (docs/model.md)."""
 
     def __init__(self, design: PidDesign, kinematics: Kinematics, shift_model: ShiftModel,
                  element_model: ElementModel, torque_estimator: TurbineTorqueEstimator, p_line: float, dt: float,
