@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import ConfigError, ParamSection, ParamTree
+from .config import ConfigError, ParamSection, ParamTree, settings_from_section
 from .jit import njit
 
 ELEMENTS = ("c1", "c2", "c3", "c4", "b12", "br")
@@ -89,8 +89,7 @@ class FrictionLaw:
 
     @classmethod
     def from_params(cls, params: ParamTree) -> "FrictionLaw":
-        sec = params.section("friction")
-        return cls(sec.number("mu_a", minimum=0.0), sec.number("mu_b", minimum=0.0), sec.number("mu_c", minimum=0.0))
+        return settings_from_section(cls, params.section("friction"))
 
     @property
     def at_rest(self) -> float:
