@@ -30,8 +30,48 @@ class ConfigError(ValueError):
         super().__init__(f"{path}: {field}: {message}" if field else f"{path}: {message}")
 
 
+MAX_YAML_DEPTH = 32                 # nesting levels; a scenario or parameter file needs about 6
+MAX_YAML_BYTES = 4 * 1024 * 1024    # far above any real file (hm440.yaml is ~40 kB)
+
+
+class _Refused(yaml.MarkedYAMLError):
+    """What _Loader will not read, with the line it is on."""
+
+    def __init__(self, problem: str, mark):
+        super().__init__(problem=problem, problem_mark=mark)
+
+
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that reads 1e6 and 5.4e3 as numbers (YAML 1.2), as people write them."""
+    """SafeLoader that reads 1e6 and 5.4e3 as numbers (YAML 1.2), as people write them, and
+    refuses what a hand-written file never needs and an attack does: aliases (a 1 kB alias
+    bomb expands to gigabytes), nesting deeper than MAX_YAML_DEPTH (the composer recurses)
+    and a key given twice in one mapping (the second would silently win)."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            raise _Refused("aliases (*name) are not allowed", self.peek_event().start_mark)
+        self._depth = getattr(self, "_depth", 0) + 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                raise _Refused(f"nested deeper than {MAX_YAML_DEPTH} levels",
+                                               self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            seen = {}
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    if key in seen:
+                        raise _Refused(f"duplicate key {key!r} (first on line {seen[key] + 1})",
+                                                       key_node.start_mark)
+                    seen[key] = key_node.start_mark.line
+                except TypeError:               # an unhashable key: the constructor says so
+                    pass
+        return super().construct_mapping(node, deep)
 
 
 _Loader.add_implicit_resolver(
@@ -46,6 +86,8 @@ _Loader.add_implicit_resolver(
 
 def load_yaml(path: str) -> Any:
     try:
+        if os.path.getsize(path) > MAX_YAML_BYTES:
+            raise ConfigError(path, "", f"larger than {MAX_YAML_BYTES // 1024} kB: not a scenario or parameter file")
         with open(path, "r", encoding="utf-8") as handle:
             return yaml.load(handle, Loader=_Loader)
     except FileNotFoundError:

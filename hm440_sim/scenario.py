@@ -156,6 +156,26 @@ def _profile(path: str, field_name: str, value: Any, limits: tuple[float, float]
     return np.array(times), np.array(values)
 
 
+FORWARD = ("1", "2", "3", "4")
+
+
+def _check_shift_sequence(path: str, initial_gear: str, shifts: list):
+    """Each shift changes the gear, by one forward gear at a time, from the gear the car is
+    in then: the initial gear, or the previous shift's target (from N the first shift may
+    start in any gear: the profiles engage it, as the seed's "immediate engagement of 1st")."""
+    current, since = initial_gear, "the initial gear"
+    for i, s in sorted(enumerate(shifts), key=lambda item: item[1].t):
+        where = f"shifts[{i}]"
+        if s.from_gear == s.to_gear:
+            raise ConfigError(path, f"{where}.to", f"a shift from {s.from_gear} to {s.to_gear} changes nothing")
+        if s.from_gear in FORWARD and s.to_gear in FORWARD and abs(int(s.to_gear) - int(s.from_gear)) != 1:
+            raise ConfigError(path, f"{where}.to", f"{s.from_gear}-{s.to_gear} skips gears: the TCU shifts one gear "
+                                                    "at a time (list each step)")
+        if s.from_gear != current and current != "N":
+            raise ConfigError(path, f"{where}.from", f"the car is in {current} then ({since}), not {s.from_gear}")
+        current, since = s.to_gear, f"after {where}"
+
+
 def load_scenario(name_or_path: str) -> Scenario:
     path = resolve(name_or_path)
     raw = load_yaml(path)
@@ -216,6 +236,7 @@ def load_scenario(name_or_path: str) -> Scenario:
                 raise ConfigError(path, f"{where}.{key}", f"expected a gear ({', '.join(GEAR_ELEMENTS)})")
             gears.append(g)
         shifts.append(Shift(_number(path, f"{where}.t", s.get("t"), 0.0), gears[0], gears[1]))
+    _check_shift_sequence(path, initial.gear, shifts)
     tcu_raw = _mapping(path, "tcu", raw.get("tcu"), {"controller", "schedule"})
     controller = tcu_raw.get("controller", "profile")
     if not isinstance(controller, str) or not CONTROLLER_NAME.match(controller):
