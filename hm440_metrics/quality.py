@@ -523,9 +523,9 @@ def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETT
         "map_inertia_phase": (map_metric(t, a, window=map_window, t_start=shift.t_inertia_start,
                                          t_end=shift.t_end) if shift.complete else nan),
         "vdv": vdv(t, a, w0, w1),
-        # ISO 2631-1 W_d-weighted fore-aft acceleration, filtered over the whole record
-        # (the filter's memory reaches back before the window), then integrated on it
-        "vdv_weighted": vdv(t, _weighted(t, a), w0, w1),
+        # ISO 2631-1 W_d-weighted fore-aft acceleration, filtered over the window from the
+        # steady state of its first sample: the score does not depend on where the record began
+        "vdv_weighted": vdv(*_weighted_window(t, a, w0, w1)),
     }
     for name, x in (extra_signals or {}).items():
         x = None if x is None else _as_arrays(t, x)[1]
@@ -534,13 +534,15 @@ def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETT
     return out
 
 
-def _weighted(t, a):
+def _weighted_window(t, a, t_start, t_end):
+    """(t, W_d-weighted a) over [t_start, t_end], filtered from the window's first sample."""
     from .weighting import weight_wd
+    t, a = _select(t, a, t_start, t_end)
     try:
-        return weight_wd(t, a)
+        return t, weight_wd(t, a)
     except ValueError:               # not uniformly sampled: resample, filter, sample back
         grid = np.linspace(t[0], t[-1], len(t))
-        return np.interp(t, grid, weight_wd(grid, np.interp(grid, t, a)))
+        return t, np.interp(t, grid, weight_wd(grid, np.interp(grid, t, a)))
 
 
 def json_ready(value):

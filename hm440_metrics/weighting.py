@@ -12,13 +12,16 @@ Each second-order section is discretised at the trace's sample rate with the
 bilinear transform pre-warped at its own corner frequency, so every corner sits
 exactly where the standard puts it; away from the corners the response follows
 the analog one closely up to a good fraction of the Nyquist frequency (tests
-compare both at several frequencies).
+compare both at several frequencies). The sections run as scipy.signal.sosfilt,
+started in the steady state of the signal's first sample (sosfilt_zi): the
+weighted signal does not depend on when the record began.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
+from scipy.signal import sosfilt, sosfilt_zi
 
 F1_HZ, F2_HZ, Q1 = 0.4, 100.0, 1.0 / math.sqrt(2.0)
 F3_HZ, F4_HZ, Q4 = 2.0, 2.0, 0.63
@@ -65,8 +68,13 @@ def digital_response(f_hz, fs_hz: float) -> np.ndarray:
     return np.abs(h)
 
 
+def min_sample_rate_hz() -> float:
+    """The lowest sample rate W_d can be discretised at (its 100 Hz corner below Nyquist)."""
+    return max(corner for _, _, corner in analog_sections()) / math.pi
+
+
 def weight_wd(t, accel) -> np.ndarray:
-    """W_d-weighted acceleration; t must be uniformly sampled."""
+    """W_d-weighted acceleration, from the steady state of the first sample; t uniformly sampled."""
     t = np.asarray(t, dtype=float)
     x = np.asarray(accel, dtype=float)
     if len(t) < 3:
@@ -74,14 +82,6 @@ def weight_wd(t, accel) -> np.ndarray:
     dt = np.diff(t)
     if np.max(np.abs(dt - dt.mean())) > 1e-6 * dt.mean():
         raise ValueError("W_d weighting needs uniformly sampled acceleration")
-    y = x.copy()
-    for b0, b1, b2, a1, a2 in digital_sections(1.0 / dt.mean()):
-        out = np.empty_like(y)
-        z1 = z2 = 0.0                                      # transposed direct form II
-        for i, v in enumerate(y):
-            o = b0 * v + z1
-            z1 = b1 * v - a1 * o + z2
-            z2 = b2 * v - a2 * o
-            out[i] = o
-        y = out
+    sos = np.array([[b0, b1, b2, 1.0, a1, a2] for b0, b1, b2, a1, a2 in digital_sections(1.0 / dt.mean())])
+    y, _ = sosfilt(sos, x, zi=sosfilt_zi(sos) * x[0])
     return y

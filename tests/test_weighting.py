@@ -76,3 +76,26 @@ def test_constant_acceleration_is_removed_by_the_band_limit():
 def test_non_uniform_sampling_is_refused():
     with pytest.raises(ValueError, match="uniformly"):
         weight_wd(np.array([0.0, 0.001, 0.003, 0.004]), np.zeros(4))
+
+
+def test_the_weighted_vdv_of_a_shift_does_not_depend_on_where_the_record_began():
+    """The same 1-2 PID shift scored from a record that starts at 0 s and from one that
+    starts 0.6 s before the command (issue 13, item 10: the zero-state filter gave
+    0.597 in shift-12 against 0.331 for the same shift in drive-wot)."""
+    from conftest import closed_loop
+
+    from hm440.report import run_from_result, score
+    run = run_from_result(closed_loop("shift-12", "pid"), "shift-12")
+    (whole,) = score(run)
+    late = run.column("t") >= whole["t_command"] - 0.6
+    run.data, run.gear_cmd = run.data[late], run.gear_cmd[late]
+    (cut,) = score(run)
+    assert cut["t_command"] == whole["t_command"]
+    assert cut["vdv_weighted"] == pytest.approx(whole["vdv_weighted"], rel=1e-12)
+    assert cut["vdv"] == pytest.approx(whole["vdv"], rel=1e-12)
+
+
+def test_a_steady_signal_weighs_to_zero_from_its_first_sample():
+    t = np.arange(0.0, 2.0, 1e-3)
+    y = weight_wd(t, np.full_like(t, 1.8))            # a launch at constant acceleration
+    assert np.max(np.abs(y)) < 1e-9             # zero-state: a transient of ~1.8 m/s^2

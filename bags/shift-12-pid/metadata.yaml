@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 2500000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 17527
+  message_count: 17532
   topics_with_message_count:
     - topic_metadata:
         name: /hm440/shift_quality
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-      message_count: 14
+      message_count: 19
     - topic_metadata:
         name: /parameter_events
         type: rcl_interfaces/msg/ParameterEvent
@@ -259,6 +259,8 @@ rosbag2_bagfile_information:
         nanoseconds_since_epoch: 0
       duration:
         nanoseconds: 2500000000
-      message_count: 17527
-  custom_data: {}
+      message_count: 17532
+  custom_data:
+    hm440.params_file: ''
+    hm440.params_overrides: '{}'
   ros_distro: jazzy
