@@ -88,7 +88,7 @@ def _default_dir(root: str, scenario: str) -> str:
 
 def _run_stack(args, in_process: bool) -> int:
     from hm440_sim.scenario import load_scenario
-    from hm440.stack import StackOptions, launch, run_in_process, shift_table
+    from hm440.stack import LaunchError, StackOptions, launch, run_in_process, shift_table
     from hm440_tcu.controllers import check_controller
     scenario = load_scenario(args.scenario)          # fail early, with exit code 2
     check_controller(args.controller or scenario.tcu.controller, scenario.path, "tcu.controller")
@@ -104,9 +104,13 @@ def _run_stack(args, in_process: bool) -> int:
     if in_process:
         run_in_process(options)
     else:
-        code = launch(options)
+        try:
+            code = launch(options)
+        except LaunchError as exc:
+            print(f"hm440 launch: {exc}", file=sys.stderr)
+            return exc.code
         if code != 0:
-            print(f"hm440 launch: the plant exited with code {code}", file=sys.stderr)
+            print(f"hm440 launch: interrupted; the bag and the trace hold the run up to the stop", file=sys.stderr)
             return code
     recorded = os.path.isfile(os.path.join(bag_dir, "metadata.yaml"))
     if args.no_plots or not recorded:

@@ -8,7 +8,9 @@ import random
 import signal
 import subprocess
 import sys
+import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 
 from hm440_ros.common import OVERRIDES_PARAMETER
@@ -157,62 +159,152 @@ def node_command(name: str, params: dict, params_file: str) -> list[str]:
     return cmd
 
 
+class Child:
+    """A node's process: its stderr goes on to ours line by line (a reader thread) and its
+    last lines are kept, so a failure can be reported with what the node said."""
+
+    KEEP_LINES = 20
+
+    def __init__(self, name: str, cmd: list[str], env: dict, stream):
+        self.name, self.stream = name, stream
+        self.proc = subprocess.Popen(cmd, env=env, start_new_session=True, stderr=subprocess.PIPE, text=True,
+                                     errors="replace")
+        self.lines: deque = deque(maxlen=self.KEEP_LINES)
+        self.reader = threading.Thread(target=self._pump, daemon=True)
+        self.reader.start()
+
+    def _pump(self):
+        for line in self.proc.stderr:
+            self.lines.append(line.rstrip("\n"))
+            try:
+                self.stream.write(line)
+            except (OSError, ValueError):       # our stderr went away: keep the lines only
+                pass
+
+    def poll(self):
+        return self.proc.poll()
+
+    def last_line(self) -> str:
+        """The node's last words: the last line that is not log noise."""
+        self.reader.join(timeout=1.0)
+        for line in reversed(self.lines):
+            text = line.strip()
+            if text and not text.startswith("[INFO]"):
+                return text
+        return ""
+
+    def signal(self, signum):
+        if self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, signum)
+            except ProcessLookupError:
+                pass
+
+
+class LaunchError(RuntimeError):
+    """A child failed: ``code`` is what ``hm440 launch`` exits with (2: a bad parameter)."""
+
+    def __init__(self, message: str, code: int):
+        super().__init__(message)
+        self.code = code
+
+
+def check_before_start(options: StackOptions):
+    """Build, without ROS, every model the nodes will build, from the same files and
+    overrides: a bad value is one ConfigError (file and field) before any process starts,
+    as ``hm440 sim`` gives it when its nodes are built."""
+    from hm440_metrics.quality import ScoringSettings
+    from hm440_metrics.shifts import DetectionSettings
+    from hm440_observer.estimator import make_estimator
+    from hm440_sim.config import load_params, parse_assignments
+    from hm440_sim.kinematics import Kinematics
+    from hm440_sim.powertrain import Powertrain
+    from hm440_tcu.controllers import make_controller
+    scenario = load_scenario(options.scenario)
+    truth = load_params(options.physics_params or None, parse_assignments(options.truth_overrides, "--set"),
+                        source="--set")
+    belief = load_params(options.belief_params or options.physics_params or None,
+                         parse_assignments(options.belief_overrides, "--set-belief"), source="--set-belief")
+    plant = Powertrain(truth, scenario.variants)
+    steps = 1.0 / (options.rate_hz * plant.time_step)
+    if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+        raise ConfigError("--rate", "", f"{options.rate_hz:g} Hz is not a whole number of "
+                                        f"{plant.time_step * 1e3:g} ms plant steps")
+    make_controller(options.controller or scenario.tcu.controller, belief, scenario, 1.0 / options.rate_hz)
+    make_estimator(options.estimator, belief, scenario.variants)
+    Kinematics.from_params(truth), DetectionSettings.from_params(truth), ScoringSettings.from_params(truth)
+
+
 def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr) -> int:
     """Start the four nodes as separate processes, wait for the scenario's end, stop them.
 
-    Ctrl-C or SIGTERM stops every child (SIGINT, then SIGKILL after a grace
-    period); each child runs in its own process group so nothing is left behind.
-    Returns the plant's exit code.
+    The plant is stopped first (Ctrl-C, SIGTERM or its own end: it writes its outputs and
+    waits until the recorders hold its last state), then the TCU and the observer, then the
+    metrics node (it drains and closes the bag), each with SIGINT and a grace period before
+    SIGKILL; each child runs in its own process group so nothing is left behind. Returns
+    0, or raises LaunchError naming the first child that failed and its last line.
     """
     if options.params_file and not os.path.isfile(options.params_file):
         raise ConfigError(options.params_file, "", "no such ROS parameter file")
+    check_before_start(options)
     env = ros_environment()
     params = node_parameters(options)
-    children: dict[str, subprocess.Popen] = {}
+    children: dict[str, Child] = {}
     interrupted = {"signal": None}
 
     def on_signal(signum, frame):
         interrupted["signal"] = signum
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    early = None
     try:
         for name in NODES:
-            children[name] = subprocess.Popen(node_command(name, params[name], options.params_file), env=env,
-                                              start_new_session=True)
+            children[name] = Child(name, node_command(name, params[name], options.params_file), env, stream)
         deadline = time.monotonic() + timeout_s
         plant = children["plant"]
         while plant.poll() is None and interrupted["signal"] is None and time.monotonic() < deadline:
-            dead = [n for n, p in children.items() if n != "plant" and p.poll() is not None]
+            dead = [n for n, c in children.items() if n != "plant" and c.poll() is not None]
             if dead:
-                print(f"hm440 launch: {', '.join(dead)} exited early", file=stream)
+                early = dead[0]
                 break
             time.sleep(POLL_S)
-        return plant.returncode if plant.returncode is not None else 1
     finally:
-        stop_all(children)
+        stop_in_order(children)
         for s, handler in old.items():
             signal.signal(s, handler)
+    failed = [(n, c) for n, c in children.items() if c.poll() not in (0, None)]
+    if failed:
+        order = sorted(failed, key=lambda item: (item[0] != early, item[1].poll() != 2))
+        name, child = order[0]
+        code = child.poll()
+        raise LaunchError(f"{name} exited with code {code}: {child.last_line() or '(nothing on stderr)'}",
+                          2 if code == 2 else 1)
+    if early is not None:
+        raise LaunchError(f"{early} exited before the scenario's end", 1)
+    if interrupted["signal"] is not None:
+        return 130
+    return 0
 
 
-def stop_all(children: dict):
-    for proc in children.values():
-        if proc.poll() is None:
+STOP_ORDER = (("plant",), ("tcu", "observer"), ("metrics",))
+
+
+def stop_in_order(children: dict):
+    """SIGINT to each group of STOP_ORDER in turn, waiting for it (the plant then writes its
+    outputs and waits for the recorders; the metrics node drains), SIGKILL after the grace."""
+    for group in STOP_ORDER:
+        procs = [children[n] for n in group if n in children]
+        for child in procs:
+            child.signal(signal.SIGINT)
+        deadline = time.monotonic() + STOP_GRACE_S
+        for child in procs:
             try:
-                os.killpg(proc.pid, signal.SIGINT)
-            except ProcessLookupError:
+                child.proc.wait(timeout=max(deadline - time.monotonic(), 0.1))
+            except subprocess.TimeoutExpired:
                 pass
-    deadline = time.monotonic() + STOP_GRACE_S
-    for proc in children.values():
-        remaining = max(deadline - time.monotonic(), 0.1)
-        try:
-            proc.wait(timeout=remaining)
-        except subprocess.TimeoutExpired:
-            pass
-    for proc in children.values():
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)   # the group: anything the node started too
-        except ProcessLookupError:
-            pass
-        proc.wait()
+    for child in children.values():
+        child.signal(signal.SIGKILL)      # the group: anything the node started too
+        child.proc.wait()
+        child.reader.join(timeout=1.0)
 
 
 def shift_table(bag_dir: str) -> str:

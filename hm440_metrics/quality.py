@@ -535,9 +535,12 @@ def shift_quality(t, accel, output_torque, shift: Shift, *, settle: float = SETT
 
 
 def _weighted_window(t, a, t_start, t_end):
-    """(t, W_d-weighted a) over [t_start, t_end], filtered from the window's first sample."""
-    from .weighting import weight_wd
+    """(t, W_d-weighted a) over [t_start, t_end], filtered from the window's first sample;
+    nan where the samples are too sparse for W_d's 100 Hz corner (not measured)."""
+    from .weighting import min_sample_rate_hz, weight_wd
     t, a = _select(t, a, t_start, t_end)
+    if t.size > 1 and (t.size - 1) / (t[-1] - t[0]) <= min_sample_rate_hz():
+        return t, np.full_like(a, np.nan)
     try:
         return t, weight_wd(t, a)
     except ValueError:               # not uniformly sampled: resample, filter, sample back

@@ -28,6 +28,7 @@ STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000, reliability
 LATEST_ONLY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
 DIAGNOSTICS_PERIOD_S = 1.0
 MESSAGE_LIMIT = 2000            # characters of a status message (a rejected message may be huge)
+PROBLEM_QUIET_S = 0.1           # repeated problems of one level: logged and published at most this often
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -127,6 +128,7 @@ class Health:
         self.level, self.message = OK, "starting"
         self.values: dict[str, str] = {}
         self.report_failures = 0           # logs or publications that failed (never fatal)
+        self.problems, self.last_problem_s = 0, -float("inf")
         self.publisher = publisher(node, DiagnosticArray, "/diagnostics", 10)
         self.timer = node.create_timer(DIAGNOSTICS_PERIOD_S, self.publish, clock=steady_clock())
 
@@ -137,9 +139,18 @@ class Health:
             self.publish()
 
     def problem(self, level: int, message: str, **values):
-        """Log and publish a problem at once; the status stays until set() again."""
+        """Log and publish a problem at once; the status stays until set() again. Problems of
+        the level in force within PROBLEM_QUIET_S of the last are only counted and go out
+        with the next periodic status (a flood of bad messages is not a flood of logs)."""
+        now = time.monotonic()
+        self.problems += 1
+        quiet = level == self.level and now - self.last_problem_s < PROBLEM_QUIET_S
+        self.last_problem_s = now
+        if quiet:
+            self.set(level, message, problems=self.problems, **values)
+            return
         self.log(level, message)
-        self.set(level, message, publish_now=True, **values)
+        self.set(level, message, publish_now=True, problems=self.problems, **values)
 
     def log(self, level: int, message: str):
         """Log at the status's severity. rclpy ties a severity to each call site (it raises

@@ -26,7 +26,14 @@ def node_finished(node) -> bool:
 
 
 def run_node(node_class, argv=None, until_done: bool = False) -> int:
-    """Run one node in its own process until it is done (plant) or told to stop."""
+    """Run one node in its own process until it is done (plant) or told to stop.
+
+    Told to stop (SIGINT, SIGTERM), a node with ``stop()`` (the plant) ends its run as
+    at its normal end -- writes its outputs and spins on until it may exit (its recorders
+    hold its last state) -- and a recorder (``drain_on_stop``) takes what is still queued.
+    Exit code: 2 for a bad file, field or ROS parameter; the node's ``exit_code`` (0 unless
+    it says otherwise); 1, with one line, if closing it failed.
+    """
     argv = sys.argv if argv is None else argv
     context = rclpy.Context()
     rclpy.init(args=argv, context=context)
@@ -44,9 +51,14 @@ def run_node(node_class, argv=None, until_done: bool = False) -> int:
         return 2
     executor = EventsExecutor(context=context)
     executor.add_node(node)
+    code = 0
     try:
         while context.ok() and not stop["flag"] and not (until_done and node_finished(node)):
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        if stop["flag"] and hasattr(node, "stop") and context.ok():
+            node.stop()
+            while context.ok() and not node_finished(node):
+                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
         if getattr(node, "drain_on_stop", False) and context.ok():
             deadline = time.monotonic() + DRAIN_MAX_S
             while time.monotonic() < deadline and context.ok() and node.recorder.quiet_for() < DRAIN_QUIET_S:
@@ -55,10 +67,15 @@ def run_node(node_class, argv=None, until_done: bool = False) -> int:
         pass
     finally:
         close = getattr(node, "close", None)
-        if close is not None:
-            close()
+        try:
+            if close is not None:
+                close()
+        except Exception as exc:            # noqa: BLE001 -- one line and a failing exit code
+            print(f"{getattr(node_class, '__name__', 'node')}: closing failed: {type(exc).__name__}: {exc}",
+                  file=sys.stderr)
+            code = 1
         executor.remove_node(node)
         node.destroy_node()
         if context.ok():
             rclpy.shutdown(context=context)
-    return 0
+    return code or int(getattr(node, "exit_code", 0))

@@ -445,7 +445,10 @@ def test_a_killed_recorder_keeps_every_written_chunk(short_seed, tmp_path):
             time.sleep(0.05)
     watcher = threading.Thread(target=kill_recorder)
     watcher.start()
-    launch(StackOptions(scenario=short_seed, out_dir=str(tmp_path / "out"), bag_dir=bag), timeout_s=ROS_TIMEOUT_S)
+    from hm440.stack import LaunchError
+    with pytest.raises(LaunchError, match="metrics exited with code -9"):     # the launch says so
+        launch(StackOptions(scenario=short_seed, out_dir=str(tmp_path / "out"), bag_dir=bag),
+               timeout_s=ROS_TIMEOUT_S)
     watcher.join()
     assert "pid" in killed
     before = bag_info(bag)
@@ -463,3 +466,77 @@ def test_a_node_given_an_out_of_range_ros_parameter_says_so_in_one_line():
     assert out.returncode == 2
     assert "recorder_window_steps" in out.stderr and "Traceback" not in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1
+
+
+def test_a_second_command_publisher_stops_the_run_with_an_error(short_fast):
+    """Command authority (issue 13, item 3): a message does not say who sent it, so a
+    second publisher of commands (a second TCU, a replayed bag) ends the run under the
+    fail-safe with ERROR and exit code 3, instead of being obeyed."""
+    from hm440_ros.common import ERROR, STREAM_QOS
+    from sensor_msgs.msg import JointState
+    bench = PlantBench(short_fast, command_timeout_s=30.0)
+    plant, probe = bench.plant, bench.probe
+    try:
+        bench.pump(2000, until=lambda: plant.count_publishers(topics.PRESSURE_COMMAND) >= 1)
+        assert not plant.done
+        rogue = probe.node.create_publisher(JointState, topics.PRESSURE_COMMAND, STREAM_QOS)
+        bench.pump(2000, until=lambda: plant.done)
+        assert plant.done and plant.exit_code == 3 and plant.failsafe and plant.health.level == ERROR
+        assert "2 publishers of /hm440/pressure_command" in plant.health.message
+        probe.node.destroy_publisher(rogue)
+    finally:
+        bench.close()
+
+
+def test_a_plant_refuses_to_start_beside_another_plant(short_fast):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+
+    from hm440_ros.common import STREAM_QOS
+    context, plant = plant_in_process(short_fast, wait_for_subscribers=0)
+    other = rclpy.create_node("other_plant", context=context)
+    other.create_publisher(JointState, topics.SPEEDS, STREAM_QOS)
+    executor = SingleThreadedExecutor(context=context)
+    for n in (plant, other):
+        executor.add_node(n)
+    try:
+        spin(executor, 10.0, until=lambda: plant.done)
+        assert plant.done and not plant.started and plant.exit_code == 3
+        assert "other publisher(s) of /hm440/speeds" in plant.health.message
+    finally:
+        for n in (plant, other):
+            n.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+def test_lockstep_obeys_only_the_answer_to_the_current_state(short_fast):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+
+    from hm440_ros.common import STREAM_QOS, joint_state
+    context, plant = plant_in_process(short_fast, wait_for_subscribers=0, command_timeout_s=30.0)
+    probe = rclpy.create_node("tcu_probe", context=context)
+    pub = probe.create_publisher(JointState, topics.PRESSURE_COMMAND, STREAM_QOS)
+    executor = SingleThreadedExecutor(context=context)
+    for n in (plant, probe):
+        executor.add_node(n)
+    try:
+        spin(executor, 10.0, until=lambda: plant.started and plant.count_subscribers(topics.PRESSURE_COMMAND))
+        held = plant.command.copy()
+        tie_up = [1.0e6] * 6
+        pub.publish(joint_state(0.5, ELEMENTS, position=tie_up))           # answers no state published
+        spin(executor, 2.0, until=lambda: plant.stale_commands == 1)
+        assert plant.stale_commands == 1 and plant.k == 0
+        np.testing.assert_array_equal(plant.command, held)
+        pub.publish(joint_state(0.0, ELEMENTS, position=list(held)))       # the answer to state 0
+        spin(executor, 2.0, until=lambda: plant.k == 1)
+        pub.publish(joint_state(0.0, ELEMENTS, position=tie_up))           # a second answer to it: late
+        spin(executor, 2.0, until=lambda: plant.stale_commands == 2)
+        assert plant.k == 1 and plant.stale_commands == 2
+        np.testing.assert_array_equal(plant.command, held)
+    finally:
+        for n in (plant, probe):
+            n.destroy_node()
+        rclpy.shutdown(context=context)

@@ -108,6 +108,8 @@ class PlantNode(Node):
         # a live command obeys the same bounds as a scenario's actuator profile
         self.command_limits = ACTUATOR_LIMITS[self.scenario.variants.actuator]
         self.rejected = 0
+        self.stale_commands = 0
+        self.exit_code = 0                          # run_node's: 3 when the run could not be trusted
         self.failsafe = False
         self.started = False
         self.done = False
@@ -154,8 +156,38 @@ class PlantNode(Node):
                 and self.count_subscribers(topics.TORQUE_ESTIMATE) >= recorders
                 and (p["wait_for_subscribers"] == 0 or self.count_publishers(topics.PRESSURE_COMMAND) >= 1))
 
+    def authority_conflict(self) -> str:
+        """Why the run cannot be trusted ('' if it can): another plant on this domain, or
+        more than one publisher of commands (a message does not say who sent it, so two
+        cannot be told apart)."""
+        plants = self.count_publishers(topics.SPEEDS)
+        if plants > 1:
+            return f"{plants - 1} other publisher(s) of {topics.SPEEDS} on this ROS domain (another stack?)"
+        tcus = self.count_publishers(topics.PRESSURE_COMMAND)
+        if tcus > 1:
+            return f"{tcus} publishers of {topics.PRESSURE_COMMAND}: this plant obeys one TCU"
+        return ""
+
+    def stop_for(self, reason: str):
+        """End the run under the fail-safe with ERROR (run_node exits with 3)."""
+        self.failsafe = True
+        self.command = np.zeros(len(ELEMENTS))
+        self.exit_code = 3
+        self.health.problem(ERROR, f"{reason}: fail-safe, all elements released, run stopped", failsafe="neutral")
+        self.finish(f"{reason}: run stopped at t = {self.state.t:.3f} s")
+
+    def stop(self):
+        """Told to stop (Ctrl-C): end the run here, as at its normal end."""
+        if not self.done:
+            self.get_logger().info(f"stopped at t = {self.state.t:.3f} s")
+            self.finish()
+
     def try_start(self):
         if self.started:
+            return
+        conflict = self.authority_conflict()
+        if conflict:
+            self.stop_for(conflict)
             return
         if not self.graph_ready():
             self.ready_since = None
@@ -230,6 +262,16 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ commands
     def on_command(self, msg: JointState):
+        stamp = stamp_ns(msg.header.stamp)
+        if self.parameters["mode"] == "lockstep" and self.started and (stamp != self.state_stamp_ns
+                                                                       or self.answered_ns == stamp):
+            # lockstep obeys one answer to the state it published: anything else is another
+            # publisher's, or a late answer to a state already past
+            self.stale_commands += 1
+            self.health.problem(WARN, f"ignored {topics.PRESSURE_COMMAND} stamped {stamp * 1e-9:.6f} s: "
+                                      + ("a second answer to" if stamp == self.state_stamp_ns else "it does not answer")
+                                      + f" the state at {self.state.t:.6f} s", stale_commands=self.stale_commands)
+            return
         values, reason = validate_vector(msg, "position", ELEMENTS, *self.command_limits)
         if values is None:
             self.rejected += 1
@@ -241,7 +283,6 @@ class PlantNode(Node):
             if self.failsafe:
                 self.failsafe = False
                 self.health.set(OK, "running (commands are back)", publish_now=True)
-        stamp = stamp_ns(msg.header.stamp)
         sent = self.published_wall.pop(stamp, None)
         for old in [s for s in self.published_wall if s < stamp]:
             del self.published_wall[old]      # states the TCU skipped (realtime): no answer will come
@@ -280,6 +321,10 @@ class PlantNode(Node):
 
     def check_command_timeout(self):
         if not self.started or self.done or self.last_valid_wall is None:
+            return
+        conflict = self.authority_conflict()
+        if conflict:
+            self.stop_for(conflict)
             return
         if self.gate.wait_since is not None:            # waiting on a recorder, not on the TCU
             if self.waiting_for_recorders():
@@ -323,7 +368,7 @@ class PlantNode(Node):
             "jitter_p99_ms": 1e3 * float(np.percentile(jitter, 99)),
             "latency_p50_ms": 1e3 * float(np.percentile(lat, 50)),
             "latency_p99_ms": 1e3 * float(np.percentile(lat, 99)),
-            "rejected_commands": self.rejected,
+            "rejected_commands": self.rejected, "stale_commands": self.stale_commands,
             **self.gate.timing(),
         }
 
@@ -344,7 +389,7 @@ class PlantNode(Node):
                                       f"{waited:.2f} s after the end: their bags may miss the last states")
         return True
 
-    def finish(self):
+    def finish(self, message: str | None = None):
         if self.done:
             return
         self.done = True
@@ -352,10 +397,12 @@ class PlantNode(Node):
         if self.step_timer is not None:
             self.step_timer.cancel()
         timing = self.timing()
-        self.health.set(OK if not self.failsafe else ERROR, "scenario complete", publish_now=True,
+        self.health.set(OK if not self.failsafe else ERROR, message or (
+                        "scenario complete" if self.k >= self.n_control else f"stopped at t = {self.state.t:.3f} s"),
+                        publish_now=True,
                         **{k: f"{v:.4g}" if isinstance(v, float) else v for k, v in timing.items()})
         out_dir = self.parameters["trace_out"]
-        if out_dir:
+        if out_dir and self.rows:
             result = make_result(self.scenario, self.plant, self.state, self.trace[:self.rows],
                                  float(timing["wall_s"]))
             # plus the node's own timing: rates, jitter, latency
