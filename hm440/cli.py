@@ -155,7 +155,9 @@ def _cmd_bag(args) -> int:
             done = reindex(args.path)
             print(f"reindexed {done['path']}: {done['messages']} messages kept"
                   + ("" if done["was_complete"] else
-                     f", {done['truncated_bytes_dropped']} bytes of an unfinished chunk dropped"))
+                     f", {done['truncated_bytes_dropped']} bytes of an unfinished chunk dropped")
+                  + (f", {done['corrupt_chunks_dropped']} damaged chunks dropped" if done["corrupt_chunks_dropped"]
+                     else ""))
     except BagError as exc:
         print(f"hm440 bag: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -200,6 +202,9 @@ def _bag_play(args) -> int:
         player.wait_for_subscribers(args.wait_subscribers, pump)
         player.play(spin_once=pump)
         print(f"played {player.published} messages from {args.path}")
+        if player.damage:
+            print(f"hm440 bag play: {args.path}: {player.damage}: the bag is not the whole recording",
+                  file=sys.stderr)
         return 0
     except BagError as exc:
         print(f"hm440 bag: {exc}", file=sys.stderr)

@@ -75,7 +75,11 @@ def _from_bag(path: str) -> Run:
     from hm440_metrics.bag import read_bag
     truth, gear = {}, {}
     for m in read_bag(path, topics=[topics.TRUTH, topics.GEAR]):
-        msg = deserialize_message(m.data, JointState)
+        try:
+            msg = deserialize_message(m.data, JointState)
+        except Exception as exc:       # noqa: BLE001 -- rclpy raises its own RMWError for bad CDR
+            raise BagError(f"{path}: a {m.topic} message at t = {m.t_ns * 1e-9:.6f} s does not decode as "
+                           f"sensor_msgs/JointState ({type(exc).__name__})") from None
         (truth if m.topic == topics.TRUTH else gear)[m.t_ns] = msg
     if not truth:
         raise BagError(f"{path}: no {topics.TRUTH} messages to score")

@@ -49,7 +49,8 @@ def bag_info(path: str) -> dict:
     files = sorted(str(p) for p in folder.glob("*.mcap"))
     return {
         "path": str(folder), "files": files, "size_bytes": sum(os.path.getsize(f) for f in files),
-        "storage": "mcap", "complete": scan.complete, "chunks": scan.chunks,
+        "storage": "mcap", "complete": scan.complete, "intact": scan.intact, "chunks": scan.chunks,
+        "corrupt_chunks": [{"offset": offset, "reason": reason} for offset, reason in scan.corrupt_chunks],
         "truncated_bytes": scan.truncated_bytes,
         "start_ns": start, "end_ns": end, "duration_s": duration,
         "message_count": len(scan.messages), "topics": topics,
@@ -63,6 +64,9 @@ def format_info(info: dict) -> str:
         f"Storage id:        {info['storage']}" + ("" if info["complete"] else
                                                    f"  (NOT CLOSED: {info['truncated_bytes']} bytes of a partial "
                                                    "chunk unreadable; run hm440 bag reindex)"),
+    ] + ([f"DAMAGED:           {len(info['corrupt_chunks'])} of {info['chunks']} chunks fail their CRC or "
+          "decompression; their messages are missing below (hm440 bag reindex keeps the rest)"]
+         if info["corrupt_chunks"] else []) + [
         f"Duration:          {info['duration_s']:.3f} s",
         f"Start:             {info['start_ns'] / NS:.9f} s",
         f"End:               {info['end_ns'] / NS:.9f} s",
@@ -86,4 +90,4 @@ def reindex(path: str) -> dict:
         shutil.move(str(staging / bag_file_name(staging)), str(folder / bag_file_name(folder)))
         shutil.move(str(staging / METADATA_FILE), str(folder / METADATA_FILE))
     return {"path": str(folder), "messages": len(scan.messages), "was_complete": scan.complete,
-            "truncated_bytes_dropped": scan.truncated_bytes}
+            "truncated_bytes_dropped": scan.truncated_bytes, "corrupt_chunks_dropped": len(scan.corrupt_chunks)}

@@ -330,7 +330,7 @@ def test_killed_writer_loses_only_the_open_chunk(tmp_path):
     assert not scan.complete and scan.chunks == chunks_written
     assert [m.t_ns for m in scan.messages] == times
     assert scan.counts == {"/hm440/note": len(got)}
-    with pytest.raises(BagError, match="scan_bag"):
+    with pytest.raises(BagError, match="hm440 bag reindex"):
         read_bag(path)
 
     # recover_bag writes a complete bag that the independent decoder reads in full

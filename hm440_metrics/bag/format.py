@@ -304,8 +304,11 @@ def read_metadata(path: Union[str, os.PathLike]) -> Dict[str, Any]:
         p = p / METADATA_FILE
     if not p.is_file():
         raise BagError(f"no {METADATA_FILE} at {p}")
-    doc = yaml.safe_load(p.read_text(encoding="utf-8")) or {}
-    info = doc.get("rosbag2_bagfile_information")
+    try:
+        doc = yaml.safe_load(p.read_text(encoding="utf-8")) or {}
+    except (yaml.YAMLError, UnicodeDecodeError, OSError) as exc:
+        raise BagError(f"{p} is not readable YAML ({type(exc).__name__})") from None
+    info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
     if not isinstance(info, dict):
         raise BagError(f"{p} has no rosbag2_bagfile_information")
     return info

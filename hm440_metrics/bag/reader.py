@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import struct
 from pathlib import Path
 from typing import Iterable, List, NamedTuple, Optional, Union
 
@@ -42,9 +41,9 @@ def _mcap_file(path: Union[str, os.PathLike]) -> Path:
 
 def read_bag(path: Union[str, os.PathLike], topics: Optional[Iterable[str]] = None) -> List[BagMessage]:
     """All messages of a bag (folder or .mcap file) as (topic, type_name, t_ns,
-    bytes), in log-time order. A file that was not closed (no summary/footer)
-    raises :class:`BagError`; use :func:`scan_bag` for it."""
-    from mcap.exceptions import McapError
+    bytes), in log-time order, every chunk's CRC checked. A file that was not closed
+    (no summary/footer) or is damaged raises :class:`BagError`; scan_bag reads what
+    can be read of it."""
     from mcap.reader import make_reader
 
     f = _mcap_file(path)
@@ -52,11 +51,12 @@ def read_bag(path: Union[str, os.PathLike], topics: Optional[Iterable[str]] = No
     out: List[BagMessage] = []
     try:
         with open(f, "rb") as fh:
-            reader = make_reader(fh)
+            reader = make_reader(fh, validate_crcs=True)
             for schema, channel, message in reader.iter_messages(topics=wanted):
                 out.append(BagMessage(channel.topic, schema.name if schema else "", message.log_time,
                                       bytes(message.data)))
-    except (McapError, struct.error, EOFError) as e:
-        raise BagError(f"{f} cannot be read as a complete MCAP file ({e!r}); "
-                       f"if its writer died, use scan_bag/recover_bag") from e
+    except Exception as e:         # noqa: BLE001 -- mcap, zstd, struct: a damaged or unclosed file
+        raise BagError(f"{f} cannot be read as a complete, undamaged MCAP file ({type(e).__name__}: "
+                       f"{str(e)[:200]}); hm440 bag info shows what can be read, hm440 bag reindex "
+                       "rewrites it") from None
     return out

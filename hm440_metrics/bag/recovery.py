@@ -27,6 +27,8 @@ class ScanResult:
     schemas: Dict[str, str] = field(default_factory=dict)
     complete: bool = False     #: footer found: the file was closed properly
     chunks: int = 0            #: complete chunks
+    #: (file offset, reason) of every chunk whose CRC or compression failed: its messages are lost
+    corrupt_chunks: List[Tuple[int, str]] = field(default_factory=list)
     valid_bytes: int = 0       #: bytes up to the end of the last complete record
     file_bytes: int = 0
 
@@ -38,36 +40,49 @@ class ScanResult:
         return c
 
     @property
+    def intact(self) -> bool:
+        """Closed, and every chunk read back as written."""
+        return self.complete and not self.corrupt_chunks
+
+    @property
     def truncated_bytes(self) -> int:
         """Bytes after the last complete record (a partly written chunk)."""
         return self.file_bytes - self.valid_bytes
 
 
-def _valid_prefix(data: memoryview) -> Tuple[int, bool, int]:
-    """Walk the record framing (opcode u8, length u64) -> (end of the last complete
-    record, footer seen, complete chunk count)."""
-    n = len(data)
-    pos = len(_MCAP_MAGIC)
-    chunks = 0
+def _records(data: memoryview):
+    """Walk the record framing (opcode u8, length u64): (opcode, start, end) of every complete
+    record after the magic, up to the footer or the first record that does not fit."""
+    n, pos = len(data), len(_MCAP_MAGIC)
     while pos + 9 <= n:
         op = data[pos]
         (length,) = struct.unpack_from("<Q", data, pos + 1)
         end = pos + 9 + length
         if end > n:
-            break
-        if op == _OP_CHUNK:
-            chunks += 1
+            return
+        yield op, pos, end
         pos = end
         if op == _OP_FOOTER:
-            return min(n, pos + len(_MCAP_MAGIC)), True, chunks
-    return pos, False, chunks
+            return
+
+
+def _parse(reader) -> list:
+    """Every record a StreamReader yields from one top-level record (its end is an EndOfFile)."""
+    from mcap.exceptions import EndOfFile
+    out = []
+    try:
+        for rec in reader.records:
+            out.append(rec)
+    except EndOfFile:
+        pass
+    return out
 
 
 def scan_bag(path: Union[str, os.PathLike]) -> ScanResult:
-    """Read a bag's MCAP sequentially, tolerating a truncated tail (a writer killed
-    before close): every message in a complete chunk is returned, in file order.
-    Only mcap's own record parser is used on the complete records."""
-    from mcap.exceptions import EndOfFile
+    """Read a bag's MCAP sequentially, tolerating a truncated tail (a writer killed before
+    close) and damaged chunks: every message of every complete chunk whose CRC and
+    compression check out is returned, in file order; a chunk that fails is listed in
+    ``corrupt_chunks`` (never skipped silently). mcap's own parser reads each record."""
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
 
@@ -76,17 +91,28 @@ def scan_bag(path: Union[str, os.PathLike]) -> ScanResult:
     result = ScanResult(path=f, file_bytes=len(data))
     if data[:len(_MCAP_MAGIC)] != _MCAP_MAGIC:
         raise BagError(f"{f} is not an MCAP file (bad magic)")
-    end, complete, chunks = _valid_prefix(memoryview(data))
-    result.valid_bytes, result.complete, result.chunks = end, complete, chunks
-    body = data[len(_MCAP_MAGIC):] if complete else data[len(_MCAP_MAGIC):end]
     schemas: Dict[int, Schema] = {}
     channels: Dict[int, Channel] = {}
-    reader = StreamReader(io.BytesIO(body), skip_magic=True)
-    try:
-        for rec in reader.records:
+    view = memoryview(data)
+    result.valid_bytes = len(_MCAP_MAGIC)
+    for op, start, end in _records(view):
+        result.valid_bytes = end
+        if op == _OP_FOOTER:
+            result.complete = True
+            result.valid_bytes = min(len(data), end + len(_MCAP_MAGIC))
+        if op == _OP_CHUNK:
+            result.chunks += 1
+        try:
+            records = _parse(StreamReader(io.BytesIO(bytes(view[start:end])), skip_magic=True, validate_crcs=True))
+        except Exception as exc:           # noqa: BLE001 -- CRC, decompression, framing: all say "damaged"
+            if op != _OP_CHUNK:
+                raise BagError(f"{f}: damaged record at byte {start} ({type(exc).__name__}: {exc})") from None
+            result.corrupt_chunks.append((start, f"{type(exc).__name__}: {exc}"[:200]))
+            continue
+        for rec in records:
             if isinstance(rec, Schema):
                 schemas[rec.id] = rec
-                result.schemas[rec.name] = rec.data.decode("utf-8")
+                result.schemas[rec.name] = rec.data.decode("utf-8", errors="replace")
             elif isinstance(rec, Channel):
                 channels[rec.id] = rec
                 sname = schemas[rec.schema_id].name if rec.schema_id in schemas else ""
@@ -98,8 +124,6 @@ def scan_bag(path: Union[str, os.PathLike]) -> ScanResult:
                     raise BagError(f"{f}: message on unknown channel {rec.channel_id}")
                 result.messages.append(BagMessage(ch.topic, result.topics[ch.topic][0], rec.log_time,
                                                   bytes(rec.data)))
-    except EndOfFile:
-        pass  # the valid prefix ends without a footer
     return result
 
 

@@ -38,7 +38,7 @@ from hm440_sim import topics as hm440_topics
 from hm440_ros.common import NS_PER_S as NS
 from hm440_ros.common import OK, WARN, Health, declare, publisher, steady_clock, subscription
 
-from hm440_metrics.bag import BagWriter, read_bag, scan_bag
+from hm440_metrics.bag import BagError, BagWriter, read_bag, scan_bag
 
 DISCOVERY_PERIOD_S = 0.5
 # types whose CDR starts with a builtin_interfaces/Time (directly or as header.stamp)
@@ -204,10 +204,15 @@ class BagPlayer(Node):
     def __init__(self, bag_dir: str, rate: float = 1.0, loop: bool = False, topics: list[str] | None = None,
                  start_offset: float = 0.0, clock_hz: float = 0.0, **node_kwargs):
         super().__init__("hm440_player", **node_kwargs)
+        self.damage = ""           # what could not be read (a killed recorder's tail, damaged chunks)
         try:
             messages = read_bag(bag_dir, topics or None)
-        except Exception:          # a bag whose recorder was killed: what its chunks hold
-            messages = sorted(scan_bag(bag_dir).messages, key=lambda m: m.t_ns)
+        except BagError:           # unclosed or damaged: what its intact chunks hold
+            scan = scan_bag(bag_dir)
+            messages = sorted(scan.messages, key=lambda m: m.t_ns)
+            self.damage = ", ".join(filter(None, [
+                "" if scan.complete else f"not closed ({scan.truncated_bytes} bytes unreadable)",
+                f"{len(scan.corrupt_chunks)} damaged chunks skipped" if scan.corrupt_chunks else ""]))
         if clock_hz > 0:
             messages = [m for m in messages if m.topic != "/clock"]
         if topics:         # (scan_bag does not filter)
