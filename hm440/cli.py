@@ -119,6 +119,10 @@ def _run_stack(args, in_process: bool) -> int:
         from hm440.report import load_run
         figures = _figures(load_run(bag_dir), out_dir, scenario)
     print(shift_table(bag_dir))
+    if recorded:
+        from hm440.report import missing_in
+        for topic, n in missing_in(bag_dir).items():
+            print(f"hm440: {n} {topic} messages were sent but are not in the bag {bag_dir}", file=sys.stderr)
     print(f"wrote {out_dir}/trace.csv, summary.json" + (f", {len(figures)} figures" if figures else "")
           + f"; bag {bag_dir}")
     return 0
@@ -177,7 +181,8 @@ def _bag_record(args) -> int:
 
     def recorder(context):
         return RecorderNode(context=context, parameter_overrides=[
-            Parameter("bag_dir", value=args.output), Parameter("topics", value=list(args.topics) or [""])])
+            Parameter("bag_dir", value=args.output), Parameter("topics", value=list(args.topics) or [""]),
+            Parameter("wall_time", value=bool(args.wall_time))])
     try:
         return run_node(recorder, [sys.argv[0]])
     except BagError as exc:
@@ -217,9 +222,13 @@ def _bag_play(args) -> int:
 
 def _cmd_report(args) -> int:
     from hm440_metrics.bag import BagError
-    from hm440.report import report
+    from hm440.report import missing_in, report
     try:
         print(report(args.paths, as_json=args.json, figure_dir=args.figures, params_file=args.params))
+        for path in args.paths:
+            for topic, n in missing_in(path).items():
+                print(f"hm440 report: {path}: {n} {topic} messages were sent but are not in the bag: "
+                      "the shifts are scored on what is", file=sys.stderr)
     except (BagError, ConfigError) as exc:
         print(f"hm440 report: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -292,6 +301,9 @@ def build_parser() -> argparse.ArgumentParser:
     q = bag_sub.add_parser("record", help="record live topics (all by default) into a new bag")
     q.add_argument("topics", nargs="*", help="topics to record (default: every topic, as they appear)")
     q.add_argument("-o", "--output", required=True, help="bag folder to create")
+    q.add_argument("--wall-time", action="store_true",
+                   help="log messages without a stamp on the wall clock (default: the simulated time of /clock, "
+                        "0 before the first, as rosbag2 with use_sim_time: one time base per bag)")
     q.set_defaults(func=_cmd_bag)
     q = bag_sub.add_parser("play", help="republish a bag with its recorded timing")
     q.add_argument("path")

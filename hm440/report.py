@@ -240,6 +240,17 @@ def figures(run: Run, qs: list[dict], out_dir: str) -> list[str]:
     return write_figures(result, out_dir, phases=[SimpleNamespace(**q) for q in qs])
 
 
+def missing_in(path: str) -> dict:
+    """{topic: messages sent but not in the bag} of a bag run ({} for a sim folder or a
+    bag without the recorder's note): metadata.yaml's counts against SENT_KEY."""
+    from hm440_metrics.bagtools import missing_messages, sent_counts
+    if not os.path.isfile(os.path.join(path, "metadata.yaml")):
+        return {}
+    counts = {t["topic_metadata"]["name"]: t["message_count"]
+              for t in read_metadata(path).get("topics_with_message_count") or []}
+    return missing_messages(sent_counts(path), counts)
+
+
 def report(paths: list[str], as_json: bool = False, figure_dir: str | None = None,
            params_file: str | None = None) -> str:
     """``params_file``: the parameter YAML for every run instead of the one each names."""

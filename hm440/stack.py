@@ -110,6 +110,7 @@ def run_in_process(options: StackOptions, timeout_s: float = 3600.0) -> dict:
     context = rclpy.Context()
     rclpy.init(context=context)
     nodes = {}
+    executor = None
     try:
         for name in NODES:
             values = {**params_file_values(options.params_file, name), **params[name]}
@@ -124,21 +125,33 @@ def run_in_process(options: StackOptions, timeout_s: float = 3600.0) -> dict:
             executor.add_node(node)
         plant = nodes["plant"]
         deadline = time.monotonic() + timeout_s
-        while not plant.exit_ready() and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=POLL_S)
+        try:
+            while not plant.exit_ready() and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=POLL_S)
+        except KeyboardInterrupt:       # Ctrl-C: end the run here, as hm440 launch does
+            plant.stop()
+            while not plant.exit_ready():
+                executor.spin_once(timeout_sec=POLL_S)
         # let the last messages reach the recorder and the scorer
         for _ in range(20):
             executor.spin_once(timeout_sec=0.0)
         if not plant.done:
             raise TimeoutError(f"scenario {options.scenario} did not finish in {timeout_s:.0f} s")
-        return plant.timing()
+        timing = plant.timing()
     finally:
-        for node in reversed(list(nodes.values())):
-            close = getattr(node, "close", None)
+        # the recorder last: the others' final statuses carry what they sent
+        for name in [n for n in reversed(NODES) if n in nodes and n != "metrics"] + \
+                [n for n in ("metrics",) if n in nodes]:
+            close = getattr(nodes[name], "close", None)
             if close:
                 close()
+            for _ in range(5 if executor is not None and name != "metrics" else 0):
+                executor.spin_once(timeout_sec=0.01)
+        for node in nodes.values():
             node.destroy_node()
         rclpy.shutdown(context=context)
+    note_plant_counts(options)
+    return timing
 
 
 def ros_environment() -> dict:
@@ -209,6 +222,20 @@ class LaunchError(RuntimeError):
         self.code = code
 
 
+def note_plant_counts(options: StackOptions):
+    """After a run: the plant's own count of what it sent (its summary.json) joins the bag's
+    note, so a recorder that missed the plant's last status still knows what it lacks."""
+    summary = os.path.join(options.out_dir, "summary.json")
+    if not (options.bag_dir and os.path.isfile(os.path.join(options.bag_dir, "metadata.yaml"))
+            and os.path.isfile(summary)):
+        return
+    from hm440_metrics.bagtools import note_sent
+    with open(summary) as handle:
+        sent = (json.load(handle).get("timing") or {}).get("sent") or {}
+    if sent:
+        note_sent(options.bag_dir, sent)
+
+
 def check_before_start(options: StackOptions):
     """Build, without ROS, every model the nodes will build, from the same files and
     overrides: a bad value is one ConfigError (file and field) before any process starts,
@@ -271,6 +298,7 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr) 
         stop_in_order(children)
         for s, handler in old.items():
             signal.signal(s, handler)
+    note_plant_counts(options)
     failed = [(n, c) for n, c in children.items() if c.poll() not in (0, None)]
     if failed:
         order = sorted(failed, key=lambda item: (item[0] != early, item[1].poll() != 2))

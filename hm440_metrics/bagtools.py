@@ -8,12 +8,16 @@ that agrees with it.
 """
 from __future__ import annotations
 
+import json
 import os
 import shutil
+
+import yaml
 import tempfile
 from pathlib import Path
 
-from .bag import METADATA_FILE, BagError, bag_file_name, recover_bag, scan_bag
+from .bag import METADATA_FILE, SENT_KEY, BagError, bag_file_name, read_metadata, recover_bag, scan_bag
+from .bag.format import write_metadata
 
 NS = 1e9
 
@@ -47,6 +51,7 @@ def bag_info(path: str) -> dict:
         topics[name] = {"type": scan.topics[name][0], "count": count,
                         "rate_hz": (count - 1) / ((last - first) / NS) if count > 1 and last > first else 0.0}
     files = sorted(str(p) for p in folder.glob("*.mcap"))
+    sent = sent_counts(folder)
     return {
         "path": str(folder), "files": files, "size_bytes": sum(os.path.getsize(f) for f in files),
         "storage": "mcap", "complete": scan.complete, "intact": scan.intact, "chunks": scan.chunks,
@@ -54,7 +59,41 @@ def bag_info(path: str) -> dict:
         "truncated_bytes": scan.truncated_bytes,
         "start_ns": start, "end_ns": end, "duration_s": duration,
         "message_count": len(scan.messages), "topics": topics,
+        "sent": sent, "missing": missing_messages(sent, scan.counts),
     }
+
+
+def sent_counts(folder) -> dict:
+    """{topic: messages its publishers said they sent} as the recorder noted them (SENT_KEY);
+    {} for a bag without the note (older, or another recorder's)."""
+    try:
+        text = (read_metadata(folder).get("custom_data") or {}).get(SENT_KEY, "")
+        value = json.loads(text) if text else {}
+    except (BagError, ValueError, AttributeError):
+        return {}
+    return {str(k): int(v) for k, v in value.items() if isinstance(v, int)} if isinstance(value, dict) else {}
+
+
+def note_sent(folder, counts: dict):
+    """Add what a node says it sent (from its own outputs: the plant's summary.json) to a
+    closed bag's note, keeping the larger count per topic: a recorder short of CPU can miss
+    the node's last status, never its own files."""
+    folder = _bag_folder(folder)
+    path = folder / METADATA_FILE
+    doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+    info = doc["rosbag2_bagfile_information"]
+    custom = info.setdefault("custom_data", {}) or {}
+    merged = sent_counts(folder)
+    for topic, n in counts.items():
+        merged[topic] = max(int(n), merged.get(topic, 0))
+    custom[SENT_KEY] = json.dumps(merged, sort_keys=True)
+    info["custom_data"] = custom
+    write_metadata(path, doc)
+
+
+def missing_messages(sent: dict, recorded: dict) -> dict:
+    """{topic: sent - recorded} for every topic that holds fewer messages than were sent."""
+    return {topic: n - recorded.get(topic, 0) for topic, n in sorted(sent.items()) if n > recorded.get(topic, 0)}
 
 
 def format_info(info: dict) -> str:
@@ -67,6 +106,8 @@ def format_info(info: dict) -> str:
     ] + ([f"DAMAGED:           {len(info['corrupt_chunks'])} of {info['chunks']} chunks fail their CRC or "
           "decompression; their messages are missing below (hm440 bag reindex keeps the rest)"]
          if info["corrupt_chunks"] else []) + [
+    ] + [f"MISSING:           {topic}: {n} of the {info['sent'][topic]} messages sent are not in the bag"
+         for topic, n in info["missing"].items()] + [
         f"Duration:          {info['duration_s']:.3f} s",
         f"Start:             {info['start_ns'] / NS:.9f} s",
         f"End:               {info['end_ns'] / NS:.9f} s",

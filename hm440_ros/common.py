@@ -40,6 +40,27 @@ def publisher(node: Node, msg_type, topic: str, qos=STREAM_QOS):
                                  event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
 
 
+SENT_PREFIX = "sent:"           # a status value "sent:<topic>" = messages this node published on it
+
+
+class CountedPublisher:
+    """A publisher that counts what it sends into its node's Health (``sent:<topic>`` in every
+    status): recorders compare the counts with what they hold, so a loss is never silent."""
+
+    __slots__ = ("publisher", "counts", "topic")
+
+    def __init__(self, node: Node, health: "Health", msg_type, topic: str, qos=STREAM_QOS):
+        self.publisher, self.counts, self.topic = publisher(node, msg_type, topic, qos), health.sent, topic
+        self.counts.setdefault(topic, 0)
+
+    def publish(self, msg):
+        self.publisher.publish(msg)
+        self.counts[self.topic] += 1
+
+    def get_subscription_count(self) -> int:
+        return self.publisher.get_subscription_count()
+
+
 def subscription(node: Node, msg_type, topic: str, callback, qos=STREAM_QOS, raw: bool = False):
     return node.create_subscription(msg_type, topic, callback, qos, raw=raw,
                                     event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
@@ -129,6 +150,7 @@ class Health:
         self.values: dict[str, str] = {}
         self.report_failures = 0           # logs or publications that failed (never fatal)
         self.problems, self.last_problem_s = 0, -float("inf")
+        self.sent: dict[str, int] = {}     # messages published per topic (CountedPublisher)
         self.publisher = publisher(node, DiagnosticArray, "/diagnostics", 10)
         self.timer = node.create_timer(DIAGNOSTICS_PERIOD_S, self.publish, clock=steady_clock())
 
@@ -169,9 +191,10 @@ class Health:
 
     def publish(self):
         try:
+            values = [KeyValue(key=k, value=v) for k, v in sorted(self.values.items())]
+            values += [KeyValue(key=SENT_PREFIX + topic, value=str(n)) for topic, n in sorted(self.sent.items())]
             status = DiagnosticStatus(level=self.level, name=self.name, message=self.message[:MESSAGE_LIMIT],
-                                      hardware_id=self.hardware_id,
-                                      values=[KeyValue(key=k, value=v) for k, v in sorted(self.values.items())])
+                                      hardware_id=self.hardware_id, values=values)
             msg = DiagnosticArray(status=[status])
             msg.header.stamp = self.stamp()
             self.publisher.publish(msg)

@@ -17,6 +17,8 @@ SPIN_TIMEOUT_S = 0.1
 # DRAIN_QUIET_S (a loaded machine may deliver the tail late), at most DRAIN_MAX_S
 DRAIN_QUIET_S = 0.5
 DRAIN_MAX_S = 3.0
+LINGER_S = 0.5                  # after closing: time for the last messages to be delivered ...
+LINGER_REPEAT_S = 0.1           # ... with the last status repeated this often
 
 
 def node_finished(node) -> bool:
@@ -74,6 +76,14 @@ def run_node(node_class, argv=None, until_done: bool = False) -> int:
             print(f"{getattr(node_class, '__name__', 'node')}: closing failed: {type(exc).__name__}: {exc}",
                   file=sys.stderr)
             code = 1
+        # a process that leaves at once takes its last messages (the final status: what it
+        # sent) with it, DDS repairs lost samples from the writer: stay, and say it again
+        start, said = time.monotonic(), 0
+        while context.ok() and time.monotonic() < start + LINGER_S:
+            if hasattr(node, "health") and time.monotonic() >= start + said * LINGER_REPEAT_S:
+                said += 1
+                node.health.publish()
+            executor.spin_once(timeout_sec=0.02)
         executor.remove_node(node)
         node.destroy_node()
         if context.ok():

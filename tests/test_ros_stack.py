@@ -4,6 +4,7 @@ fail-safe, and no process left behind.
 Every test runs on its own DDS domain (localhost only) and its own rclpy Context,
 with timeouts; tests that start processes kill what they started.
 """
+import json
 import os
 import signal
 import subprocess
@@ -89,8 +90,12 @@ def test_lockstep_is_deterministic_and_every_topic_is_recorded(short_seed, short
     for topic in (topics.PRESSURE_COMMAND, topics.GEAR, topics.TORQUE_ESTIMATE):
         assert counts[topic] == 3001, topic                     # one answer per state
     assert counts[topics.DIAGNOSTICS] > 0
-    from hm440_metrics.bag import PARAMS_FILE_KEY, PARAMS_OVERRIDES_KEY
-    assert meta["custom_data"] == {PARAMS_FILE_KEY: "", PARAMS_OVERRIDES_KEY: "{}"}   # the packaged file as is
+    from hm440_metrics.bag import PARAMS_FILE_KEY, PARAMS_OVERRIDES_KEY, SENT_KEY, TIME_BASE_KEY
+    custom = meta["custom_data"]
+    assert (custom[PARAMS_FILE_KEY], custom[PARAMS_OVERRIDES_KEY]) == ("", "{}")   # the packaged file as is
+    assert custom[TIME_BASE_KEY] == "simulated"
+    sent = json.loads(custom[SENT_KEY])                     # what the nodes said they sent: all of it is here
+    assert {t: sent[t] for t in topics.LOCKSTEP_STREAMS} == {t: counts[t] for t in topics.LOCKSTEP_STREAMS}
 
 
 def test_launch_equals_sim_and_leaves_no_process(short_seed, short_seed_run, tmp_path):

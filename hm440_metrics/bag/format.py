@@ -257,6 +257,11 @@ def bag_file_name(bag_dir: Union[str, os.PathLike]) -> str:
 PARAMS_FILE_KEY = "hm440.params_file"
 # ... and the overrides applied over it (hm440_sim.config.ParamTree.overrides_json)
 PARAMS_OVERRIDES_KEY = "hm440.params_overrides"
+# the log time of messages without a stamp: "simulated" (the latest /clock) or "wall"
+TIME_BASE_KEY = "hm440.time_base"
+# JSON {topic: messages its publishers said they sent} (their last /diagnostics "sent:<topic>"):
+# against the counts the bag holds, what was lost on the way
+SENT_KEY = "hm440.sent"
 
 
 def _bag_information(file_name: str, topics: List[Dict[str, Any]], counts: Dict[str, int],
@@ -286,6 +291,11 @@ def _bag_information(file_name: str, topics: List[Dict[str, Any]], counts: Dict[
         "custom_data": dict(custom_data or {}),
         "ros_distro": ROS_DISTRO,
     }
+
+
+def write_metadata(path: Union[str, os.PathLike], doc: Dict[str, Any]) -> None:
+    """Write a metadata.yaml document (``{"rosbag2_bagfile_information": ...}``) atomically."""
+    _write_text_atomic(Path(path), _dump_yaml(doc))
 
 
 def _write_text_atomic(path: Path, text: str) -> None:

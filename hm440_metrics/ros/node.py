@@ -149,8 +149,12 @@ class MetricsNode(Node):
     def close(self):
         if self.closed:
             return
-        self.score(final=True)
         self.closed = True
+        failure = None
+        try:
+            self.score(final=True)
+        except Exception as exc:        # noqa: BLE001 -- the bag is closed whatever scoring did
+            failure = exc
         self.recorder.close()
         if self.bag:
             with open(os.path.join(self.bag_dir, "shift_quality.json"), "w") as handle:
@@ -162,6 +166,9 @@ class MetricsNode(Node):
                      "cpu_fraction": cpu / wall if wall > 0 else 0.0}
             with open(os.path.join(self.bag_dir, "recorder_stats.json"), "w") as handle:
                 json.dump(stats, handle, indent=2)
+        if failure is not None:
+            raise RuntimeError(f"scoring the last shifts failed ({type(failure).__name__}: {failure}); "
+                               "the bag is closed") from failure
 
 
 def main(argv=None):

@@ -25,20 +25,23 @@ rate, optionally looping, from an offset, for a subset of topics, and with
 from __future__ import annotations
 
 import importlib
+import json
 import os
 import secrets
 import struct
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Header
 
 from hm440_sim import topics as hm440_topics
 from hm440_ros.common import NS_PER_S as NS
-from hm440_ros.common import OK, WARN, Health, declare, publisher, steady_clock, subscription
+from hm440_ros.common import SENT_PREFIX, OK, WARN, Health, declare, publisher, steady_clock, subscription
 
-from hm440_metrics.bag import BagError, BagWriter, read_bag, scan_bag
+from hm440_metrics.bag import SENT_KEY, TIME_BASE_KEY, BagError, BagWriter, read_bag, scan_bag
 
 DISCOVERY_PERIOD_S = 0.5
 # types whose CDR starts with a builtin_interfaces/Time (directly or as header.stamp)
@@ -50,6 +53,7 @@ STAMPED_FIRST = {"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock", "std_m
 ACK_EVERY_MESSAGES = 20
 ACK_IDLE_PERIOD_S = 0.02        # while no stream message comes: acknowledge again this often ...
 ACK_IDLE_FOR_S = 1.0            # ... for this long after the last one
+STATUS_TAKE_LIMIT = 1000        # queued statuses taken at close, at the most
 
 
 def message_class(type_name: str):
@@ -67,11 +71,12 @@ def leading_stamp_ns(data: bytes) -> int | None:
 
 class TopicRecorder:
     def __init__(self, node: Node, bag: BagWriter | None, topics: list[str] | None = None,
-                 known: dict[str, str] | None = None, listener=None):
+                 known: dict[str, str] | None = None, listener=None, wall_time: bool = False):
         """Record ``topics`` (None: everything) into ``bag`` (None: only listen).
 
         ``known`` maps topics to types to subscribe to at once; ``listener(topic,
-        type_name, data, t_ns)`` sees every message (the metrics node scores with it).
+        type_name, data, t_ns)`` sees every message (the metrics node scores with it);
+        ``wall_time``: log unstamped messages on the wall clock, not the simulated time.
         """
         self.node, self.bag, self.wanted, self.listener = node, bag, topics, listener
         self.subscribed: dict[str, str] = {}
@@ -85,6 +90,12 @@ class TopicRecorder:
         self.acknowledged_ns = -1
         self.identity = f"{node.get_fully_qualified_name()} (pid {os.getpid()}, {secrets.token_hex(3)})"
         self.last_stream_message_s = None       # of the lockstep streams only (idle acknowledgements)
+        self.clock_ns = None                         # the latest /clock heard
+        self.time_base = "wall" if wall_time else "simulated"
+        if bag:
+            bag.custom_data[TIME_BASE_KEY] = self.time_base
+        self.sent: dict[tuple, int] = {}             # (node status, topic) -> messages it says it sent
+        self.subscriptions: dict = {}
         self.pub_recorded = publisher(node, Header, hm440_topics.RECORDED)
         self.skip(hm440_topics.RECORDED, "std_msgs/msg/Header")     # flow control, not data
         for name, type_name in (known or {}).items():
@@ -112,8 +123,8 @@ class TopicRecorder:
             return
         if self.bag:
             self.bag.add_topic(name, type_name)
-        subscription(self.node, cls, name, lambda data, n=name, tn=type_name: self.on_message(n, tn, data),
-                     raw=True)
+        self.subscriptions[name] = subscription(
+            self.node, cls, name, lambda data, n=name, tn=type_name: self.on_message(n, tn, data), raw=True)
 
     def discover(self):
         for name, types in self.node.get_topic_names_and_types():
@@ -124,11 +135,39 @@ class TopicRecorder:
         """Seconds since the last message arrived (a stopping recorder drains until quiet)."""
         return time.monotonic() - self.last_message_s
 
+    def note_sent(self, data: bytes):
+        """Keep each node's latest "sent:<topic>" counts from its /diagnostics status."""
+        try:
+            array = deserialize_message(data, DiagnosticArray)
+        except Exception:           # noqa: BLE001 -- not ours to judge; it is recorded as it came
+            return
+        for status in array.status:
+            for kv in status.values:
+                if kv.key.startswith(SENT_PREFIX) and kv.value.isdigit():
+                    self.sent[(status.name, kv.key[len(SENT_PREFIX):])] = int(kv.value)
+
+    def sent_per_topic(self) -> dict:
+        """{topic: messages its publishers said they sent} (their latest statuses, summed)."""
+        totals: dict[str, int] = {}
+        for (_, topic), count in self.sent.items():
+            totals[topic] = totals.get(topic, 0) + count
+        return totals
+
+    def unstamped_time_ns(self) -> int:
+        """The log time of a message without a stamp of its own, on the bag's one time base:
+        simulated -- the latest /clock heard, 0 before the first (rosbag2 with use_sim_time)
+        -- or the wall clock."""
+        return (self.clock_ns or 0) if self.time_base == "simulated" else time.time_ns()
+
     def on_message(self, name: str, type_name: str, data: bytes):
         self.last_message_s = time.monotonic()
         t_ns = leading_stamp_ns(data) if type_name in STAMPED_FIRST else None
+        if name == hm440_topics.CLOCK and t_ns is not None:
+            self.clock_ns = t_ns
+        elif name == hm440_topics.DIAGNOSTICS:
+            self.note_sent(data)
         if t_ns is None:
-            t_ns = self.node.get_clock().now().nanoseconds
+            t_ns = self.unstamped_time_ns()
         if self.bag and not self.closed:
             self.bag.write(name, data, t_ns)
         if self.listener:
@@ -171,10 +210,25 @@ class TopicRecorder:
         if ACK_IDLE_PERIOD_S <= quiet <= ACK_IDLE_FOR_S:
             self.acknowledge(again=True)
 
+    def take_queued_statuses(self):
+        """Record the /diagnostics statuses still queued, ahead of any data backlog: the
+        nodes' last "sent:" counts must be in the bag even when the data is not."""
+        sub = self.subscriptions.get(hm440_topics.DIAGNOSTICS)
+        for _ in range(STATUS_TAKE_LIMIT if sub is not None else 0):
+            try:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            except Exception:           # noqa: BLE001 -- the context may be going down
+                return
+            if taken is None:
+                return
+            self.on_message(hm440_topics.DIAGNOSTICS, self.subscribed[hm440_topics.DIAGNOSTICS], taken[0])
+
     def close(self):
         if not self.closed:
+            self.take_queued_statuses()
             self.closed = True
             if self.bag:
+                self.bag.custom_data[SENT_KEY] = json.dumps(self.sent_per_topic(), sort_keys=True)
                 self.bag.close()
 
 
@@ -187,11 +241,13 @@ class RecorderNode(Node):
         super().__init__("hm440_recorder", **node_kwargs)
         bag_dir = declare(self, "bag_dir", "", "bag folder to create")
         topics = declare(self, "topics", [""], "topics to record (empty: all)")
+        wall_time = declare(self, "wall_time", False, "log messages without a stamp on the wall clock "
+                                                      "(default: the simulated time of /clock)")
         if not bag_dir:
             raise ValueError("parameter bag_dir: a bag folder is required")
         self.health = Health(self, "hm440_recorder")
         wanted = [t for t in topics if t] or None
-        self.recorder = TopicRecorder(self, BagWriter(bag_dir), wanted)
+        self.recorder = TopicRecorder(self, BagWriter(bag_dir), wanted, wall_time=wall_time)
         self.health.set(OK, "recording", bag_dir=bag_dir)
 
     def close(self):

@@ -19,7 +19,7 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from hm440_ros.common import (OK, WARN, Health, declare, declare_params_tree, joint_state, publisher,
+from hm440_ros.common import (OK, WARN, CountedPublisher, Health, declare, declare_params_tree, joint_state,
                               stamp_from_ns, stamp_ns, subscription, validate_vector, with_sim_time)
 from hm440_ros.pairing import PreviousCommandPairing
 from hm440_sim import topics
@@ -52,7 +52,7 @@ class ObserverNode(Node):
         self.torques = np.zeros(len(ELEMENTS))
         self.health = Health(self, "hm440_observer")
         self.rejected = 0
-        self.pub = publisher(self, JointState, topics.TORQUE_ESTIMATE)
+        self.pub = CountedPublisher(self, self.health, JointState, topics.TORQUE_ESTIMATE)
         subscription(self, JointState, topics.SPEEDS, self.on_speeds)
         subscription(self, JointState, topics.PRESSURE_COMMAND, self.on_command)
         self.health.set(OK, "running", estimator=estimator)
@@ -90,6 +90,10 @@ class ObserverNode(Node):
                 self.torques = self.estimator.update(topics.seconds_of(stamp), speeds, command)
             self.pub.publish(joint_state(stamp_from_ns(stamp), ELEMENTS, effort=self.torques))
         self.ready.clear()
+
+    def close(self):
+        """The last status, with what was sent (recorders compare the counts)."""
+        self.health.set(self.health.level, "stopped", publish_now=True, unpaired=self.pairing.held)
 
 
 def main(argv=None):

@@ -35,7 +35,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
-from hm440_ros.common import (ERROR, OK, WARN, Health, declare, declare_params_tree, joint_state, publisher,
+from hm440_ros.common import (ERROR, OK, WARN, CountedPublisher, Health, declare, declare_params_tree, joint_state,
                               stamp_from_seconds, stamp_ns, steady_clock, subscription, validate_vector, wall_time)
 from hm440_sim import topics
 from hm440_sim.friction import ELEMENTS
@@ -82,6 +82,9 @@ class PlantNode(Node):
                                           "lockstep: wall seconds waiting for a recorder before going on "
                                           "without it", 0.001, 3600.0),
             "trace_out": declare(self, "trace_out", "", "folder for trace.csv and summary.json ('' = none)"),
+            "unanswered_warn_fraction": declare(self, "unanswered_warn_fraction", 0.01,
+                                                "realtime: the final status is a WARN when the TCU answered "
+                                                "fewer than this fraction of the states short", 0.0, 1.0),
         }
         self.health = Health(self, "hm440_plant", stamp=lambda: stamp_from_seconds(self.state.t if self.state else 0.0))
         self.state = None
@@ -109,6 +112,7 @@ class PlantNode(Node):
         self.command_limits = ACTUATOR_LIMITS[self.scenario.variants.actuator]
         self.rejected = 0
         self.stale_commands = 0
+        self.unanswered = 0                         # published states the TCU never answered
         self.exit_code = 0                          # run_node's: 3 when the run could not be trusted
         self.failsafe = False
         self.started = False
@@ -127,10 +131,10 @@ class PlantNode(Node):
         self.publish_walls: list[float] = []
         self.wall_start = None
 
-        self.pub_clock = publisher(self, ClockMsg, topics.CLOCK)
-        self.pub_speeds = publisher(self, JointState, topics.SPEEDS)
-        self.pub_driver = publisher(self, JointState, topics.DRIVER)
-        self.pub_truth = publisher(self, JointState, topics.TRUTH)
+        self.pub_clock = CountedPublisher(self, self.health, ClockMsg, topics.CLOCK)
+        self.pub_speeds = CountedPublisher(self, self.health, JointState, topics.SPEEDS)
+        self.pub_driver = CountedPublisher(self, self.health, JointState, topics.DRIVER)
+        self.pub_truth = CountedPublisher(self, self.health, JointState, topics.TRUTH)
         subscription(self, JointState, topics.PRESSURE_COMMAND, self.on_command)
         subscription(self, Header, topics.RECORDED, self.on_recorded)
         self.start_timer = self.create_timer(START_POLL_S, self.try_start, clock=steady_clock())
@@ -286,6 +290,7 @@ class PlantNode(Node):
         sent = self.published_wall.pop(stamp, None)
         for old in [s for s in self.published_wall if s < stamp]:
             del self.published_wall[old]      # states the TCU skipped (realtime): no answer will come
+            self.unanswered += 1
         if sent is not None and values is not None:
             self.latencies.append(wall_time() - sent)
         if (self.parameters["mode"] == "lockstep" and self.started and not self.done
@@ -369,6 +374,9 @@ class PlantNode(Node):
             "latency_p50_ms": 1e3 * float(np.percentile(lat, 50)),
             "latency_p99_ms": 1e3 * float(np.percentile(lat, 99)),
             "rejected_commands": self.rejected, "stale_commands": self.stale_commands,
+            # the states never answered (the last one cannot be yet when the run ends)
+            "unanswered_states": self.unanswered + max(len(self.published_wall) - 1, 0),
+            "sent": dict(self.health.sent),
             **self.gate.timing(),
         }
 
@@ -397,7 +405,12 @@ class PlantNode(Node):
         if self.step_timer is not None:
             self.step_timer.cancel()
         timing = self.timing()
-        self.health.set(OK if not self.failsafe else ERROR, message or (
+        late = timing["unanswered_states"] / max(self.k + 1, 1)
+        level = ERROR if self.failsafe else WARN if late > self.parameters["unanswered_warn_fraction"] else OK
+        if level == WARN and message is None:
+            message = (f"scenario complete; the TCU did not answer {timing['unanswered_states']} of the "
+                       f"{self.k + 1} states ({100 * late:.1f} %)")
+        self.health.set(level, message or (
                         "scenario complete" if self.k >= self.n_control else f"stopped at t = {self.state.t:.3f} s"),
                         publish_now=True,
                         **{k: f"{v:.4g}" if isinstance(v, float) else v for k, v in timing.items()})

@@ -23,9 +23,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from hm440_ros.common import (LATEST_ONLY_QOS, OK, STREAM_QOS, WARN, Health, declare, declare_params_tree, joint_state,
-                              publisher, stamp_from_ns, stamp_ns, steady_clock, subscription, validate_vector,
-                              with_sim_time)
+from hm440_ros.common import (LATEST_ONLY_QOS, OK, STREAM_QOS, WARN, CountedPublisher, Health, declare,
+                              declare_params_tree, joint_state, stamp_from_ns, stamp_ns, steady_clock, subscription,
+                              validate_vector, with_sim_time)
 from hm440_ros.pairing import StampPairing
 from hm440_sim import topics
 from hm440_sim.friction import ELEMENTS
@@ -67,9 +67,9 @@ class TcuNode(Node):
         self.last_command = np.array(self.scenario.initial.actuator_states, dtype=float)
         self.rejected = 0
         self.answered = 0
-        self.pub_command = publisher(self, JointState, topics.PRESSURE_COMMAND)
-        self.pub_gear = publisher(self, JointState, topics.GEAR)
-        self.pub_event = publisher(self, String, topics.SHIFT_EVENT)
+        self.pub_command = CountedPublisher(self, self.health, JointState, topics.PRESSURE_COMMAND)
+        self.pub_gear = CountedPublisher(self, self.health, JointState, topics.GEAR)
+        self.pub_event = CountedPublisher(self, self.health, String, topics.SHIFT_EVENT)
         self.last_state = None
         # lockstep answers every state (deep, reliable queue); realtime controls from the
         # newest state only, like a TCU reading its sensors, so no backlog builds up
@@ -156,6 +156,11 @@ class TcuNode(Node):
                 {"t": round(topics.seconds_of(stamp), 9), "gear": state[0], "target_gear": state[1],
                  "phase": state[2]})))
         self.answered += 1
+
+    def close(self):
+        """The last status, with what was sent and answered (recorders compare the counts)."""
+        self.health.set(self.health.level, f"stopped: {self.answered} states answered", publish_now=True,
+                        answered=self.answered, unanswered=self.pairing.dropped)
 
 
 def main(argv=None):
