@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 
-from .config import ParamSection
+from .config import ConfigError, ParamSection
 from .jit import make_record, njit
 
 FIELDS = (
@@ -27,12 +27,14 @@ FIELDS = (
     "pressure_ratio_gain", "volumetric_a1", "volumetric_a0", "volumetric_b1", "volumetric_b0",
     "volumetric_c1", "volumetric_c0", "friction_viscous", "friction_static", "air_fuel_best",
     "air_fuel_gain", "spark_exponent", "delay_intake_to_torque", "delay_spark_to_torque",
-    "omega_min_for_delay",
+    "omega_min_for_delay", "idle_speed", "idle_bypass_base", "idle_bypass_gain", "idle_bypass_integral_gain",
+    "idle_bypass_max",
+    "rev_limit_start", "rev_limit",
 )
 POSITIVE = {"max_air_flow", "pressure_atmospheric", "temperature_manifold", "volume_manifold",
             "gas_constant_air", "displacement", "fuel_time_constant", "inertia_engine",
             "torque_constant", "throttle_gain", "throttle_full_open", "delay_intake_to_torque",
-            "delay_spark_to_torque", "omega_min_for_delay"}
+            "delay_spark_to_torque", "omega_min_for_delay", "idle_speed", "rev_limit_start", "rev_limit"}
 
 
 def params_from_config(sec: ParamSection):
@@ -43,6 +45,10 @@ def params_from_config(sec: ParamSection):
     values.append(("pressure_per_mass", derived["gas_constant_air"] * derived["temperature_manifold"]
                    / derived["volume_manifold"]))
     values.append(("inertia_total", derived["inertia_engine"] + derived["inertia_pump"]))
+    if derived["rev_limit"] <= derived["rev_limit_start"]:
+        raise ConfigError(sec.path, f"{sec.prefix}.rev_limit", "must exceed rev_limit_start")
+    if not derived["idle_speed"] < derived["rev_limit_start"]:
+        raise ConfigError(sec.path, f"{sec.prefix}.idle_speed", "must be below rev_limit_start")
     return make_record(values)
 
 
@@ -79,9 +85,38 @@ def volumetric_efficiency(ep, mass_air, omega_engine):
 
 
 @njit
-def air_flow_in(ep, mass_air, throttle_deg):
-    """m_dot_ai (3.2)."""
-    return ep.max_air_flow * throttle_characteristic(ep, throttle_deg) * pressure_ratio_influence(ep, mass_air)
+def idle_bypass(ep, omega_engine, integral):
+    """Idle-air bypass opening (fraction of the throttle's area), the ECU's PI idle-speed
+    control: base + k_p (w_idle - w_e) + I, within [0, idle_bypass_max] (I: the integrator
+    state, idle_integral_rate), so a closed throttle holds the engine at idle instead of stalling."""
+    opening = ep.idle_bypass_base + ep.idle_bypass_gain * (ep.idle_speed - omega_engine) + integral
+    return min(max(opening, 0.0), ep.idle_bypass_max)
+
+
+@njit
+def idle_integral_rate(ep, omega_engine, integral):
+    """dI/dt = k_i (w_idle - w_e), held while the bypass is saturated the way the error pushes
+    (anti-windup) and I within [0, idle_bypass_max]."""
+    rate = ep.idle_bypass_integral_gain * (ep.idle_speed - omega_engine)
+    opening = ep.idle_bypass_base + ep.idle_bypass_gain * (ep.idle_speed - omega_engine) + integral
+    if (rate > 0.0 and (opening >= ep.idle_bypass_max or integral >= ep.idle_bypass_max)) or \
+            (rate < 0.0 and (opening <= 0.0 or integral <= -ep.idle_bypass_max)):
+        return 0.0
+    return rate
+
+
+@njit
+def fuel_cut(ep, omega_engine):
+    """Fraction of the fuel injected: 1 up to ``rev_limit_start``, falling linearly to 0 at
+    ``rev_limit`` (a soft rev limiter)."""
+    return min(max((ep.rev_limit - omega_engine) / (ep.rev_limit - ep.rev_limit_start), 0.0), 1.0)
+
+
+@njit
+def air_flow_in(ep, mass_air, throttle_deg, omega_engine, idle_integral=0.0):
+    """m_dot_ai (3.2), through the throttle and the idle bypass."""
+    area = min(throttle_characteristic(ep, throttle_deg) + idle_bypass(ep, omega_engine, idle_integral), 1.0)
+    return ep.max_air_flow * area * pressure_ratio_influence(ep, mass_air)
 
 
 @njit
@@ -145,15 +180,16 @@ def delays(ep, omega_engine):
 
 @njit
 def engine_derivatives(ep, mass_air, omega_engine, fuel_flow, throttle_deg, air_fuel,
-                       torque_indicated, torque_pump):
-    """(m_a, omega_e, m_dot_fi) rates from (3.1), (3.9)-(3.11); T_a = 0 as in the seed."""
+                       torque_indicated, torque_pump, idle_integral):
+    """(m_a, omega_e, m_dot_fi, I) rates from (3.1), (3.9)-(3.11), with the idle bypass and
+    the rev limiter's fuel cut; T_a = 0 as in the seed."""
     flow_out = air_flow_out(ep, mass_air, omega_engine)
-    d_mass = air_flow_in(ep, mass_air, throttle_deg) - flow_out
-    d_fuel = (flow_out / air_fuel - fuel_flow) / ep.fuel_time_constant
+    d_mass = air_flow_in(ep, mass_air, throttle_deg, omega_engine, idle_integral) - flow_out
+    d_fuel = (flow_out / air_fuel * fuel_cut(ep, omega_engine) - fuel_flow) / ep.fuel_time_constant
     net = torque_indicated - friction_torque(ep, omega_engine) - torque_pump
     if omega_engine <= 0.0 and net < 0.0:
         net = 0.0  # a stalled engine does not turn backwards
-    return d_mass, net / ep.inertia_total, d_fuel
+    return d_mass, net / ep.inertia_total, d_fuel, idle_integral_rate(ep, omega_engine, idle_integral)
 
 
 def steady_manifold_mass(ep, omega_engine: float, throttle_deg: float) -> float:
@@ -161,7 +197,7 @@ def steady_manifold_mass(ep, omega_engine: float, throttle_deg: float) -> float:
     lo, hi = 0.0, ep.pressure_atmospheric / ep.pressure_per_mass
     for _ in range(200):
         mid = 0.5 * (lo + hi)
-        if air_flow_in(ep, mid, throttle_deg) - air_flow_out(ep, mid, omega_engine) > 0.0:
+        if air_flow_in(ep, mid, throttle_deg, omega_engine) - air_flow_out(ep, mid, omega_engine) > 0.0:
             lo = mid
         else:
             hi = mid

@@ -41,7 +41,8 @@ X_OMEGA_TURBINE, X_OMEGA_C2R1, X_OMEGA_C1R2, X_OMEGA_WHEEL = 3, 4, 5, 6
 X_SHAFT_TORQUE = 7
 X_ACTUATOR = 8                 # 6 actuator states
 X_WORK_INDICATED, X_WORK_ENGINE_FRICTION, X_WORK_CONVERTER, X_WORK_CLUTCHES, X_WORK_ROAD = 14, 15, 16, 17, 18
-NX = 19
+X_IDLE_INTEGRAL = 19           # the ECU's idle-speed integrator (engine.idle_bypass)
+NX = 20
 N_ELEMENTS = 6
 # inputs
 U_THROTTLE, U_AIR_FUEL, U_SPARK, U_ACTUATOR = 0, 1, 2, 3
@@ -123,11 +124,12 @@ def _derivs(sp, t, x, u, ws, slip, torque, vdot, dx):
     t_pump, t_turb = converter.converter_torques(sp.cp, w_e, w_t)
     t_ind = _indicated_torque(sp, t, x, ws)
     air_fuel = max(u[U_AIR_FUEL], 1e-3)
-    dm, dw, dfuel = engine.engine_derivatives(ep, x[X_MASS_AIR], w_e, x[X_FUEL_FLOW],
-                                              u[U_THROTTLE], air_fuel, t_ind, t_pump)
+    dm, dw, dfuel, didle = engine.engine_derivatives(ep, x[X_MASS_AIR], w_e, x[X_FUEL_FLOW], u[U_THROTTLE],
+                                                     air_fuel, t_ind, t_pump, x[X_IDLE_INTEGRAL])
     dx[X_MASS_AIR] = dm
     dx[X_OMEGA_ENGINE] = dw
     dx[X_FUEL_FLOW] = dfuel
+    dx[X_IDLE_INTEGRAL] = didle
     if sp.misc.stiff == 0.0:
         dx[X_SHAFT_TORQUE] = driveline.shaft_torque_rate(sp.dp, x[X_OMEGA_C2R1], x[X_OMEGA_WHEEL])
     else:

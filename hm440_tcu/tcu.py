@@ -147,6 +147,9 @@ class TransmissionControlUnit(Controller):
                                   f"must include the gear's elements {', '.join(GEAR_ELEMENTS[g])} (Table 4.1)")
             self.gear_elements[g] = elems
         self.power_on_throttle = sec.number("power_on_throttle", minimum=0.0, maximum=90.0)
+        # the engine's rev limit as the TCU believes it, and how close to it a downshift may go
+        self.max_turbine_after_downshift = sec.number("downshift_speed_limit", positive=True, maximum=1.0) * \
+            params.section("engine").number("rev_limit_start", positive=True)
         self.release_ramp = sec.number("release_ramp", minimum=0.0)
         self.output_filter = sec.number("output_speed_filter", minimum=0.0)
         self.schedule = ShiftSchedule.from_params(params)
@@ -166,6 +169,7 @@ class TransmissionControlUnit(Controller):
         self._cmd = [0.0] * N_ELEMENTS
         self._apply_holding()
         self.bad_inputs = 0
+        self.refused_shifts = 0
         self.vehicle_speed = 0.0
         self.output_speed = None         # low-passed output speed, rad/s
         self.turbine_speed = None        # low-passed turbine speed, rad/s
@@ -194,6 +198,22 @@ class TransmissionControlUnit(Controller):
         self.events.append(ShiftEvent(t, a.record.from_gear, a.record.to_gear, phase, note))
 
     # ---------------------------------------------------------------- shifts
+    def _refused(self, t: float, to_gear: str) -> bool:
+        """A downshift that would turn the turbine past the engine's limit is not made (an
+        IDLE event says why, once per request)."""
+        if to_gear not in GEARS or self._gear not in GEARS or int(to_gear) >= int(self._gear):
+            return False
+        turbine = self.kin.ratio(to_gear) * self.output_speed
+        if turbine <= self.max_turbine_after_downshift:
+            return False
+        note = (f"refused: in {to_gear} the turbine would turn {turbine:.0f} rad/s, above the "
+                f"{self.max_turbine_after_downshift:.0f} rad/s the engine allows")
+        last = self.events[-1] if self.events else None
+        if last is None or (last.from_gear, last.to_gear) != (self._gear, to_gear) or not last.note.startswith("refused"):
+            self.events.append(ShiftEvent(t, self._gear, to_gear, IDLE, note))
+        self.refused_shifts += 1
+        return True
+
     def _start(self, t: float, to_gear: str, speeds, throttle: float, source: str):
         a_gear, b_gear = self._gear, to_gear
         power_on = throttle >= self.power_on_throttle and speeds[I_ENGINE] >= speeds[I_TURBINE]
@@ -342,14 +362,18 @@ class TransmissionControlUnit(Controller):
             while queue and t >= queue[0].t - 1e-12:
                 s = queue.pop(0)
                 if s.from_gear == self._gear and s.to_gear != self._gear:
-                    self._start(t, s.to_gear, sp, throttle, "commanded")
+                    if not self._refused(t, s.to_gear):
+                        self._start(t, s.to_gear, sp, throttle, "commanded")
                     break
                 self.events.append(ShiftEvent(t, s.from_gear, s.to_gear, IDLE,
                                               f"skipped: in gear {self._gear}"))
             if self._active is None and self.tracker is not None and self._gear in GEARS:
                 want = self.tracker.update(t, self._gear, throttle, self.vehicle_speed)
                 if want is not None:
-                    self._start(t, want, sp, throttle, "schedule")
+                    if self._refused(t, want):
+                        self.tracker.reset()
+                    else:
+                        self._start(t, want, sp, throttle, "schedule")
         if self._active is not None:
             # the law reads plain floats, as checked above
             self._update_shift(t, Measurements(t, sp, m.driver, m.torque_estimate, m.torque_truth))

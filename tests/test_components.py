@@ -54,7 +54,7 @@ def test_engine_curve_fits_in_degrees():
 
 def test_manifold_steady_state_balances_air_flow():
     m = engine.steady_manifold_mass(EP, 200.0, 30.0)
-    assert engine.air_flow_in(EP, m, 30.0) == pytest.approx(engine.air_flow_out(EP, m, 200.0), rel=1e-9)
+    assert engine.air_flow_in(EP, m, 30.0, 200.0) == pytest.approx(engine.air_flow_out(EP, m, 200.0), rel=1e-9)
     assert engine.manifold_pressure(EP, m) < EP.pressure_atmospheric
 
 

@@ -5,7 +5,7 @@ import pytest
 from conftest import constant, make_scenario
 from hm440_sim.friction import (ELEMENTS, MODE_CAPTURED_STATIC, MODE_IN_MOTION, MODE_OPEN)
 from hm440_sim.gearset import GEAR_ELEMENTS
-from hm440_sim.powertrain import InitialConditions, Variants
+from hm440_sim.powertrain import InitialConditions, Powertrain, Variants
 from hm440_sim.simulate import run
 
 LINE = 1.0e6
@@ -70,10 +70,16 @@ def test_static_friction_holds_below_capacity_and_slips_above_in_the_right_direc
     moving = mode == MODE_IN_MOTION
     assert moving[t > 0.3].mean() > 0.5                          # and mostly keeps slipping
     # (as the engine flares the converter's torque falls, so it sticks again now and then)
-    # it slips the way the held torque pointed, carrying exactly its dynamic capacity
-    assert np.all(np.sign(slip[moving]) == np.sign(held.column("torque_b12")[-1]))
-    np.testing.assert_allclose(np.abs(torque[moving]), capacity[moving], rtol=1e-9)
-    assert np.all(torque[moving] * slip[moving] > 0)             # friction takes power out
+    # while the engine drives it slips the way the held torque pointed; the flare reaches the
+    # rev limiter, whose fuel cut lets the band slip back now and then, never past the limit
+    engine_speed = slipping.column("omega_engine")
+    ep = Powertrain().ep
+    assert engine_speed.max() > ep.rev_limit_start and engine_speed.max() < ep.rev_limit
+    driving = moving & (engine_speed < ep.rev_limit_start) & (t < t[np.argmax(engine_speed > ep.rev_limit_start)])
+    assert driving.sum() > 100
+    assert np.all(np.sign(slip[driving]) == np.sign(held.column("torque_b12")[-1]))
+    np.testing.assert_allclose(np.abs(torque[driving]), capacity[driving], rtol=1e-9)
+    assert np.all(torque[driving] * slip[driving] > 0)           # friction takes power out
     stuck = mode == MODE_CAPTURED_STATIC
     assert np.all(np.abs(torque[stuck]) <= capacity[stuck] * (1 + 1e-9))
 

@@ -36,6 +36,14 @@ engine:
   delay_intake_to_torque:  {value: 5.48,     unit: rad,   source: "(3.16) dt_it = 5.48 / omega_e"}
   delay_spark_to_torque:   {value: 1.30,     unit: rad,   source: "(3.17) dt_st = 1.30 / omega_e"}
   omega_min_for_delay:     {value: 5.0,      unit: rad/s, source: "assumed: caps the delays (3.16-3.17) at 1.1 s so a stalling engine keeps a finite history"}
+  # engine protection the ECU gives (not in the seed's model): idle-speed control and a rev limiter
+  idle_speed:              {value: 68.0,     unit: rad/s, source: "assumed: 650 rpm, a warm 3.8 L V6's idle in drive; the schedule's closed-throttle lines keep the turbine above it"}
+  idle_bypass_base:        {value: 0.02,     unit: "1",   source: "assumed: bypass opening at idle speed with the integrator empty (fraction of the throttle's full area), about what the engine needs to idle, so the PI only trims; with k_p it closes above 108 rad/s (a dashpot)"}
+  idle_bypass_gain:        {value: 0.0005,   unit: 1/(rad/s), source: "assumed: proportional gain of the PI idle-speed control, bypass opening (fraction of the throttle's full area) per rad/s below idle_speed; with the integral gain tuned (sweep in docs/reliability.md) for no hunting: closed throttle in neutral from 150 rad/s settles at 68.0 rad/s within 0.02 rad/s, dipping to 56.5; coasting in 4th holds 67.8"}
+  idle_bypass_integral_gain: {value: 0.0005, unit: 1/rad, source: "assumed: integral gain of the PI idle-speed control (removes the droop); twice it hunts (6.8 rad/s peak to peak in neutral)"}
+  idle_bypass_max:         {value: 0.08,     unit: "1",   source: "assumed: the bypass's full opening, fraction of the throttle's full area (about twice what idle needs)"}
+  rev_limit_start:         {value: 550.0,    unit: rad/s, source: "assumed: 5250 rpm, fuel injection starts to be cut (a soft rev limiter)"}
+  rev_limit:               {value: 580.0,    unit: rad/s, source: "assumed: 5540 rpm, injection fully cut; a 3.8 L V6's red line is ~5500-5800 rpm (the seed's engine free-revs to ~600 rad/s)"}
 
 converter:
   # (3.18) converter mode, speed ratio below ratio_coupling:
@@ -188,15 +196,16 @@ tcu:
     "4": {value: [c2, c3, c4], unit: "-", source: "Table 4.1 (C2, C4) plus C3, whose sprag over-runs in 4th (6.1.3) and catches 3rd by itself in a 4-3 (6.1.4)"}
     R:   {value: [c1, br], unit: "-", source: "Table 4.1 / (4.70)"}
   power_on_throttle: {value: 15.0, unit: deg, source: "assumed: a shift is power-on at this throttle or more with the engine faster than the turbine (the converter drives)"}
+  downshift_speed_limit: {value: 0.9, unit: "1", source: "assumed: a downshift is refused while the target gear would turn the turbine (the engine, within the converter's slip) faster than this fraction of engine.rev_limit_start"}
   release_ramp: {value: 0.3, unit: s, source: "assumed: power-off, a released element ramps to zero over this time (nothing to hold back: the engine is driven)"}
   output_speed_filter: {value: 0.05, unit: s, source: "assumed: first-order low-pass of the output (and, for the speed ratio, the turbine) speed used by the schedule, the shift progress and the PID plans; attenuates the ~12 Hz drive-shaft mode ~4x"}
   schedule:
     # sf_car-style tables: vehicle speed (m/s) at which to shift, over throttle (deg).
     throttle:  {value: [0.0, 10.0, 30.0, 50.0, 70.0, 90.0], unit: deg, source: "assumed: breakpoints in the style of MathWorks' automatic transmission example (sf_car)"}
-    up_12:     {value: [4.0, 4.0, 4.1, 4.2, 4.4, 4.57], unit: m/s, source: "assumed: WOT value puts the 1-2 near 2.5 s of the chapter-5 launch (Fig. 5.3); part throttle earlier"}
+    up_12:     {value: [5.0, 5.0, 4.1, 4.2, 4.4, 4.57], unit: m/s, source: "assumed: WOT value puts the 1-2 near 2.5 s of the chapter-5 launch (Fig. 5.3); part throttle earlier; at idle throttle 5 m/s, 1 m/s above the 2-1 line"}
     up_23:     {value: [8.0, 8.0, 8.0, 8.1, 8.3, 8.51], unit: m/s, source: "assumed: WOT value puts the 2-3 near 6 s (Fig. 5.3)"}
     up_34:     {value: [11.5, 11.5, 12.0, 12.5, 13.0, 13.5], unit: m/s, source: "assumed: WOT value puts the 3-4 near 14 s (Fig. 5.3)"}
-    down_21:   {value: [3.0, 3.0, 3.0, 3.1, 3.2, 3.4], unit: m/s, source: "assumed: closed throttle at 3 m/s (turbine 80 rad/s in 1st, above the ~68 rad/s idle)"}
+    down_21:   {value: [4.0, 4.0, 3.0, 3.1, 3.2, 3.4], unit: m/s, source: "assumed: closed throttle at 4 m/s (turbine 107 rad/s in 1st, above the 68 rad/s idle): with idle-speed control the car creeps at ~3.9 m/s in 2nd, so a lower line would never be crossed"}
     down_32:   {value: [7.0, 7.0, 7.0, 7.0, 7.0, 7.0], unit: m/s, source: "assumed: 7 m/s at every throttle (25 km/h; turbine 100 rad/s in 2nd), which keeps the closed-throttle 3rd, a free-wheel on C3's sprag, short"}
     down_43:   {value: [9.5, 9.5, 10.0, 10.5, 11.0, 11.5], unit: m/s, source: "assumed: closed throttle at 9.5 m/s (turbine 61 rad/s in 4th, below the ~68 rad/s idle: engine braking has ended)"}
     min_hysteresis: {value: 1.0, unit: m/s, source: "assumed: every downshift line lies at least this far below the upshift line of the same pair"}
