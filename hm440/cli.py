@@ -40,11 +40,17 @@ def _trees(args, truth_file: str | None):
     return truth, belief
 
 
+def _faults(args) -> tuple:
+    from hm440_sim.faults import parse_fault
+    return tuple(parse_fault(text, "--fault", f"--fault[{i}]") for i, text in enumerate(args.fault or []))
+
+
 def _sim_plant_only(args) -> int:
     from hm440_sim.scenario import load_scenario
     from hm440_sim.simulate import run, write_outputs
     from hm440_tcu.controllers import check_controller
     scenario = load_scenario(args.scenario)
+    scenario.faults += _faults(args)
     truth, belief = _trees(args, args.params)
     controller = check_controller(args.controller or scenario.tcu.controller, scenario.path, "tcu.controller")
     if controller == "profile" and not args.estimator:
@@ -93,13 +99,15 @@ def _run_stack(args, in_process: bool) -> int:
     scenario = load_scenario(args.scenario)          # fail early, with exit code 2
     check_controller(args.controller or scenario.tcu.controller, scenario.path, "tcu.controller")
     _trees(args, args.physics)                       # the parameter files and overrides, too
+    _faults(args)
     out_dir = args.out or _default_dir("out", args.scenario)
     bag_dir = args.bag or _default_dir("bags", args.scenario)
     options = StackOptions(scenario=args.scenario, mode=args.mode, out_dir=out_dir, bag_dir=bag_dir,
                            params_file=args.ros_params or "", physics_params=args.physics or "",
                            truth_overrides=tuple(args.set or ()), belief_params=args.belief or "",
                            belief_overrides=tuple(args.set_belief or ()), controller=args.controller or "",
-                           estimator=args.estimator or "thau", rate_hz=args.rate, realtime_factor=args.rtf,
+                           estimator=args.estimator or "thau", faults=tuple(args.fault or ()), rate_hz=args.rate,
+                           realtime_factor=args.rtf,
                            compression=args.compression)
     if in_process:
         run_in_process(options)
@@ -267,6 +275,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="override a parameter of the plant's truth, e.g. friction.mu_a=0.07 (repeatable)")
         p.add_argument("--set-belief", action="append", metavar="NAME=VALUE",
                        help="override a parameter of the TCU's and the observer's belief only (repeatable)")
+        p.add_argument("--fault", action="append", metavar="KIND:key=value,...",
+                       help="inject a fault (repeatable), e.g. sensor_noise:signal=turbine,sigma=0.5 or "
+                            "valve_leak:element=c2,fraction=0.2 (hm440_sim/faults.py lists the kinds)")
         p.add_argument("--belief", metavar="FILE",
                        help="parameter YAML of the TCU's and the observer's belief (default: the plant's file)")
         p.add_argument("--ros-params", "--params-file", dest="ros_params",

@@ -9,7 +9,8 @@ stack's lockstep exchange (docs/architecture.md, "One control step"):
 3. the controller gets the Measurements of t_k -- the time as a stamp carries it
    (topics.stamp_time), the speeds, the driver inputs, the estimate, the plant's
    element torques for an oracle -- and returns u_k;
-4. the plant advances one period with u_k and the driver inputs held.
+4. the plant advances one period with u_k (through the scenario's valve and link faults,
+   hm440_sim.faults; its speed-sensor faults act on step 1) and the driver inputs held.
 
 The plant is built on the truth tree, the controller and the estimator on the
 belief tree (by default the same file without the truth's overrides). The result
@@ -29,11 +30,12 @@ import numpy as np
 from hm440_observer.estimator import TorqueEstimator, make_estimator
 from hm440_sim.columns import C_TORQUE, COLUMNS
 from hm440_sim.config import ParamTree, load_params
+from hm440_sim.faults import Faults, wear_scale
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.powertrain import Powertrain
 from hm440_sim.scenario import Scenario
 from hm440_sim.simulate import SimResult, make_result
-from hm440_sim.topics import GEAR_CODES, SPEED_IN_ROW, stamp_ns_of, stamp_time
+from hm440_sim.topics import GEAR_CODES, SPEED_IN_ROW, stamp_ns_of, stamp_time, valid_speeds
 from hm440_tcu.controllers import Controller, Measurements, make_controller
 from hm440_tcu.interface import TORQUE_ESTIMATE, TORQUE_TRUTH
 
@@ -105,12 +107,13 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     """
     params = params or load_params()
     belief = belief or belief_of(params)
-    plant = plant or Powertrain(params, scenario.variants)
+    plant = plant or Powertrain(params, scenario.variants, wear=wear_scale(scenario.faults))
     dt = plant.time_step
     substeps = 1 if rate_hz is None else int(round(1.0 / (rate_hz * dt)))
     if substeps < 1 or abs(substeps * dt * (rate_hz or 1.0 / dt) - 1.0) > 1e-9:
         raise ValueError(f"rate {rate_hz} Hz is not a whole number of {dt * 1e3:g} ms plant steps")
     period = substeps * dt
+    faults = Faults(scenario.faults, period, scenario.initial.actuator_states)
     if tcu is None:
         tcu = make_controller(controller or scenario.tcu.controller, belief, scenario, period)
     if TORQUE_ESTIMATE in tcu.measures and estimator is None:
@@ -128,19 +131,22 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     target = np.zeros(steps, dtype=np.int64)
     phase = [""] * steps
     previous = np.array(scenario.initial.actuator_states, dtype=float)
+    last_estimate = np.zeros(len(ELEMENTS))
     row = plant.observe(state, driver_at(state.t).tolist(), previous)
     oracle = TORQUE_TRUTH in tcu.measures
     wall_plant = wall_tcu = 0.0
     for k in range(steps):
         t = stamp_time(state.t)
         drv = driver_at(state.t)
-        speeds = row[SPEED_IN_ROW]
+        speeds = faults.measured(state.t, row[SPEED_IN_ROW]) if faults else row[SPEED_IN_ROW]
         if speed_filter is not None:
             speeds = speed_filter(t, speeds.copy())
         c0 = time.perf_counter()
         estimate = None
-        if observer is not None:
-            estimate = estimates[k] = observer.update(t, speeds, previous)
+        if observer is not None:        # bad speeds: the last estimate again, as the observer node does
+            if valid_speeds(speeds):
+                last_estimate = observer.update(t, speeds, previous)
+            estimate = estimates[k] = last_estimate
         m = Measurements(t, speeds, drv, estimate, row[TRUTH_TORQUES].copy() if oracle else None)
         cmd = np.asarray(tcu.step(m), dtype=float)
         wall_tcu += time.perf_counter() - c0
@@ -150,13 +156,13 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
         gear[k], target[k], phase[k] = GEAR_CODES[tcu.gear], GEAR_CODES[tcu.target_gear], tcu.phase
         c0 = time.perf_counter()
         out = raw[k * substeps:(k + 1) * substeps]
-        plant.step(state, substeps, drv.tolist(), cmd, out)
+        plant.step(state, substeps, drv.tolist(), faults.applied(state.t, cmd) if faults else cmd, out)
         wall_plant += time.perf_counter() - c0
         row = out[-1]
         previous = cmd
     base = make_result(scenario, plant, state, raw, wall_plant)
     stats = dict(base.stats, controller=controller or scenario.tcu.controller,
-                 controller_us_per_step=1e6 * wall_tcu / max(steps, 1))
+                 controller_us_per_step=1e6 * wall_tcu / max(steps, 1), commands_lost=faults.lost)
     return ClosedLoopResult(base.scenario, base.columns, base.data, stats, base.wall_integration_s, base.params_file,
                             base.params_overrides, control_t=control_t, control_speeds=control_speeds, commands=commands, estimates=estimates,
                             gear=gear, target_gear=target, phase=phase, events=list(tcu.events),

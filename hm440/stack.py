@@ -39,6 +39,7 @@ class StackOptions:
     belief_overrides: tuple = ()   # NAME=VALUE over the belief
     controller: str = ""
     estimator: str = "thau"
+    faults: tuple = ()             # KIND:key=value,... specs added to the scenario's (hm440_sim.faults)
     rate_hz: float = 1000.0
     realtime_factor: float = 1.0
     command_timeout_s: float = 1.0
@@ -57,6 +58,7 @@ def node_parameters(options: StackOptions) -> dict:
         "plant": {"scenario": options.scenario, **truth, "mode": options.mode, "rate_hz": options.rate_hz,
                   "realtime_factor": options.realtime_factor, "command_timeout_s": options.command_timeout_s,
                   "wait_for_subscribers": 3, "wait_for_recorders": recorders, "trace_out": options.out_dir,
+                  "faults": list(options.faults) or [""],
                   "truth_consumers": 1 if TORQUE_TRUTH in measures else 0},
         "tcu": {"scenario": options.scenario, **belief, "controller": options.controller, "rate_hz": options.rate_hz,
                 "mode": options.mode, "wait_for_recorders": recorders,

@@ -53,7 +53,7 @@ H_INTAKE, H_SPARK = 0, 1
 SHAFTS = ("compliant", "stiff")
 ACTUATORS = tuple(hydraulics.ACTUATORS)
 
-PlantSystem = namedtuple("PlantSystem", "ep cp hp dp elems misc rows_sun mass")
+PlantSystem = namedtuple("PlantSystem", "ep cp hp dp elems misc rows_sun mass wear")
 
 
 @dataclass(frozen=True)
@@ -96,8 +96,8 @@ def _limits(sp, t, x, u, ws, slip, lo, hi):
         if force <= 0.0:
             lo[k], hi[k] = 0.0, 0.0
             continue
-        mu = friction_coefficient(misc.mu_a, misc.mu_b, misc.mu_c, slip[k]) \
-            if misc.friction_model == MODEL_WOODS else mu0
+        mu = (friction_coefficient(misc.mu_a, misc.mu_b, misc.mu_c, slip[k])
+              if misc.friction_model == MODEL_WOODS else mu0) * sp.wear[k]
         lo[k], hi[k] = torque_box(e.kind, e.radius, e.surfaces, e.wrap_angle, e.energizing, force, mu)
     lo[ROW_ROAD], hi[ROW_ROAD] = -sp.dp.rolling_torque, sp.dp.rolling_torque
     if misc.stiff != 0.0:
@@ -248,7 +248,8 @@ class InitialConditions:
 class Powertrain:
     """The composed plant for one set of parameters and model variants."""
 
-    def __init__(self, params: ParamTree | None = None, variants: Variants = Variants()):
+    def __init__(self, params: ParamTree | None = None, variants: Variants = Variants(), wear=None):
+        """``wear``: each element's friction coefficient scale (faults.Faults.wear; default 1)."""
         params = params or load_params()
         variants.check()
         self.params, self.variants = params, variants
@@ -282,8 +283,9 @@ class Powertrain:
             ("stiff", 1.0 if variants.shaft == "stiff" else 0.0),
             ("time_step", self.time_step), ("history_capacity", float(self.history_capacity)),
         ])
+        self.wear = np.ones(N_ELEMENTS) if wear is None else np.array(wear, dtype=float)
         self.system = PlantSystem(self.ep, self.cp, self.hp, self.dp, self.elems, misc,
-                                  self.kinematics.sun_rows, self.mech.M)
+                                  self.kinematics.sun_rows, self.mech.M, self.wear)
 
     def ratios(self) -> dict:
         """Turbine-to-output (carrier-2/ring-1) speed ratio of every gear (kinematics.py)."""

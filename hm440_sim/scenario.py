@@ -35,6 +35,7 @@ import numpy as np
 
 from .config import PACKAGE_DIR, ConfigError, load_yaml
 from .friction import ELEMENTS
+from .faults import parse_fault
 from .gearset import GEAR_ELEMENTS
 from .hybrid import eval_inputs, make_profiles
 from .powertrain import InitialConditions, Variants
@@ -46,7 +47,7 @@ INITIAL_DEFAULTS = InitialConditions()
 DRIVER_DEFAULTS = {"throttle": 90.0, "air_fuel": 13.5, "spark": 0.0}
 DRIVER_LIMITS = {"throttle": (0.0, 90.0), "air_fuel": (1.0, 30.0), "spark": (-60.0, 60.0)}
 ACTUATOR_LIMITS = {"valve": (-1.0, 1.0), "fast": (0.0, 5.0e6), "capacity": (0.0, 1.0e5)}
-TOP_KEYS = {"name", "description", "duration", "model", "initial", "driver", "actuators", "shifts", "tcu"}
+TOP_KEYS = {"name", "description", "duration", "model", "initial", "driver", "actuators", "shifts", "tcu", "faults"}
 CONTROLLER_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 
 
@@ -79,6 +80,7 @@ class Scenario:
     description: str = ""
     shifts: list = field(default_factory=list)
     tcu: ScenarioControl = field(default_factory=ScenarioControl)
+    faults: tuple = ()             # faults.Fault, injected into the run (sensors, valves, the link)
     _profiles: tuple | None = field(default=None, init=False, repr=False, compare=False)   # inputs_at's
 
     def channels(self) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -244,7 +246,11 @@ def load_scenario(name_or_path: str) -> Scenario:
     schedule = tcu_raw.get("schedule", False)
     if not isinstance(schedule, bool):
         raise ConfigError(path, "tcu.schedule", f"expected true or false, got {schedule!r}")
+    raw_faults = raw.get("faults") or []
+    if not isinstance(raw_faults, list):
+        raise ConfigError(path, "faults", "expected a list of faults")
+    faults = tuple(parse_fault(f, path, f"faults[{i}]") for i, f in enumerate(raw_faults))
     description = raw.get("description", "")
     return Scenario(name=name, path=path, duration=duration, variants=variants, initial=initial,
                     driver=driver, actuators=actuators, description=str(description), shifts=shifts,
-                    tcu=ScenarioControl(controller, schedule))
+                    tcu=ScenarioControl(controller, schedule), faults=faults)

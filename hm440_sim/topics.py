@@ -19,6 +19,8 @@ whose ``name`` says what each entry is; the header stamp is simulated time.
 """
 from __future__ import annotations
 
+import math
+
 from .columns import COLUMNS
 
 CLOCK = "/clock"
@@ -50,6 +52,11 @@ GEAR_BY_CODE = {code: gear for gear, code in GEAR_CODES.items()}
 TORQUE_LIMIT = 1.0e5        # N*m: an element torque beyond this is a broken estimate, not a clutch
 
 NS_PER_S = 1_000_000_000
+
+
+def valid_speeds(values) -> bool:
+    """A speeds vector a node acts on: SPEED_NAMES' length, finite, within SPEED_LIMIT."""
+    return len(values) == len(SPEED_NAMES) and all(math.isfinite(v) and abs(v) <= SPEED_LIMIT for v in values)
 
 
 def stamp_ns_of(t: float) -> int:

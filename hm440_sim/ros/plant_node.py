@@ -38,6 +38,7 @@ from std_msgs.msg import Header
 from hm440_ros.common import (ERROR, OK, WARN, CountedPublisher, Health, declare, declare_params_tree, joint_state,
                               stamp_from_seconds, stamp_ns, steady_clock, subscription, validate_vector, wall_time)
 from hm440_sim import topics
+from hm440_sim.faults import Faults, parse_fault, wear_scale
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.hybrid import STAT_EVENTS
 from hm440_sim.powertrain import COLUMNS, Powertrain
@@ -89,7 +90,11 @@ class PlantNode(Node):
         self.health = Health(self, "hm440_plant", stamp=lambda: stamp_from_seconds(self.state.t if self.state else 0.0))
         self.state = None
         self.scenario = load_scenario(p["scenario"])
-        self.plant = Powertrain(declare_params_tree(self, "the plant's truth"), self.scenario.variants)
+        extra = declare(self, "faults", [""], "faults added to the scenario's (KIND:key=value,..., hm440_sim.faults)")
+        faults = self.scenario.faults + tuple(parse_fault(text, "parameter faults", f"faults[{i}]")
+                                              for i, text in enumerate(t for t in extra if t))
+        self.plant = Powertrain(declare_params_tree(self, "the plant's truth"), self.scenario.variants,
+                                wear=wear_scale(faults))
         steps = 1.0 / (p["rate_hz"] * self.plant.time_step)
         if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
             raise ValueError(f"parameter rate_hz: {p['rate_hz']} Hz is not a whole number of "
@@ -97,6 +102,7 @@ class PlantNode(Node):
         self.substeps = int(round(steps))
         self.control_period = self.substeps * self.plant.time_step
         self.n_control = int(round(self.scenario.duration / self.control_period))
+        self.faults = Faults(faults, self.control_period, self.scenario.initial.actuator_states)
         self.state = self.plant.initial_state(self.scenario.initial)
         # compile (or load) the plant's code now, not inside the first timed step
         warm = self.state.copy()
@@ -220,7 +226,8 @@ class PlantNode(Node):
         if self.done:
             return
         out = self.trace[self.rows:self.rows + self.substeps]
-        self.rows += self.plant.step(self.state, self.substeps, self.driver_now, self.command, out)
+        applied = self.faults.applied(self.state.t, self.command) if self.faults else self.command
+        self.rows += self.plant.step(self.state, self.substeps, self.driver_now, applied, out)
         self.k += 1
         if not np.all(np.isfinite(self.state.x)):
             self.health.problem(ERROR, f"plant state became non-finite at t = {self.state.t:.3f} s")
@@ -246,7 +253,10 @@ class PlantNode(Node):
         now = wall_time()
         self.published_wall[self.state_stamp_ns] = now
         self.publish_walls.append(now)
-        self.pub_speeds.publish(joint_state(stamp, topics.SPEED_NAMES, velocity=row[topics.SPEED_IN_ROW]))
+        speeds = row[topics.SPEED_IN_ROW]
+        if self.faults:                         # the sensors' faults; the truth stays exact
+            speeds = self.faults.measured(self.state.t, speeds)
+        self.pub_speeds.publish(joint_state(stamp, topics.SPEED_NAMES, velocity=speeds))
         self.pub_truth.publish(joint_state(stamp, topics.TRUTH_NAMES, position=row[1:]))
 
     def realtime_tick(self):
@@ -374,6 +384,7 @@ class PlantNode(Node):
             "latency_p50_ms": 1e3 * float(np.percentile(lat, 50)),
             "latency_p99_ms": 1e3 * float(np.percentile(lat, 99)),
             "rejected_commands": self.rejected, "stale_commands": self.stale_commands,
+            "commands_lost": self.faults.lost,
             # the states never answered (the last one cannot be yet when the run ends)
             "unanswered_states": self.unanswered + max(len(self.published_wall) - 1, 0),
             "sent": dict(self.health.sent),
