@@ -1,5 +1,5 @@
 """``hm440`` command line: ratios, sim, launch, bench, bag (record, play, info, resim,
-reindex), report, scenarios (README, "Command line")."""
+reindex), report, reliability, scenarios (README, "Command line")."""
 from __future__ import annotations
 
 import argparse
@@ -243,6 +243,11 @@ def _cmd_report(args) -> int:
     return 0
 
 
+def _cmd_reliability(args) -> int:
+    from hm440.reliability import drivers
+    return drivers(args.runs, args.seed, args.duration, as_json=args.json)
+
+
 def _cmd_scenarios(args) -> int:
     from hm440_sim.scenario import load_scenario, scenario_names
     for name in scenario_names():
@@ -340,6 +345,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--figures", help="write the figures of each shift under this folder")
     p.add_argument("--params", help="the plant's parameter YAML for every run (default: the one each run names)")
     p.set_defaults(func=_cmd_report)
+    p = sub.add_parser("reliability", help="reliability studies (docs/reliability.md)")
+    rel = p.add_subparsers(dest="study", required=True)
+    q = rel.add_parser("drivers", help="random throttle/A-F/spark drives through the plant: no NaN, no crash, "
+                                       "the engine within its rev limit")
+    q.add_argument("--runs", type=int, default=10000)
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--duration", type=float, default=4.0, help="s per run")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=_cmd_reliability)
     p = sub.add_parser("scenarios", help="list the named scenarios")
     p.set_defaults(func=_cmd_scenarios)
     return parser

@@ -14,6 +14,7 @@ from collections import deque
 from dataclasses import dataclass
 
 from hm440_ros.common import OVERRIDES_PARAMETER
+from hm440_ros.process import SENT_LINE
 from hm440_sim.config import ConfigError
 from hm440_sim.scenario import load_scenario
 from hm440_tcu.controllers import controller_measures
@@ -149,10 +150,13 @@ def run_in_process(options: StackOptions, timeout_s: float = 3600.0) -> dict:
                 close()
             for _ in range(5 if executor is not None and name != "metrics" else 0):
                 executor.spin_once(timeout_sec=0.01)
+        sent = {}                       # what each node says it sent, for the bag's note
+        for node in nodes.values():
+            sent.update(node.health.sent if hasattr(node, "health") else {})
         for node in nodes.values():
             node.destroy_node()
         rclpy.shutdown(context=context)
-    note_plant_counts(options)
+    note_counts(options, sent)
     return timing
 
 
@@ -185,11 +189,18 @@ class Child:
         self.proc = subprocess.Popen(cmd, env=env, start_new_session=True, stderr=subprocess.PIPE, text=True,
                                      errors="replace")
         self.lines: deque = deque(maxlen=self.KEEP_LINES)
+        self.sent: dict[str, int] = {}
         self.reader = threading.Thread(target=self._pump, daemon=True)
         self.reader.start()
 
     def _pump(self):
         for line in self.proc.stderr:
+            if line.startswith(SENT_LINE):      # the node's own count of what it sent, for the bag
+                try:
+                    self.sent.update(json.loads(line[len(SENT_LINE):]))
+                except ValueError:
+                    pass
+                continue
             self.lines.append(line.rstrip("\n"))
             try:
                 self.stream.write(line)
@@ -224,17 +235,11 @@ class LaunchError(RuntimeError):
         self.code = code
 
 
-def note_plant_counts(options: StackOptions):
-    """After a run: the plant's own count of what it sent (its summary.json) joins the bag's
-    note, so a recorder that missed the plant's last status still knows what it lacks."""
-    summary = os.path.join(options.out_dir, "summary.json")
-    if not (options.bag_dir and os.path.isfile(os.path.join(options.bag_dir, "metadata.yaml"))
-            and os.path.isfile(summary)):
-        return
-    from hm440_metrics.bagtools import note_sent
-    with open(summary) as handle:
-        sent = (json.load(handle).get("timing") or {}).get("sent") or {}
-    if sent:
+def note_counts(options: StackOptions, sent: dict):
+    """After a run: what the nodes say they sent (their own count, not their last status,
+    which a recorder short of CPU can miss) joins the bag's note (bagtools.note_sent)."""
+    if sent and options.bag_dir and os.path.isfile(os.path.join(options.bag_dir, "metadata.yaml")):
+        from hm440_metrics.bagtools import note_sent
         note_sent(options.bag_dir, sent)
 
 
@@ -300,7 +305,7 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr) 
         stop_in_order(children)
         for s, handler in old.items():
             signal.signal(s, handler)
-    note_plant_counts(options)
+    note_counts(options, {t: n for c in children.values() for t, n in c.sent.items()})
     failed = [(n, c) for n, c in children.items() if c.poll() not in (0, None)]
     if failed:
         order = sorted(failed, key=lambda item: (item[0] != early, item[1].poll() != 2))

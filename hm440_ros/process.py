@@ -1,6 +1,7 @@
 """Process entry points for the nodes: rclpy init, spin, clean shutdown on SIGINT/SIGTERM."""
 from __future__ import annotations
 
+import json
 import signal
 import sys
 import time
@@ -17,6 +18,7 @@ SPIN_TIMEOUT_S = 0.1
 # DRAIN_QUIET_S (a loaded machine may deliver the tail late), at most DRAIN_MAX_S
 DRAIN_QUIET_S = 0.5
 DRAIN_MAX_S = 3.0
+SENT_LINE = "hm440-sent "      # + JSON {topic: count}: the node's last word on stderr, for the launcher
 LINGER_S = 0.5                  # after closing: time for the last messages to be delivered ...
 LINGER_REPEAT_S = 0.1           # ... with the last status repeated this often
 
@@ -85,6 +87,9 @@ def run_node(node_class, argv=None, until_done: bool = False) -> int:
                 node.health.publish()
             executor.spin_once(timeout_sec=0.02)
         executor.remove_node(node)
+        health = getattr(node, "health", None)
+        if health is not None and health.sent:     # a pipe does not drop it, DDS under load may
+            print(SENT_LINE + json.dumps(health.sent, sort_keys=True), file=sys.stderr, flush=True)
         node.destroy_node()
         if context.ok():
             rclpy.shutdown(context=context)
