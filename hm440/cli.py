@@ -244,8 +244,12 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_reliability(args) -> int:
-    from hm440.reliability import drivers
-    return drivers(args.runs, args.seed, args.duration, as_json=args.json)
+    from hm440 import reliability
+    if args.study == "faults":
+        return reliability.faults(args.scenario, args.controller, as_json=args.json)
+    if args.study == "files":
+        return reliability.files(args.runs, args.seed, args.cli_every, as_json=args.json)
+    return reliability.drivers(args.runs, args.seed, args.duration, as_json=args.json)
 
 
 def _cmd_scenarios(args) -> int:
@@ -352,6 +356,17 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--runs", type=int, default=10000)
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--duration", type=float, default=4.0, help="s per run")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=_cmd_reliability)
+    q = rel.add_parser("files", help="mutated scenario and parameter files: loaded and built, or one-line errors")
+    q.add_argument("--runs", type=int, default=1000)
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--cli-every", type=int, default=25, help="every N-th file also through hm440 sim (0: none)")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=_cmd_reliability)
+    q = rel.add_parser("faults", help="each kind of fault on one shift, scored (shift-12 PID by default)")
+    q.add_argument("--scenario", default="shift-12")
+    q.add_argument("--controller", default="pid")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=_cmd_reliability)
     p = sub.add_parser("scenarios", help="list the named scenarios")

@@ -107,8 +107,9 @@ def idle_integral_rate(ep, omega_engine, integral):
 
 @njit
 def fuel_cut(ep, omega_engine):
-    """Fraction of the fuel injected: 1 up to ``rev_limit_start``, falling linearly to 0 at
-    ``rev_limit`` (a soft rev limiter)."""
+    """Fraction of the fuel injected and burnt: 1 up to ``rev_limit_start``, falling linearly
+    to 0 at ``rev_limit`` (a soft rev limiter). It scales the injection (3.9) and, at once,
+    the indicated torque (3.13): the cylinders stop firing whatever the delays."""
     return min(max((ep.rev_limit - omega_engine) / (ep.rev_limit - ep.rev_limit_start), 0.0), 1.0)
 
 

@@ -143,7 +143,8 @@ def build_gearset(p: GearsetParams) -> GearsetModel:
         (p.count_pinion2 * p.inertia_pinion2, rows["pinion2_spin"] + rows["carrier2_ring1"]),
         (p.count_pinion2 * p.mass_pinion2 * orbit2 ** 2, rows["carrier2_ring1"]),
     ]
-    E_G = sum(inertia * np.outer(row, row) for inertia, row in terms)
+    with np.errstate(over="ignore", invalid="ignore"):      # absurd inertias: Kinematics refuses them
+        E_G = sum(inertia * np.outer(row, row) for inertia, row in terms)
     B_G = np.column_stack([rows["sun1"], rows["carrier1_ring2"], rows["sun2"], rows["carrier2_ring1"]])
     H_G = np.vstack([rows["sun1"], rows["sun2"]])
     EinvB = np.linalg.solve(E_G, B_G)

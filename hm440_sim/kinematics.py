@@ -27,13 +27,14 @@ turbine and gear-set inertia reflected to the turbine.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
 
 from . import converter, driveline
-from .config import ParamTree
+from .config import ConfigError, ParamTree
 from .friction import ELEMENTS, KINDS, MEMBERS, elements_from_config
 from .gearset import GEAR_ELEMENTS, GearsetParams, build_gearset
 
@@ -42,6 +43,7 @@ ROW_ROAD, ROW_STIFF_SHAFT = 6, 7
 N_ROWS = 8
 N_VELOCITIES = 4                       # (turbine, C2R1, C1R2, wheel)
 RATIO_GEARS = ("1", "2", "3", "4", "R")
+MAX_INERTIA_SPREAD = 1e12      # largest / smallest eigenvalue of M: beyond it a value is absurd (~1e5 here)
 
 
 def member_rows(gear) -> dict:
@@ -99,6 +101,14 @@ class Kinematics:
         M[1:3, 1:3] = gear.E_G
         M[3, 3] = dp.inertia_vehicle
         sun_rows = np.ascontiguousarray(np.vstack([gear.body_rows["sun1"], gear.body_rows["sun2"]]))
+        with np.errstate(all="ignore"):
+            eig = np.linalg.eigvalsh(M) if np.all(np.isfinite(M)) else np.array([np.nan])
+            sane = bool(np.all(eig > 0.0) and eig.max() / eig.min() < MAX_INERTIA_SPREAD) and all(
+                math.isfinite(v) for speeds in per_output.values() for v in speeds.values())
+        if not sane:
+            raise ConfigError(params.path, "gearset, converter.inertia_turbine, driveline",
+                              "these inertias and tooth counts give no finite, positive-definite mass matrix "
+                              "(a value too large or too small?)")
         return cls(rows, dict(connects), kinds, per_output, float(dp.final_drive_ratio), float(dp.wheel_radius),
                    M, sun_rows)
 

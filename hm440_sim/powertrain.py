@@ -108,12 +108,12 @@ def _limits(sp, t, x, u, ws, slip, lo, hi):
 
 @njit
 def _indicated_torque(sp, t, x, ws):
-    """T_i (3.13) from the delayed history."""
+    """T_i (3.13) from the delayed history; the rev limiter cuts combustion at once (engine.fuel_cut)."""
     d_it, d_st = engine.delays(sp.ep, x[X_OMEGA_ENGINE])
     cap = int(sp.misc.history_capacity)
     intake = history_read(ws, cap, H_INTAKE, sp.misc.time_step, t - d_it)
     spark = history_read(ws, cap, H_SPARK, sp.misc.time_step, t - d_st)
-    return intake * spark
+    return intake * spark * engine.fuel_cut(sp.ep, x[X_OMEGA_ENGINE])
 
 
 @njit

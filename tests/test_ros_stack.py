@@ -545,3 +545,22 @@ def test_lockstep_obeys_only_the_answer_to_the_current_state(short_fast):
         for n in (plant, probe):
             n.destroy_node()
         rclpy.shutdown(context=context)
+
+
+def test_a_burst_of_bad_commands_leaves_the_plant_running(short_fast):
+    """20 000 NaN commands as fast as they go (the 100 000-message burst ended the plant):
+    every one is rejected, the plant keeps running, and /diagnostics is not flooded."""
+    from hm440_ros.common import joint_state
+    bench = PlantBench(short_fast, command_timeout_s=30.0)
+    plant, probe = bench.plant, bench.probe
+    try:
+        bench.pump(2000, until=lambda: probe.pub.get_subscription_count() >= 1)
+        bad = joint_state(0.0, ELEMENTS, position=[float("nan")] * 6)
+        for _ in range(20000):
+            probe.pub.publish(bad)
+        bench.pump(3000, until=lambda: plant.rejected >= 2000 and len(probe.diagnostics) > 0)
+        bench.pump(50)
+        assert plant.rejected >= 2000 and not plant.done and np.all(np.isfinite(plant.state.x))
+        assert len(probe.diagnostics) < plant.rejected / 20        # throttled: at most ~10 per second
+    finally:
+        bench.close()
