@@ -145,13 +145,16 @@ def vdv(t, accel, t_start: float | None = None, t_end: float | None = None) -> f
     weighted VDV).  The integral runs over [t_start, t_end] (default: the whole
     record) with the trapezoidal rule, so non-uniform sampling is fine.
 
-    Returns m/s^1.75 for accel in m/s^2; nan if fewer than two samples.
+    Returns m/s^1.75 for accel in m/s^2; nan (not measured) if fewer than two samples,
+    or if time does not increase or a sample is not finite (a mixed or damaged record).
     """
     t, a = _as_arrays(t, accel)
     t, a = _select(t, a, t_start, t_end)
-    if t.size < 2:
+    if t.size < 2 or not (np.all(np.diff(t) > 0.0) and np.all(np.isfinite(a))):
         return float("nan")
-    return float(_trapz(a ** 4, t) ** 0.25)
+    with np.errstate(over="ignore"):
+        dose = _trapz(a ** 4, t)
+    return float(dose ** 0.25) if math.isfinite(dose) else float("nan")
 
 
 # --------------------------------------------------------------------------- eq. 2.1

@@ -3,6 +3,7 @@ observer estimates a state with the command applied over the step into it, whate
 order the messages arrive in; a lost or mismatched message never stalls either."""
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -168,3 +169,36 @@ def test_one_unmatched_speeds_message_does_not_stall_the_lockstep_tcu(graph):
     assert spin(executor, lambda: len(answered) == 5), answered
     assert answered == [k * MS for k in range(1, 6)] and tcu.pairing.dropped == 1
     assert "gave up 1 state" in tcu.health.message
+
+
+def test_the_metrics_node_pairs_speeds_and_truth_by_stamp_and_keeps_time_in_order(graph):
+    """Truth arriving late, one truth lost, and speeds from the past (a second plant): the
+    scored series pair each state's speeds with its own truth, in time order."""
+    from rclpy.serialization import serialize_message
+
+    from hm440_metrics.ros.node import MetricsNode
+    from hm440_ros.common import joint_state
+    context, executor, add = graph
+    metrics = add(MetricsNode(context=context))
+    speeds = {k: [10.0 * k] * 7 for k in range(5)}
+    truth = {k: [0.0] * len(topics.TRUTH_NAMES) for k in range(5)}
+    for k in truth:
+        truth[k][topics.TRUTH_INDEX["vehicle_accel"]] = float(k)
+    send = lambda topic, k, msg: metrics.on_message(topic, "sensor_msgs/msg/JointState",  # noqa: E731
+                                                    serialize_message(msg), k * MS)
+    for k in range(5):
+        send(topics.SPEEDS, k, joint_state(k * 1e-3, topics.SPEED_NAMES, velocity=speeds[k]))
+    send(topics.SPEEDS, 1, joint_state(1e-3, topics.SPEED_NAMES, velocity=[99.0] * 7))     # from the past
+    for k in (4, 0, 2, 1):                                          # 3's truth never comes
+        send(topics.TRUTH, k, joint_state(k * 1e-3, topics.TRUTH_NAMES, position=truth[k]))
+    t, _, measured, accel, _ = metrics.series()
+    np.testing.assert_allclose(t, [0.0, 1e-3, 2e-3, 4e-3])
+    np.testing.assert_array_equal(accel, [0.0, 1.0, 2.0, 4.0])                 # each with its own truth
+    np.testing.assert_array_equal(measured["turbine"], [0.0, 10.0, 20.0, 40.0])
+    assert metrics.out_of_order == 1
+
+
+def test_the_vdv_of_a_record_that_goes_back_in_time_is_not_measured():
+    from hm440_metrics.quality import vdv
+    t = np.array([0.0, 0.1, 0.2, 0.05, 0.3])                      # two records interleaved
+    assert math.isnan(vdv(t, np.ones(5)))                          # was complex: a TypeError

@@ -72,7 +72,9 @@ class MetricsNode(Node):
                              custom_data={PARAMS_FILE_KEY: params_reference(tree.path),
                                           PARAMS_OVERRIDES_KEY: tree.overrides_json}) if self.bag_dir else None
         self.published = 0
-        self.samples = {"t": [], "speeds": [], "accel": [], "torque": [], "t_gear": [], "gear": []}
+        self.out_of_order = 0
+        self.samples = {"t": [], "t_ns": [], "speeds": [], "t_gear": [], "gear": []}
+        self.truth: dict[int, tuple] = {}           # stamp -> (vehicle accel, output-shaft torque)
         self.scored: dict[float, dict] = {}
         self.pub_quality = publisher(self, DiagnosticArray, topics.SHIFT_QUALITY)
         # its own output is written straight into the bag, not received back
@@ -92,7 +94,7 @@ class MetricsNode(Node):
         if name == topics.SPEEDS:
             self.on_speeds(t_ns, msg.velocity if len(msg.velocity) == len(topics.SPEED_NAMES) else None)
         elif name == topics.TRUTH:
-            self.on_truth(msg.position if len(msg.position) == len(topics.TRUTH_NAMES) else None)
+            self.on_truth(t_ns, msg.position if len(msg.position) == len(topics.TRUTH_NAMES) else None)
         elif len(msg.position) >= 2 and math.isfinite(msg.position[1]):
             self.samples["t_gear"].append(t_ns * 1e-9)      # the same conversion as the speeds' times
             self.samples["gear"].append(topics.GEAR_BY_CODE.get(int(msg.position[1]), ""))
@@ -100,22 +102,32 @@ class MetricsNode(Node):
     def on_speeds(self, t_ns, velocity):
         if velocity is None:
             return
+        if self.samples["t"] and t_ns * 1e-9 <= self.samples["t"][-1]:
+            # time went back: another plant on this domain, or a replay; scored series stay in order
+            self.out_of_order += 1
+            self.health.problem(WARN, f"{topics.SPEEDS} went back in time ({self.out_of_order} samples left out "
+                                      "of the scoring): two plants on this domain?", out_of_order=self.out_of_order)
+            return
         self.samples["t"].append(t_ns * 1e-9)
+        self.samples["t_ns"].append(t_ns)
         self.samples["speeds"].append(tuple(velocity))
 
-    def on_truth(self, position):
+    def on_truth(self, t_ns, position):
         if position is not None:
-            self.samples["accel"].append(float(position[I_ACCEL]))
-            self.samples["torque"].append(float(position[I_TORQUE]))
+            self.truth[t_ns] = (float(position[I_ACCEL]), float(position[I_TORQUE]))
 
     # ------------------------------------------------------------------ scoring
     def series(self):
-        n = min(len(self.samples["t"]), len(self.samples["accel"]), len(self.samples["torque"]))
-        t = np.array(self.samples["t"][:n])
+        """The scored samples: the states whose speeds and truth have both arrived, paired by
+        stamp, in time order."""
+        both = [i for i, ns in enumerate(self.samples["t_ns"]) if ns in self.truth]
+        n = len(both)
+        t = np.array([self.samples["t"][i] for i in both])
         gear = held_per_sample(t, self.samples["t_gear"], self.samples["gear"])
-        velocity = np.array(self.samples["speeds"][:n], dtype=float).reshape(n, len(topics.SPEED_NAMES))
+        velocity = np.array([self.samples["speeds"][i] for i in both], dtype=float).reshape(n, len(topics.SPEED_NAMES))
         speeds = {name: velocity[:, i] for i, name in enumerate(topics.SPEED_NAMES)}
-        return t, gear, speeds, np.array(self.samples["accel"][:n]), np.array(self.samples["torque"][:n])
+        truth = np.array([self.truth[self.samples["t_ns"][i]] for i in both], dtype=float).reshape(n, 2)
+        return t, gear, speeds, truth[:, 0], truth[:, 1]
 
     def score(self, final: bool = False):
         t, gear, speeds, accel, torque = self.series()
