@@ -53,7 +53,7 @@ def _sim_plant_only(args) -> int:
     scenario.faults += _faults(args)
     truth, belief = _trees(args, args.params)
     controller = check_controller(args.controller or scenario.tcu.controller, scenario.path, "tcu.controller")
-    if controller == "profile" and not args.estimator:
+    if controller == "profile" and not args.estimator and not scenario.faults:
         result = run(scenario, truth)       # the plant's own interpolation of the profiles
     else:   # the controller in the loop, without ROS (hm440.closed_loop)
         from hm440.closed_loop import run_closed_loop
@@ -110,7 +110,11 @@ def _run_stack(args, in_process: bool) -> int:
                            realtime_factor=args.rtf,
                            compression=args.compression)
     if in_process:
-        run_in_process(options)
+        try:
+            run_in_process(options)
+        except LaunchError as exc:
+            print(f"hm440 sim: {exc}", file=sys.stderr)
+            return exc.code
     else:
         try:
             code = launch(options)
@@ -118,7 +122,7 @@ def _run_stack(args, in_process: bool) -> int:
             print(f"hm440 launch: {exc}", file=sys.stderr)
             return exc.code
         if code != 0:
-            print(f"hm440 launch: interrupted; the bag and the trace hold the run up to the stop", file=sys.stderr)
+            print("hm440 launch: interrupted; the bag and the trace hold the run up to the stop", file=sys.stderr)
             return code
     recorded = os.path.isfile(os.path.join(bag_dir, "metadata.yaml"))
     if args.no_plots or not recorded:

@@ -28,7 +28,7 @@ from typing import Callable
 import numpy as np
 
 from hm440_observer.estimator import TorqueEstimator, make_estimator
-from hm440_sim.columns import C_TORQUE, COLUMNS
+from hm440_sim.columns import COLUMNS, ELEMENT_TORQUES
 from hm440_sim.config import ParamTree, load_params
 from hm440_sim.faults import Faults, wear_scale
 from hm440_sim.friction import ELEMENTS
@@ -39,7 +39,6 @@ from hm440_sim.topics import GEAR_CODES, SPEED_IN_ROW, stamp_ns_of, stamp_time, 
 from hm440_tcu.controllers import Controller, Measurements, make_controller
 from hm440_tcu.interface import TORQUE_ESTIMATE, TORQUE_TRUTH
 
-TRUTH_TORQUES = slice(C_TORQUE, C_TORQUE + len(ELEMENTS))
 
 
 @dataclass
@@ -109,9 +108,7 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     belief = belief or belief_of(params)
     plant = plant or Powertrain(params, scenario.variants, wear=wear_scale(scenario.faults))
     dt = plant.time_step
-    substeps = 1 if rate_hz is None else int(round(1.0 / (rate_hz * dt)))
-    if substeps < 1 or abs(substeps * dt * (rate_hz or 1.0 / dt) - 1.0) > 1e-9:
-        raise ValueError(f"rate {rate_hz} Hz is not a whole number of {dt * 1e3:g} ms plant steps")
+    substeps = plant.substeps_for(rate_hz)
     period = substeps * dt
     faults = Faults(scenario.faults, period, scenario.initial.actuator_states)
     if tcu is None:
@@ -143,12 +140,16 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
             speeds = speed_filter(t, speeds.copy())
         c0 = time.perf_counter()
         estimate = None
-        if observer is not None:        # bad speeds: the last estimate again, as the observer node does
-            if valid_speeds(speeds):
+        good = valid_speeds(speeds)     # bad speeds: the last estimate and command again, as the nodes do
+        if observer is not None:
+            if good:
                 last_estimate = observer.update(t, speeds, previous)
             estimate = estimates[k] = last_estimate
-        m = Measurements(t, speeds, drv, estimate, row[TRUTH_TORQUES].copy() if oracle else None)
-        cmd = np.asarray(tcu.step(m), dtype=float)
+        if good:
+            m = Measurements(t, speeds, drv, estimate, row[ELEMENT_TORQUES].copy() if oracle else None)
+            cmd = np.asarray(tcu.step(m), dtype=float)
+        else:
+            cmd = previous.copy()
         wall_tcu += time.perf_counter() - c0
         control_t[k] = t
         control_speeds[k] = speeds

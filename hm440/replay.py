@@ -3,9 +3,12 @@
 The lockstep loop of closed_loop.py with the recorded commands as the controller
 (closed_loop.RecordedCommands) and the recorded driver inputs: at every recorded
 control step the plant applies the command the TCU sent for that state (held over
-[t_k, t_k+1]). For a lockstep bag this is exactly what the live plant did, so the
-recomputed speeds equal the recorded ones bit for bit; for a realtime bag it shows
-how far the zero-order-hold timing of the live run moved the trajectory.
+[t_k, t_k+1]), up to the first state whose command or driver input is not in the
+bag. For a lockstep bag this is exactly what the live plant did, so the recomputed
+speeds equal the recorded ones bit for bit. A realtime plant applied whatever
+command was newest when it stepped, and its TCU answers only the newest state, so
+a realtime bag replays only up to the first state left unanswered; over that span
+the difference shows how far the live timing moved the trajectory.
 """
 from __future__ import annotations
 
@@ -42,8 +45,7 @@ def resimulate(bag_dir: str, scenario_name: str, params: ParamTree | None = None
     by_topic = {topics.SPEEDS: {}, topics.PRESSURE_COMMAND: {}, topics.DRIVER: {}}
     for m in read_bag(bag_dir, topics=list(by_topic)):
         msg = deserialize_message(m.data, JointState)
-        stamp = int(msg.header.stamp.sec) * topics.NS_PER_S + int(msg.header.stamp.nanosec)
-        by_topic[m.topic][stamp] = msg
+        by_topic[m.topic][topics.ns_of_stamp(msg.header.stamp)] = msg
     speeds, commands, driver = (by_topic[t] for t in (topics.SPEEDS, topics.PRESSURE_COMMAND, topics.DRIVER))
     stamps = sorted(speeds)
     # the states whose command and driver input were recorded, up to the first gap

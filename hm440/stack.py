@@ -24,6 +24,11 @@ NODES = ("metrics", "observer", "tcu", "plant")
 MODULES = {"plant": "hm440_sim.ros.plant_node", "tcu": "hm440_tcu.ros.node", "observer": "hm440_observer.ros.node",
            "metrics": "hm440_metrics.ros.node"}
 STOP_GRACE_S = 10.0
+SPEED_READERS = ("tcu", "observer", "metrics")  # the plant starts once all of them hear it
+COMMAND_READERS = ("plant", "observer")          # the TCU answers once they (and the recorder) hear it
+# a launch's own domain: IDs up to 101 are the ones whose DDS ports stay clear of Linux's
+# ephemeral range (ROS 2 docs, "The ROS_DOMAIN_ID"); 0 is the default everyone shares
+DOMAIN_IDS = (1, 101)
 POLL_S = 0.05
 
 
@@ -58,12 +63,12 @@ def node_parameters(options: StackOptions) -> dict:
     return {
         "plant": {"scenario": options.scenario, **truth, "mode": options.mode, "rate_hz": options.rate_hz,
                   "realtime_factor": options.realtime_factor, "command_timeout_s": options.command_timeout_s,
-                  "wait_for_subscribers": 3, "wait_for_recorders": recorders, "trace_out": options.out_dir,
+                  "wait_for_subscribers": len(SPEED_READERS), "wait_for_recorders": recorders, "trace_out": options.out_dir,
                   "faults": list(options.faults) or [""],
                   "truth_consumers": 1 if TORQUE_TRUTH in measures else 0},
         "tcu": {"scenario": options.scenario, **belief, "controller": options.controller, "rate_hz": options.rate_hz,
                 "mode": options.mode, "wait_for_recorders": recorders,
-                "wait_for_command_subscribers": 2 + recorders},
+                "wait_for_command_subscribers": len(COMMAND_READERS) + recorders},
         "observer": {"scenario": options.scenario, **belief, "estimator": options.estimator, "mode": options.mode,
                      "wait_for_subscribers": recorders + (1 if TORQUE_ESTIMATE in measures else 0)},
         "metrics": {"bag_dir": options.bag_dir, "compression": options.compression, **truth},
@@ -103,6 +108,9 @@ def run_in_process(options: StackOptions, timeout_s: float = 3600.0) -> dict:
     from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
 
+    for key, value in ros_environment().items():     # localhost, a domain of our own, as launch
+        os.environ.setdefault(key, value)
+
     from hm440_metrics.ros.node import MetricsNode
     from hm440_observer.ros.node import ObserverNode
     from hm440_tcu.ros.node import TcuNode
@@ -114,6 +122,7 @@ def run_in_process(options: StackOptions, timeout_s: float = 3600.0) -> dict:
     rclpy.init(context=context)
     nodes = {}
     executor = None
+    failure = None                  # raised once everything is closed
     try:
         for name in NODES:
             values = {**params_file_values(options.params_file, name), **params[name]}
@@ -141,13 +150,18 @@ def run_in_process(options: StackOptions, timeout_s: float = 3600.0) -> dict:
         if not plant.done:
             raise TimeoutError(f"scenario {options.scenario} did not finish in {timeout_s:.0f} s")
         timing = plant.timing()
+        if plant.exit_code:
+            failure = LaunchError(f"plant: {plant.health.message}", plant.exit_code)
     finally:
         # the recorder last: the others' final statuses carry what they sent
         for name in [n for n in reversed(NODES) if n in nodes and n != "metrics"] + \
                 [n for n in ("metrics",) if n in nodes]:
             close = getattr(nodes[name], "close", None)
-            if close:
-                close()
+            try:
+                if close:
+                    close()
+            except Exception as exc:        # noqa: BLE001 -- every node is still destroyed
+                failure = failure or LaunchError(f"{name}: closing failed: {type(exc).__name__}: {exc}", 1)
             for _ in range(5 if executor is not None and name != "metrics" else 0):
                 executor.spin_once(timeout_sec=0.01)
         sent = {}                       # what each node says it sent, for the bag's note
@@ -157,6 +171,8 @@ def run_in_process(options: StackOptions, timeout_s: float = 3600.0) -> dict:
             node.destroy_node()
         rclpy.shutdown(context=context)
     note_counts(options, sent)
+    if failure is not None:
+        raise failure
     return timing
 
 
@@ -164,7 +180,7 @@ def ros_environment() -> dict:
     """Localhost-only discovery and, unless the caller chose one, a domain of our own."""
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    env.setdefault("ROS_DOMAIN_ID", str(random.randint(1, 200)))
+    env.setdefault("ROS_DOMAIN_ID", str(random.randint(*DOMAIN_IDS)))
     return env
 
 
@@ -260,10 +276,10 @@ def check_before_start(options: StackOptions):
     belief = load_params(options.belief_params or options.physics_params or None,
                          parse_assignments(options.belief_overrides, "--set-belief"), source="--set-belief")
     plant = Powertrain(truth, scenario.variants)
-    steps = 1.0 / (options.rate_hz * plant.time_step)
-    if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
-        raise ConfigError("--rate", "", f"{options.rate_hz:g} Hz is not a whole number of "
-                                        f"{plant.time_step * 1e3:g} ms plant steps")
+    try:
+        plant.substeps_for(options.rate_hz)
+    except ValueError as exc:
+        raise ConfigError("--rate", "", str(exc)) from None
     make_controller(options.controller or scenario.tcu.controller, belief, scenario, 1.0 / options.rate_hz)
     make_estimator(options.estimator, belief, scenario.variants)
     Kinematics.from_params(truth), DetectionSettings.from_params(truth), ScoringSettings.from_params(truth)

@@ -20,7 +20,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from hm440_sim.config import ParamTree, load_params, parse_assignments
-from hm440_sim.topics import NS_PER_S, seconds_of, stamp_ns_of
+from hm440_sim.topics import NS_PER_S, ns_of_stamp, stamp_ns_of
 
 # Reliable and deep enough that a lockstep run never drops a message and a
 # recorder that lags a little still gets everything.
@@ -74,12 +74,7 @@ def stamp_from_ns(ns: int) -> Time:
     return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
 
 
-def stamp_ns(stamp: Time) -> int:
-    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
-
-
-def stamp_seconds(stamp: Time) -> float:
-    return seconds_of(stamp_ns(stamp))
+stamp_ns = ns_of_stamp          # a builtin_interfaces Time -> integer nanoseconds
 
 
 def joint_state(stamp, names: Sequence[str], position=None, velocity=None, effort=None) -> JointState:
@@ -206,8 +201,9 @@ def finite(values: Iterable[float]) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
-def validate_vector(msg: JointState, field: str, expected_names: Sequence[str], lo: float, hi: float):
-    """Check a JointState command: names, length, finite values in [lo, hi].
+def validate_vector(msg: JointState, field: str, expected_names: Sequence[str], lo, hi):
+    """Check a JointState: names, length, finite values in [lo, hi] (scalars, or one
+    bound per name).
 
     Returns (values, None) or (None, reason)."""
     names = list(msg.name)
@@ -218,9 +214,10 @@ def validate_vector(msg: JointState, field: str, expected_names: Sequence[str], 
         return None, f"{field} has {len(values)} values, expected {len(expected_names)}"
     if not finite(values):
         return None, f"{field} has non-finite values {values}"
-    if any(v < lo or v > hi for v in values):
+    array = np.array(values, dtype=float)
+    if np.any(array < lo) or np.any(array > hi):
         return None, f"{field} outside [{lo}, {hi}]: {values}"
-    return np.array(values, dtype=float), None
+    return array, None
 
 
 def wall_time() -> float:

@@ -20,8 +20,10 @@ class StampPairing:
     invalid; the node holds its last good one). A stamp is *complete* when every
     name in ``required`` has arrived; :meth:`take` returns the complete stamps in
     stamp order. A stamp that completes makes every older, incomplete one obsolete:
-    those are dropped and counted (``dropped``), so one lost or mismatched message
-    never blocks the states after it. At most ``capacity`` stamps wait.
+    those are given up and counted (``dropped``, states never answered), so one lost
+    or mismatched message never blocks the states after it. At most ``capacity``
+    stamps wait. An input for a state already acted on (or older) is counted in
+    ``late`` and ignored.
     """
 
     def __init__(self, required, capacity: int = DEFAULT_CAPACITY):
@@ -29,11 +31,12 @@ class StampPairing:
         self.capacity = int(capacity)
         self.pending: dict[int, dict] = {}
         self.dropped = 0
+        self.late = 0
         self.taken_ns: int | None = None        # newest stamp taken
 
     def put(self, name: str, stamp_ns: int, value) -> None:
         if self.taken_ns is not None and stamp_ns <= self.taken_ns:
-            self.dropped += 1                   # a state already acted on (or older)
+            self.late += 1                      # a state already acted on (or given up)
             return
         self.pending.setdefault(stamp_ns, {})[name] = value
         while len(self.pending) > self.capacity:

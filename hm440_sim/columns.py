@@ -24,6 +24,7 @@ COLUMNS = (
 COL = {name: i for i, name in enumerate(COLUMNS)}
 C_PRESSURE, C_CAPACITY, C_TORQUE, C_MODE, C_SLIP = (COL[f"{q}_c1"] for q in
                                                     ("pressure", "capacity", "torque", "mode", "slip"))
+ELEMENT_TORQUES = slice(C_TORQUE, C_TORQUE + len(ELEMENTS))    # every element's torque in a row
 JERK_AT = COL["vehicle_accel"] + 1          # trace.csv inserts jerk here
 TRACE_COLUMNS = COLUMNS[:JERK_AT] + ["jerk"] + COLUMNS[JERK_AT:]
 

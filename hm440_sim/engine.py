@@ -96,7 +96,7 @@ def idle_bypass(ep, omega_engine, integral):
 @njit
 def idle_integral_rate(ep, omega_engine, integral):
     """dI/dt = k_i (w_idle - w_e), held while the bypass is saturated the way the error pushes
-    (anti-windup) and I within [0, idle_bypass_max]."""
+    (anti-windup) and I within [-idle_bypass_max, idle_bypass_max]."""
     rate = ep.idle_bypass_integral_gain * (ep.idle_speed - omega_engine)
     opening = ep.idle_bypass_base + ep.idle_bypass_gain * (ep.idle_speed - omega_engine) + integral
     if (rate > 0.0 and (opening >= ep.idle_bypass_max or integral >= ep.idle_bypass_max)) or \

@@ -129,7 +129,10 @@ class Faults:
     def __init__(self, faults=(), control_period: float = 1e-3, initial_command=None):
         self.faults = tuple(faults)
         self.period = float(control_period)
-        self.rngs = {i: np.random.default_rng(f["seed"]) for i, f in enumerate(self.faults) if "seed" in f.values}
+        # each fault its own stream (seed and position in the list): two noise faults left
+        # at the default seed are not the same noise
+        self.rngs = {i: np.random.default_rng([f["seed"], i]) for i, f in enumerate(self.faults)
+                     if "seed" in f.values}
         self.stuck_speeds: dict[int, float] = {}
         self.stuck_commands: dict[int, float] = {}
         delay = max([f["delay"] for f in self.faults if f.kind == "command_delay"] or [0.0])

@@ -292,6 +292,15 @@ class Powertrain:
         return self.kinematics.ratios()
 
     # ---------------------------------------------------------------- state
+    def substeps_for(self, rate_hz: float | None) -> int:
+        """Plant steps per control step at ``rate_hz`` (None: one); ValueError unless whole."""
+        if rate_hz is None:
+            return 1
+        steps = 1.0 / (rate_hz * self.time_step) if rate_hz > 0 else 0.0
+        if not math.isfinite(steps) or abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+            raise ValueError(f"{rate_hz:g} Hz is not a whole number of {self.time_step * 1e3:g} ms plant steps")
+        return int(round(steps))
+
     def initial_state(self, ic: InitialConditions = InitialConditions(), t0: float = 0.0) -> PlantState:
         ep = self.ep
         x = np.zeros(NX)

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 
-from .columns import COLUMNS
+from .columns import COLUMNS, ELEMENT_TORQUES
 
 CLOCK = "/clock"
 SPEEDS = "/hm440/speeds"
@@ -47,6 +47,8 @@ DRIVER_NAMES = ("throttle", "air_fuel", "spark")
 GEAR_NAMES = ("gear", "target_gear", "phase")
 TRUTH_NAMES = tuple(COLUMNS[1:])            # the plant's row (columns.py) without its time
 TRUTH_INDEX = {name: i for i, name in enumerate(TRUTH_NAMES)}
+TRUTH_ELEMENT_TORQUES = slice(ELEMENT_TORQUES.start - 1, ELEMENT_TORQUES.stop - 1)    # in a truth message
+TRUTH_LIMIT = 1.0e12        # any truth value beyond this (SI units) is a broken plant, not a car
 GEAR_CODES = {"R": -1, "N": 0, "1": 1, "2": 2, "3": 3, "4": 4}
 GEAR_BY_CODE = {code: gear for gear, code in GEAR_CODES.items()}
 TORQUE_LIMIT = 1.0e5        # N*m: an element torque beyond this is a broken estimate, not a clutch
@@ -62,6 +64,11 @@ def valid_speeds(values) -> bool:
 def stamp_ns_of(t: float) -> int:
     """The stamp (integer nanoseconds) of a state at simulated time ``t`` (s)."""
     return int(round(t * NS_PER_S))
+
+
+def ns_of_stamp(stamp) -> int:
+    """A header stamp (anything with ``sec`` and ``nanosec``) as integer nanoseconds."""
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
 
 
 def seconds_of(stamp_ns: int) -> float:

@@ -54,7 +54,10 @@ def test_a_stuck_sensor_holds_and_a_dropout_reads_nan_which_the_tcu_rides_out():
     assert len(window) == 100 and len(set(window)) == 1
     r, seen = run_with("sensor_dropout:signal=turbine,t=1.1,duration=0.02")
     dropped = [t for t, y in seen if math.isnan(y[TURBINE])]
-    assert len(dropped) == 20 and r.tcu.bad_inputs == 20      # each step held the last command
+    assert len(dropped) == 20
+    k0 = int(np.searchsorted(r.control_t, dropped[0] - 1e-9))
+    held = r.commands[k0:k0 + 20]                              # each step held the last command
+    assert np.all(held == r.commands[k0 - 1]) and not np.all(r.commands[k0 + 20] == r.commands[k0 - 1])
     assert np.all(np.isfinite(r.data)) and np.all(np.isfinite(r.estimates))
     assert math.isfinite(r.shifts[0].t_lockup)                 # the shift still completes
 

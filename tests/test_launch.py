@@ -4,7 +4,6 @@ exit 2 before any process starts."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys

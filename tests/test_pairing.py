@@ -35,8 +35,8 @@ def test_an_unmatched_stamp_is_given_up_when_a_newer_state_completes():
     p.put("driver", 1 * MS, "d1")
     assert p.take() == [(1 * MS, {"speeds": "s1", "driver": "d1"})]
     assert p.dropped == 1 and 12345 not in p.pending
-    p.put("driver", 12345, "late")                   # older than what was answered: dropped at once
-    assert p.pending == {} and p.dropped == 2
+    p.put("driver", 12345, "late")                   # older than what was answered: ignored at once
+    assert p.pending == {} and p.dropped == 1 and p.late == 1
 
 
 def test_waiting_states_are_bounded():
@@ -171,31 +171,34 @@ def test_one_unmatched_speeds_message_does_not_stall_the_lockstep_tcu(graph):
     assert "gave up 1 state" in tcu.health.message
 
 
-def test_the_metrics_node_pairs_speeds_and_truth_by_stamp_and_keeps_time_in_order(graph):
-    """Truth arriving late, one truth lost, and speeds from the past (a second plant): the
-    scored series pair each state's speeds with its own truth, in time order."""
+def test_the_metrics_node_scores_the_truth_in_time_order_whatever_the_sensors_say(graph):
+    """Shifts are scored on the plant's truth alone (speeds, acceleration and torque of one
+    state in one message), so a noisy or dropped-out /hm440/speeds cannot move a score; a
+    truth or a gear from the past (a second plant or TCU on the domain) is left out."""
     from rclpy.serialization import serialize_message
 
     from hm440_metrics.ros.node import MetricsNode
     from hm440_ros.common import joint_state
     context, executor, add = graph
     metrics = add(MetricsNode(context=context))
-    speeds = {k: [10.0 * k] * 7 for k in range(5)}
     truth = {k: [0.0] * len(topics.TRUTH_NAMES) for k in range(5)}
     for k in truth:
         truth[k][topics.TRUTH_INDEX["vehicle_accel"]] = float(k)
+        truth[k][topics.TRUTH_INDEX["omega_turbine"]] = 10.0 * k
     send = lambda topic, k, msg: metrics.on_message(topic, "sensor_msgs/msg/JointState",  # noqa: E731
                                                     serialize_message(msg), k * MS)
-    for k in range(5):
-        send(topics.SPEEDS, k, joint_state(k * 1e-3, topics.SPEED_NAMES, velocity=speeds[k]))
-    send(topics.SPEEDS, 1, joint_state(1e-3, topics.SPEED_NAMES, velocity=[99.0] * 7))     # from the past
-    for k in (4, 0, 2, 1):                                          # 3's truth never comes
+    for k in (0, 1, 2, 4):                                          # 3's truth never comes
+        send(topics.SPEEDS, k, joint_state(k * 1e-3, topics.SPEED_NAMES, velocity=[float("nan")] * 7))
         send(topics.TRUTH, k, joint_state(k * 1e-3, topics.TRUTH_NAMES, position=truth[k]))
-    t, _, measured, accel, _ = metrics.series()
+        send(topics.GEAR, k, joint_state(k * 1e-3, topics.GEAR_NAMES, position=[1.0, 1.0 + (k >= 2), 0.0]))
+    send(topics.TRUTH, 1, joint_state(1e-3, topics.TRUTH_NAMES, position=[99.0] * len(topics.TRUTH_NAMES)))
+    send(topics.GEAR, 1, joint_state(1e-3, topics.GEAR_NAMES, position=[1.0, 3.0, 0.0]))
+    t, gear, speeds, accel, _ = metrics.series()
     np.testing.assert_allclose(t, [0.0, 1e-3, 2e-3, 4e-3])
-    np.testing.assert_array_equal(accel, [0.0, 1.0, 2.0, 4.0])                 # each with its own truth
-    np.testing.assert_array_equal(measured["turbine"], [0.0, 10.0, 20.0, 40.0])
-    assert metrics.out_of_order == 1
+    np.testing.assert_array_equal(accel, [0.0, 1.0, 2.0, 4.0])
+    np.testing.assert_array_equal(speeds["turbine"], [0.0, 10.0, 20.0, 40.0])
+    assert list(gear) == [topics.GEAR_BY_CODE[1]] * 2 + [topics.GEAR_BY_CODE[2]] * 2
+    assert metrics.out_of_order == 2
 
 
 def test_the_vdv_of_a_record_that_goes_back_in_time_is_not_measured():

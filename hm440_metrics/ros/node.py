@@ -5,14 +5,15 @@ the hm440 topics at once, anything else as it appears -- and writes each message
 as it arrives into ``bag_dir`` (hm440_metrics.bag: chunks flushed as they fill,
 so a killed recorder loses at most the last chunk). The log time is the
 message's own stamp (header stamp, or /clock's time), so lockstep bags are the
-same run after run; messages without a stamp get the node's (simulated) clock.
+same run after run; messages without a stamp get the latest /clock's time.
 
 Scoring: shifts are detected (hm440_metrics.shifts) from the TCU's target gear
-(/hm440/gear), the measured member speeds (/hm440/speeds: the speed ratio and
-the elements' slips) and the vehicle acceleration; when a shift
-has settled its quality (hm440_metrics.quality.shift_quality: duration, peak
-jerk, output-torque overshoot, MAP, VDV, ...) computed on the plant's truth
-(vehicle acceleration, output-shaft torque) is published on
+(/hm440/gear) and the plant's truth (/hm440/truth: member speeds -- the speed
+ratio and the elements' slips -- and the vehicle acceleration), as ``hm440
+report`` does on the bag, sensor faults or not; when a shift has settled its
+quality (hm440_metrics.quality.shift_quality: duration, peak jerk, output-torque
+overshoot, MAP, VDV, ...), on the truth's acceleration and output-shaft torque, is
+published on
 /hm440/shift_quality as one DiagnosticStatus with every metric as a KeyValue,
 and all of them are written to ``bag_dir``/shift_quality.json at shutdown.
 """
@@ -32,7 +33,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from hm440_sim import topics
 from hm440_sim.config import params_reference
 from hm440_sim.kinematics import Kinematics
-from hm440_ros.common import OK, WARN, Health, declare, declare_params_tree, publisher, steady_clock, with_sim_time
+from hm440_ros.common import ERROR, OK, WARN, Health, declare, declare_params_tree, publisher, steady_clock, with_sim_time
 
 from hm440_metrics.bag import PARAMS_FILE_KEY, PARAMS_OVERRIDES_KEY, BagWriter
 from hm440_metrics.ros.recorder import TopicRecorder
@@ -50,7 +51,8 @@ KNOWN_TOPICS = {
     topics.SHIFT_EVENT: "std_msgs/msg/String",
     topics.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }
-SCORED_TOPICS = (topics.SPEEDS, topics.TRUTH, topics.GEAR)     # all sensor_msgs/JointState
+SCORED_TOPICS = (topics.TRUTH, topics.GEAR)     # both sensor_msgs/JointState
+I_SPEEDS = [topics.TRUTH_INDEX[f"omega_{name}"] for name in topics.SPEED_NAMES]
 SCORE_PERIOD_S = 0.5
 I_ACCEL, I_TORQUE = topics.TRUTH_INDEX["vehicle_accel"], topics.TRUTH_INDEX["torque_output_shaft"]
 
@@ -73,8 +75,8 @@ class MetricsNode(Node):
                                           PARAMS_OVERRIDES_KEY: tree.overrides_json}) if self.bag_dir else None
         self.published = 0
         self.out_of_order = 0
-        self.samples = {"t": [], "t_ns": [], "speeds": [], "t_gear": [], "gear": []}
-        self.truth: dict[int, tuple] = {}           # stamp -> (vehicle accel, output-shaft torque)
+        self.samples = {"t": [], "speeds": [], "accel": [], "torque": [], "t_gear": [], "gear": []}
+        self.score_failures = 0
         self.scored: dict[float, dict] = {}
         self.pub_quality = publisher(self, DiagnosticArray, topics.SHIFT_QUALITY)
         # its own output is written straight into the bag, not received back
@@ -82,7 +84,7 @@ class MetricsNode(Node):
             self.bag.add_topic(topics.SHIFT_QUALITY, "diagnostic_msgs/msg/DiagnosticArray")
         self.recorder = TopicRecorder(self, self.bag, None, known=KNOWN_TOPICS, listener=self.on_message)
         self.recorder.skip(topics.SHIFT_QUALITY, "diagnostic_msgs/msg/DiagnosticArray")
-        self.create_timer(SCORE_PERIOD_S, self.score, clock=steady_clock())
+        self.create_timer(SCORE_PERIOD_S, self.score_now, clock=steady_clock())
         self.closed = False
         self.cpu_start, self.wall_start = time.process_time(), time.perf_counter()
         self.health.set(OK, "recording" if self.bag else "scoring (no bag)", bag_dir=self.bag_dir)
@@ -91,43 +93,48 @@ class MetricsNode(Node):
         if name not in SCORED_TOPICS:
             return
         msg = deserialize_message(data, JointState)
-        if name == topics.SPEEDS:
-            self.on_speeds(t_ns, msg.velocity if len(msg.velocity) == len(topics.SPEED_NAMES) else None)
-        elif name == topics.TRUTH:
-            self.on_truth(t_ns, msg.position if len(msg.position) == len(topics.TRUTH_NAMES) else None)
-        elif len(msg.position) >= 2 and math.isfinite(msg.position[1]):
-            self.samples["t_gear"].append(t_ns * 1e-9)      # the same conversion as the speeds' times
+        t = t_ns * 1e-9
+        if name == topics.TRUTH:
+            if len(msg.position) != len(topics.TRUTH_NAMES) or not self.in_order(name, t, self.samples["t"]):
+                return
+            row = msg.position
+            self.samples["t"].append(t)
+            self.samples["speeds"].append([row[i] for i in I_SPEEDS])
+            self.samples["accel"].append(float(row[I_ACCEL]))
+            self.samples["torque"].append(float(row[I_TORQUE]))
+        elif len(msg.position) >= 2 and math.isfinite(msg.position[1]) and \
+                self.in_order(name, t, self.samples["t_gear"], strictly=False):
+            self.samples["t_gear"].append(t)      # the same conversion as the truth's times
             self.samples["gear"].append(topics.GEAR_BY_CODE.get(int(msg.position[1]), ""))
 
-    def on_speeds(self, t_ns, velocity):
-        if velocity is None:
-            return
-        if self.samples["t"] and t_ns * 1e-9 <= self.samples["t"][-1]:
-            # time went back: another plant on this domain, or a replay; scored series stay in order
-            self.out_of_order += 1
-            self.health.problem(WARN, f"{topics.SPEEDS} went back in time ({self.out_of_order} samples left out "
-                                      "of the scoring): two plants on this domain?", out_of_order=self.out_of_order)
-            return
-        self.samples["t"].append(t_ns * 1e-9)
-        self.samples["t_ns"].append(t_ns)
-        self.samples["speeds"].append(tuple(velocity))
-
-    def on_truth(self, t_ns, position):
-        if position is not None:
-            self.truth[t_ns] = (float(position[I_ACCEL]), float(position[I_TORQUE]))
+    def in_order(self, topic: str, t: float, times: list, strictly: bool = True) -> bool:
+        """A sample that goes back in time (another plant on this domain, a replay) is left
+        out of the scoring, which needs each series in time order."""
+        if not times or t > times[-1] or (not strictly and t == times[-1]):
+            return True
+        self.out_of_order += 1
+        self.health.problem(WARN, f"{topic} went back in time ({self.out_of_order} samples left out of the "
+                                  "scoring): two plants on this domain?", out_of_order=self.out_of_order)
+        return False
 
     # ------------------------------------------------------------------ scoring
     def series(self):
-        """The scored samples: the states whose speeds and truth have both arrived, paired by
-        stamp, in time order."""
-        both = [i for i, ns in enumerate(self.samples["t_ns"]) if ns in self.truth]
-        n = len(both)
-        t = np.array([self.samples["t"][i] for i in both])
+        """The scored samples, in time order: times, commanded gear, member speeds, accel, torque."""
+        n = len(self.samples["torque"])
+        t = np.array(self.samples["t"][:n])
         gear = held_per_sample(t, self.samples["t_gear"], self.samples["gear"])
-        velocity = np.array([self.samples["speeds"][i] for i in both], dtype=float).reshape(n, len(topics.SPEED_NAMES))
+        velocity = np.array(self.samples["speeds"][:n], dtype=float).reshape(n, len(topics.SPEED_NAMES))
         speeds = {name: velocity[:, i] for i, name in enumerate(topics.SPEED_NAMES)}
-        truth = np.array([self.truth[self.samples["t_ns"][i]] for i in both], dtype=float).reshape(n, 2)
-        return t, gear, speeds, truth[:, 0], truth[:, 1]
+        return t, gear, speeds, np.array(self.samples["accel"][:n]), np.array(self.samples["torque"][:n])
+
+    def score_now(self):
+        """The timer's scoring: a failure is an ERROR on /diagnostics, never the node's end."""
+        try:
+            self.score()
+        except Exception as exc:        # noqa: BLE001 -- the recording goes on
+            self.score_failures += 1
+            self.health.problem(ERROR, f"scoring failed: {type(exc).__name__}: {str(exc)[:200]}",
+                                score_failures=self.score_failures)
 
     def score(self, final: bool = False):
         t, gear, speeds, accel, torque = self.series()

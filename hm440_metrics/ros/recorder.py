@@ -5,7 +5,8 @@
 message into a :class:`~hm440_metrics.bag.BagWriter` as it arrives. The log
 time is the message's own stamp when its type starts with one (a header, or
 /clock's time), so lockstep bags are identical run after run; otherwise the
-node's clock. The metrics node and ``hm440 bag record`` both use it.
+bag's one time base: the latest /clock heard (0 before the first), or with
+``wall_time`` the wall clock. The metrics node and ``hm440 bag record`` both use it.
 
 Flow control: a recorder acknowledges on /hm440/recorded (std_msgs/Header) the
 latest state up to which it has taken every lockstep stream it has heard from
@@ -39,7 +40,8 @@ from std_msgs.msg import Header
 
 from hm440_sim import topics as hm440_topics
 from hm440_ros.common import NS_PER_S as NS
-from hm440_ros.common import SENT_PREFIX, OK, WARN, Health, declare, publisher, steady_clock, subscription
+from hm440_ros.common import (OK, SENT_PREFIX, WARN, Health, declare, publisher, stamp_from_ns, steady_clock,
+                              subscription)
 
 from hm440_metrics.bag import SENT_KEY, TIME_BASE_KEY, BagError, BagWriter, read_bag, scan_bag
 
@@ -54,6 +56,7 @@ ACK_EVERY_MESSAGES = 20
 ACK_IDLE_PERIOD_S = 0.02        # while no stream message comes: acknowledge again this often ...
 ACK_IDLE_FOR_S = 1.0            # ... for this long after the last one
 STATUS_TAKE_LIMIT = 1000        # queued statuses taken at close, at the most
+MAX_STAMP_NS = 1 << 64          # MCAP log times are uint64 nanoseconds
 
 
 def message_class(type_name: str):
@@ -96,6 +99,7 @@ class TopicRecorder:
             bag.custom_data[TIME_BASE_KEY] = self.time_base
         self.sent: dict[tuple, int] = {}             # (node status, topic) -> messages it says it sent
         self.subscriptions: dict = {}
+        self.bad_stamps = self.failed_messages = 0
         self.pub_recorded = publisher(node, Header, hm440_topics.RECORDED)
         self.skip(hm440_topics.RECORDED, "std_msgs/msg/Header")     # flow control, not data
         for name, type_name in (known or {}).items():
@@ -135,6 +139,10 @@ class TopicRecorder:
         """Seconds since the last message arrived (a stopping recorder drains until quiet)."""
         return time.monotonic() - self.last_message_s
 
+    def report(self, message: str, **values):
+        if self.health:
+            self.health.problem(WARN, message, **values)
+
     def note_sent(self, data: bytes):
         """Keep each node's latest "sent:<topic>" counts from its /diagnostics status."""
         try:
@@ -162,16 +170,25 @@ class TopicRecorder:
     def on_message(self, name: str, type_name: str, data: bytes):
         self.last_message_s = time.monotonic()
         t_ns = leading_stamp_ns(data) if type_name in STAMPED_FIRST else None
+        if t_ns is not None and not 0 <= t_ns < MAX_STAMP_NS:
+            self.bad_stamps += 1        # before 1970 or beyond MCAP's range: logged on the bag's time base
+            self.report(f"{name}: a stamp of {t_ns} ns is outside a bag's time range", bad_stamps=self.bad_stamps)
+            t_ns = None
         if name == hm440_topics.CLOCK and t_ns is not None:
             self.clock_ns = t_ns
         elif name == hm440_topics.DIAGNOSTICS:
             self.note_sent(data)
         if t_ns is None:
             t_ns = self.unstamped_time_ns()
-        if self.bag and not self.closed:
-            self.bag.write(name, data, t_ns)
-        if self.listener:
-            self.listener(name, type_name, data, t_ns)
+        try:
+            if self.bag and not self.closed:
+                self.bag.write(name, data, t_ns)
+            if self.listener:
+                self.listener(name, type_name, data, t_ns)
+        except Exception as exc:        # noqa: BLE001 -- one message must not end the recording
+            self.failed_messages += 1
+            self.report(f"{name}: a message could not be taken ({type(exc).__name__}: {str(exc)[:120]})",
+                        failed_messages=self.failed_messages)
         if name in hm440_topics.LOCKSTEP_STREAMS:
             self.last_stream_message_s = self.last_message_s
             if t_ns < self.stream_stamps.get(name, t_ns):
@@ -197,9 +214,7 @@ class TopicRecorder:
         held_ns = self.held_ns()
         if held_ns > self.acknowledged_ns or again:
             self.acknowledged_ns = max(held_ns, self.acknowledged_ns)
-            msg = Header(frame_id=self.identity)
-            msg.stamp.sec, msg.stamp.nanosec = divmod(held_ns, NS)
-            self.pub_recorded.publish(msg)
+            self.pub_recorded.publish(Header(stamp=stamp_from_ns(held_ns), frame_id=self.identity))
 
     def acknowledge_when_idle(self):
         """Say the last word again while the streams are quiet (other topics, such as our
@@ -306,7 +321,7 @@ class BagPlayer(Node):
                     now = time.monotonic()
                     if self.clock_pub and now >= next_clock:
                         bag_ns = self.t0 + int((now - start) * self.rate * NS)
-                        self.clock_pub.publish(ClockMsg(clock=_time(min(bag_ns, m.t_ns))))
+                        self.clock_pub.publish(ClockMsg(clock=stamp_from_ns(min(bag_ns, m.t_ns))))
                         next_clock = now + 1.0 / self.clock_hz
                     if now >= due:
                         break
@@ -316,8 +331,3 @@ class BagPlayer(Node):
                 if spin_once:
                     spin_once()
             self.done = not self.loop
-
-
-def _time(ns: int):
-    from builtin_interfaces.msg import Time
-    return Time(sec=ns // NS, nanosec=ns % NS)

@@ -10,8 +10,8 @@ Pairing (hm440_ros.pairing.PreviousCommandPairing): the estimate of the state at
 t_k uses the command that answered the state t_(k-1) -- the one the plant applied
 over the step into t_k -- found by stamp, in whatever order DDS delivered the two
 (lockstep); in realtime the newest command received. Every message is validated on
-arrival; a bad one is a WARN and is not used (a state with bad speeds repeats the
-last estimate).
+arrival; a bad one is a WARN: a bad command stands for the last good one (what the
+plant holds), a state with bad speeds repeats the last estimate.
 """
 from __future__ import annotations
 
@@ -25,11 +25,9 @@ from hm440_ros.pairing import PreviousCommandPairing
 from hm440_sim import topics
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.powertrain import Variants
-from hm440_sim.scenario import load_scenario
+from hm440_sim.scenario import ACTUATOR_LIMITS, load_scenario
 
 from ..estimator import estimator_names, make_estimator
-
-COMMAND_LIMIT = 1.0e9           # |command| beyond this is garbage in any actuator's unit
 
 
 class ObserverNode(Node):
@@ -42,13 +40,18 @@ class ObserverNode(Node):
         realtime = declare(self, "mode", "lockstep", "lockstep: pair each state with its command by stamp",
                            choices=("lockstep", "realtime")) == "realtime"
         scenario = load_scenario(scenario_name) if scenario_name else None
-        self.estimator = make_estimator(estimator, belief, scenario.variants if scenario else Variants())
+        variants = scenario.variants if scenario else Variants()
+        self.estimator = make_estimator(estimator, belief, variants)
         initial = np.array(scenario.initial.actuator_states if scenario else np.zeros(len(ELEMENTS)), dtype=float)
         self.pairing = PreviousCommandPairing(initial, hold_latest=realtime)
+        self.last_good = initial
+        # a command obeys the bounds the plant checks it against
+        self.command_limits = ACTUATOR_LIMITS[variants.actuator]
         self.listeners = declare(self, "wait_for_subscribers", 0,
                                  "publish once this many nodes hear the estimates (recorders, a TCU that "
                                  "measures them)", 0, 100)
         self.ready: list = []               # paired states waiting for the listeners to match
+        self.listeners_matched = False
         self.torques = np.zeros(len(ELEMENTS))
         self.health = Health(self, "hm440_observer")
         self.rejected = 0
@@ -62,10 +65,11 @@ class ObserverNode(Node):
         self.health.problem(WARN, f"ignored {topic}: {reason}", rejected=self.rejected)
 
     def on_command(self, msg: JointState):
-        values, reason = validate_vector(msg, "position", ELEMENTS, -COMMAND_LIMIT, COMMAND_LIMIT)
-        if values is None:
+        values, reason = validate_vector(msg, "position", ELEMENTS, *self.command_limits)
+        if values is None:              # the plant holds its last good command: so do we
             self.reject(topics.PRESSURE_COMMAND, reason)
-            return
+            values = self.last_good
+        self.last_good = values
         self.pairing.command(stamp_ns(msg.header.stamp), values)
         self.publish_ready(self.pairing.ready())
 
@@ -81,10 +85,13 @@ class ObserverNode(Node):
                                 unpaired=self.pairing.held)
 
     def publish_ready(self, paired: list):
-        # a listener that is not matched yet would miss the first estimates: hold them
+        # a listener that is not matched yet would miss the first estimates: hold them;
+        # once all are there the gate stays open (one leaving must not stall the others)
         self.ready.extend(paired)
-        if self.pub.get_subscription_count() < self.listeners:
-            return
+        if not self.listeners_matched:
+            if self.pub.get_subscription_count() < self.listeners:
+                return
+            self.listeners_matched = True
         for stamp, speeds, command in self.ready:
             if speeds is not None:
                 self.torques = self.estimator.update(topics.seconds_of(stamp), speeds, command)

@@ -84,8 +84,8 @@ class PlantNode(Node):
                                           "without it", 0.001, 3600.0),
             "trace_out": declare(self, "trace_out", "", "folder for trace.csv and summary.json ('' = none)"),
             "unanswered_warn_fraction": declare(self, "unanswered_warn_fraction", 0.01,
-                                                "realtime: the final status is a WARN when the TCU answered "
-                                                "fewer than this fraction of the states short", 0.0, 1.0),
+                                                "the final status is a WARN when more than this fraction of "
+                                                "the states went unanswered by the TCU", 0.0, 1.0),
         }
         self.health = Health(self, "hm440_plant", stamp=lambda: stamp_from_seconds(self.state.t if self.state else 0.0))
         self.state = None
@@ -95,11 +95,10 @@ class PlantNode(Node):
                                               for i, text in enumerate(t for t in extra if t))
         self.plant = Powertrain(declare_params_tree(self, "the plant's truth"), self.scenario.variants,
                                 wear=wear_scale(faults))
-        steps = 1.0 / (p["rate_hz"] * self.plant.time_step)
-        if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
-            raise ValueError(f"parameter rate_hz: {p['rate_hz']} Hz is not a whole number of "
-                             f"{self.plant.time_step * 1e3:g} ms plant steps")
-        self.substeps = int(round(steps))
+        try:
+            self.substeps = self.plant.substeps_for(p["rate_hz"])
+        except ValueError as exc:
+            raise ValueError(f"parameter rate_hz: {exc}") from None
         self.control_period = self.substeps * self.plant.time_step
         self.n_control = int(round(self.scenario.duration / self.control_period))
         self.faults = Faults(faults, self.control_period, self.scenario.initial.actuator_states)
@@ -118,6 +117,7 @@ class PlantNode(Node):
         self.command_limits = ACTUATOR_LIMITS[self.scenario.variants.actuator]
         self.rejected = 0
         self.stale_commands = 0
+        self.late_commands = 0                      # arrived after the run ended
         self.unanswered = 0                         # published states the TCU never answered
         self.exit_code = 0                          # run_node's: 3 when the run could not be trusted
         self.failsafe = False
@@ -230,8 +230,8 @@ class PlantNode(Node):
         self.rows += self.plant.step(self.state, self.substeps, self.driver_now, applied, out)
         self.k += 1
         if not np.all(np.isfinite(self.state.x)):
-            self.health.problem(ERROR, f"plant state became non-finite at t = {self.state.t:.3f} s")
-            self.finish()
+            self.exit_code = 3
+            self.finish(f"plant state became non-finite at t = {self.state.t:.3f} s: run stopped", level=ERROR)
             return
         self.publish_state()
         if self.k >= self.n_control:
@@ -276,12 +276,19 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ commands
     def on_command(self, msg: JointState):
+        if self.done:                   # the run is over: its final status stands
+            self.late_commands += 1
+            return
         stamp = stamp_ns(msg.header.stamp)
         if self.parameters["mode"] == "lockstep" and self.started and (stamp != self.state_stamp_ns
                                                                        or self.answered_ns == stamp):
             # lockstep obeys one answer to the state it published: anything else is another
-            # publisher's, or a late answer to a state already past
+            # publisher's, or a late answer to a state already past (under the fail-safe a
+            # slow TCU's backlog: counted, the ERROR stays)
             self.stale_commands += 1
+            if self.failsafe:
+                self.health.set(ERROR, self.health.message, stale_commands=self.stale_commands)
+                return
             self.health.problem(WARN, f"ignored {topics.PRESSURE_COMMAND} stamped {stamp * 1e-9:.6f} s: "
                                       + ("a second answer to" if stamp == self.state_stamp_ns else "it does not answer")
                                       + f" the state at {self.state.t:.6f} s", stale_commands=self.stale_commands)
@@ -296,7 +303,7 @@ class PlantNode(Node):
             self.last_valid_wall = wall_time()
             if self.failsafe:
                 self.failsafe = False
-                self.health.set(OK, "running (commands are back)", publish_now=True)
+                self.health.set(OK, "running (commands are back)", publish_now=True, failsafe="none")
         sent = self.published_wall.pop(stamp, None)
         for old in [s for s in self.published_wall if s < stamp]:
             del self.published_wall[old]      # states the TCU skipped (realtime): no answer will come
@@ -408,7 +415,7 @@ class PlantNode(Node):
                                       f"{waited:.2f} s after the end: their bags may miss the last states")
         return True
 
-    def finish(self, message: str | None = None):
+    def finish(self, message: str | None = None, level=None):
         if self.done:
             return
         self.done = True
@@ -417,18 +424,22 @@ class PlantNode(Node):
             self.step_timer.cancel()
         timing = self.timing()
         late = timing["unanswered_states"] / max(self.k + 1, 1)
-        level = ERROR if self.failsafe else WARN if late > self.parameters["unanswered_warn_fraction"] else OK
+        level = level if level is not None else ERROR if self.failsafe else \
+            WARN if late > self.parameters["unanswered_warn_fraction"] else OK
         if level == WARN and message is None:
             message = (f"scenario complete; the TCU did not answer {timing['unanswered_states']} of the "
                        f"{self.k + 1} states ({100 * late:.1f} %)")
         self.health.set(level, message or (
                         "scenario complete" if self.k >= self.n_control else f"stopped at t = {self.state.t:.3f} s"),
                         publish_now=True,
-                        **{k: f"{v:.4g}" if isinstance(v, float) else v for k, v in timing.items()})
+                        **{k: f"{v:.4g}" if isinstance(v, float) else v for k, v in timing.items() if k != "sent"})
         out_dir = self.parameters["trace_out"]
-        if out_dir and self.rows:
-            result = make_result(self.scenario, self.plant, self.state, self.trace[:self.rows],
-                                 float(timing["wall_s"]))
+        rows = self.trace[:self.rows]
+        finite = np.all(np.isfinite(rows), axis=1)
+        if not finite.all():            # a run that went non-finite: the rows before it
+            rows = rows[:int(np.argmin(finite))]
+        if out_dir and len(rows):
+            result = make_result(self.scenario, self.plant, self.state, rows, float(timing["wall_s"]))
             # plus the node's own timing: rates, jitter, latency
             write_outputs(result, out_dir, extra={"timing": timing})
         self.get_logger().info(f"scenario {self.scenario.name} complete at t = {self.state.t:.3f} s "

@@ -29,16 +29,16 @@ from hm440_ros.common import (LATEST_ONLY_QOS, OK, STREAM_QOS, WARN, CountedPubl
 from hm440_ros.pairing import StampPairing
 from hm440_sim import topics
 from hm440_sim.friction import ELEMENTS
-from hm440_sim.scenario import load_scenario
+from hm440_sim.scenario import DRIVER_LIMITS, load_scenario
 
 from ..controllers import INPUTS, Measurements, check_controller, controller_names, make_controller
 from ..interface import DRIVER, SPEEDS, TORQUE_ESTIMATE, TORQUE_TRUTH
 from ..sequencer import PHASE_CODES
 
 ANSWER_POLL_S = 0.05
+DRIVER_LOW, DRIVER_HIGH = (np.array([DRIVER_LIMITS[n][i] for n in topics.DRIVER_NAMES]) for i in (0, 1))
 STATE_INPUTS = frozenset({SPEEDS, DRIVER})     # every state's own messages: always taken (the plant waits
                                                # for a TCU on both before it starts)
-TRUTH_TORQUES = [topics.TRUTH_NAMES.index(f"torque_{e}") for e in ELEMENTS]
 
 
 class TcuNode(Node):
@@ -60,10 +60,11 @@ class TcuNode(Node):
         self.measures = frozenset(self.logic.measures) | STATE_INPUTS
         self.health = Health(self, "hm440_tcu")
         self.pairing = StampPairing(self.measures)
-        self.realtime_states: list = []       # realtime: states to answer with the newest inputs
+        self.realtime_states: list = []       # realtime: the newest state, to answer with the newest inputs
+        self.listeners_matched = False
         # the newest good value of every input (realtime; and what a bad message holds)
         self.latest = {DRIVER: self.scenario.driver_at(0.0), TORQUE_ESTIMATE: np.zeros(len(ELEMENTS)),
-                       TORQUE_TRUTH: np.zeros(len(ELEMENTS)), SPEEDS: None}
+                       TORQUE_TRUTH: np.zeros(len(ELEMENTS))}
         self.last_command = np.array(self.scenario.initial.actuator_states, dtype=float)
         self.rejected = 0
         self.answered = 0
@@ -91,14 +92,15 @@ class TcuNode(Node):
         return validate_vector(msg, "velocity", topics.SPEED_NAMES, -topics.SPEED_LIMIT, topics.SPEED_LIMIT)
 
     def read_driver(self, msg):
-        return validate_vector(msg, "position", topics.DRIVER_NAMES, -1e3, 1e3)
+        return validate_vector(msg, "position", topics.DRIVER_NAMES, DRIVER_LOW, DRIVER_HIGH)
 
     def read_estimate(self, msg):
         return validate_vector(msg, "effort", ELEMENTS, -topics.TORQUE_LIMIT, topics.TORQUE_LIMIT)
 
     def read_truth(self, msg):
-        values, reason = validate_vector(msg, "position", topics.TRUTH_NAMES, -1e12, 1e12)
-        return (None, reason) if values is None else (values[TRUTH_TORQUES], None)
+        values, reason = validate_vector(msg, "position", topics.TRUTH_NAMES, -topics.TRUTH_LIMIT,
+                                         topics.TRUTH_LIMIT)
+        return (None, reason) if values is None else (values[topics.TRUTH_ELEMENT_TORQUES], None)
 
     def on_input(self, name: str, topic: str, read, msg: JointState):
         """Validate, then file by stamp (lockstep) or keep as the newest (realtime)."""
@@ -111,15 +113,18 @@ class TcuNode(Node):
         stamp = stamp_ns(msg.header.stamp)
         if not self.realtime:
             self.pairing.put(name, stamp, values)
-        elif name == SPEEDS:
-            self.realtime_states.append((stamp, {SPEEDS: values}))
+        elif name == SPEEDS:            # realtime controls from the newest state only
+            self.realtime_states = [(stamp, {SPEEDS: values})]
         self.answer_pending()
 
     def answer_pending(self):
-        # a recorder that is not matched yet would miss the first answers
-        if self.pub_command.get_subscription_count() < self.command_listeners or \
-                self.pub_gear.get_subscription_count() < self.recorders:
-            return
+        # a recorder that is not matched yet would miss the first answers; once all are
+        # there the gate stays open (one leaving later must not stall the others)
+        if not self.listeners_matched:
+            if self.pub_command.get_subscription_count() < self.command_listeners or \
+                    self.pub_gear.get_subscription_count() < self.recorders:
+                return
+            self.listeners_matched = True
         if self.realtime:
             ready, self.realtime_states = self.realtime_states, []
         else:
@@ -160,7 +165,8 @@ class TcuNode(Node):
     def close(self):
         """The last status, with what was sent and answered (recorders compare the counts)."""
         self.health.set(self.health.level, f"stopped: {self.answered} states answered", publish_now=True,
-                        answered=self.answered, unanswered=self.pairing.dropped)
+                        answered=self.answered, unanswered=self.pairing.dropped,
+                        late_inputs=self.pairing.late)
 
 
 def main(argv=None):
