@@ -214,10 +214,12 @@ def validate_vector(msg: JointState, field: str, expected_names: Sequence[str], 
         return None, f"{field} has {len(values)} values, expected {len(expected_names)}"
     if not finite(values):
         return None, f"{field} has non-finite values {values}"
-    array = np.array(values, dtype=float)
-    if np.any(array < lo) or np.any(array > hi):
+    n = len(values)
+    lows = lo if isinstance(lo, Sequence) else [lo] * n
+    highs = hi if isinstance(hi, Sequence) else [hi] * n
+    if any(v < low or v > high for v, low, high in zip(values, lows, highs)):   # plain Python: ~1 us a message
         return None, f"{field} outside [{lo}, {hi}]: {values}"
-    return array, None
+    return np.array(values, dtype=float), None
 
 
 def wall_time() -> float:

@@ -35,6 +35,7 @@ from hm440_sim.config import params_reference
 from hm440_sim.kinematics import Kinematics
 from hm440_ros.common import ERROR, OK, WARN, Health, declare, declare_params_tree, publisher, steady_clock, with_sim_time
 
+from hm440_metrics import weighting  # noqa: F401 -- scipy.signal loaded before the run, not at its first shift
 from hm440_metrics.bag import PARAMS_FILE_KEY, PARAMS_OVERRIDES_KEY, BagWriter
 from hm440_metrics.ros.recorder import TopicRecorder
 from hm440_metrics.quality import ScoringSettings, json_ready, shift_quality

@@ -36,7 +36,7 @@ from ..interface import DRIVER, SPEEDS, TORQUE_ESTIMATE, TORQUE_TRUTH
 from ..sequencer import PHASE_CODES
 
 ANSWER_POLL_S = 0.05
-DRIVER_LOW, DRIVER_HIGH = (np.array([DRIVER_LIMITS[n][i] for n in topics.DRIVER_NAMES]) for i in (0, 1))
+DRIVER_LOW, DRIVER_HIGH = ([DRIVER_LIMITS[n][i] for n in topics.DRIVER_NAMES] for i in (0, 1))
 STATE_INPUTS = frozenset({SPEEDS, DRIVER})     # every state's own messages: always taken (the plant waits
                                                # for a TCU on both before it starts)
 
