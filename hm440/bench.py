@@ -211,8 +211,44 @@ def format_report(r: dict) -> str:
     return "\n".join(lines)
 
 
+STUDY_TARGET_S = 10.0           # issue goal: seed-6.2's 1000 runs on 2 cores
+DASK_RUNS = 100                 # runs timed on a two-worker LocalCluster
+
+
+def bench_study(runs: int | None = None) -> dict:
+    """seed-6.2 (1000 PID 1-2 shifts over A, B, C) on every local core, then a part of it
+    on a two-worker Dask LocalCluster: wall seconds and runs/s, side by side."""
+    from hm440.study import load_study
+    from hm440.study.runner import execute
+    study = load_study("seed-6.2", runs=runs)
+    out = {"study": study.name, "runs": study.runs, "cpu_count": os.cpu_count(),
+           "target_study_1000_s": STUDY_TARGET_S}
+    with tempfile.TemporaryDirectory() as tmp:
+        rows, timing = execute(study, os.path.join(tmp, "local"), progress=False)
+        out.update(study_s=timing["wall_s"], local_runs_per_s=timing["runs_per_s"], local_workers=timing["workers"],
+                   failed=sum(1 for r in rows if r["status"] != "ok"))
+        out["study_1000_s"] = timing["wall_s"] * 1000.0 / study.runs
+        from dask.distributed import LocalCluster
+        small = load_study("seed-6.2", runs=min(DASK_RUNS, study.runs))
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+            _, dask_timing = execute(small, os.path.join(tmp, "dask"), scheduler=cluster.scheduler_address,
+                                     progress=False)
+        out.update(dask_runs=small.runs, dask_workers=2, dask_runs_per_s=dask_timing["runs_per_s"])
+    return out
+
+
+def format_study_report(r: dict) -> str:
+    return "\n".join([
+        f"hm440 bench: study {r['study']} ({r['runs']} runs, {r['failed']} failed) on {r['local_workers']} local "
+        f"workers: {r['study_s']:.1f} s, {r['local_runs_per_s']:.1f} runs/s; 1000 runs: {r['study_1000_s']:.1f} s "
+        f"(target <= {r['target_study_1000_s']:.0f} s)",
+        f"  the same on a two-worker Dask LocalCluster ({r['dask_runs']} runs): {r['dask_runs_per_s']:.1f} runs/s "
+        f"({r['dask_runs_per_s'] / r['local_runs_per_s']:.2f}x the local pool)",
+    ])
+
+
 def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = "shift-12",
-         ros: bool = True) -> int:
+         ros: bool = True, study: bool = False, study_runs: int | None = None) -> int:
     report = {"plant": bench_plant(scenario), "closed_loop": bench_closed_loop()}
     report["realtime_factor"] = report["plant"]["realtime_factor"]
     report["closed_loop_realtime_factor"] = report["closed_loop"]["closed_loop_realtime_factor"]
@@ -223,6 +259,9 @@ def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = 
         report["ros"] = ros_report
         report["lockstep_steps_per_s"] = ros_report["lockstep_steps_per_s"]
         report["realtime"] = ros_report["realtime"]
+    if study:
+        report["study"] = bench_study(study_runs)
+        report["study_1000_s"] = report["study"]["study_1000_s"]
     if as_json:
         print(json.dumps(report, indent=2))
     else:
@@ -234,4 +273,6 @@ def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = 
               f"(target p99 < {c['target_controller_step_us_p99']:.0f} us)")
         if ros:
             print(format_ros_report(report["ros"]))
+        if study:
+            print(format_study_report(report["study"]))
     return 0

@@ -148,7 +148,8 @@ def _cmd_launch(args) -> int:
 
 def _cmd_bench(args) -> int:
     from hm440.bench import main
-    return main(as_json=args.json, scenario=args.scenario, ros_scenario=args.ros_scenario, ros=not args.plant_only)
+    return main(as_json=args.json, scenario=args.scenario, ros_scenario=args.ros_scenario, ros=not args.plant_only,
+                study=args.study, study_runs=args.study_runs)
 
 
 def _cmd_bag(args) -> int:
@@ -256,6 +257,33 @@ def _cmd_reliability(args) -> int:
     return reliability.drivers(args.runs, args.seed, args.duration, as_json=args.json)
 
 
+def _cmd_study(args) -> int:
+    from hm440.study import load_study, run_study, study_names
+    if args.list:
+        for name in study_names():
+            study = load_study(name)
+            print(f"{name:22} {study.runs:6d} runs  {', '.join(study.controllers):14} {study.description.strip()[:70]}")
+        return 0
+    if not args.study:
+        print("hm440 study: name a study file or a packaged study (--list)", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    study = load_study(args.study, args.params, args.runs)
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("--workers", "", f"must be >= 1, got {args.workers}")
+    out_dir = args.out or os.path.join("out", "study", study.name)
+    summary = run_study(study, out_dir, args.workers, args.scheduler, args.resume, progress=not args.quiet,
+                        plots=not args.no_plots)
+    for name in ("seed_comparison.md", "comparison.md"):
+        path = os.path.join(out_dir, name)
+        if os.path.isfile(path):
+            with open(path, encoding="utf-8") as handle:
+                print(handle.read())
+    failed = sum(sum(g["failed"].values()) for g in summary["groups"])
+    print(f"{study.name}: {sum(g['runs'] for g in summary['groups'])} runs, {failed} failed "
+          f"(by status in summary.json); table, summary, sensitivity and figures in {out_dir}")
+    return 0
+
+
 def _cmd_scenarios(args) -> int:
     from hm440_sim.scenario import load_scenario, scenario_names
     for name in scenario_names():
@@ -315,6 +343,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", default="seed-5.3", help="plant real-time factor scenario")
     p.add_argument("--ros-scenario", default="shift-12", help="ROS stack rates scenario (first 3 s)")
     p.add_argument("--plant-only", action="store_true", help="skip the ROS stack measurements")
+    p.add_argument("--study", action="store_true", help="also time the seed-6.2 study (1000 runs) and Dask")
+    p.add_argument("--study-runs", type=int, help="runs of that study (default its 1000; reported per 1000)")
     p.set_defaults(func=_cmd_bench)
     p = sub.add_parser("bag", help="inspect and repair rosbag2 MCAP bags")
     bag_sub = p.add_subparsers(dest="bag_command", required=True)
@@ -373,6 +403,18 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--controller", default="pid")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=_cmd_reliability)
+    p = sub.add_parser("study", help="Monte Carlo robustness study over parameters (docs/robustness.md)")
+    p.add_argument("study", nargs="?", help="a study YAML, or a packaged study's name (seed-6.2, ...)")
+    p.add_argument("--list", action="store_true", help="list the packaged studies")
+    p.add_argument("--out", help="output folder (default out/study/NAME)")
+    p.add_argument("--runs", type=int, help="override the study's number of runs")
+    p.add_argument("--workers", type=int, help="local worker processes (default: every core)")
+    p.add_argument("--scheduler", help="run on the Dask distributed scheduler at this address instead")
+    p.add_argument("--resume", action="store_true", help="continue a killed study in --out without redoing runs")
+    p.add_argument("--params", help="the parameter YAML the study samples around (default: the packaged one)")
+    p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_study)
     p = sub.add_parser("scenarios", help="list the named scenarios")
     p.set_defaults(func=_cmd_scenarios)
     return parser

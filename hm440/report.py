@@ -172,27 +172,56 @@ def _load(path: str) -> Run:
     raise BagError(f"{path}: neither a bag (metadata.yaml) nor a sim output folder (trace.csv, summary.json)")
 
 
-def member_speeds(run) -> dict:
+@dataclass(frozen=True)
+class Scoring:
+    """What scoring reads of a parameter tree: the gear set, shift detection, the windows."""
+
+    kinematics: object
+    detection: object
+    windows: object
+
+    @classmethod
+    def of_run(cls, run) -> "Scoring":
+        """The run's own (its recorded file and overrides; cached per pair)."""
+        return cls(default_kinematics(run.params_file, run.params_overrides),
+                   default_detection(run.params_file, run.params_overrides),
+                   default_scoring(run.params_file, run.params_overrides))
+
+    @classmethod
+    def from_params(cls, params) -> "Scoring":
+        """From a tree in memory (a study's run: no file read again)."""
+        from hm440_metrics.quality import ScoringSettings
+        from hm440_metrics.shifts import DetectionSettings
+        from hm440_sim.kinematics import Kinematics
+        return cls(Kinematics.from_params(params), DetectionSettings.from_params(params),
+                   ScoringSettings.from_params(params))
+
+
+def member_speeds(run, scoring: Scoring | None = None) -> dict:
     """Member speeds (rad/s) of a run, keyed by member name, for slips and the ratio."""
-    members = {m for pair in default_kinematics(run.params_file, run.params_overrides).connects.values() for m in pair if m != "case"}
+    kinematics = (scoring or Scoring.of_run(run)).kinematics
+    members = {m for pair in kinematics.connects.values() for m in pair if m != "case"}
     return {m: run.column(f"omega_{m}") for m in sorted(members | {"turbine", "carrier2_ring1"})}
 
 
-def detect(run) -> list:
+def detect(run, scoring: Scoring | None = None) -> list:
     """The run's shifts, detected from its commanded gear, member speeds and acceleration."""
-    return detect_from_speeds(run.column("t"), run.gear_cmd, member_speeds(run), run.column("vehicle_accel"),
-                              settings=default_detection(run.params_file, run.params_overrides), kinematics=default_kinematics(run.params_file, run.params_overrides))
+    scoring = scoring or Scoring.of_run(run)
+    return detect_from_speeds(run.column("t"), run.gear_cmd, member_speeds(run, scoring), run.column("vehicle_accel"),
+                              settings=scoring.detection, kinematics=scoring.kinematics)
 
 
-def score(run: Run) -> list[dict]:
+def score(run: Run, scoring: Scoring | None = None) -> list[dict]:
+    """Every shift's quality (hm440_metrics.quality.shift_quality), the oncoming element's
+    torque among the signals; ``scoring`` default: the run's own parameters."""
+    scoring = scoring or Scoring.of_run(run)
     t = run.column("t")
     results = []
-    scoring, pre_window = default_scoring(run.params_file, run.params_overrides), default_detection(run.params_file, run.params_overrides).pre_window
-    for shift in detect(run):
+    for shift in detect(run, scoring):
         oncoming = np.abs(run.column(f"torque_{shift.oncoming}")) if shift.oncoming else None
         results.append(shift_quality(t, run.column("vehicle_accel"), run.column("torque_output_shaft"), shift,
-                                     extra_signals={"oncoming_torque": oncoming}, pre_window=pre_window,
-                                     **scoring.keywords()))
+                                     extra_signals={"oncoming_torque": oncoming},
+                                     pre_window=scoring.detection.pre_window, **scoring.windows.keywords()))
     return results
 
 

@@ -10,14 +10,19 @@
   the composition gives it a friction row of its own with capacity 158.2 N * r,
   solved with the clutches (no creep, no reversing at rest). The quadratic
   (aerodynamic) part is smooth.
+* Road grade (not in the seed, whose road is level): T_G = (m_V + m_l) g sin(theta) r,
+  theta > 0 uphill, a constant torque against forward travel (smooth, like gravity).
 """
 from __future__ import annotations
 
 from .config import ParamSection
 from .jit import make_record, njit
 
+import math
+
 FIELDS = ("shaft_stiffness", "mass_vehicle", "mass_load", "wheel_radius", "final_drive_ratio",
-          "road_load_constant", "road_load_quadratic")
+          "road_load_constant", "road_load_quadratic", "gravity")
+GRADE_LIMIT = math.pi / 4       # rad: a 100 % slope is beyond any road
 MS_TO_KMH = 3.6
 
 
@@ -26,6 +31,10 @@ def params_from_config(sec: ParamSection):
                                                             "road_load_quadratic"),
                                 minimum=0.0)) for name in FIELDS]
     d = dict(values)
+    grade = sec.number("road_grade", minimum=-GRADE_LIMIT, maximum=GRADE_LIMIT)
+    values.append(("road_grade", grade))
+    values.append(("grade_torque", (d["mass_vehicle"] + d["mass_load"]) * d["gravity"] * math.sin(grade)
+                   * d["wheel_radius"]))
     values.append(("inertia_vehicle", (d["mass_vehicle"] + d["mass_load"]) * d["wheel_radius"] ** 2))
     values.append(("rolling_torque", d["road_load_constant"] * d["wheel_radius"]))
     return make_record(values)
@@ -43,6 +52,12 @@ def aero_torque(dp, omega_wheel):
     v_kmh = vehicle_speed(dp, omega_wheel) * MS_TO_KMH
     t = dp.road_load_quadratic * v_kmh * v_kmh * dp.wheel_radius
     return t if omega_wheel >= 0.0 else -t
+
+
+@njit
+def road_torque(dp, omega_wheel):
+    """The smooth part of the road's torque on the wheel: aerodynamic (3.27) plus grade."""
+    return aero_torque(dp, omega_wheel) + dp.grade_torque
 
 
 @njit

@@ -79,7 +79,7 @@ def _forces(sp, t, x, u, ws, f):
     f[0] = t_turb
     f[1] = -shaft / sp.dp.final_drive_ratio
     f[2] = 0.0
-    f[3] = shaft - driveline.aero_torque(sp.dp, x[X_OMEGA_WHEEL])
+    f[3] = shaft - driveline.road_torque(sp.dp, x[X_OMEGA_WHEEL])
 
 
 @njit
@@ -147,7 +147,7 @@ def _derivs(sp, t, x, u, ws, slip, torque, vdot, dx):
         p_clutch += torque[k] * slip[k]
     dx[X_WORK_CLUTCHES] = p_clutch
     dx[X_WORK_ROAD] = (torque[ROW_ROAD] * slip[ROW_ROAD]
-                       + driveline.aero_torque(sp.dp, x[X_OMEGA_WHEEL]) * x[X_OMEGA_WHEEL])
+                       + driveline.road_torque(sp.dp, x[X_OMEGA_WHEEL]) * x[X_OMEGA_WHEEL])
 
 
 @njit

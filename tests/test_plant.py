@@ -171,3 +171,19 @@ def test_coasting_car_decelerates_by_road_load(plant):
     # the free gear set (0.2 % of the reflected inertia) rides along on the shaft's spring
     a = r.column("vehicle_accel")[:200].mean()
     assert a == pytest.approx(expected, rel=0.02)
+
+
+def test_a_grade_adds_g_sin_theta_to_the_coasting_deceleration():
+    """Rolling in neutral up a 5 % grade: the car loses g sin(theta) more per second than on
+    the level (I_V = (m_V + m_l) r^2, so the mass drops out); downhill it gains as much."""
+    from hm440_sim.config import load_params
+    initial = InitialConditions(omega_engine=80.0, throttle=10.0, vehicle_speed=20.0)
+    scenario = make_scenario(1.0, FAST, initial, driver={"throttle": constant(10.0)})
+    level = run(scenario).column("vehicle_accel")[:200].mean()
+    theta = 0.05
+    g = load_params().value("driveline.gravity")
+    for sign in (1.0, -1.0):
+        sloped = run(scenario, load_params(overrides={"driveline.road_grade": sign * theta}))
+        a = sloped.column("vehicle_accel")[:200].mean()
+        assert a - level == pytest.approx(-sign * g * np.sin(theta), rel=0.01)
+        assert np.all(np.isfinite(sloped.data))

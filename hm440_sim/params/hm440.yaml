@@ -163,6 +163,8 @@ driveline:
   final_drive_ratio: {value: 2.84,  unit: "1",     source: "Table 3.2 R_FD"}
   road_load_constant:  {value: 158.2,    unit: N,          source: "(3.27) T_L = (158.2 + 4.479e-2*V_kmh^2)*r"}
   road_load_quadratic: {value: 4.479e-2, unit: N/(km/h)^2, source: "(3.27)"}
+  road_grade:       {value: 0.0,    unit: rad,     source: "assumed: a level road, as (3.27) has no grade term; > 0 uphill (robustness studies vary it)"}
+  gravity:          {value: 9.80665, unit: m/s^2,  source: "standard gravity (ISO 80000-3)"}
 
 observer:
   # Modified Thau observer (6.69)-(6.77): the mechanism's velocities and the drive-shaft

@@ -1,0 +1,249 @@
+"""A study file: what to vary, how to sample it, what to run and score (docs/robustness.md).
+
+A study names one or more scenarios and controllers, a number of runs, a random seed
+and a distribution per parameter by its dotted name in the parameter file; every
+sampled parameter set runs with every (scenario, controller) pair, so controllers are
+compared on the same samples. A value goes to the plant's truth (default) or the
+controller's belief (``target: belief``). All samples are drawn up front from the seed
+(plain Monte Carlo, the seed's way, or a Latin hypercube), so the table is the same
+whatever the worker count and order.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+from scipy import stats
+from scipy.stats import qmc
+
+from hm440_sim.config import ConfigError, load_params, load_yaml
+from hm440_sim.scenario import load_scenario
+from hm440_tcu.controllers import check_controller
+
+STUDY_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "studies")
+SAMPLINGS = ("monte_carlo", "latin_hypercube")
+TARGETS = ("truth", "belief")
+# distribution -> (required keys, optional keys)
+DISTRIBUTIONS = {
+    "normal": ({"mean", "sd"}, set()),
+    "truncated_normal": ({"mean", "sd"}, {"low", "high"}),
+    "uniform": ({"low", "high"}, set()),
+    "lognormal": ({"median", "sigma_log"}, set()),
+}
+SENSITIVITIES = ("spearman",)          # rank correlation (scipy.stats.spearmanr)
+DEFAULT_METRICS = ("duration_s", "oncoming_torque_peak", "peak_jerk", "vdv")
+# what the seed reports per metric (section 6.2) and how our statistic is read off the runs
+SEED_STATISTICS = ("mean", "max", "min", "mode", "p5", "p95")
+STUDY_KEYS = {"name", "description", "scenarios", "controllers", "runs", "seed", "sampling", "shift",
+              "parameters", "metrics", "sensitivity", "overlay_runs", "seed_results"}
+MAX_RUNS = 1_000_000
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One sampled parameter: its dotted name, distribution and where its value goes.
+    ``relative``: the sample is a factor on the file's nominal value."""
+
+    name: str
+    distribution: str
+    args: Mapping[str, float]
+    target: str = "truth"
+    relative: bool = False
+    nominal: float = float("nan")
+
+    @property
+    def column(self) -> str:
+        """Its column in the run table (``belief:`` in front of a belief value)."""
+        return self.name if self.target == "truth" else f"belief:{self.name}"
+
+    def frozen(self):
+        """The distribution as a scipy.stats frozen distribution (of the factor if relative)."""
+        a = self.args
+        if self.distribution == "normal":
+            return stats.norm(a["mean"], a["sd"])
+        if self.distribution == "truncated_normal":
+            low, high = a.get("low", -math.inf), a.get("high", math.inf)
+            return stats.truncnorm((low - a["mean"]) / a["sd"], (high - a["mean"]) / a["sd"],
+                                   loc=a["mean"], scale=a["sd"])
+        if self.distribution == "uniform":
+            return stats.uniform(a["low"], a["high"] - a["low"])
+        return stats.lognorm(a["sigma_log"], scale=a["median"])
+
+    def value(self, draw: float) -> float:
+        """The parameter's value for a draw of the distribution."""
+        return float(draw * self.nominal) if self.relative else float(draw)
+
+
+@dataclass(frozen=True)
+class Study:
+    path: str
+    name: str
+    description: str
+    scenarios: tuple[str, ...]
+    controllers: tuple[str, ...]
+    runs: int
+    seed: int
+    sampling: str
+    shift: int                          # which commanded shift of a scenario is scored (1 = first)
+    parameters: tuple[Parameter, ...]
+    metrics: tuple[str, ...]
+    sensitivity: str
+    overlay_runs: int
+    seed_results: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    params_file: str | None = None
+
+    def samples(self) -> np.ndarray:
+        """(runs, parameters) values: row i is sample i, the same for any worker count."""
+        d = len(self.parameters)
+        if d == 0:
+            return np.zeros((self.runs, 0))
+        if self.sampling == "latin_hypercube":
+            u = qmc.LatinHypercube(d=d, seed=np.random.default_rng(self.seed)).random(self.runs)
+        else:
+            u = np.random.default_rng(self.seed).random((self.runs, d))
+        out = np.empty_like(u)
+        for j, p in enumerate(self.parameters):
+            out[:, j] = [p.value(x) for x in p.frozen().ppf(u[:, j])]
+        return out
+
+    def fingerprint(self) -> str:
+        """What a resumed study must share with the one that wrote the folder."""
+        text = json.dumps(self.canonical(), sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def canonical(self) -> dict:
+        return {"name": self.name, "scenarios": list(self.scenarios), "controllers": list(self.controllers),
+                "runs": self.runs, "seed": self.seed, "sampling": self.sampling, "shift": self.shift,
+                "params_file": self.params_file or "",
+                "parameters": [{"name": p.name, "distribution": p.distribution, "args": dict(p.args),
+                                "target": p.target, "relative": p.relative} for p in self.parameters]}
+
+
+def study_names() -> list[str]:
+    return sorted(f[:-5] for f in os.listdir(STUDY_DIR) if f.endswith(".yaml"))
+
+
+def study_path(name_or_path: str) -> str:
+    if os.path.isfile(name_or_path):
+        return name_or_path
+    packaged = os.path.join(STUDY_DIR, f"{name_or_path}.yaml")
+    if os.path.isfile(packaged):
+        return packaged
+    raise ConfigError(name_or_path, "", f"no such study file; packaged studies: {', '.join(study_names())}")
+
+
+def _number(path, field_name, value, minimum=None, positive=False, integer=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(path, field_name, f"expected a finite number, got {value!r}")
+    if integer and value != int(value):
+        raise ConfigError(path, field_name, f"expected a whole number, got {value!r}")
+    if positive and value <= 0:
+        raise ConfigError(path, field_name, f"must be > 0, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise ConfigError(path, field_name, f"must be >= {minimum}, got {value!r}")
+    return int(value) if integer else float(value)
+
+
+def _names(path, field_name, value) -> tuple[str, ...]:
+    items = [value] if isinstance(value, str) else value
+    if not isinstance(items, list) or not items or not all(isinstance(v, str) and v for v in items):
+        raise ConfigError(path, field_name, f"expected a name or a non-empty list of names, got {value!r}")
+    return tuple(items)
+
+
+def _parameter(path, name, spec, params) -> Parameter:
+    where = f"parameters.{name}"
+    if not isinstance(spec, Mapping):
+        raise ConfigError(path, where, f"expected a mapping with a distribution, got {spec!r}")
+    kind = spec.get("distribution")
+    if kind not in DISTRIBUTIONS:
+        raise ConfigError(path, f"{where}.distribution", f"{kind!r} is not one of {', '.join(DISTRIBUTIONS)}")
+    required, optional = DISTRIBUTIONS[kind]
+    extra = set(spec) - required - optional - {"distribution", "target", "relative", "source"}
+    if extra:
+        raise ConfigError(path, f"{where}.{sorted(extra)[0]}", f"unknown key for a {kind} distribution "
+                                                               f"(it takes {', '.join(sorted(required | optional))})")
+    missing = required - set(spec)
+    if missing:
+        raise ConfigError(path, where, f"a {kind} distribution needs {', '.join(sorted(missing))}")
+    args = {k: _number(path, f"{where}.{k}", spec[k]) for k in required | (optional & set(spec))}
+    for key in ("sd", "sigma_log", "median"):
+        if key in args and args[key] <= 0:
+            raise ConfigError(path, f"{where}.{key}", f"must be > 0, got {args[key]!r}")
+    if "low" in args and "high" in args and not args["low"] < args["high"]:
+        raise ConfigError(path, f"{where}.high", f"must be above low ({args['low']!r}), got {args['high']!r}")
+    if kind == "truncated_normal" and not ({"low", "high"} & set(args)):
+        raise ConfigError(path, where, "a truncated_normal distribution needs low, high or both")
+    target = spec.get("target", "truth")
+    if target not in TARGETS:
+        raise ConfigError(path, f"{where}.target", f"{target!r} is not one of {', '.join(TARGETS)}")
+    relative = spec.get("relative", False)
+    if not isinstance(relative, bool):
+        raise ConfigError(path, f"{where}.relative", f"expected true or false, got {relative!r}")
+    try:
+        nominal = params.value(name)
+    except ConfigError:
+        raise ConfigError(path, where, f"no parameter {name!r} in {params.path}") from None
+    if isinstance(nominal, bool) or not isinstance(nominal, (int, float)):
+        raise ConfigError(path, where, f"{name} is not a number in {params.path} ({nominal!r})")
+    return Parameter(name, kind, args, target, relative, float(nominal))
+
+
+def load_study(name_or_path: str, params_file: str | None = None, runs: int | None = None) -> Study:
+    """Read and check a study file (a path or a packaged name); ``runs`` overrides its count.
+    Errors are ConfigError naming the file and the field."""
+    path = study_path(name_or_path)
+    raw = load_yaml(path)
+    if not isinstance(raw, Mapping):
+        raise ConfigError(path, "", "expected a mapping (name, scenarios, controllers, runs, parameters, ...)")
+    unknown = set(raw) - STUDY_KEYS
+    if unknown:
+        raise ConfigError(path, sorted(unknown)[0], f"unknown key (a study has {', '.join(sorted(STUDY_KEYS))})")
+    for key in ("scenarios", "controllers", "runs", "parameters"):
+        if key not in raw:
+            raise ConfigError(path, key, "missing")
+    scenarios = _names(path, "scenarios", raw["scenarios"])
+    for i, scenario in enumerate(scenarios):
+        try:
+            load_scenario(scenario)
+        except ConfigError as exc:
+            raise ConfigError(path, f"scenarios[{i}]", str(exc)) from None
+    controllers = _names(path, "controllers", raw["controllers"])
+    for i, controller in enumerate(controllers):
+        check_controller(controller, path, f"controllers[{i}]")
+    count = _number(path, "runs", raw["runs"] if runs is None else runs, positive=True, integer=True)
+    if count > MAX_RUNS:
+        raise ConfigError(path, "runs", f"at most {MAX_RUNS}, got {count}")
+    seed = _number(path, "seed", raw.get("seed", 0), minimum=0, integer=True)
+    sampling = raw.get("sampling", "monte_carlo")
+    if sampling not in SAMPLINGS:
+        raise ConfigError(path, "sampling", f"{sampling!r} is not one of {', '.join(SAMPLINGS)}")
+    shift = _number(path, "shift", raw.get("shift", 1), positive=True, integer=True)
+    specs = raw["parameters"]
+    if not isinstance(specs, Mapping):
+        raise ConfigError(path, "parameters", "expected a mapping of dotted parameter names to distributions")
+    params = load_params(params_file)
+    parameters = tuple(_parameter(path, str(name), spec, params) for name, spec in specs.items())
+    metrics = _names(path, "metrics", raw.get("metrics", list(DEFAULT_METRICS)))
+    sensitivity = raw.get("sensitivity", "spearman")
+    if sensitivity not in SENSITIVITIES:
+        raise ConfigError(path, "sensitivity", f"{sensitivity!r} is not one of {', '.join(SENSITIVITIES)}")
+    overlay = _number(path, "overlay_runs", raw.get("overlay_runs", 50), minimum=0, integer=True)
+    seed_results = raw.get("seed_results", {}) or {}
+    if not isinstance(seed_results, Mapping):
+        raise ConfigError(path, "seed_results", "expected a mapping of metric -> {statistic: value, source}")
+    for metric, reported in seed_results.items():
+        if not isinstance(reported, Mapping) or not set(reported) - {"source"} <= set(SEED_STATISTICS):
+            raise ConfigError(path, f"seed_results.{metric}",
+                              f"expected statistics among {', '.join(SEED_STATISTICS)} and a source")
+        for key, value in reported.items():
+            if key != "source":
+                _number(path, f"seed_results.{metric}.{key}", value)
+    return Study(path, str(raw.get("name", os.path.basename(path)[:-5])), str(raw.get("description", "")),
+                 scenarios, controllers, count, seed, sampling, shift, parameters, metrics, sensitivity, overlay,
+                 seed_results, params_file)
