@@ -26,6 +26,7 @@ METRIC_LABELS = {
 }
 MU_SLIP_MAX = 100.0             # rad/s: the slip range of Fig. 6.44
 MU_CURVES_MAX = 300             # curves drawn in Fig. 6.44
+PANELS_PER_ROW = 4
 
 
 def columns_of(study: Study) -> list[str]:
@@ -175,10 +176,18 @@ def figures(study: Study, rows: list[dict], samples: np.ndarray, out_dir: str) -
         plt.close(fig)
         written.append(path)
 
+    def grid(n):
+        cols = min(n, PANELS_PER_ROW)
+        rows_ = -(-n // cols)
+        fig, axes = plt.subplots(rows_, cols, figsize=(4 * cols, 3.2 * rows_), squeeze=False)
+        for ax in axes.flat[n:]:
+            ax.set_visible(False)
+        return fig, axes.flat
+
     if study.parameters:
         n = len(study.parameters)
-        fig, axes = plt.subplots(1, n, figsize=(4 * n, 3.2), squeeze=False)
-        for ax, j, p in zip(axes[0], range(n), study.parameters):
+        fig, axes = grid(n)
+        for ax, j, p in zip(axes, range(n), study.parameters):
             ax.hist(samples[:, j], bins="auto", color="tab:blue", edgecolor="white")
             ax.set_xlabel(p.column)
             ax.set_ylabel("runs")
@@ -222,9 +231,8 @@ def figures(study: Study, rows: list[dict], samples: np.ndarray, out_dir: str) -
             ax.legend()
             save(fig, f"speeds_{scenario}_{controller}.png")
     grouped = groups(study, rows)
-    n = len(study.metrics)
-    fig, axes = plt.subplots(1, n, figsize=(4 * n, 3.2), squeeze=False)
-    for ax, metric in zip(axes[0], study.metrics):
+    fig, axes = grid(len(study.metrics))
+    for ax, metric in zip(axes, study.metrics):
         for (scenario, controller), members in grouped.items():
             x = values(members, metric)
             if x.size:
