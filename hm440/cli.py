@@ -270,9 +270,14 @@ def _cmd_study(args) -> int:
     study = load_study(args.study, args.params, args.runs)
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", "", f"must be >= 1, got {args.workers}")
+    from hm440.study.runner import StudyStopped
     out_dir = args.out or os.path.join("out", "study", study.name)
-    summary = run_study(study, out_dir, args.workers, args.scheduler, args.resume, progress=not args.quiet,
-                        plots=not args.no_plots)
+    try:
+        summary = run_study(study, out_dir, args.workers, args.scheduler, args.resume, progress=not args.quiet,
+                            plots=not args.no_plots)
+    except StudyStopped as exc:
+        print(f"hm440 study: {exc}", file=sys.stderr)
+        return 1
     for name in ("seed_comparison.md", "comparison.md"):
         path = os.path.join(out_dir, name)
         if os.path.isfile(path):

@@ -74,7 +74,7 @@ def _thau_step(x, y_vel, omega_engine, pressures, dt, substeps, Minv, J, elems, 
         g[0] = t_turb
         g[1] = -x[4] / dp.final_drive_ratio
         g[2] = 0.0
-        g[3] = x[4] - driveline.aero_torque(dp, v[3])
+        g[3] = x[4] - driveline.road_torque(dp, v[3])
         for k in range(m):
             slip = 0.0
             for j in range(nv):

@@ -267,6 +267,22 @@ def params_reference(path: str | None) -> str:
     return os.path.abspath(path)
 
 
+def named_files(folder: str) -> list[str]:
+    """The names of the YAML files in a packaged folder (scenarios, studies)."""
+    return sorted(f[:-5] for f in os.listdir(folder) if f.endswith(".yaml"))
+
+
+def resolve_named(name_or_path: str, folder: str, kind: str) -> str:
+    """A file's path, or the packaged ``kind`` file of that name in ``folder``."""
+    if os.path.isfile(name_or_path):
+        return name_or_path
+    candidate = os.path.join(folder, f"{name_or_path}.yaml")
+    if os.path.isfile(candidate):
+        return candidate
+    raise ConfigError(name_or_path, "", f"no such {kind} file or name (named {kind}s: "
+                                        f"{', '.join(named_files(folder))})")
+
+
 def load_params(path: str | None = None, overrides: Mapping[str, Any] | Iterable[tuple[str, Any]] = (),
                 source: str = "override") -> ParamTree:
     """The parameter file (None or '': the packaged one) with ``overrides`` applied."""

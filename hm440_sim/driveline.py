@@ -8,10 +8,12 @@
   changes sign; we apply it against the motion. Its constant (rolling) part is a
   Coulomb force, so at standstill it holds the car like a clutch holds a shaft:
   the composition gives it a friction row of its own with capacity 158.2 N * r,
-  solved with the clutches (no creep, no reversing at rest). The quadratic
-  (aerodynamic) part is smooth.
+  solved with the clutches (no creep, no reversing at rest on a level road; on a
+  grade steeper than 158.2 N / ((m_V + m_l) g), about 0.9 %, the car rolls back).
+  The quadratic (aerodynamic) part is smooth.
 * Road grade (not in the seed, whose road is level): T_G = (m_V + m_l) g sin(theta) r,
   theta > 0 uphill, a constant torque against forward travel (smooth, like gravity).
+  ``work_road`` includes its work, the potential energy gained (negative downhill).
 """
 from __future__ import annotations
 

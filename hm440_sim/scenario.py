@@ -33,7 +33,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .config import PACKAGE_DIR, ConfigError, load_yaml
+from .config import PACKAGE_DIR, ConfigError, load_yaml, named_files, resolve_named
 from .friction import ELEMENTS
 from .faults import parse_fault
 from .gearset import GEAR_ELEMENTS
@@ -106,17 +106,11 @@ class Scenario:
 
 
 def scenario_names() -> list[str]:
-    return sorted(f[:-5] for f in os.listdir(SCENARIO_DIR) if f.endswith(".yaml"))
+    return named_files(SCENARIO_DIR)
 
 
 def resolve(name_or_path: str) -> str:
-    if os.path.exists(name_or_path):
-        return name_or_path
-    candidate = os.path.join(SCENARIO_DIR, f"{name_or_path}.yaml")
-    if os.path.exists(candidate):
-        return candidate
-    raise ConfigError(name_or_path, "", f"no such scenario file or name (named scenarios: "
-                                        f"{', '.join(scenario_names())})")
+    return resolve_named(name_or_path, SCENARIO_DIR, "scenario")
 
 
 def _number(path: str, field_name: str, value: Any, lo: float | None = None, hi: float | None = None) -> float:

@@ -179,7 +179,9 @@ def test_a_grade_adds_g_sin_theta_to_the_coasting_deceleration():
     from hm440_sim.config import load_params
     initial = InitialConditions(omega_engine=80.0, throttle=10.0, vehicle_speed=20.0)
     scenario = make_scenario(1.0, FAST, initial, driver={"throttle": constant(10.0)})
-    level = run(scenario).column("vehicle_accel")[:200].mean()
+    flat = run(scenario)
+    level = flat.column("vehicle_accel")[:200].mean()
+    level_road_work = flat.column("work_road")[-1] - flat.column("work_road")[0]
     theta = 0.05
     g = load_params().value("driveline.gravity")
     for sign in (1.0, -1.0):
@@ -187,3 +189,15 @@ def test_a_grade_adds_g_sin_theta_to_the_coasting_deceleration():
         a = sloped.column("vehicle_accel")[:200].mean()
         assert a - level == pytest.approx(-sign * g * np.sin(theta), rel=0.01)
         assert np.all(np.isfinite(sloped.data))
+        # the energy still closes: work_road holds the potential energy gained (lost downhill)
+        d = {c: sloped.column(c)[-1] - sloped.column(c)[0] for c in sloped.columns
+             if c.startswith("work_") or c in ("kinetic_energy", "energy_reset")}
+        accounted = (d["kinetic_energy"] + d["work_clutches"] + d["work_converter"] + d["work_engine_friction"]
+                     + d["work_road"] + d["energy_reset"])
+        assert abs(d["work_indicated"] - accounted) < 1e-3 * abs(d["kinetic_energy"])
+        distance = np.trapezoid(sloped.column("vehicle_speed"), sloped.column("t"))
+        mass = load_params().value("driveline.mass_vehicle") + load_params().value("driveline.mass_load")
+        # the grade adds m g sin(theta) per metre; the rest is the level road's (a little
+        # more aero downhill, where the car is faster)
+        rolling = d["work_road"] - sign * mass * g * np.sin(theta) * distance
+        assert rolling == pytest.approx(level_road_work, rel=0.03)

@@ -131,6 +131,15 @@ def test_a_run_that_raises_or_never_shifts_is_recorded():
     ({"sampling": "sobol"}, "sampling"),
     ({"parameters": {"friction.mu_a": {"distribution": "uniform", "low": 0.1, "high": 0.05}}},
      "parameters.friction.mu_a.high"),
+    ({"parameters": {"friction.mu_a": {"distribution": ["normal"], "mean": 0.06, "sd": 0.01}}},
+     "parameters.friction.mu_a.distribution"),
+    ({"parameters": {"friction.mu_a": {"distribution": "normal", "mean": 0.06, "sd": 0.01, 1: "x"}}},
+     "parameters.friction.mu_a.1"),
+    ({"metrics": ["duraton_s"]}, "metrics[0]"),
+    ({"shift": 2}, "shift"),                                 # shift-12 commands one shift
+    ({"controllers": ["pid", "pid"]}, "controllers"),
+    ({"parameters": {"driveline.road_grade": {"distribution": "uniform", "low": 0.9, "high": 1.1,
+                                              "relative": True}}}, "parameters.driveline.road_grade.relative"),
 ])
 def test_a_bad_study_file_is_one_line_naming_the_field_and_exit_2(tmp_path, change, field):
     path = study_file(tmp_path, **change)
@@ -258,3 +267,36 @@ def test_distributions_have_their_moments(tmp_path):
     assert 0.8 * mass <= x[:, 3].min() and x[:, 3].max() <= 1.2 * mass
     assert np.mean(x[:, 3]) == pytest.approx(mass, rel=0.01)
     assert np.isfinite(x).all()
+
+
+def _deadly_for_run_2(task):
+    """evaluate, except that run 2 SIGKILLs its worker (module level: the pool pickles it by name)."""
+    if task.run == 2:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return evaluate(task)
+
+
+def test_a_run_that_kills_its_worker_is_recorded_and_the_runs_beside_it_are_not(monkeypatch, tmp_path):
+    """Run 2 SIGKILLs its worker every time: it is recorded as worker_died once it has
+    broken the pool with nothing else in flight; the run that was beside it runs again
+    (alone) and is ok. The forked workers see the patched evaluate."""
+    from hm440.study import runner
+    monkeypatch.setattr(runner, "evaluate", _deadly_for_run_2)
+    study = load_study(study_file(tmp_path, runs=4))
+    rows = list(runner.local_pool(tasks_of(study, study.samples(), str(tmp_path)), workers=2))
+    by_run = {r["run"]: r for r in rows}
+    assert sorted(by_run) == [0, 1, 2, 3] and len(rows) == 4
+    assert by_run[2]["status"] == "worker_died" and "no other run in flight" in by_run[2]["reason"]
+    assert all(by_run[k]["status"] == "ok" for k in (0, 1, 3))
+
+
+def test_a_torn_last_line_is_cut_before_a_resume_appends(tmp_path):
+    study = load_study(study_file(tmp_path, runs=3))
+    out = tmp_path / "t"
+    run_study(study, str(out), workers=1, progress=False, plots=False)
+    whole = table(out)
+    lines = (out / RUNS_FILE).read_text().splitlines(keepends=True)
+    (out / RUNS_FILE).write_text("".join(lines[:1]) + lines[1][:25])      # run 1 torn, run 2 lost
+    summary = run_study(study, str(out), workers=1, resume=True, progress=False, plots=False)
+    assert summary["timing"]["runs_run"] == 2
+    assert table(out) == whole and len(read_rows(str(out / RUNS_FILE))) == 3

@@ -12,8 +12,8 @@ import numpy as np
 
 from hm440_metrics.quality import json_ready
 
-from .runner import METRIC_KEYS, OK, TRACE_DIR, TRACE_SIGNALS
-from .spec import Study
+from .runner import OK, TRACE_DIR, TRACE_SIGNALS
+from .spec import METRIC_KEYS, Study
 
 FIRST_COLUMNS = ("run", "sample", "scenario", "controller", "status", "reason")
 TEXT_COLUMNS = ("from_gear", "to_gear", "oncoming", "offgoing")
@@ -27,6 +27,12 @@ METRIC_LABELS = {
 MU_SLIP_MAX = 100.0             # rad/s: the slip range of Fig. 6.44
 MU_CURVES_MAX = 300             # curves drawn in Fig. 6.44
 PANELS_PER_ROW = 4
+
+
+def slug(text: str) -> str:
+    """A file-name part for a scenario or controller (a scenario may be a path)."""
+    base = os.path.splitext(os.path.basename(text))[0] or text
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in base)
 
 
 def columns_of(study: Study) -> list[str]:
@@ -229,7 +235,7 @@ def figures(study: Study, rows: list[dict], samples: np.ndarray, out_dir: str) -
             ax.set_ylabel("speed (rad/s)")
             ax.set_title(f"{scenario}, {controller}: {len(files)} runs (cf. Fig. 6.45)")
             ax.legend()
-            save(fig, f"speeds_{scenario}_{controller}.png")
+            save(fig, f"speeds_{slug(scenario)}_{slug(controller)}.png")
     grouped = groups(study, rows)
     fig, axes = grid(len(study.metrics))
     for ax, metric in zip(axes, study.metrics):
@@ -257,7 +263,7 @@ def figures(study: Study, rows: list[dict], samples: np.ndarray, out_dir: str) -
                 ax.boxplot(data, tick_labels=labels, showfliers=True)
             ax.set_ylabel(METRIC_LABELS.get(metric, metric))
             ax.set_title(f"{study.name}: {metric} by controller")
-            save(fig, f"compare_{metric}.png")
+            save(fig, f"compare_{slug(metric)}.png")
     return written
 
 

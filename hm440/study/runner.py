@@ -14,6 +14,7 @@ import json
 import math
 import multiprocessing
 import os
+import signal
 import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -24,11 +25,10 @@ import numpy as np
 
 from hm440.closed_loop import run_closed_loop
 from hm440.report import Scoring, run_from_result, score
-from hm440_metrics.quality import SHIFT_QUALITY_KEYS
 from hm440_sim.config import ConfigError, load_params
 from hm440_sim.scenario import load_scenario
 
-from .spec import Study
+from .spec import METRIC_KEYS, Study
 
 RUNS_FILE = "runs.jsonl"
 STUDY_FILE = "study.json"
@@ -36,9 +36,6 @@ TRACE_DIR = "traces"
 TRACE_SIGNALS = ("omega_turbine", "omega_sun1", "omega_carrier1_ring2")     # Fig. 6.45
 TRACE_STEP_S = 0.005            # the overlay's sample spacing
 ATTEMPTS = 2                    # a run that kills its worker this often is recorded as such
-TEXT_KEYS = ("from_gear", "to_gear", "oncoming", "offgoing", "status")
-METRIC_KEYS = tuple(k for k in SHIFT_QUALITY_KEYS if k not in TEXT_KEYS and k != "complete") + \
-    ("oncoming_torque_overshoot_pct", "oncoming_torque_oscillations", "oncoming_torque_peak")
 OK = "ok"
 
 
@@ -143,7 +140,10 @@ def evaluate(task: RunTask) -> dict:
         if not quality.get("complete"):
             row.update(status="incomplete", reason=str(quality.get("status") or "the shift did not complete"))
         if task.keep_trace:
-            _save_trace(task.keep_trace, task, result)
+            try:
+                _save_trace(task.keep_trace, task, result)
+            except OSError as exc:      # the overlay lacks a run; the run itself stands
+                row["reason"] = (row["reason"] + "; " if row["reason"] else "") + f"speed trace not written: {exc}"
     except ConfigError as exc:          # the sample is not a valid parameter set
         row.update(status="invalid", reason=str(exc))
     except Exception as exc:            # noqa: BLE001 -- a failed run is a row, the study goes on
@@ -163,58 +163,109 @@ def died(task: RunTask, why: str) -> dict:
 
 # --------------------------------------------------------------------------- execution
 
+PR_SET_PDEATHSIG = 1            # prctl(2): the signal a process gets when its parent dies
+
+
+def _die_with_parent() -> None:
+    """A pool worker's initializer: SIGKILLed when the study's process dies (kill -9 of the
+    study would otherwise leave its workers waiting on their queue forever)."""
+    try:
+        import ctypes
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):   # not Linux: the parent's normal exit still ends them
+        return
+    if os.getppid() == 1:               # the parent died before prctl took effect
+        os._exit(1)
+
+
 def local_pool(tasks: list[RunTask], workers: int):
     """Yield a row per task from a process pool of ``workers``, with at most ``workers`` runs
-    handed out at a time, so the runs in flight are known: a pool broken by a dead worker
-    is replaced and those runs go again (ATTEMPTS)."""
-    queue = list(reversed(tasks))
+    handed out at a time, so the runs a dead worker may have held are known.
+
+    When the pool breaks (a worker SIGKILLed, out of memory), the runs that had finished
+    are kept, and the others run again in a new pool, one at a time if several were in
+    flight, so a run that breaks the pool alone is the one charged (ATTEMPTS): the runs
+    beside it are never recorded as having killed their worker."""
+    queue = list(reversed(tasks))       # popped from the end
+    alone: list[RunTask] = []           # suspects: each runs with nothing else in flight
     attempts = {t.run: 0 for t in tasks}
     context = multiprocessing.get_context("fork")      # the parent's compiled numba code is reused
     if tasks:
         warm_up(tasks[0])
-    while queue:
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    while queue or alone:
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_die_with_parent)
         in_flight: dict = {}
+        broken = False
         try:
-            broken = False
-            while (queue or in_flight) and not broken:
-                while queue and len(in_flight) < workers:
-                    task = queue.pop()
-                    in_flight[pool.submit(evaluate, task)] = task
+            while (queue or alone or in_flight) and not broken:
+                while not broken and (alone and not in_flight or not alone and queue and len(in_flight) < workers):
+                    source = alone if alone else queue
+                    task = source.pop()
+                    try:
+                        in_flight[pool.submit(evaluate, task)] = task
+                    except BrokenProcessPool:       # a worker died since the last wait
+                        source.append(task)
+                        broken = True
+                if not in_flight:
+                    break
                 done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
                 for future in done:
-                    try:
-                        row = future.result()
-                    except BrokenProcessPool:
+                    error = future.exception()
+                    if isinstance(error, BrokenProcessPool):
                         broken = True
                         continue
-                    del in_flight[future]
-                    yield row
-            for future, task in in_flight.items():     # the pool broke under these
+                    task = in_flight.pop(future)
+                    # evaluate never raises: an error here is the pool's (e.g. a result it cannot pickle)
+                    yield future.result() if error is None else \
+                        {**died(task, f"{type(error).__name__}: {error}"[:300]), "status": "error"}
+            finished = [f for f in in_flight if f.done() and f.exception() is None]
+            for future in finished:                 # done before the pool noticed the death
+                yield future.result()
+                del in_flight[future]
+            victims = list(in_flight.values())
+            if len(victims) == 1:                   # it broke the pool alone: charged
+                task = victims[0]
                 attempts[task.run] += 1
                 if attempts[task.run] >= ATTEMPTS:
-                    yield died(task, f"its worker process died {ATTEMPTS} times (killed, or out of memory)")
+                    yield died(task, f"its worker process died {ATTEMPTS} times, each time with no other "
+                                     "run in flight (killed, or out of memory)")
                 else:
-                    queue.append(task)
+                    alone.append(task)
+            else:                                   # not known which: each again, alone
+                alone.extend(reversed(victims))
         finally:
             pool.shutdown(wait=False, cancel_futures=True)
 
 
 def dask_cluster(tasks: list[RunTask], scheduler: str, fingerprint: str):
-    """Yield a row per task from the Dask cluster at ``scheduler`` (a task on a worker that
-    dies is rescheduled by Dask; one that kills too many is recorded as such)."""
+    """Yield a row per task from the Dask cluster at ``scheduler``. Dask reschedules the
+    tasks of a worker that dies; a task that kills too many (KilledWorker) is a row. Any
+    other failure (hm440 not importable on a worker, a lost scheduler) stops the study:
+    its finished runs are kept and --resume continues."""
     from dask.distributed import Client, as_completed
-    with Client(scheduler, timeout="30s") as client:
+    from distributed.scheduler import KilledWorker
+    try:
+        client = Client(scheduler, timeout="30s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ConfigError("--scheduler", "", f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+    with client:
         keys = [f"hm440-study-{fingerprint}-run{t.run}" for t in tasks]
         futures = client.map(evaluate, tasks, key=keys, pure=False)
         by_key = dict(zip(keys, tasks))
         for future in as_completed(futures):
             try:
                 row = future.result()
-            except Exception as exc:    # noqa: BLE001 -- KilledWorker, a lost connection: the run is a row
-                row = died(by_key[future.key], f"{type(exc).__name__}: {exc}"[:300])
+            except KilledWorker as exc:
+                row = died(by_key[future.key], f"KilledWorker: {exc}"[:300])
+            except Exception as exc:    # noqa: BLE001 -- not the run's doing: stop, keep what finished
+                raise StudyStopped(f"the Dask cluster failed a run ({type(exc).__name__}: {str(exc)[:200]}); "
+                                   "the finished runs are kept: fix the cluster and --resume") from None
             yield row
             future.release()
+
+
+class StudyStopped(RuntimeError):
+    """The study could not go on (not a run's failure); what finished is on disk."""
 
 
 def read_rows(path: str) -> list[dict]:
@@ -233,6 +284,16 @@ def read_rows(path: str) -> list[dict]:
     return rows
 
 
+def _end_with_newline(path: str) -> None:
+    """Cut a torn last line (a kill, a full disk) so the next row starts a line of its own."""
+    if not os.path.isfile(path):
+        return
+    with open(path, "rb+") as handle:
+        data = handle.read()
+        if data and not data.endswith(b"\n"):
+            handle.truncate(data.rfind(b"\n") + 1)
+
+
 def _json_number(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None
@@ -244,6 +305,7 @@ def execute(study: Study, out_dir: str, workers: int | None = None, scheduler: s
     """Run every run of ``study`` not yet in ``out_dir``; returns all rows (by run id) and
     the timing of this session (runs run, wall time, runs/s, workers)."""
     started = time.perf_counter()
+    out_dir = os.path.abspath(out_dir)         # traces are written by workers anywhere
     os.makedirs(out_dir, exist_ok=True)
     stamp_path = os.path.join(out_dir, STUDY_FILE)
     runs_path = os.path.join(out_dir, RUNS_FILE)
@@ -267,13 +329,13 @@ def execute(study: Study, out_dir: str, workers: int | None = None, scheduler: s
     samples = study.samples()
     tasks = tasks_of(study, samples, out_dir)
     finished = {row["run"]: row for row in read_rows(runs_path)}
+    _end_with_newline(runs_path)
     todo = [t for t in tasks if t.run not in finished]
     values = {t.run: dict(t.truth) | {f"belief:{k}": v for k, v in t.belief} for t in tasks}
     bar = _progress(len(tasks), len(tasks) - len(todo), progress)
     workers = workers or os.cpu_count() or 1
     if todo:
-        rows = dask_cluster(todo, scheduler, mine["fingerprint"]) if scheduler else \
-            local_pool(todo, workers) if workers > 1 else map(evaluate, todo)
+        rows = dask_cluster(todo, scheduler, mine["fingerprint"]) if scheduler else local_pool(todo, workers)
         with open(runs_path, "a", encoding="utf-8") as out:
             for row in rows:
                 row = {**row, **values[row["run"]]}

@@ -21,8 +21,9 @@ import numpy as np
 from scipy import stats
 from scipy.stats import qmc
 
-from hm440_sim.config import ConfigError, load_params, load_yaml
-from hm440_sim.scenario import load_scenario
+from hm440_metrics.quality import SHIFT_QUALITY_KEYS
+from hm440_sim.config import DEFAULT_PARAMS, ConfigError, load_params, load_yaml, named_files, resolve_named
+from hm440_sim.scenario import load_scenario, resolve
 from hm440_tcu.controllers import check_controller
 
 STUDY_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "studies")
@@ -36,6 +37,11 @@ DISTRIBUTIONS = {
     "lognormal": ({"median", "sigma_log"}, set()),
 }
 SENSITIVITIES = ("spearman",)          # rank correlation (scipy.stats.spearmanr)
+TEXT_KEYS = ("from_gear", "to_gear", "oncoming", "offgoing", "status")
+# every number a run's table line holds: hm440 report's shift quality, plus the oncoming
+# element's peak torque (Fig. 6.47)
+METRIC_KEYS = tuple(k for k in SHIFT_QUALITY_KEYS if k not in TEXT_KEYS and k != "complete") + \
+    ("oncoming_torque_overshoot_pct", "oncoming_torque_oscillations", "oncoming_torque_peak")
 DEFAULT_METRICS = ("duration_s", "oncoming_torque_peak", "peak_jerk", "vdv")
 # what the seed reports per metric (section 6.2) and how our statistic is read off the runs
 SEED_STATISTICS = ("mean", "max", "min", "mode", "p5", "p95")
@@ -117,24 +123,28 @@ class Study:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def canonical(self) -> dict:
+        """What decides the runs: the study's settings and the contents (not the paths) of
+        the parameter file and the scenario files it runs on."""
         return {"name": self.name, "scenarios": list(self.scenarios), "controllers": list(self.controllers),
                 "runs": self.runs, "seed": self.seed, "sampling": self.sampling, "shift": self.shift,
-                "params_file": self.params_file or "",
+                "params_sha256": _sha256(self.params_file or DEFAULT_PARAMS),
+                "scenarios_sha256": [_sha256(resolve(s)) for s in self.scenarios],
                 "parameters": [{"name": p.name, "distribution": p.distribution, "args": dict(p.args),
-                                "target": p.target, "relative": p.relative} for p in self.parameters]}
+                                "target": p.target, "relative": p.relative, "nominal": p.nominal}
+                               for p in self.parameters]}
+
+
+def _sha256(path: str) -> str:
+    with open(path, "rb") as handle:
+        return hashlib.sha256(handle.read()).hexdigest()
 
 
 def study_names() -> list[str]:
-    return sorted(f[:-5] for f in os.listdir(STUDY_DIR) if f.endswith(".yaml"))
+    return named_files(STUDY_DIR)
 
 
 def study_path(name_or_path: str) -> str:
-    if os.path.isfile(name_or_path):
-        return name_or_path
-    packaged = os.path.join(STUDY_DIR, f"{name_or_path}.yaml")
-    if os.path.isfile(packaged):
-        return packaged
-    raise ConfigError(name_or_path, "", f"no such study file; packaged studies: {', '.join(study_names())}")
+    return resolve_named(name_or_path, STUDY_DIR, "study")
 
 
 def _number(path, field_name, value, minimum=None, positive=False, integer=False) -> float:
@@ -153,6 +163,9 @@ def _names(path, field_name, value) -> tuple[str, ...]:
     items = [value] if isinstance(value, str) else value
     if not isinstance(items, list) or not items or not all(isinstance(v, str) and v for v in items):
         raise ConfigError(path, field_name, f"expected a name or a non-empty list of names, got {value!r}")
+    repeated = sorted({v for v in items if items.count(v) > 1})
+    if repeated:
+        raise ConfigError(path, field_name, f"{repeated[0]!r} is given twice")
     return tuple(items)
 
 
@@ -161,10 +174,10 @@ def _parameter(path, name, spec, params) -> Parameter:
     if not isinstance(spec, Mapping):
         raise ConfigError(path, where, f"expected a mapping with a distribution, got {spec!r}")
     kind = spec.get("distribution")
-    if kind not in DISTRIBUTIONS:
+    if not isinstance(kind, str) or kind not in DISTRIBUTIONS:
         raise ConfigError(path, f"{where}.distribution", f"{kind!r} is not one of {', '.join(DISTRIBUTIONS)}")
     required, optional = DISTRIBUTIONS[kind]
-    extra = set(spec) - required - optional - {"distribution", "target", "relative", "source"}
+    extra = set(map(str, spec)) - required - optional - {"distribution", "target", "relative", "source"}
     if extra:
         raise ConfigError(path, f"{where}.{sorted(extra)[0]}", f"unknown key for a {kind} distribution "
                                                                f"(it takes {', '.join(sorted(required | optional))})")
@@ -191,6 +204,8 @@ def _parameter(path, name, spec, params) -> Parameter:
         raise ConfigError(path, where, f"no parameter {name!r} in {params.path}") from None
     if isinstance(nominal, bool) or not isinstance(nominal, (int, float)):
         raise ConfigError(path, where, f"{name} is not a number in {params.path} ({nominal!r})")
+    if relative and nominal == 0:
+        raise ConfigError(path, f"{where}.relative", f"{name} is 0 in {params.path}: a factor on it is always 0")
     return Parameter(name, kind, args, target, relative, float(nominal))
 
 
@@ -201,35 +216,45 @@ def load_study(name_or_path: str, params_file: str | None = None, runs: int | No
     raw = load_yaml(path)
     if not isinstance(raw, Mapping):
         raise ConfigError(path, "", "expected a mapping (name, scenarios, controllers, runs, parameters, ...)")
-    unknown = set(raw) - STUDY_KEYS
+    unknown = set(map(str, raw)) - STUDY_KEYS
     if unknown:
         raise ConfigError(path, sorted(unknown)[0], f"unknown key (a study has {', '.join(sorted(STUDY_KEYS))})")
     for key in ("scenarios", "controllers", "runs", "parameters"):
         if key not in raw:
             raise ConfigError(path, key, "missing")
     scenarios = _names(path, "scenarios", raw["scenarios"])
+    loaded = []
     for i, scenario in enumerate(scenarios):
         try:
-            load_scenario(scenario)
+            loaded.append(load_scenario(scenario))
         except ConfigError as exc:
             raise ConfigError(path, f"scenarios[{i}]", str(exc)) from None
     controllers = _names(path, "controllers", raw["controllers"])
     for i, controller in enumerate(controllers):
         check_controller(controller, path, f"controllers[{i}]")
-    count = _number(path, "runs", raw["runs"] if runs is None else runs, positive=True, integer=True)
+    runs_field = ("--runs", "") if runs is not None else (path, "runs")
+    count = _number(*runs_field, raw["runs"] if runs is None else runs, positive=True, integer=True)
     if count > MAX_RUNS:
-        raise ConfigError(path, "runs", f"at most {MAX_RUNS}, got {count}")
+        raise ConfigError(*runs_field, f"at most {MAX_RUNS}, got {count}")
     seed = _number(path, "seed", raw.get("seed", 0), minimum=0, integer=True)
     sampling = raw.get("sampling", "monte_carlo")
     if sampling not in SAMPLINGS:
         raise ConfigError(path, "sampling", f"{sampling!r} is not one of {', '.join(SAMPLINGS)}")
     shift = _number(path, "shift", raw.get("shift", 1), positive=True, integer=True)
+    for i, scenario in enumerate(loaded):
+        if not scenario.tcu.schedule and shift > len(scenario.shifts):
+            raise ConfigError(path, "shift", f"scenario {scenarios[i]} commands {len(scenario.shifts)} shift(s), "
+                                             f"so shift {shift} is never scored")
     specs = raw["parameters"]
     if not isinstance(specs, Mapping):
         raise ConfigError(path, "parameters", "expected a mapping of dotted parameter names to distributions")
     params = load_params(params_file)
     parameters = tuple(_parameter(path, str(name), spec, params) for name, spec in specs.items())
     metrics = _names(path, "metrics", raw.get("metrics", list(DEFAULT_METRICS)))
+    for i, metric in enumerate(metrics):
+        if metric not in METRIC_KEYS:
+            raise ConfigError(path, f"metrics[{i}]", f"{metric!r} is not a shift-quality metric "
+                                                     f"({', '.join(METRIC_KEYS)})")
     sensitivity = raw.get("sensitivity", "spearman")
     if sensitivity not in SENSITIVITIES:
         raise ConfigError(path, "sensitivity", f"{sensitivity!r} is not one of {', '.join(SENSITIVITIES)}")
@@ -238,6 +263,8 @@ def load_study(name_or_path: str, params_file: str | None = None, runs: int | No
     if not isinstance(seed_results, Mapping):
         raise ConfigError(path, "seed_results", "expected a mapping of metric -> {statistic: value, source}")
     for metric, reported in seed_results.items():
+        if metric not in METRIC_KEYS:
+            raise ConfigError(path, f"seed_results.{metric}", "not a shift-quality metric")
         if not isinstance(reported, Mapping) or not set(reported) - {"source"} <= set(SEED_STATISTICS):
             raise ConfigError(path, f"seed_results.{metric}",
                               f"expected statistics among {', '.join(SEED_STATISTICS)} and a source")
