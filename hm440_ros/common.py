@@ -214,10 +214,11 @@ def validate_vector(msg: JointState, field: str, expected_names: Sequence[str], 
         return None, f"{field} has {len(values)} values, expected {len(expected_names)}"
     if not finite(values):
         return None, f"{field} has non-finite values {values}"
-    n = len(values)
-    lows = lo if isinstance(lo, Sequence) else [lo] * n
-    highs = hi if isinstance(hi, Sequence) else [hi] * n
-    if any(v < low or v > high for v, low, high in zip(values, lows, highs)):   # plain Python: ~1 us a message
+    if isinstance(lo, (int, float)):    # plain Python compares: ~1 us a message
+        outside = any(v < lo or v > hi for v in values)
+    else:
+        outside = any(v < low or v > high for v, low, high in zip(values, lo, hi))
+    if outside:
         return None, f"{field} outside [{lo}, {hi}]: {values}"
     return np.array(values, dtype=float), None
 
