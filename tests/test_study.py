@@ -129,6 +129,7 @@ def test_a_run_that_raises_or_never_shifts_is_recorded():
     ({"runs": 0}, "runs"),
     ({"controllers": ["pid", "nope"]}, "controllers[1]"),
     ({"sampling": "sobol"}, "sampling"),
+    ({"sensitivity": "sobol", "runs": 4}, "runs"),
     ({"parameters": {"friction.mu_a": {"distribution": "uniform", "low": 0.1, "high": 0.05}}},
      "parameters.friction.mu_a.high"),
     ({"parameters": {"friction.mu_a": {"distribution": ["normal"], "mean": 0.06, "sd": 0.01}}},
@@ -300,3 +301,47 @@ def test_a_torn_last_line_is_cut_before_a_resume_appends(tmp_path):
     summary = run_study(study, str(out), workers=1, resume=True, progress=False, plots=False)
     assert summary["timing"]["runs_run"] == 2
     assert table(out) == whole and len(read_rows(str(out / RUNS_FILE))) == 3
+
+
+def test_sobol_indices_of_an_additive_metric_are_its_variance_shares(tmp_path):
+    """On the Saltelli design, a metric 2 u1 + u2 of two independent, equally spread factors
+    has first-order = total indices 4/5 and 1/5 (Var(2 u1) = 4 Var(u2))."""
+    from hm440.study.results import sobol
+    study = load_study(study_file(tmp_path, runs=2048, sensitivity="sobol", parameters={
+        "driveline.mass_vehicle": {"distribution": "uniform", "low": 0.8, "high": 1.2, "relative": True},
+        "driveline.mass_load": {"distribution": "uniform", "low": 0.8, "high": 1.2, "relative": True}}))
+    x = study.samples()
+    assert study.sample_count == 2048 * 4 and x.shape == (2048 * 4, 2)
+    np.testing.assert_array_equal(x[2 * 2048:3 * 2048, 1], x[:2048, 1])        # AB_1: A with B's column 1
+    np.testing.assert_array_equal(x[2 * 2048:3 * 2048, 0], x[2048:2 * 2048, 0])
+    u = x / np.array([NOMINAL.value("driveline.mass_vehicle"), NOMINAL.value("driveline.mass_load")])
+    rows = [{"run": s, "sample": s, "scenario": "shift-12", "controller": "pid", "status": "ok",
+             "duration_s": 2 * u[s, 0] + u[s, 1]} for s in range(study.sample_count)]
+    # with every run complete (n a power of 2), the estimator is scipy's
+    from scipy.stats import sobol_indices
+
+    from hm440.study.results import saltelli_indices
+    f = np.array([[r["duration_s"] for r in rows[k * 2048:(k + 1) * 2048]] for k in range(4)])
+    ours = saltelli_indices(f[0], f[1], f[2:])
+    theirs = sobol_indices(func={"f_A": f[0][None, :], "f_B": f[1][None, :], "f_AB": f[2:][:, None, :]}, n=2048)
+    np.testing.assert_allclose(ours[0], theirs.first_order, rtol=1e-12)
+    np.testing.assert_allclose(ours[1], theirs.total_order, rtol=1e-12)
+    rows[5]["status"] = "incomplete"                        # a failed run drops its base position
+    indices = {r["parameter"]: r for r in sobol(study, rows) if r["metric"] == "duration_s"}
+    first = [indices[p]["first_order"] for p in ("driveline.mass_vehicle", "driveline.mass_load")]
+    total = [indices[p]["total_order"] for p in ("driveline.mass_vehicle", "driveline.mass_load")]
+    np.testing.assert_allclose(first, [0.8, 0.2], atol=0.05)
+    np.testing.assert_allclose(total, [0.8, 0.2], atol=0.05)
+    assert indices["driveline.mass_vehicle"]["n"] == 2047
+    assert indices["driveline.mass_vehicle"]["first_order_low"] < 0.8 < indices["driveline.mass_vehicle"]["first_order_high"]
+
+
+def test_a_sobol_study_runs_its_design_and_writes_the_indices(tmp_path):
+    study = load_study(study_file(tmp_path, runs=8, sensitivity="sobol", parameters={
+        "friction.mu_a": {"distribution": "normal", "mean": 0.0631, "sd": 0.003}}))
+    summary = run_study(study, str(tmp_path / "s"), workers=2, progress=False, plots=False)
+    assert summary["samples"] == 24 and summary["groups"][0]["runs"] == 24
+    with open(tmp_path / "s" / "sobol.csv", newline="") as handle:
+        indices = list(csv.DictReader(handle))
+    assert {r["metric"] for r in indices} == set(study.metrics) and all(r["n"] == "8" for r in indices)
+    assert "Sobol'" in (tmp_path / "s" / "sensitivity.md").read_text()

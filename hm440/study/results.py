@@ -90,7 +90,8 @@ def mode(x: np.ndarray) -> float:
 
 def summary(study: Study, rows: list[dict]) -> dict:
     """Per (scenario, controller): every metric's statistics, the failed runs by status."""
-    out = {"study": study.name, "runs": study.runs, "seed": study.seed, "sampling": study.sampling,
+    out = {"study": study.name, "runs": study.runs, "samples": study.sample_count, "seed": study.seed,
+           "sampling": study.sampling, "sensitivity": study.sensitivity,
            "parameters": {p.column: {"distribution": p.distribution, **p.args, "relative": p.relative,
                                      "nominal": p.nominal} for p in study.parameters},
            "groups": []}
@@ -122,6 +123,62 @@ def sensitivity(study: Study, rows: list[dict]) -> list[dict]:
                     rho, p_value = float(result.statistic), float(result.pvalue)
                 out.append({"scenario": scenario, "controller": controller, "parameter": p.column,
                             "metric": metric, "spearman_rho": rho, "p_value": p_value, "n": int(keep.sum())})
+    return out
+
+
+SOBOL_MIN_COMPLETE = 8          # complete Saltelli rows below which no index is given
+SOBOL_BOOTSTRAP = 999           # resamples for the indices' 95 % percentile intervals
+
+
+def saltelli_indices(f_a: np.ndarray, f_b: np.ndarray, f_ab: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First-order (Saltelli et al. 2010, Table 2 b) and total (Jansen, Table 2 f) Sobol'
+    indices from the runs at A, B (n,) and each AB page (d, n): scipy.stats.sobol_indices'
+    default estimator, which itself refuses an n that is not a power of 2 (the balance of
+    its Sobol' points; our blocks are random, and failed runs leave any n)."""
+    mean = np.mean([f_a, f_b])
+    f_a, f_b, f_ab = f_a - mean, f_b - mean, f_ab - mean
+    var = np.var([f_a, f_b])
+    if var == 0:
+        return np.zeros(len(f_ab)), np.zeros(len(f_ab))
+    return np.mean(f_b * (f_ab - f_a), axis=-1) / var, 0.5 * np.mean((f_a - f_ab) ** 2, axis=-1) / var
+
+
+def sobol(study: Study, rows: list[dict]) -> list[dict]:
+    """Sobol' first-order and total indices of every sampled parameter for every metric,
+    per group, from the Saltelli design's blocks (Study.samples), with 95 % bootstrap
+    intervals over the base positions (seeded by the study). A base position j counts only
+    if its A, B and every AB run completed with a finite value; with fewer than
+    SOBOL_MIN_COMPLETE, nan."""
+    if study.sensitivity != "sobol":
+        return []
+    n, d = study.runs, len(study.parameters)
+    nan = np.full(d, np.nan)
+    out = []
+    for (scenario, controller), members in groups(study, rows).items():
+        by_sample = {r["sample"]: r for r in members}
+        for metric in study.metrics:
+            f = np.full((d + 2, n), np.nan)
+            for s, r in by_sample.items():
+                v = r.get(metric)
+                if r.get("status") == OK and isinstance(v, (int, float)) and math.isfinite(v):
+                    f[s // n, s % n] = v
+            keep = np.all(np.isfinite(f), axis=0)
+            first = total = low_first = high_first = low_total = high_total = nan
+            if keep.sum() >= SOBOL_MIN_COMPLETE:
+                f = f[:, keep]
+                first, total = saltelli_indices(f[0], f[1], f[2:])
+                rng = np.random.default_rng(study.seed)
+                boot = [saltelli_indices(f[0, i], f[1, i], f[2:, i])
+                        for i in rng.integers(0, f.shape[1], (SOBOL_BOOTSTRAP, f.shape[1]))]
+                firsts, totals = np.array([b[0] for b in boot]), np.array([b[1] for b in boot])
+                low_first, high_first = np.percentile(firsts, [2.5, 97.5], axis=0)
+                low_total, high_total = np.percentile(totals, [2.5, 97.5], axis=0)
+            for j, p in enumerate(study.parameters):
+                out.append({"scenario": scenario, "controller": controller, "parameter": p.column, "metric": metric,
+                            "first_order": float(first[j]), "first_order_low": float(low_first[j]),
+                            "first_order_high": float(high_first[j]), "total_order": float(total[j]),
+                            "total_order_low": float(low_total[j]), "total_order_high": float(high_total[j]),
+                            "n": int(keep.sum())})
     return out
 
 
@@ -277,14 +334,12 @@ def write_outputs(study: Study, rows: list[dict], samples: np.ndarray, out_dir: 
     with open(os.path.join(out_dir, "summary.json"), "w", encoding="utf-8") as handle:
         json.dump(json_ready(summ), handle, indent=2, allow_nan=False)
     sens = sensitivity(study, rows)
-    with open(os.path.join(out_dir, "sensitivity.csv"), "w", newline="", encoding="utf-8") as handle:
-        writer = csv.DictWriter(handle, fieldnames=["scenario", "controller", "parameter", "metric",
-                                                    "spearman_rho", "p_value", "n"])
-        writer.writeheader()
-        for row in sens:
-            writer.writerow({k: _cell(v) for k, v in row.items()})
+    _write_csv(os.path.join(out_dir, "sensitivity.csv"), sens)
+    indices = sobol(study, rows)
+    if indices:
+        _write_csv(os.path.join(out_dir, "sobol.csv"), indices)
     tables = {"seed_comparison.md": seed_table(study, summ), "comparison.md": comparison_table(study, summ),
-              "sensitivity.md": sensitivity_table(study, sens)}
+              "sensitivity.md": sensitivity_table(study, sens) + sobol_table(study, indices)}
     for name, text in tables.items():
         if text:
             with open(os.path.join(out_dir, name), "w", encoding="utf-8") as handle:
@@ -292,6 +347,36 @@ def write_outputs(study: Study, rows: list[dict], samples: np.ndarray, out_dir: 
     if plots:
         figures(study, rows, samples, out_dir)
     return summ
+
+
+def _write_csv(path: str, rows: list[dict]) -> None:
+    with open(path, "w", newline="", encoding="utf-8") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]) if rows else ["parameter"])
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: _cell(v) for k, v in row.items()})
+
+
+def sobol_table(study: Study, indices: list[dict]) -> str:
+    """Markdown: first-order and total Sobol' index (95 % bootstrap interval) per metric."""
+    if not indices:
+        return ""
+    out = []
+    for scenario, controller in [(s, c) for s in study.scenarios for c in study.controllers]:
+        mine = [r for r in indices if r["scenario"] == scenario and r["controller"] == controller]
+        out.append(f"**{scenario}, {controller}** (Sobol' first-order / total index, "
+                   f"{mine[0]['n'] if mine else 0} complete base samples)\n")
+        out.append("| parameter | " + " | ".join(study.metrics) + " |")
+        out.append("|" + "---|" * (1 + len(study.metrics)))
+        for p in study.parameters:
+            cells = []
+            for m in study.metrics:
+                r = next((r for r in mine if r["parameter"] == p.column and r["metric"] == m), None)
+                cells.append("n/a" if r is None or not math.isfinite(r["first_order"]) else
+                             f"{_fmt(r['first_order'], 2)} / {_fmt(r['total_order'], 2)}")
+            out.append(f"| {p.column} | " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out) + "\n"
 
 
 def sensitivity_table(study: Study, sens: list[dict]) -> str:

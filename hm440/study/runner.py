@@ -56,7 +56,7 @@ def tasks_of(study: Study, samples: np.ndarray, out_dir: str) -> list[RunTask]:
     """Every run of the study, numbered sample by sample, then scenario, then controller."""
     out = []
     pairs = [(s, c) for s in study.scenarios for c in study.controllers]
-    for i in range(study.runs):
+    for i in range(study.sample_count):
         truth = tuple((p.name, float(samples[i, j])) for j, p in enumerate(study.parameters) if p.target == "truth")
         belief = tuple((p.name, float(samples[i, j])) for j, p in enumerate(study.parameters) if p.target == "belief")
         for k, (scenario, controller) in enumerate(pairs):

@@ -36,7 +36,12 @@ DISTRIBUTIONS = {
     "uniform": ({"low", "high"}, set()),
     "lognormal": ({"median", "sigma_log"}, set()),
 }
-SENSITIVITIES = ("spearman",)          # rank correlation (scipy.stats.spearmanr)
+# spearman: rank correlation (scipy.stats.spearmanr) of every run; sobol: also Sobol' first
+# and total indices (scipy.stats.sobol_indices) from a Saltelli design: the study's runs
+# are n base samples A, n more B, and for each parameter A with that column from B, so
+# n (d + 2) samples in all
+SENSITIVITIES = ("spearman", "sobol")
+SOBOL_MIN_RUNS = 8
 TEXT_KEYS = ("from_gear", "to_gear", "oncoming", "offgoing", "status")
 # every number a run's table line holds: hm440 report's shift quality, plus the oncoming
 # element's peak torque (Fig. 6.47)
@@ -103,15 +108,32 @@ class Study:
     seed_results: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     params_file: str | None = None
 
+    @property
+    def sample_count(self) -> int:
+        """Parameter sets run: ``runs``, or the Saltelli design's n (d + 2) for Sobol'."""
+        return self.runs * (len(self.parameters) + 2) if self.sensitivity == "sobol" else self.runs
+
     def samples(self) -> np.ndarray:
-        """(runs, parameters) values: row i is sample i, the same for any worker count."""
+        """(sample_count, parameters) values: row i is sample i, the same for any worker
+        count. For Sobol': the blocks A, B, then A with column j from B for each j."""
         d = len(self.parameters)
         if d == 0:
-            return np.zeros((self.runs, 0))
-        if self.sampling == "latin_hypercube":
-            u = qmc.LatinHypercube(d=d, seed=np.random.default_rng(self.seed)).random(self.runs)
-        else:
-            u = np.random.default_rng(self.seed).random((self.runs, d))
+            return np.zeros((self.sample_count, 0))
+        rng = np.random.default_rng(self.seed)
+
+        def unit(n):
+            if self.sampling == "latin_hypercube":
+                return qmc.LatinHypercube(d=d, seed=rng).random(n)
+            return rng.random((n, d))
+        u = unit(self.runs)
+        if self.sensitivity == "sobol":
+            b = unit(self.runs)
+            blocks = [u, b]
+            for j in range(d):
+                ab = u.copy()
+                ab[:, j] = b[:, j]
+                blocks.append(ab)
+            u = np.vstack(blocks)
         out = np.empty_like(u)
         for j, p in enumerate(self.parameters):
             out[:, j] = [p.value(x) for x in p.frozen().ppf(u[:, j])]
@@ -127,6 +149,7 @@ class Study:
         the parameter file and the scenario files it runs on."""
         return {"name": self.name, "scenarios": list(self.scenarios), "controllers": list(self.controllers),
                 "runs": self.runs, "seed": self.seed, "sampling": self.sampling, "shift": self.shift,
+                "sensitivity": self.sensitivity,
                 "params_sha256": _sha256(self.params_file or DEFAULT_PARAMS),
                 "scenarios_sha256": [_sha256(resolve(s)) for s in self.scenarios],
                 "parameters": [{"name": p.name, "distribution": p.distribution, "args": dict(p.args),
@@ -258,6 +281,12 @@ def load_study(name_or_path: str, params_file: str | None = None, runs: int | No
     sensitivity = raw.get("sensitivity", "spearman")
     if sensitivity not in SENSITIVITIES:
         raise ConfigError(path, "sensitivity", f"{sensitivity!r} is not one of {', '.join(SENSITIVITIES)}")
+    if sensitivity == "sobol" and (count < SOBOL_MIN_RUNS or not parameters):
+        raise ConfigError(*runs_field if count < SOBOL_MIN_RUNS else (path, "parameters"),
+                          f"Sobol' indices need at least {SOBOL_MIN_RUNS} base runs and a sampled parameter")
+    if sensitivity == "sobol" and count * (len(parameters) + 2) > MAX_RUNS:
+        raise ConfigError(*runs_field, f"the Sobol' design would run {count * (len(parameters) + 2)} samples; "
+                                       f"at most {MAX_RUNS}")
     overlay = _number(path, "overlay_runs", raw.get("overlay_runs", 50), minimum=0, integer=True)
     seed_results = raw.get("seed_results", {}) or {}
     if not isinstance(seed_results, Mapping):
