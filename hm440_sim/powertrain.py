@@ -54,6 +54,10 @@ SHAFTS = ("compliant", "stiff")
 ACTUATORS = tuple(hydraulics.ACTUATORS)
 
 PlantSystem = namedtuple("PlantSystem", "ep cp hp dp elems misc rows_sun mass wear")
+# the same, with every parameter record held in a one-element structured array: numba
+# takes an array from Python in ~0.2 us, a numpy record in ~2 us (its type is worked out
+# in Python every call), so the per-step calls pass this and rebuild PlantSystem inside
+PlantArrays = namedtuple("PlantArrays", PlantSystem._fields)
 
 
 @dataclass(frozen=True)
@@ -215,6 +219,25 @@ def _record(sp, t, x, u, ws, slip, torque, vdot, modes, stats, row):
 _advance, _observe = make_stepper(_forces, _limits, _derivs, _grid_hook, _record)
 
 
+def plant_arrays(system: PlantSystem) -> PlantArrays:
+    return PlantArrays(*[np.array([v]) if isinstance(v, np.record) else v for v in system])
+
+
+@njit
+def _advance_arrays(sa, mech, x, modes, flags, ws, stats, t0, dt, n_steps, prof_t, prof_v, prof_n, out,
+                    out_every, out_first_row):
+    """hybrid's advance on PlantArrays (the same compiled arithmetic: traces are bit-identical)."""
+    sp = PlantSystem(sa.ep[0], sa.cp[0], sa.hp[0], sa.dp[0], sa.elems, sa.misc[0], sa.rows_sun, sa.mass, sa.wear)
+    return _advance(sp, mech, x, modes, flags, ws, stats, t0, dt, n_steps, prof_t, prof_v, prof_n,
+                    out, out_every, out_first_row)
+
+
+@njit
+def _observe_arrays(sa, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, row):
+    sp = PlantSystem(sa.ep[0], sa.cp[0], sa.hp[0], sa.dp[0], sa.elems, sa.misc[0], sa.rows_sun, sa.mass, sa.wear)
+    _observe(sp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, row)
+
+
 # --------------------------------------------------------------------------- Python side
 
 @dataclass
@@ -286,6 +309,9 @@ class Powertrain:
         self.wear = np.ones(N_ELEMENTS) if wear is None else np.array(wear, dtype=float)
         self.system = PlantSystem(self.ep, self.cp, self.hp, self.dp, self.elems, misc,
                                   self.kinematics.sun_rows, self.mech.M, self.wear)
+        self.system_arrays = plant_arrays(self.system)
+        # a control step's held inputs, filled in place (step, observe)
+        self._held = (np.empty((N_INPUTS, 1)), np.empty((N_INPUTS, 1)), np.ones(N_INPUTS, dtype=np.int64))
 
     def ratios(self) -> dict:
         """Turbine-to-output (carrier-2/ring-1) speed ratio of every gear (kinematics.py)."""
@@ -339,16 +365,27 @@ class Powertrain:
         return (np.full((N_INPUTS, 1), t), np.asarray(values, dtype=float).reshape(N_INPUTS, 1),
                 np.ones(N_INPUTS, dtype=np.int64))
 
+    def _hold(self, t: float, driver, commands):
+        """held_inputs into the plant's own arrays (no allocation per control step)."""
+        prof_t, prof_v, prof_n = self._held
+        n_driver = len(driver)
+        if n_driver + len(commands) != N_INPUTS:
+            raise ValueError(f"expected 3 driver inputs and {N_ELEMENTS} commands, got {n_driver + len(commands)}")
+        prof_t.fill(t)
+        prof_v[:n_driver, 0] = driver
+        prof_v[n_driver:, 0] = commands
+        return self._held
+
     def step(self, state: PlantState, n_steps: int, driver, commands, out: np.ndarray | None = None) -> int:
         """Advance ``n_steps`` with the inputs held (a control step); one row per step into out."""
-        return self.advance(state, n_steps, self.held_inputs(state.t, driver, commands), out,
+        return self.advance(state, n_steps, self._hold(state.t, driver, commands), out,
                             1 if out is not None else None)
 
     def observe(self, state: PlantState, driver, commands) -> np.ndarray:
         """The trace row (COLUMNS) of the present state, without stepping."""
         row = np.zeros(len(COLUMNS))
-        _observe(self.system, self.mech, state.x, state.modes, state.flags, state.ws, state.stats, state.t,
-                 *self.held_inputs(state.t, driver, commands), row)
+        _observe_arrays(self.system_arrays, self.mech, state.x, state.modes, state.flags, state.ws, state.stats,
+                        state.t, *self._hold(state.t, driver, commands), row)
         return row
 
     def advance(self, state: PlantState, n_steps: int, profiles, out: np.ndarray | None = None,
@@ -360,7 +397,7 @@ class Powertrain:
         elif out_every is None:
             out_every = self.output_every
         prof_t, prof_v, prof_n = profiles
-        rows = _advance(self.system, self.mech,
+        rows = _advance_arrays(self.system_arrays, self.mech,
                        state.x, state.modes, state.flags, state.ws, state.stats, state.t,
                        self.time_step, int(n_steps), prof_t, prof_v, prof_n, out, int(out_every), 0)
         state.t = state.t + n_steps * self.time_step
