@@ -120,7 +120,11 @@ def test_launch_equals_sim_and_leaves_no_process(short_seed, short_seed_run, tmp
     a = [deserialize_message(m.data, JointState) for m in bag_messages(bag_sim, topics.SPEEDS)]
     b = [deserialize_message(m.data, JointState) for m in bag_messages(bag_launch, topics.SPEEDS)]
     assert len(a) == len(b) == 3001
-    np.testing.assert_allclose([m.velocity for m in a], [m.velocity for m in b], rtol=0, atol=1e-9)
+    speeds_sim, speeds_launch = np.array([m.velocity for m in a]), np.array([m.velocity for m in b])
+    first = np.flatnonzero(np.any(np.abs(speeds_sim - speeds_launch) > 1e-9, axis=1))
+    # a difference says where it starts and what the launch's nodes said (a fail-safe, a late TCU)
+    assert first.size == 0, (f"launch and sim part at state {first[0]} (t = {first[0] * 1e-3:.3f} s); "
+                             f"launch stderr: {out.stderr[-3000:]}")
 
 
 class Probe:

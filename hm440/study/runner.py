@@ -316,6 +316,8 @@ def execute(study: Study, out_dir: str, workers: int | None = None, scheduler: s
                 theirs = json.load(handle)
         except ValueError:
             theirs = {}
+        if not isinstance(theirs, dict):
+            theirs = {}
         if not resume:
             raise ConfigError(out_dir, "", "already holds a study: --resume to continue it, or another --out")
         if theirs.get("fingerprint") != mine["fingerprint"]:
