@@ -230,7 +230,7 @@ def test_bad_commands_are_rejected_and_the_last_good_one_held(bad, short_fast):
 
 
 def test_silent_tcu_triggers_the_fail_safe(short_fast):
-    bench = PlantBench(short_fast, command_timeout_s=0.2)
+    bench = PlantBench(short_fast, command_timeout_s=0.2, first_command_timeout_s=0.2)
     plant, probe = bench.plant, bench.probe
     try:
         start = time.monotonic()
@@ -246,11 +246,32 @@ def test_silent_tcu_triggers_the_fail_safe(short_fast):
         bench.close()
 
 
+def test_a_first_command_late_by_discovery_is_waited_for_and_later_silence_is_not(short_fast):
+    """The first command may come well after command_timeout_s (a TCU answers once it has
+    discovered every listener of its commands): no fail-safe; once commands flow, the
+    usual timeout holds (the CI flake: 'TCU silent for 1.03 s' before the first answer)."""
+    from hm440_ros.common import joint_state
+    bench = PlantBench(short_fast, command_timeout_s=0.2, first_command_timeout_s=5.0)
+    plant, probe = bench.plant, bench.probe
+    try:
+        bench.pump(2000, until=lambda: probe.pub.get_subscription_count() >= 1)
+        waited = time.monotonic()
+        bench.pump(60, until=lambda: time.monotonic() - waited > 0.6)        # 3x command_timeout_s
+        assert not plant.failsafe
+        probe.pub.publish(joint_state(0.0, ELEMENTS, position=[0.0] * 6))
+        bench.pump(300, until=lambda: plant.commands_valid >= 1)
+        assert plant.commands_valid == 1 and not plant.failsafe
+        bench.pump(300, until=lambda: plant.failsafe)
+        assert plant.failsafe                                   # then 0.2 s of silence is enough
+    finally:
+        bench.close()
+
+
 def test_the_fail_safe_after_rejected_commands_keeps_the_plant_running(short_fast):
     """WARN (a rejected command) then ERROR (the fail-safe) from the same reporter: rclpy
     forbids one log call site two severities, which used to end the plant."""
     from hm440_ros.common import joint_state
-    bench = PlantBench(short_fast, command_timeout_s=0.3)
+    bench = PlantBench(short_fast, command_timeout_s=0.3, first_command_timeout_s=0.3)
     plant, probe = bench.plant, bench.probe
     try:
         bench.pump(2000, until=lambda: probe.pub.get_subscription_count() >= 1)

@@ -256,7 +256,8 @@ def figures(study: Study, rows: list[dict], samples: np.ndarray, out_dir: str) -
             ax.set_ylabel("runs")
         fig.suptitle(f"{study.name}: sampled parameters (cf. Figs. 6.41-6.43)")
         save(fig, "parameters.png")
-    names = [p.name for p in study.parameters]
+    # the plant's mu law of each sample (a belief-target mu is the TCU's, not the plant's)
+    names = [p.name if p.target == "truth" else "" for p in study.parameters]
     if any(n.startswith("friction.mu_") for n in names):
         from hm440_sim.config import load_params
         base = load_params(study.params_file)

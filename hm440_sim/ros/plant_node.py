@@ -23,7 +23,8 @@ Timing modes:
 
 Bad commands (NaN/inf, negative, wrong length, other element order) are
 rejected with a WARN on /diagnostics and the last good command is held. If no
-valid command arrives for ``command_timeout_s`` (wall time), the plant applies
+valid command arrives for ``command_timeout_s`` (wall time; ``first_command_timeout_s``
+before the first, since a TCU answers only once it has discovered its listeners), the plant applies
 its fail-safe -- every element released (neutral: no tie-up is possible, the
 car coasts) -- and reports ERROR on /diagnostics until commands return.
 """
@@ -66,6 +67,10 @@ class PlantNode(Node):
                                        "realtime mode: simulated s per wall s (0 = as fast as possible)", 0.0, 1000.0),
             "command_timeout_s": declare(self, "command_timeout_s", 1.0,
                                          "wall seconds without a valid command before the fail-safe", 0.001, 3600.0),
+            "first_command_timeout_s": declare(self, "first_command_timeout_s", 10.0,
+                                               "the same for the first command: a TCU answers once it has "
+                                               "discovered every listener of its commands, which can take "
+                                               "seconds on a loaded machine", 0.001, 3600.0),
             "wait_for_subscribers": declare(self, "wait_for_subscribers", 1,
                                             "start once this many nodes subscribe to the speeds", 0, 100),
             "wait_for_recorders": declare(self, "wait_for_recorders", 0,
@@ -118,6 +123,7 @@ class PlantNode(Node):
         self.rejected = 0
         self.stale_commands = 0
         self.late_commands = 0                      # arrived after the run ended
+        self.commands_valid = 0                     # valid commands applied
         self.unanswered = 0                         # published states the TCU never answered
         self.exit_code = 0                          # run_node's: 3 when the run could not be trusted
         self.failsafe = False
@@ -300,6 +306,7 @@ class PlantNode(Node):
                                 rejected=self.rejected)
         else:
             self.command = values
+            self.commands_valid += 1
             self.last_valid_wall = wall_time()
             if self.failsafe:
                 self.failsafe = False
@@ -355,7 +362,9 @@ class PlantNode(Node):
                 self.step_when_recorded()
                 return
         silent = wall_time() - self.last_valid_wall
-        if silent < self.parameters["command_timeout_s"]:
+        timeout = self.parameters["command_timeout_s"] if self.commands_valid else \
+            max(self.parameters["command_timeout_s"], self.parameters["first_command_timeout_s"])
+        if silent < timeout:
             return
         if not self.failsafe:
             self.failsafe = True
