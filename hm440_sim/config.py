@@ -272,14 +272,15 @@ def named_files(folder: str) -> list[str]:
     return sorted(f[:-5] for f in os.listdir(folder) if f.endswith(".yaml"))
 
 
-def resolve_named(name_or_path: str, folder: str, kind: str) -> str:
-    """A file's path, or the packaged ``kind`` file of that name in ``folder``."""
+def resolve_named(name_or_path: str, folder: str, kind: str, kinds: str | None = None) -> str:
+    """A file's path, or the packaged ``kind`` file of that name in ``folder`` (``kinds``:
+    the plural, default kind + "s")."""
     if os.path.isfile(name_or_path):
         return name_or_path
     candidate = os.path.join(folder, f"{name_or_path}.yaml")
     if os.path.isfile(candidate):
         return candidate
-    raise ConfigError(name_or_path, "", f"no such {kind} file or name (named {kind}s: "
+    raise ConfigError(name_or_path, "", f"no such {kind} file or name (named {kinds or kind + 's'}: "
                                         f"{', '.join(named_files(folder))})")
 
 

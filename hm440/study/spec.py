@@ -167,7 +167,7 @@ def study_names() -> list[str]:
 
 
 def study_path(name_or_path: str) -> str:
-    return resolve_named(name_or_path, STUDY_DIR, "study")
+    return resolve_named(name_or_path, STUDY_DIR, "study", "studies")
 
 
 def _number(path, field_name, value, minimum=None, positive=False, integer=False) -> float:
