@@ -3,14 +3,16 @@
 One control step k (period: the plant's time step times ``substeps``), exactly the
 stack's lockstep exchange (docs/architecture.md, "One control step"):
 
-1. the plant's state at t_k gives the measured speeds (the trace row's speeds);
+1. the plant's state at t_k gives the measured speeds: the trace row's speeds through
+   the plant's speed sensors (hm440_sim.sensors: exact unless the truth tree says
+   otherwise) and the scenario's sensor faults;
 2. the estimator, if any, updates with them and the command applied over the step
    into t_k (u_(k-1); before the first, the scenario's initial actuator states);
 3. the controller gets the Measurements of t_k -- the time as a stamp carries it
    (topics.stamp_time), the speeds, the driver inputs, the estimate, the plant's
    element torques for an oracle -- and returns u_k;
 4. the plant advances one period with u_k (through the scenario's valve and link faults,
-   hm440_sim.faults; its speed-sensor faults act on step 1) and the driver inputs held.
+   hm440_sim.faults) and the driver inputs held.
 
 The plant is built on the truth tree, the controller and the estimator on the
 belief tree (by default the same file without the truth's overrides). The result
@@ -34,6 +36,7 @@ from hm440_sim.faults import Faults, wear_scale
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.powertrain import Powertrain
 from hm440_sim.scenario import Scenario
+from hm440_sim.sensors import SpeedSensors
 from hm440_sim.simulate import SimResult, make_result
 from hm440_sim.topics import GEAR_CODES, SPEED_IN_ROW, stamp_ns_of, stamp_time, valid_speeds
 from hm440_tcu.controllers import Controller, Measurements, make_controller
@@ -111,6 +114,7 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     substeps = plant.substeps_for(rate_hz)
     period = substeps * dt
     faults = Faults(scenario.faults, period, scenario.initial.actuator_states)
+    sensors = SpeedSensors.from_params(plant.params, period)      # the plant's own (truth)
     if tcu is None:
         tcu = make_controller(controller or scenario.tcu.controller, belief, scenario, period)
     if TORQUE_ESTIMATE in tcu.measures and estimator is None:
@@ -135,7 +139,9 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     for k in range(steps):
         t = stamp_time(state.t)
         drv = driver_at(state.t)
-        speeds = faults.measured(state.t, row[SPEED_IN_ROW]) if faults else row[SPEED_IN_ROW]
+        speeds = sensors.measure(row[SPEED_IN_ROW])
+        if faults:
+            speeds = faults.measured(state.t, speeds)
         if speed_filter is not None:
             speeds = speed_filter(t, speeds.copy())
         c0 = time.perf_counter()

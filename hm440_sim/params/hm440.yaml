@@ -166,6 +166,15 @@ driveline:
   road_grade:       {value: 0.0,    unit: rad,     source: "assumed: a level road, as (3.27) has no grade term; > 0 uphill (robustness studies vary it)"}
   gravity:          {value: 9.80665, unit: m/s^2,  source: "standard gravity (ISO 80000-3)"}
 
+sensors:
+  # The member-speed sensors the TCU and the observer read (hm440_sim/sensors.py); the seed
+  # measures exactly, so all three are off by default. For estimator studies, e.g. noise
+  # 0.05 rad/s, resolution 0.1 rad/s, lag 2 ms.
+  speed_noise_sd:   {value: 0.0, unit: rad/s, source: "assumed: 0, the seed's exact speeds; a Hall or VR sensor on a 60-tooth wheel counted over 1 ms sees ~0.05 rad/s of jitter"}
+  speed_resolution: {value: 0.0, unit: rad/s, source: "assumed: 0 (exact); one tooth of a 60-tooth wheel per 1 s window is 0.1 rad/s"}
+  speed_lag:        {value: 0.0, unit: s,     source: "assumed: 0 (exact); a sensor's filter or a counting window of a few ms"}
+  seed:             {value: 0,   unit: "1",   source: "the noise's random stream"}
+
 observer:
   # Modified Thau observer (6.69)-(6.77): the mechanism's velocities and the drive-shaft
   # torque, driven by the classical friction model f_2 (4.77) with capacities from the

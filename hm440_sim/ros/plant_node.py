@@ -44,6 +44,7 @@ from hm440_sim.friction import ELEMENTS
 from hm440_sim.hybrid import STAT_EVENTS
 from hm440_sim.powertrain import COLUMNS, Powertrain
 from hm440_sim.scenario import ACTUATOR_LIMITS, load_scenario
+from hm440_sim.sensors import SpeedSensors
 from hm440_sim.simulate import make_result, write_outputs
 
 from .flow_control import RecorderGate
@@ -107,6 +108,7 @@ class PlantNode(Node):
         self.control_period = self.substeps * self.plant.time_step
         self.n_control = int(round(self.scenario.duration / self.control_period))
         self.faults = Faults(faults, self.control_period, self.scenario.initial.actuator_states)
+        self.sensors = SpeedSensors.from_params(self.plant.params, self.control_period)
         self.state = self.plant.initial_state(self.scenario.initial)
         # compile (or load) the plant's code now, not inside the first timed step
         warm = self.state.copy()
@@ -259,8 +261,8 @@ class PlantNode(Node):
         now = wall_time()
         self.published_wall[self.state_stamp_ns] = now
         self.publish_walls.append(now)
-        speeds = row[topics.SPEED_IN_ROW]
-        if self.faults:                         # the sensors' faults; the truth stays exact
+        speeds = self.sensors.measure(row[topics.SPEED_IN_ROW])     # the truth stays exact
+        if self.faults:                         # the sensors' faults
             speeds = self.faults.measured(self.state.t, speeds)
         self.pub_speeds.publish(joint_state(stamp, topics.SPEED_NAMES, velocity=speeds))
         self.pub_truth.publish(joint_state(stamp, topics.TRUTH_NAMES, position=row[1:]))

@@ -1,0 +1,72 @@
+"""Speed sensors: what the TCU and the observer measure of the member speeds.
+
+The seed measures every speed exactly. Real sensors lag, are noisy and resolve a
+finite step (a toothed wheel counted over a window). Every control step (period T):
+
+    y_k = y_(k-1) + (1 - exp(-T / tau)) (x_k - y_(k-1))     first-order lag, exact for x held over T
+    m_k = q round((y_k + n_k) / q),  n_k ~ N(0, sigma)       noise, then the resolution q
+
+with y_0 = x_0. ``sensors`` in the parameter file (the plant's truth: they are the car's
+sensors) gives sigma, q and tau; all zero by default, and then m_k = x_k bit for bit.
+The truth (/hm440/truth, trace.csv) stays exact. Faults (faults.py) act on m_k.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import ParamTree
+
+NOISE_STREAM = 0x5E750              # the noise's own stream beside the seed (faults use theirs)
+
+
+@dataclass(frozen=True)
+class SensorSettings:
+    speed_noise_sd: float           # rad/s
+    speed_resolution: float         # rad/s
+    speed_lag: float                # s
+    seed: int
+
+    @classmethod
+    def from_params(cls, params: ParamTree) -> "SensorSettings":
+        sec = params.section("sensors")
+        return cls(sec.number("speed_noise_sd", minimum=0.0), sec.number("speed_resolution", minimum=0.0),
+                   sec.number("speed_lag", minimum=0.0), sec.integer("seed", minimum=0))
+
+    @property
+    def ideal(self) -> bool:
+        return self.speed_noise_sd == 0.0 and self.speed_resolution == 0.0 and self.speed_lag == 0.0
+
+
+class SpeedSensors:
+    """The seven speed sensors of one run, sampled once per control step of ``period`` s."""
+
+    def __init__(self, settings: SensorSettings, period: float):
+        self.settings = settings
+        self.ideal = settings.ideal
+        self.gain = 1.0 - math.exp(-period / settings.speed_lag) if settings.speed_lag > 0 else 1.0
+        self.rng = np.random.default_rng([settings.seed, NOISE_STREAM])
+        self.lagged: np.ndarray | None = None
+
+    @classmethod
+    def from_params(cls, params: ParamTree, period: float) -> "SpeedSensors":
+        return cls(SensorSettings.from_params(params), period)
+
+    def measure(self, speeds) -> np.ndarray:
+        """m_k of the true speeds x_k (module docstring); call once per control step."""
+        if self.ideal:
+            return speeds
+        x = np.array(speeds, dtype=float)
+        if self.lagged is None:
+            self.lagged = x
+        else:
+            self.lagged = self.lagged + self.gain * (x - self.lagged)
+        y = self.lagged.copy()
+        s = self.settings
+        if s.speed_noise_sd > 0:
+            y += self.rng.normal(0.0, s.speed_noise_sd, y.shape)
+        if s.speed_resolution > 0:
+            y = s.speed_resolution * np.round(y / s.speed_resolution)
+        return y
