@@ -60,28 +60,73 @@ class _Loader(yaml.SafeLoader):
             self._depth -= 1
 
     def construct_mapping(self, node, deep=False):
-        if isinstance(node, yaml.MappingNode):
-            seen = {}
-            for key_node, _ in node.value:
-                key = self.construct_object(key_node, deep=True)
-                try:
-                    if key in seen:
-                        raise _Refused(f"duplicate key {key!r} (first on line {seen[key] + 1})",
-                                                       key_node.start_mark)
-                    seen[key] = key_node.start_mark.line
-                except TypeError:               # an unhashable key: the constructor says so
-                    pass
+        _refuse_duplicate_keys(self, node)
         return super().construct_mapping(node, deep)
 
 
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+def _refuse_duplicate_keys(loader, node) -> None:
+    """A key given twice in one mapping (the second would silently win)."""
+    if isinstance(node, yaml.MappingNode):
+        seen = {}
+        for key_node, _ in node.value:
+            key = loader.construct_object(key_node, deep=True)
+            try:
+                if key in seen:
+                    raise _Refused(f"duplicate key {key!r} (first on line {seen[key] + 1})", key_node.start_mark)
+                seen[key] = key_node.start_mark.line
+            except TypeError:               # an unhashable key: the constructor says so
+                pass
+
+
+YAML12_FLOAT = re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
     |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
     |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
     |[-+]?\.(?:inf|Inf|INF)
-    |\.(?:nan|NaN|NAN))$""", re.X),
-    list("-+0123456789."))
+    |\.(?:nan|NaN|NAN))$""", re.X)
+_Loader.add_implicit_resolver("tag:yaml.org,2002:float", YAML12_FLOAT, list("-+0123456789."))
+
+if getattr(yaml, "__with_libyaml__", False):
+    class _FastLoader(yaml.CSafeLoader):
+        """_Loader's reading with libyaml's parser and composer (a parameter file in ~10 ms
+        instead of ~60): aliases and nesting are refused from the parser's events first
+        (_check_events), duplicate keys by the same construct_mapping."""
+
+        def construct_mapping(self, node, deep=False):
+            _refuse_duplicate_keys(self, node)
+            return super().construct_mapping(node, deep)
+
+    _FastLoader.add_implicit_resolver("tag:yaml.org,2002:float", YAML12_FLOAT, list("-+0123456789."))
+else:                                   # a PyYAML without libyaml: the pure-Python reader
+    _FastLoader = None
+
+
+def _check_events(text: str) -> None:
+    """What _Loader.compose_node refuses, from libyaml's event stream: an alias, or
+    collections nested deeper than MAX_YAML_DEPTH."""
+    depth = 0
+    try:
+        for event in yaml.parse(text, Loader=yaml.CSafeLoader):
+            if isinstance(event, yaml.AliasEvent):
+                raise _Refused("aliases (*name) are not allowed", event.start_mark)
+            if isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+                depth += 1
+                if depth >= MAX_YAML_DEPTH:
+                    raise _Refused(f"nested deeper than {MAX_YAML_DEPTH} levels", event.start_mark)
+            elif isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+                depth -= 1
+    except _Refused:
+        raise
+    except yaml.YAMLError as exc:       # libyaml's own limit (its parser stops deeper still)
+        if "nesting depth" in str(getattr(exc, "problem", "")):
+            raise _Refused(f"nested deeper than {MAX_YAML_DEPTH} levels", exc.problem_mark) from None
+        raise
+
+
+def _load_text(text: str) -> Any:
+    if _FastLoader is None:
+        return yaml.load(text, Loader=_Loader)
+    _check_events(text)
+    return yaml.load(text, Loader=_FastLoader)
 
 
 def load_yaml(path: str) -> Any:
@@ -89,7 +134,7 @@ def load_yaml(path: str) -> Any:
         if os.path.getsize(path) > MAX_YAML_BYTES:
             raise ConfigError(path, "", f"larger than {MAX_YAML_BYTES // 1024} kB: not a scenario or parameter file")
         with open(path, "r", encoding="utf-8") as handle:
-            return yaml.load(handle, Loader=_Loader)
+            return _load_text(handle.read())
     except FileNotFoundError:
         raise ConfigError(path, "", "file not found") from None
     except IsADirectoryError:
