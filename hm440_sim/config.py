@@ -134,7 +134,10 @@ def load_yaml(path: str) -> Any:
         if os.path.getsize(path) > MAX_YAML_BYTES:
             raise ConfigError(path, "", f"larger than {MAX_YAML_BYTES // 1024} kB: not a scenario or parameter file")
         with open(path, "r", encoding="utf-8") as handle:
-            return _load_text(handle.read())
+            text = handle.read(MAX_YAML_BYTES + 1)      # a device or a pipe has no size to check first
+        if len(text) > MAX_YAML_BYTES:
+            raise ConfigError(path, "", f"larger than {MAX_YAML_BYTES // 1024} kB: not a scenario or parameter file")
+        return _load_text(text)
     except FileNotFoundError:
         raise ConfigError(path, "", "file not found") from None
     except IsADirectoryError:

@@ -3,11 +3,12 @@
 The seed measures every speed exactly. Real sensors lag, are noisy and resolve a
 finite step (a toothed wheel counted over a window). Every control step (period T):
 
-    y_k = y_(k-1) + (1 - exp(-T / tau)) (x_k - y_(k-1))     first-order lag, exact for x held over T
+    y_k = y_(k-1) + (1 - exp(-T / tau)) (x_k - y_(k-1))     first-order lag (exact if x was x_k over the step into t_k)
     m_k = q round((y_k + n_k) / q),  n_k ~ N(0, sigma)       noise, then the resolution q
 
 with y_0 = x_0. ``sensors`` in the parameter file (the plant's truth: they are the car's
-sensors) gives sigma, q and tau; all zero by default, and then m_k = x_k bit for bit.
+sensors) gives sigma, q and tau; all zero by default (and for a parameter file without
+the section), and then m_k = x_k bit for bit. The lag runs at the control period.
 The truth (/hm440/truth, trace.csv) stays exact. Faults (faults.py) act on m_k.
 """
 from __future__ import annotations
@@ -31,6 +32,8 @@ class SensorSettings:
 
     @classmethod
     def from_params(cls, params: ParamTree) -> "SensorSettings":
+        if "sensors" not in params.raw:         # a file from before the section: exact sensors
+            return cls(0.0, 0.0, 0.0, 0)
         sec = params.section("sensors")
         return cls(sec.number("speed_noise_sd", minimum=0.0), sec.number("speed_resolution", minimum=0.0),
                    sec.number("speed_lag", minimum=0.0), sec.integer("seed", minimum=0))

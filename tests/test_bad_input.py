@@ -62,3 +62,11 @@ def test_a_hostile_parameter_file_is_refused(tmp_path):
     path.write_text(open(load_params().path).read() + "\nsolver: {}\n")       # a second 'solver:'
     with pytest.raises(ConfigError, match="duplicate key 'solver'"):
         load_params(str(path))
+
+
+def test_an_endless_device_is_refused_without_reading_it_all():
+    """/dev/zero has no size to check first: the read stops past the limit."""
+    start = time.monotonic()
+    with pytest.raises(ConfigError, match="larger than"):
+        load_yaml("/dev/zero")
+    assert time.monotonic() - start < 5.0

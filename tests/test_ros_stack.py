@@ -175,9 +175,9 @@ def statuses(probe, name):
 class PlantBench:
     """A plant node (own context) and a probe node (own context), pumped together."""
 
-    def __init__(self, scenario, **params):
+    def __init__(self, scenario, mode="realtime", **params):
         from rclpy.executors import SingleThreadedExecutor
-        self.context, self.plant = plant_in_process(scenario, mode="realtime", wait_for_subscribers=0,
+        self.context, self.plant = plant_in_process(scenario, mode=mode, wait_for_subscribers=0,
                                                     realtime_factor=0.2, **params)
         self.probe = Probe()
         self.executor = SingleThreadedExecutor(context=self.context)
@@ -230,7 +230,7 @@ def test_bad_commands_are_rejected_and_the_last_good_one_held(bad, short_fast):
 
 
 def test_silent_tcu_triggers_the_fail_safe(short_fast):
-    bench = PlantBench(short_fast, command_timeout_s=0.2, first_command_timeout_s=0.2)
+    bench = PlantBench(short_fast, command_timeout_s=0.2)       # realtime: no grace for the first
     plant, probe = bench.plant, bench.probe
     try:
         start = time.monotonic()
@@ -247,20 +247,21 @@ def test_silent_tcu_triggers_the_fail_safe(short_fast):
 
 
 def test_a_first_command_late_by_discovery_is_waited_for_and_later_silence_is_not(short_fast):
-    """The first command may come well after command_timeout_s (a TCU answers once it has
-    discovered every listener of its commands): no fail-safe; once commands flow, the
-    usual timeout holds (the CI flake: 'TCU silent for 1.03 s' before the first answer)."""
-    from hm440_ros.common import joint_state
-    bench = PlantBench(short_fast, command_timeout_s=0.2, first_command_timeout_s=5.0)
+    """Lockstep: the first command may come well after command_timeout_s (a TCU answers once
+    it has discovered every listener of its commands; the plant has not stepped): no
+    fail-safe; once commands flow, the usual timeout holds (the CI flake: 'TCU silent for
+    1.03 s' before the first answer). Realtime has no such grace (the silent-TCU test)."""
+    from hm440_ros.common import joint_state, stamp_from_ns
+    bench = PlantBench(short_fast, mode="lockstep", command_timeout_s=0.2, first_command_timeout_s=5.0)
     plant, probe = bench.plant, bench.probe
     try:
         bench.pump(2000, until=lambda: probe.pub.get_subscription_count() >= 1)
         waited = time.monotonic()
         bench.pump(60, until=lambda: time.monotonic() - waited > 0.6)        # 3x command_timeout_s
-        assert not plant.failsafe
-        probe.pub.publish(joint_state(0.0, ELEMENTS, position=[0.0] * 6))
+        assert not plant.failsafe and plant.k == 0                           # waiting, not stepping
+        probe.pub.publish(joint_state(stamp_from_ns(plant.state_stamp_ns), ELEMENTS, position=[0.0] * 6))
         bench.pump(300, until=lambda: plant.commands_valid >= 1)
-        assert plant.commands_valid == 1 and not plant.failsafe
+        assert plant.commands_valid == 1 and not plant.failsafe and plant.k == 1
         bench.pump(300, until=lambda: plant.failsafe)
         assert plant.failsafe                                   # then 0.2 s of silence is enough
     finally:
@@ -271,7 +272,7 @@ def test_the_fail_safe_after_rejected_commands_keeps_the_plant_running(short_fas
     """WARN (a rejected command) then ERROR (the fail-safe) from the same reporter: rclpy
     forbids one log call site two severities, which used to end the plant."""
     from hm440_ros.common import joint_state
-    bench = PlantBench(short_fast, command_timeout_s=0.3, first_command_timeout_s=0.3)
+    bench = PlantBench(short_fast, command_timeout_s=0.3)
     plant, probe = bench.plant, bench.probe
     try:
         bench.pump(2000, until=lambda: probe.pub.get_subscription_count() >= 1)

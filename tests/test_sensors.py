@@ -88,3 +88,13 @@ def test_the_stack_measures_through_the_same_sensors_as_the_closed_loop(tmp_path
                           for m in read_bag(bag, topics=[topics.SPEEDS])])
     loop = run_closed_loop(load_scenario("shift-12"), load_params(overrides=overrides), "pid")
     np.testing.assert_array_equal(published[:len(loop.control_speeds)], loop.control_speeds)
+
+
+def test_a_parameter_file_without_the_sensors_section_has_exact_sensors():
+    import copy
+
+    from hm440_sim.config import ParamTree
+    params = load_params()
+    raw = copy.deepcopy(dict(params.raw))
+    del raw["sensors"]
+    assert SensorSettings.from_params(ParamTree(params.path, raw)).ideal

@@ -23,8 +23,9 @@ Timing modes:
 
 Bad commands (NaN/inf, negative, wrong length, other element order) are
 rejected with a WARN on /diagnostics and the last good command is held. If no
-valid command arrives for ``command_timeout_s`` (wall time; ``first_command_timeout_s``
-before the first, since a TCU answers only once it has discovered its listeners), the plant applies
+valid command arrives for ``command_timeout_s`` (wall time; in lockstep, which does not
+step before it, ``first_command_timeout_s`` for the first, since a TCU answers only once
+it has discovered its listeners), the plant applies
 its fail-safe -- every element released (neutral: no tie-up is possible, the
 car coasts) -- and reports ERROR on /diagnostics until commands return.
 """
@@ -69,9 +70,10 @@ class PlantNode(Node):
             "command_timeout_s": declare(self, "command_timeout_s", 1.0,
                                          "wall seconds without a valid command before the fail-safe", 0.001, 3600.0),
             "first_command_timeout_s": declare(self, "first_command_timeout_s", 10.0,
-                                               "the same for the first command: a TCU answers once it has "
-                                               "discovered every listener of its commands, which can take "
-                                               "seconds on a loaded machine", 0.001, 3600.0),
+                                               "lockstep: the same for the first command (the plant has not "
+                                               "stepped yet): a TCU answers once it has discovered every "
+                                               "listener of its commands, which can take seconds on a loaded "
+                                               "machine", 0.001, 3600.0),
             "wait_for_subscribers": declare(self, "wait_for_subscribers", 1,
                                             "start once this many nodes subscribe to the speeds", 0, 100),
             "wait_for_recorders": declare(self, "wait_for_recorders", 0,
@@ -364,8 +366,11 @@ class PlantNode(Node):
                 self.step_when_recorded()
                 return
         silent = wall_time() - self.last_valid_wall
-        timeout = self.parameters["command_timeout_s"] if self.commands_valid else \
-            max(self.parameters["command_timeout_s"], self.parameters["first_command_timeout_s"])
+        # lockstep waits for the first answer without stepping, so it may wait longer for it;
+        # realtime steps on with the initial commands, so it never waits longer than usual
+        patient = not self.commands_valid and self.parameters["mode"] == "lockstep"
+        timeout = max(self.parameters["command_timeout_s"], self.parameters["first_command_timeout_s"]) \
+            if patient else self.parameters["command_timeout_s"]
         if silent < timeout:
             return
         if not self.failsafe:
