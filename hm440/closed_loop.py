@@ -114,7 +114,7 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     substeps = plant.substeps_for(rate_hz)
     period = substeps * dt
     faults = Faults(scenario.faults, period, scenario.initial.actuator_states)
-    sensors = SpeedSensors.from_params(plant.params, period)      # the plant's own (truth)
+    sensors = SpeedSensors.from_params(plant.params, period, faults)      # the plant's own (truth)
     if tcu is None:
         tcu = make_controller(controller or scenario.tcu.controller, belief, scenario, period)
     if TORQUE_ESTIMATE in tcu.measures and estimator is None:
@@ -139,9 +139,7 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     for k in range(steps):
         t = stamp_time(state.t)
         drv = driver_at(state.t)
-        speeds = sensors.measure(row[SPEED_IN_ROW])
-        if faults:
-            speeds = faults.measured(state.t, speeds)
+        speeds = sensors.measure(state.t, row[SPEED_IN_ROW])
         if speed_filter is not None:
             speeds = speed_filter(t, speeds.copy())
         c0 = time.perf_counter()
@@ -163,7 +161,7 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
         gear[k], target[k], phase[k] = GEAR_CODES[tcu.gear], GEAR_CODES[tcu.target_gear], tcu.phase
         c0 = time.perf_counter()
         out = raw[k * substeps:(k + 1) * substeps]
-        plant.step(state, substeps, drv.tolist(), faults.applied(state.t, cmd) if faults else cmd, out)
+        plant.step(state, substeps, drv.tolist(), faults.applied(state.t, cmd), out)
         wall_plant += time.perf_counter() - c0
         row = out[-1]
         previous = cmd

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import time
+from itertools import repeat
 from typing import Iterable, Sequence
 
 import numpy as np
@@ -214,11 +215,8 @@ def validate_vector(msg: JointState, field: str, expected_names: Sequence[str], 
         return None, f"{field} has {len(values)} values, expected {len(expected_names)}"
     if not finite(values):
         return None, f"{field} has non-finite values {values}"
-    if isinstance(lo, (int, float)):    # plain Python compares: ~1 us a message
-        outside = any(v < lo or v > hi for v in values)
-    else:
-        outside = any(v < low or v > high for v, low, high in zip(values, lo, hi))
-    if outside:
+    lows, highs = (repeat(b) if isinstance(b, (int, float)) else b for b in (lo, hi))
+    if any(v < low or v > high for v, low, high in zip(values, lows, highs)):     # plain Python: ~1 us
         return None, f"{field} outside [{lo}, {hi}]: {values}"
     return np.array(values, dtype=float), None
 

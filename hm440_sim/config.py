@@ -131,13 +131,11 @@ def _load_text(text: str) -> Any:
 
 def load_yaml(path: str) -> Any:
     try:
-        if os.path.getsize(path) > MAX_YAML_BYTES:
+        with open(path, "rb") as handle:
+            data = handle.read(MAX_YAML_BYTES + 1)      # the one size check: a device or a pipe has no size
+        if len(data) > MAX_YAML_BYTES:
             raise ConfigError(path, "", f"larger than {MAX_YAML_BYTES // 1024} kB: not a scenario or parameter file")
-        with open(path, "r", encoding="utf-8") as handle:
-            text = handle.read(MAX_YAML_BYTES + 1)      # a device or a pipe has no size to check first
-        if len(text) > MAX_YAML_BYTES:
-            raise ConfigError(path, "", f"larger than {MAX_YAML_BYTES // 1024} kB: not a scenario or parameter file")
-        return _load_text(text)
+        return _load_text(data.decode("utf-8"))
     except FileNotFoundError:
         raise ConfigError(path, "", "file not found") from None
     except IsADirectoryError:

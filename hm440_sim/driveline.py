@@ -17,10 +17,10 @@
 """
 from __future__ import annotations
 
+import math
+
 from .config import ParamSection
 from .jit import make_record, njit
-
-import math
 
 FIELDS = ("shaft_stiffness", "mass_vehicle", "mass_load", "wheel_radius", "final_drive_ratio",
           "road_load_constant", "road_load_quadratic", "gravity")

@@ -145,9 +145,11 @@ class Faults:
     def __bool__(self) -> bool:
         return bool(self.faults)
 
-
     def measured(self, t: float, speeds) -> np.ndarray:
-        """What the speed sensors read of the true ``speeds`` (SPEED_NAMES order) at ``t``."""
+        """What the faulty speed sensors read of ``speeds`` (SPEED_NAMES order) at ``t``
+        (``speeds`` itself when there are no faults)."""
+        if not self.faults:
+            return speeds
         out = np.array(speeds, dtype=float)
         for i, f in enumerate(self.faults):
             if f.kind not in SIGNAL_KINDS:
@@ -194,5 +196,8 @@ class Faults:
         return self.delivered.copy()
 
     def applied(self, t: float, command) -> np.ndarray:
-        """deliver, then actuated: what the plant applies over the step from ``t``."""
+        """deliver, then actuated: what the plant applies over the step from ``t``
+        (``command`` itself when there are no faults)."""
+        if not self.faults:
+            return command
         return self.actuated(t, self.deliver(command))

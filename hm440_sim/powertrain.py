@@ -226,7 +226,9 @@ def plant_arrays(system: PlantSystem) -> PlantArrays:
 @njit
 def _advance_arrays(sa, mech, x, modes, flags, ws, stats, t0, dt, n_steps, prof_t, prof_v, prof_n, out,
                     out_every, out_first_row):
-    """hybrid's advance on PlantArrays (the same compiled arithmetic: traces are bit-identical)."""
+    """hybrid's advance on PlantArrays (the same compiled arithmetic: traces are bit-identical).
+    PlantSystem is rebuilt here and in _observe_arrays: numba cannot compile a function
+    that returns records, so the line cannot be one helper."""
     sp = PlantSystem(sa.ep[0], sa.cp[0], sa.hp[0], sa.dp[0], sa.elems, sa.misc[0], sa.rows_sun, sa.mass, sa.wear)
     return _advance(sp, mech, x, modes, flags, ws, stats, t0, dt, n_steps, prof_t, prof_v, prof_n,
                     out, out_every, out_first_row)
@@ -356,17 +358,9 @@ class Powertrain:
         return PlantState(t0, x, np.zeros(N_ROWS, dtype=np.int64), np.zeros(N_ROWS, dtype=np.int64),
                           ws, np.zeros(N_STATS))
 
-    @staticmethod
-    def held_inputs(t: float, driver, commands):
-        """Profiles that hold driver = (throttle deg, A/F, spark deg) and six commands."""
-        values = list(driver) + list(commands)
-        if len(values) != N_INPUTS:
-            raise ValueError(f"expected 3 driver inputs and {N_ELEMENTS} commands, got {len(values)}")
-        return (np.full((N_INPUTS, 1), t), np.asarray(values, dtype=float).reshape(N_INPUTS, 1),
-                np.ones(N_INPUTS, dtype=np.int64))
-
     def _hold(self, t: float, driver, commands):
-        """held_inputs into the plant's own arrays (no allocation per control step)."""
+        """Profiles that hold driver = (throttle deg, A/F, spark deg) and the six commands
+        from ``t``, in the plant's own arrays (no allocation per control step)."""
         prof_t, prof_v, prof_n = self._held
         n_driver = len(driver)
         if n_driver + len(commands) != N_INPUTS:

@@ -9,7 +9,9 @@ finite step (a toothed wheel counted over a window). Every control step (period 
 with y_0 = x_0. ``sensors`` in the parameter file (the plant's truth: they are the car's
 sensors) gives sigma, q and tau; all zero by default (and for a parameter file without
 the section), and then m_k = x_k bit for bit. The lag runs at the control period.
-The truth (/hm440/truth, trace.csv) stays exact. Faults (faults.py) act on m_k.
+The truth (/hm440/truth, trace.csv) stays exact. The run's sensor faults (faults.py)
+act on m_k: SpeedSensors.measure is the one reading the plant node and the ROS-free
+loop both take, so the stack publishes what the loop measured.
 """
 from __future__ import annotations
 
@@ -46,19 +48,25 @@ class SensorSettings:
 class SpeedSensors:
     """The seven speed sensors of one run, sampled once per control step of ``period`` s."""
 
-    def __init__(self, settings: SensorSettings, period: float):
+    def __init__(self, settings: SensorSettings, period: float, faults=None):
         self.settings = settings
+        self.faults = faults            # faults.Faults of the run, or None
         self.ideal = settings.ideal
         self.gain = 1.0 - math.exp(-period / settings.speed_lag) if settings.speed_lag > 0 else 1.0
         self.rng = np.random.default_rng([settings.seed, NOISE_STREAM])
         self.lagged: np.ndarray | None = None
 
     @classmethod
-    def from_params(cls, params: ParamTree, period: float) -> "SpeedSensors":
-        return cls(SensorSettings.from_params(params), period)
+    def from_params(cls, params: ParamTree, period: float, faults=None) -> "SpeedSensors":
+        return cls(SensorSettings.from_params(params), period, faults)
 
-    def measure(self, speeds) -> np.ndarray:
-        """m_k of the true speeds x_k (module docstring); call once per control step."""
+    def measure(self, t: float, speeds) -> np.ndarray:
+        """What is read at ``t`` of the true speeds x_k: m_k (module docstring), then the
+        sensor faults; call once per control step."""
+        read = self._read(speeds)
+        return self.faults.measured(t, read) if self.faults is not None else read
+
+    def _read(self, speeds) -> np.ndarray:
         if self.ideal:
             return speeds
         x = np.array(speeds, dtype=float)

@@ -20,16 +20,16 @@ def sensors(noise=0.0, resolution=0.0, lag=0.0, seed=0):
 def test_the_packaged_sensors_are_exact():
     s = SpeedSensors.from_params(load_params(), PERIOD)
     x = np.array([100.0, 90.1234567, 0.0, -5.5, 1e-9, 33.3, 7.0])
-    assert s.ideal and s.measure(x) is x
+    assert s.ideal and s.measure(0.0, x) is x
 
 
 def test_the_lag_follows_a_step_as_the_closed_form():
     """x steps 0 -> 100 rad/s and is held: y_n = 100 (1 - exp(-n T / tau)) exactly."""
     tau = 0.005
     s = sensors(lag=tau)
-    s.measure(np.zeros(7))
+    s.measure(0.0, np.zeros(7))
     for n in range(1, 31):
-        y = s.measure(np.full(7, 100.0))
+        y = s.measure(n * PERIOD, np.full(7, 100.0))
         assert y[0] == pytest.approx(100.0 * (1.0 - math.exp(-n * PERIOD / tau)), rel=1e-12)
     assert y[0] == pytest.approx(100.0 * (1 - math.exp(-6)), rel=1e-12)        # 6 tau: 99.75 %
 
@@ -37,16 +37,16 @@ def test_the_lag_follows_a_step_as_the_closed_form():
 def test_the_noise_has_its_sigma_and_no_bias_and_its_seed_repeats_it():
     a, b = sensors(noise=0.5, seed=3), sensors(noise=0.5, seed=3)
     x = np.full(7, 50.0)
-    m = np.array([a.measure(x) for _ in range(4000)])
+    m = np.array([a.measure(0.0, x) for _ in range(4000)])
     assert np.std(m - 50.0) == pytest.approx(0.5, rel=0.03) and abs(np.mean(m - 50.0)) < 0.02
-    np.testing.assert_array_equal(m[:10], [b.measure(x) for _ in range(10)])
-    assert not np.array_equal(m[:10], [sensors(noise=0.5, seed=4).measure(x) for _ in range(10)])
+    np.testing.assert_array_equal(m[:10], [b.measure(0.0, x) for _ in range(10)])
+    assert not np.array_equal(m[:10], [sensors(noise=0.5, seed=4).measure(0.0, x) for _ in range(10)])
 
 
 def test_the_resolution_reads_whole_steps_within_half_a_step():
     s = sensors(resolution=0.1)
     x = np.linspace(-3.0, 3.0, 7) + 0.0371
-    m = s.measure(x)
+    m = s.measure(0.0, x)
     np.testing.assert_allclose(m / 0.1, np.round(m / 0.1), atol=1e-9)
     assert np.max(np.abs(m - x)) <= 0.05 + 1e-12
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from hm440.closed_loop import run_closed_loop
 from hm440.report import Scoring, run_from_result, score
+from hm440_metrics.quality import json_ready
 from hm440_sim.config import ConfigError, load_params
 from hm440_sim.scenario import load_scenario
 
@@ -294,12 +295,6 @@ def _end_with_newline(path: str) -> None:
             handle.truncate(data.rfind(b"\n") + 1)
 
 
-def _json_number(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def execute(study: Study, out_dir: str, workers: int | None = None, scheduler: str | None = None,
             resume: bool = False, progress: bool = True) -> tuple[list[dict], dict]:
     """Run every run of ``study`` not yet in ``out_dir``; returns all rows (by run id) and
@@ -341,7 +336,7 @@ def execute(study: Study, out_dir: str, workers: int | None = None, scheduler: s
         with open(runs_path, "a", encoding="utf-8") as out:
             for row in rows:
                 row = {**row, **values[row["run"]]}
-                out.write(json.dumps({k: _json_number(v) for k, v in row.items()}, allow_nan=False) + "\n")
+                out.write(json.dumps(json_ready(row), allow_nan=False) + "\n")
                 out.flush()
                 finished[row["run"]] = row
                 bar.update(1)

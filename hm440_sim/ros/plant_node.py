@@ -110,7 +110,7 @@ class PlantNode(Node):
         self.control_period = self.substeps * self.plant.time_step
         self.n_control = int(round(self.scenario.duration / self.control_period))
         self.faults = Faults(faults, self.control_period, self.scenario.initial.actuator_states)
-        self.sensors = SpeedSensors.from_params(self.plant.params, self.control_period)
+        self.sensors = SpeedSensors.from_params(self.plant.params, self.control_period, self.faults)
         self.state = self.plant.initial_state(self.scenario.initial)
         # compile (or load) the plant's code now, not inside the first timed step
         warm = self.state.copy()
@@ -236,7 +236,7 @@ class PlantNode(Node):
         if self.done:
             return
         out = self.trace[self.rows:self.rows + self.substeps]
-        applied = self.faults.applied(self.state.t, self.command) if self.faults else self.command
+        applied = self.faults.applied(self.state.t, self.command)
         self.rows += self.plant.step(self.state, self.substeps, self.driver_now, applied, out)
         self.k += 1
         if not np.all(np.isfinite(self.state.x)):
@@ -263,9 +263,7 @@ class PlantNode(Node):
         now = wall_time()
         self.published_wall[self.state_stamp_ns] = now
         self.publish_walls.append(now)
-        speeds = self.sensors.measure(row[topics.SPEED_IN_ROW])     # the truth stays exact
-        if self.faults:                         # the sensors' faults
-            speeds = self.faults.measured(self.state.t, speeds)
+        speeds = self.sensors.measure(self.state.t, row[topics.SPEED_IN_ROW])     # the truth stays exact
         self.pub_speeds.publish(joint_state(stamp, topics.SPEED_NAMES, velocity=speeds))
         self.pub_truth.publish(joint_state(stamp, topics.TRUTH_NAMES, position=row[1:]))
 
