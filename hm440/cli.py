@@ -52,12 +52,16 @@ def _sim_plant_only(args) -> int:
     scenario = load_scenario(args.scenario)
     scenario.faults += _faults(args)
     truth, belief = _trees(args, args.params)
+    from hm440.stack import torque_label, torque_source
     controller = check_controller(args.controller or scenario.tcu.controller, scenario.path, "tcu.controller")
-    if controller == "profile" and not args.estimator and not scenario.faults:
+    feedback, estimator = torque_source(args.torques, args.estimator)
+    if controller == "profile" and not estimator and not scenario.faults:
         result = run(scenario, truth)       # the plant's own interpolation of the profiles
     else:   # the controller in the loop, without ROS (hm440.closed_loop)
         from hm440.closed_loop import run_closed_loop
-        result = run_closed_loop(scenario, truth, controller=controller, belief=belief, estimator=args.estimator)
+        result = run_closed_loop(scenario, truth, controller=controller, belief=belief, estimator=estimator,
+                                 torques=feedback)
+        result.stats["controller"] = torque_label(controller, args.torques)
     extra = {}
     if getattr(result, "tcu", None) is not None:      # the TCU decided when to shift
         from hm440.report import gear_commands
@@ -98,6 +102,8 @@ def _run_stack(args, in_process: bool) -> int:
     from hm440_tcu.controllers import check_controller
     scenario = load_scenario(args.scenario)          # fail early, with exit code 2
     check_controller(args.controller or scenario.tcu.controller, scenario.path, "tcu.controller")
+    from hm440.stack import torque_source
+    torque_source(args.torques, args.estimator)      # a bad --torques, too
     _trees(args, args.physics)                       # the parameter files and overrides, too
     _faults(args)
     out_dir = args.out or _default_dir("out", args.scenario)
@@ -106,7 +112,8 @@ def _run_stack(args, in_process: bool) -> int:
                            params_file=args.ros_params or "", physics_params=args.physics or "",
                            truth_overrides=tuple(args.set or ()), belief_params=args.belief or "",
                            belief_overrides=tuple(args.set_belief or ()), controller=args.controller or "",
-                           estimator=args.estimator or "thau", faults=tuple(args.fault or ()), rate_hz=args.rate,
+                           estimator=args.estimator or "", torques=args.torques or "truth",
+                           faults=tuple(args.fault or ()), rate_hz=args.rate,
                            realtime_factor=args.rtf,
                            compression=args.compression)
     if in_process:
@@ -317,6 +324,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--estimator", choices=estimator_names(),
                        help="torque estimator (the stack's observer: default thau; --plant-only: none unless "
                             "named)")
+        p.add_argument("--torques", choices=("truth",) + estimator_names(),
+                       help="element torques a controller with torque feedback (smc) reads: truth (the plant's, "
+                            "an oracle; default) or an estimator's, which the observer then runs")
         p.add_argument("--set", action="append", metavar="NAME=VALUE",
                        help="override a parameter of the plant's truth, e.g. friction.mu_a=0.07 (repeatable)")
         p.add_argument("--set-belief", action="append", metavar="NAME=VALUE",

@@ -39,7 +39,7 @@ from hm440_sim.scenario import Scenario
 from hm440_sim.sensors import SpeedSensors
 from hm440_sim.simulate import SimResult, make_result
 from hm440_sim.topics import GEAR_CODES, SPEED_IN_ROW, stamp_ns_of, stamp_time, valid_speeds
-from hm440_tcu.controllers import Controller, Measurements, make_controller
+from hm440_tcu.controllers import DEFAULT_TORQUE_FEEDBACK, Controller, Measurements, make_controller
 from hm440_tcu.interface import TORQUE_ESTIMATE, TORQUE_TRUTH
 
 
@@ -95,7 +95,7 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
                     belief: ParamTree | None = None, estimator: str | None = None, rate_hz: float | None = None,
                     plant: Powertrain | None = None, tcu: Controller | None = None,
                     speed_filter: Callable | None = None, driver_at: Callable | None = None,
-                    stop_after: int | None = None) -> ClosedLoopResult:
+                    stop_after: int | None = None, torques: str = DEFAULT_TORQUE_FEEDBACK) -> ClosedLoopResult:
     """Run ``scenario`` in lockstep (module docstring).
 
     params: the plant's truth (default: the packaged file); belief: the controller's and
@@ -105,7 +105,8 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     control rate (default one step per plant time step); ``speed_filter(t, speeds)``
     alters what the controller and the estimator measure (noise, dropped samples), not
     the plant; ``driver_at(t)`` replaces the scenario's driver inputs; ``stop_after``
-    ends after that many control steps.
+    ends after that many control steps; ``torques``: where a controller with torque feedback
+    reads them (hm440_tcu.interface.TORQUE_FEEDBACK: the plant's, or the estimator's).
     """
     params = params or load_params()
     belief = belief or belief_of(params)
@@ -116,7 +117,7 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     faults = Faults(scenario.faults, period, scenario.initial.actuator_states)
     sensors = SpeedSensors.from_params(plant.params, period, faults)      # the plant's own (truth)
     if tcu is None:
-        tcu = make_controller(controller or scenario.tcu.controller, belief, scenario, period)
+        tcu = make_controller(controller or scenario.tcu.controller, belief, scenario, period, torques)
     if TORQUE_ESTIMATE in tcu.measures and estimator is None:
         raise ValueError(f"controller {controller!r} measures torque estimates: name an estimator")
     observer: TorqueEstimator | None = make_estimator(estimator, belief, scenario.variants) if estimator else None

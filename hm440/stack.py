@@ -13,6 +13,7 @@ import time
 from collections import deque
 from dataclasses import dataclass
 
+from hm440_observer.estimator import DEFAULT_ESTIMATOR, estimator_names
 from hm440_ros.common import OVERRIDES_PARAMETER
 from hm440_ros.process import SENT_LINE
 from hm440_sim.config import ConfigError
@@ -44,12 +45,41 @@ class StackOptions:
     belief_params: str = ""        # the TCU's and the observer's belief ('' = physics_params)
     belief_overrides: tuple = ()   # NAME=VALUE over the belief
     controller: str = ""
-    estimator: str = "thau"
+    estimator: str = ""            # '' = DEFAULT_ESTIMATOR (or the one --torques names)
+    torques: str = "truth"         # where a controller with torque feedback reads them (torque_source)
     faults: tuple = ()             # KIND:key=value,... specs added to the scenario's (hm440_sim.faults)
     rate_hz: float = 1000.0
     realtime_factor: float = 1.0
     command_timeout_s: float = 1.0
     compression: str = "none"      # bag chunk compression: none | zstd | lz4
+
+
+TORQUES_TRUTH = "truth"
+
+
+def torque_source(torques: str | None, estimator: str | None) -> tuple[str, str | None]:
+    """``--torques`` and ``--estimator`` -> (the TCU's torque feedback, hm440_tcu.interface.
+    TORQUE_FEEDBACK; the observer's estimator or None). ``truth``: the plant's element torques,
+    an oracle; an estimator's name: that estimator's, which the observer then runs."""
+    torques = torques or TORQUES_TRUTH
+    if torques == TORQUES_TRUTH:
+        return "truth", estimator
+    if torques not in estimator_names():
+        raise ConfigError("--torques", "", f"unknown torque source {torques!r} (truth or an estimator: "
+                                          f"{', '.join(estimator_names())})")
+    if estimator and estimator != torques:
+        raise ConfigError("--torques", "", f"the controller reads {torques}'s torques but --estimator names "
+                                          f"{estimator}: the observer runs one estimator")
+    return "estimate", torques
+
+
+def torque_label(controller: str, torques: str | None) -> str:
+    """How outputs name a controller with torque feedback: ``smc (truth torques, oracle)``."""
+    from hm440_tcu.controllers import uses_torques
+    if not controller or not uses_torques(controller):
+        return controller
+    torques = torques or TORQUES_TRUTH
+    return f"{controller} ({torques} torques{', oracle' if torques == TORQUES_TRUTH else ''})"
 
 
 def node_parameters(options: StackOptions) -> dict:
@@ -59,17 +89,20 @@ def node_parameters(options: StackOptions) -> dict:
     belief = {"params_file": options.belief_params or options.physics_params,
               OVERRIDES_PARAMETER: list(options.belief_overrides) or [""]}
     recorders = 1 if options.bag_dir else 0
-    measures = controller_measures(options.controller or load_scenario(options.scenario).tcu.controller)
+    feedback, estimator = torque_source(options.torques, options.estimator)
+    measures = controller_measures(options.controller or load_scenario(options.scenario).tcu.controller, feedback)
     return {
         "plant": {"scenario": options.scenario, **truth, "mode": options.mode, "rate_hz": options.rate_hz,
                   "realtime_factor": options.realtime_factor, "command_timeout_s": options.command_timeout_s,
                   "wait_for_subscribers": len(SPEED_READERS), "wait_for_recorders": recorders, "trace_out": options.out_dir,
                   "faults": list(options.faults) or [""],
                   "truth_consumers": 1 if TORQUE_TRUTH in measures else 0},
-        "tcu": {"scenario": options.scenario, **belief, "controller": options.controller, "rate_hz": options.rate_hz,
+        "tcu": {"scenario": options.scenario, **belief, "controller": options.controller, "torques": feedback,
+                "rate_hz": options.rate_hz,
                 "mode": options.mode, "wait_for_recorders": recorders,
                 "wait_for_command_subscribers": len(COMMAND_READERS) + recorders},
-        "observer": {"scenario": options.scenario, **belief, "estimator": options.estimator, "mode": options.mode,
+        "observer": {"scenario": options.scenario, **belief, "estimator": estimator or DEFAULT_ESTIMATOR,
+                     "mode": options.mode,
                      "wait_for_subscribers": recorders + (1 if TORQUE_ESTIMATE in measures else 0)},
         "metrics": {"bag_dir": options.bag_dir, "compression": options.compression, **truth},
     }
@@ -280,8 +313,9 @@ def check_before_start(options: StackOptions):
         plant.substeps_for(options.rate_hz)
     except ValueError as exc:
         raise ConfigError("--rate", "", str(exc)) from None
-    make_controller(options.controller or scenario.tcu.controller, belief, scenario, 1.0 / options.rate_hz)
-    make_estimator(options.estimator, belief, scenario.variants)
+    feedback, estimator = torque_source(options.torques, options.estimator)
+    make_controller(options.controller or scenario.tcu.controller, belief, scenario, 1.0 / options.rate_hz, feedback)
+    make_estimator(estimator or DEFAULT_ESTIMATOR, belief, scenario.variants)
     Kinematics.from_params(truth), DetectionSettings.from_params(truth), ScoringSettings.from_params(truth)
 
 

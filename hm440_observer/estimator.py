@@ -31,6 +31,7 @@ def _thau(params: ParamTree, variants: Variants) -> TorqueEstimator:
 
 
 REGISTRY = {"thau": _thau}
+DEFAULT_ESTIMATOR = "thau"      # what the stack's observer runs unless told otherwise
 
 
 def estimator_names() -> tuple:

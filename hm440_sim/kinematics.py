@@ -22,8 +22,9 @@ member's speed per unit output speed (``per_output``), hence the ratios.
 in 1-2/2-1, C2 in the others), so the gear set moves with two degrees of freedom
 (w_t, w_out) and every slip is alpha w_t + beta w_out, alpha = (d_a - d_b) /
 (r_a - r_b). An element's torque T acts on the turbine coordinate (output held)
-as -alpha T (virtual power), so J_in dw_t/dt = T_t - sum_e alpha_e T_e, J_in the
-turbine and gear-set inertia reflected to the turbine.
+as -alpha T (virtual power), so J_in dw_t/dt + J_io dw_out/dt = T_t - sum_e alpha_e T_e, J_in
+the turbine and gear-set inertia reflected to the turbine, J_io its coupling to
+the output coordinate.
 """
 from __future__ import annotations
 
@@ -181,13 +182,17 @@ class ShiftModel:
     r_to: float
     alpha: Mapping[str, float]      # element -> d slip / d w_t at constant output
     inertia: float                  # J_in, kg m^2, on the turbine coordinate
+    beta: Mapping[str, float]       # element -> d slip / d w_out at constant turbine speed
+    coupling: float                 # J_io, kg m^2: J_in dw_t/dt + J_io dw_out/dt = T_t - sum alpha T
 
     @classmethod
     def build(cls, kin: Kinematics, a: str, b: str) -> "ShiftModel":
         r_a, r_b = kin.ratio(a), kin.ratio(b)
         alpha = {e: (kin.slip(a, e) - kin.slip(b, e)) / (r_a - r_b) for e in ELEMENTS}
-        # (turbine, c2r1, c1r2) per unit w_t at constant output
+        beta = {e: kin.slip(a, e) - alpha[e] * r_a for e in ELEMENTS}
+        # (turbine, c2r1, c1r2) per unit w_t at constant output, and per unit w_out at constant w_t
         c1r2 = (kin.per_output[a]["carrier1_ring2"] - kin.per_output[b]["carrier1_ring2"]) / (r_a - r_b)
         t = np.array([1.0, 0.0, c1r2])
+        o = np.array([0.0, 1.0, kin.per_output[a]["carrier1_ring2"] - c1r2 * r_a])
         inertia = np.ascontiguousarray(kin.mass_matrix[:3, :3])      # (turbine, C2R1, C1R2)
-        return cls(a, b, r_a, r_b, alpha, float(t @ inertia @ t))
+        return cls(a, b, r_a, r_b, alpha, float(t @ inertia @ t), beta, float(t @ inertia @ o))

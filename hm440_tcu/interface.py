@@ -26,6 +26,9 @@ import numpy as np
 # what a controller may measure, each a field of Measurements:
 SPEEDS, DRIVER, TORQUE_ESTIMATE, TORQUE_TRUTH = "speeds", "driver", "torque_estimate", "torque_truth"
 INPUTS = (SPEEDS, DRIVER, TORQUE_ESTIMATE, TORQUE_TRUTH)
+# where a controller with torque feedback reads its element torques: the plant's (an
+# oracle) or an estimator's
+TORQUE_FEEDBACK = {"truth": TORQUE_TRUTH, "estimate": TORQUE_ESTIMATE}
 
 
 @dataclass(frozen=True)

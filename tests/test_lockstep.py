@@ -26,14 +26,15 @@ def recorded(bag: str) -> dict:
     return out
 
 
-@pytest.mark.parametrize("scenario", ["shift-12", "drive-wot"])
-def test_the_closed_loop_equals_the_four_process_stack(scenario, tmp_path, capsys):
+@pytest.mark.parametrize("scenario, controller", [("shift-12", ""), ("drive-wot", ""), ("shift-32", "smc")])
+def test_the_closed_loop_equals_the_four_process_stack(scenario, controller, tmp_path, capsys):
+    """... also for the sliding-mode TCU on the plant's true torques (/hm440/truth in the stack)."""
     from hm440.closed_loop import run_closed_loop
     from hm440.stack import StackOptions, launch
     bag = str(tmp_path / "bag")
     assert launch(StackOptions(scenario=scenario, out_dir=str(tmp_path / "out"), bag_dir=bag,
-                               estimator="thau")) == 0
-    loop = run_closed_loop(load_scenario(scenario), estimator="thau")
+                               estimator="thau", controller=controller)) == 0
+    loop = run_closed_loop(load_scenario(scenario), controller=controller or None, estimator="thau")
     streams = recorded(bag)
     stamps = sorted(streams[topics.SPEEDS])
     assert len(stamps) == len(loop.control_t) + 1                       # the final state is not answered

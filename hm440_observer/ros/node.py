@@ -27,13 +27,13 @@ from hm440_sim.friction import ELEMENTS
 from hm440_sim.powertrain import Variants
 from hm440_sim.scenario import ACTUATOR_LIMITS, load_scenario
 
-from ..estimator import estimator_names, make_estimator
+from ..estimator import DEFAULT_ESTIMATOR, estimator_names, make_estimator
 
 
 class ObserverNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__("hm440_observer", **with_sim_time(node_kwargs))
-        estimator = declare(self, "estimator", "thau", "torque estimator", choices=estimator_names())
+        estimator = declare(self, "estimator", DEFAULT_ESTIMATOR, "torque estimator", choices=estimator_names())
         belief = declare_params_tree(self, "the observer's belief")
         scenario_name = declare(self, "scenario", "", "scenario (its model variants, initial actuator states); "
                                                       "'' = defaults")

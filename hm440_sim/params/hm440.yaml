@@ -359,6 +359,85 @@ tcu:
         kp: {value: 1.0e7, unit: Pa/(rad/s), source: "Table 6.1 K_P 10,000 kPa/(rad/s)"}
         ki: {value: 4.0e7, unit: Pa/rad, source: "Table 6.1 K_I 40,000 kPa/rad"}
         kd: {value: 1.0e7, unit: Pa/(rad/s^2), source: "Table 6.1 K_D 10,000 kPa/(rad/s^2)"}
+  smc:
+    # Sliding-mode shift laws (seed 6.3, (6.12)-(6.58), extended to all six shifts;
+    # hm440_tcu/controllers/smc.py, docs/smc.md). Each controlled element's surface
+    # r = (s - s_ref) + lambda int (s - s_ref) dt on its slip about the shift's plan,
+    # driven by dr/dt = -kappa r - eta sat(r / phi).
+    switching_gain: {value: 0.0, unit: rad/s^2, source: "assumed: eta of the switching term; 0 = the seed's continuous v = -kappa r (6.23)"}
+    boundary_layer: {value: 1.0, unit: rad/s, source: "assumed: phi, the switching term's boundary layer (linear within +-phi of the surface)"}
+    acceleration_filter: {value: 0.01, unit: s, source: "assumed: low-pass on the derivative of the (already low-passed) output speed, dw_out/dt in the law"}
+    actuator_lead: {value: 0.0, unit: "1", source: "assumed: the command is led by this fraction of the actuator's tau (6.2), p + lead tau dp/dt"}
+    lead_filter: {value: 0.005, unit: s, source: "assumed: low-pass on dp/dt of the lead"}
+    shaft_damping: {value: 15.0, unit: N*m*s/rad, source: "assumed: as tcu.pid.shaft_damping (hm440_tcu/controllers/damping.py)"}
+    shaft_damping_filter: {value: 0.003, unit: s, source: "assumed: as tcu.pid.shaft_damping_filter"}
+    sync_slip: {value: 2.0, unit: rad/s, source: "assumed: as tcu.pid.sync_slip; also the slip within which an element may carry torque against its slip's sign (it is about to lock)"}
+    "1-2":
+      surface_slope:  {value: 5.0, unit: 1/s, source: "assumed: lambda (6.12)"}
+      reaching_rate:  {value: 20.0, unit: 1/s, source: "assumed: kappa (6.23)"}
+      delay:          {value: 0.05, unit: s, source: "assumed: the plan starts inside the torque phase, so the inertia torque builds while C2 takes over (the ratio leaves 1st without the stall a late plan leaves after the sprag lets go)"}
+      duration:       {value: 0.5, unit: s, source: "assumed: as tcu.pid"}
+      power_off_duration: {value: 0.5, unit: s, source: "assumed: as power-on (a lift-foot upshift: the turbine falls by itself)"}
+      plan_edge:      {value: 0.15, unit: "1", source: "assumed"}
+      fill_time:      {value: 0.25, unit: s, source: "assumed: C2 takes up the turbine torque over this time (longer than the PID's 0.15 s: the plan's inertia torque already adds to it)"}
+      fill_delay:     {value: 0.0, unit: s, source: "assumed: as tcu.pid"}
+      handover_progress: {value: 0.0, unit: "1", source: "assumed: as tcu.pid"}
+      lockup_ramp:    {value: 0.2, unit: s, source: "assumed: as tcu.pid"}
+    "2-3":
+      surface_slope:  {value: 5.0, unit: 1/s, source: "assumed: lambda (6.12)"}
+      reaching_rate:  {value: 20.0, unit: 1/s, source: "assumed: kappa (6.23)"}
+      delay:          {value: 0.13, unit: s, source: "assumed: as tcu.pid"}
+      duration:       {value: 0.5, unit: s, source: "assumed: as tcu.pid"}
+      power_off_duration: {value: 0.5, unit: s, source: "assumed: as power-on (a lift-foot upshift: the turbine falls by itself)"}
+      plan_edge:      {value: 0.15, unit: "1", source: "assumed"}
+      fill_time:      {value: 0.08, unit: s, source: "assumed: as tcu.pid"}
+      fill_delay:     {value: 0.05, unit: s, source: "assumed: as tcu.pid"}
+      handover_progress: {value: 0.0, unit: "1", source: "assumed: as tcu.pid"}
+      lockup_ramp:    {value: 0.2, unit: s, source: "assumed: as tcu.pid"}
+    "3-4":
+      surface_slope:  {value: 5.0, unit: 1/s, source: "assumed: lambda (6.12)"}
+      reaching_rate:  {value: 20.0, unit: 1/s, source: "assumed: kappa (6.23)"}
+      delay:          {value: 0.08, unit: s, source: "assumed: as tcu.pid"}
+      duration:       {value: 0.5, unit: s, source: "assumed: as tcu.pid"}
+      power_off_duration: {value: 0.5, unit: s, source: "assumed: as power-on (a lift-foot upshift: the turbine falls by itself)"}
+      plan_edge:      {value: 0.15, unit: "1", source: "assumed"}
+      fill_time:      {value: 0.08, unit: s, source: "assumed: as tcu.pid"}
+      fill_delay:     {value: 0.0, unit: s, source: "assumed: as tcu.pid"}
+      handover_progress: {value: 0.0, unit: "1", source: "assumed: as tcu.pid"}
+      lockup_ramp:    {value: 0.2, unit: s, source: "assumed: as tcu.pid"}
+    "4-3":
+      surface_slope:  {value: 5.0, unit: 1/s, source: "assumed: lambda (6.12)"}
+      reaching_rate:  {value: 20.0, unit: 1/s, source: "assumed: kappa (6.23)"}
+      delay:          {value: 0.05, unit: s, source: "assumed: as tcu.pid"}
+      duration:       {value: 0.4, unit: s, source: "assumed: as tcu.pid"}
+      power_off_duration: {value: 0.4, unit: s, source: "power-off this is a free-wheel shift onto the sprag (tcu.release_ramp), no plan"}
+      plan_edge:      {value: 0.15, unit: "1", source: "assumed"}
+      fill_time:      {value: 0.0, unit: s, source: "assumed: as tcu.pid"}
+      fill_delay:     {value: 0.0, unit: s, source: "assumed: as tcu.pid"}
+      handover_progress: {value: 0.0, unit: "1", source: "assumed: as tcu.pid"}
+      lockup_ramp:    {value: 0.1, unit: s, source: "assumed: as tcu.pid"}
+    "3-2":
+      surface_slope:  {value: 5.0, unit: 1/s, source: "assumed: lambda (6.12)"}
+      reaching_rate:  {value: 20.0, unit: 1/s, source: "assumed: kappa (6.23)"}
+      delay:          {value: 0.05, unit: s, source: "assumed: as tcu.pid"}
+      duration:       {value: 0.4, unit: s, source: "assumed: as tcu.pid"}
+      power_off_duration: {value: 1.0, unit: s, source: "assumed: closed throttle, B12 must pull the driven turbine and engine up to 2nd's speed from the vehicle's inertia: over 0.4 s that is a 70 m/s^3 jerk; the PID needs ~1 s here (its gains cannot follow 0.4 s)"}
+      plan_edge:      {value: 0.15, unit: "1", source: "assumed"}
+      fill_time:      {value: 0.0, unit: s, source: "assumed: as tcu.pid"}
+      fill_delay:     {value: 0.0, unit: s, source: "assumed: as tcu.pid"}
+      handover_progress: {value: 0.8, unit: "1", source: "assumed: as tcu.pid"}
+      lockup_ramp:    {value: 0.15, unit: s, source: "assumed: as tcu.pid"}
+    "2-1":
+      surface_slope:  {value: 5.0, unit: 1/s, source: "assumed: lambda (6.12)"}
+      reaching_rate:  {value: 20.0, unit: 1/s, source: "assumed: kappa (6.23)"}
+      delay:          {value: 0.05, unit: s, source: "assumed: as tcu.pid"}
+      duration:       {value: 0.4, unit: s, source: "assumed: as tcu.pid"}
+      power_off_duration: {value: 0.4, unit: s, source: "power-off this is a free-wheel shift onto the sprag (tcu.release_ramp), no plan"}
+      plan_edge:      {value: 0.15, unit: "1", source: "assumed"}
+      fill_time:      {value: 0.0, unit: s, source: "assumed: as tcu.pid"}
+      fill_delay:     {value: 0.0, unit: s, source: "assumed: as tcu.pid"}
+      handover_progress: {value: 0.0, unit: "1", source: "assumed: as tcu.pid"}
+      lockup_ramp:    {value: 0.1, unit: s, source: "assumed: as tcu.pid"}
   open_loop:
     # [t after the command (s), desired pressure (Pa)], linear in between, held after the last
     # point. Calibrated on the shift-xy scenarios (fast actuator, WOT upshifts, 50 deg power-on

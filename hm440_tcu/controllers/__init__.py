@@ -14,39 +14,47 @@ from hm440_sim.kinematics import Kinematics
 from hm440_sim.scenario import Scenario
 
 from ..tcu import TransmissionControlUnit
-from . import open_loop, pid
-from ..interface import INPUTS, Controller, Measurements, ShiftLaw, ShiftLawFamily
+from . import open_loop, pid, smc
+from ..interface import INPUTS, TORQUE_FEEDBACK, Controller, Measurements, ShiftLaw, ShiftLawFamily
 from .profile import ProfileReplay
 
 __all__ = ["REGISTRY", "make_controller", "controller_names", "check_controller", "controller_measures", "Controller", "Measurements",
-           "ShiftLaw", "ShiftLawFamily", "INPUTS"]
+           "ShiftLaw", "ShiftLawFamily", "INPUTS", "TORQUE_FEEDBACK",
+           "check_torque_feedback", "uses_torques", "DEFAULT_TORQUE_FEEDBACK"]
 
 
 @dataclass(frozen=True)
 class Registered:
-    """A registry entry: ``build(params, scenario, control_period) -> Controller`` and what
-    the controller measures (known before it is built: the launcher wires the graph by it)."""
+    """A registry entry: ``build(params, scenario, control_period, torques) -> Controller`` and
+    what the controller measures (known before it is built: the launcher wires the graph by
+    it); ``torque_feedback``: it also reads element torques, from the source ``torques``
+    names (TORQUE_FEEDBACK)."""
 
     build: Callable
     measures: frozenset
+    torque_feedback: bool = False
 
 
-def shift_by_shift(family_class) -> Registered:
+def shift_by_shift(family_class, torque_feedback: bool = False) -> Registered:
     """The TCU (schedule, sequencer, holding pressures) running the shift laws of
     ``family_class`` for the scenario's commanded shifts."""
-    def build(params: ParamTree, scenario: Scenario, control_period: float) -> Controller:
+    def build(params: ParamTree, scenario: Scenario, control_period: float, torques: str) -> Controller:
         kinematics = Kinematics.from_params(params)
-        family = family_class(params, kinematics, control_period)
+        family = family_class(params, kinematics, control_period, torques) if torque_feedback else \
+            family_class(params, kinematics, control_period)
         return TransmissionControlUnit(params, family, scenario.shifts, scenario.initial.gear, control_period,
                                        schedule=scenario.tcu.schedule, kinematics=kinematics)
-    return Registered(build, TransmissionControlUnit.base_measures | family_class.measures)
+    return Registered(build, TransmissionControlUnit.base_measures | family_class.measures, torque_feedback)
 
 
 REGISTRY = {
-    "profile": Registered(lambda params, scenario, control_period: ProfileReplay(scenario), ProfileReplay.measures),
+    "profile": Registered(lambda params, scenario, control_period, torques: ProfileReplay(scenario),
+                          ProfileReplay.measures),
     "open": shift_by_shift(open_loop.OpenLoopFamily),
     "pid": shift_by_shift(pid.PidFamily),
+    "smc": shift_by_shift(smc.SmcFamily, torque_feedback=True),
 }
+DEFAULT_TORQUE_FEEDBACK = "truth"
 
 
 def controller_names() -> tuple:
@@ -60,11 +68,29 @@ def check_controller(name: str, where: str = "controller", field: str = "") -> s
     return name
 
 
-def controller_measures(name: str) -> frozenset:
-    """What the registered controller ``name`` measures (interface.INPUTS)."""
-    return REGISTRY[check_controller(name)].measures
+def check_torque_feedback(torques: str, where: str = "controller", field: str = "torques") -> str:
+    """``torques`` if it names a torque feedback (TORQUE_FEEDBACK), else a ConfigError."""
+    if torques not in TORQUE_FEEDBACK:
+        raise ConfigError(where, field, f"unknown torque feedback {torques!r} (one of {', '.join(TORQUE_FEEDBACK)})")
+    return torques
 
 
-def make_controller(name: str, params: ParamTree, scenario: Scenario, control_period: float) -> Controller:
-    """The registered controller ``name`` for ``scenario``, built on ``params`` (the TCU's belief)."""
-    return REGISTRY[check_controller(name)].build(params, scenario, control_period)
+def controller_measures(name: str, torques: str = DEFAULT_TORQUE_FEEDBACK) -> frozenset:
+    """What the registered controller ``name`` measures (interface.INPUTS), its element
+    torques from ``torques`` if it reads any."""
+    entry = REGISTRY[check_controller(name)]
+    if entry.torque_feedback:
+        return entry.measures | {TORQUE_FEEDBACK[check_torque_feedback(torques)]}
+    return entry.measures
+
+
+def uses_torques(name: str) -> bool:
+    """Whether the registered controller ``name`` reads element torques."""
+    return REGISTRY[check_controller(name)].torque_feedback
+
+
+def make_controller(name: str, params: ParamTree, scenario: Scenario, control_period: float,
+                    torques: str = DEFAULT_TORQUE_FEEDBACK) -> Controller:
+    """The registered controller ``name`` for ``scenario``, built on ``params`` (the TCU's
+    belief); a controller with torque feedback reads them from ``torques`` (TORQUE_FEEDBACK)."""
+    return REGISTRY[check_controller(name)].build(params, scenario, control_period, check_torque_feedback(torques))

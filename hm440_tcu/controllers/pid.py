@@ -15,9 +15,10 @@ from hm440_sim.friction import ELEMENTS, MEMBERS
 from hm440_sim.kinematics import Kinematics, ShiftModel
 
 from ..model import ElementModel, TurbineTorqueEstimator
-from ..params import I_ENGINE, I_OUTPUT, I_TURBINE, I_WHEEL, SPEED_INDEX, SHIFT_KEYS, line_pressure, shift_pair, \
+from ..params import I_ENGINE, I_TURBINE, SPEED_INDEX, SHIFT_KEYS, line_pressure, shift_pair, \
     tcu_section
 from ..interface import Measurements, ShiftLaw, ShiftLawFamily
+from .damping import ShaftDamping
 
 ROLES = ("apply", "release")
 
@@ -214,11 +215,9 @@ class PidShiftLaw(ShiftLaw):
         upshift = int(design.to_gear) > int(design.from_gear)
         group = self._apply if (upshift or not power_on) else self._release
         self._damp_k = group[0] if (group and settings.shaft_damping > 0.0) else -1
-        self.damping, self._lead = settings.shaft_damping, settings.actuator_lag
-        self._dfilt = settings.shaft_damping_filter
-        self._fd = kinematics.final_drive_ratio
-        self._osc_prev = None
-        self._osc_rate = 0.0
+        self._lead = settings.actuator_lag
+        self.shaft = ShaftDamping(settings.shaft_damping, settings.actuator_lag, settings.shaft_damping_filter, dt,
+                                  kinematics.final_drive_ratio)
         self.damp = 0.0
         self.power_on = power_on
         self._carried = 0.0      # what the oncoming element takes, through the actuator's lag
@@ -283,19 +282,13 @@ class PidShiftLaw(ShiftLaw):
                 if t_off * slip >= 0.0 or abs(slip) < 1.0 else 0.0
 
     def shaft_damping(self, speeds, w_out: float) -> float:
-        """Extra pressure on the slipping element for -D (w_out - R_FD w_wheel) on the output
-        coordinate (the drive shaft's twist rate), led by the actuator's lag (1 + tau s)
-        so it arrives in phase; 0 once the element has synchronised."""
-        osc = speeds[I_OUTPUT] - self._fd * speeds[I_WHEEL]
-        if self._osc_prev is None:
-            self._osc_prev = osc
-        raw_rate = (osc - self._osc_prev) / self.dt
-        self._osc_prev = osc
-        self._osc_rate += (raw_rate - self._osc_rate) * (self.dt / (self._dfilt + self.dt))
+        """Extra pressure on the slipping element for the shaft damping (damping.py); 0
+        once the element has synchronised."""
+        damping = self.shaft.output_torque(speeds)
         ch = self.channels[self._damp_k]
         slip = ch.smooth_slip(speeds[I_TURBINE], w_out)
         if abs(slip) > self.sync_slip and ch.beta != 0.0 and not self.synced:
-            dt_e = self.damping * (osc + self._lead * self._osc_rate) / ch.beta
+            dt_e = damping / ch.beta
             g = self.elements.torque_per_pressure(ch.element, 1.0 if slip > 0.0 else -1.0, slip)
             return dt_e * (1.0 if slip > 0.0 else -1.0) / g
         return 0.0

@@ -31,7 +31,8 @@ from hm440_sim import topics
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.scenario import DRIVER_LIMITS, load_scenario
 
-from ..controllers import INPUTS, Measurements, check_controller, controller_names, make_controller
+from ..controllers import DEFAULT_TORQUE_FEEDBACK, INPUTS, TORQUE_FEEDBACK, Measurements, check_controller, \
+    controller_names, make_controller
 from ..interface import DRIVER, SPEEDS, TORQUE_ESTIMATE, TORQUE_TRUTH
 from ..sequencer import PHASE_CODES
 
@@ -47,6 +48,9 @@ class TcuNode(Node):
         scenario_name = declare(self, "scenario", "seed-5.3", "scenario name or YAML path")
         belief = declare_params_tree(self, "the TCU's belief")
         controller = declare(self, "controller", "", "'' = the scenario's; or one of " + ", ".join(controller_names()))
+        torques = declare(self, "torques", DEFAULT_TORQUE_FEEDBACK, "where a controller with torque feedback reads "
+                          "them: truth (/hm440/truth, an oracle) or estimate (/hm440/torque_estimate)",
+                          choices=tuple(TORQUE_FEEDBACK))
         rate_hz = declare(self, "rate_hz", 1000.0, "control rate, Hz (the plant's publish rate)", 1.0, 5000.0)
         self.realtime = declare(self, "mode", "lockstep", "lockstep: answer with the same-stamp inputs",
                                 choices=("lockstep", "realtime")) == "realtime"
@@ -56,7 +60,7 @@ class TcuNode(Node):
                                          "...and this many nodes the commands (plant, observer, recorders)", 0, 100)
         self.scenario = load_scenario(scenario_name)
         name = check_controller(controller or self.scenario.tcu.controller, self.scenario.path, "tcu.controller")
-        self.logic = make_controller(name, belief, self.scenario, 1.0 / rate_hz)
+        self.logic = make_controller(name, belief, self.scenario, 1.0 / rate_hz, torques)
         self.measures = frozenset(self.logic.measures) | STATE_INPUTS
         self.health = Health(self, "hm440_tcu")
         self.pairing = StampPairing(self.measures)

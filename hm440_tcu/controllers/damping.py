@@ -1,0 +1,36 @@
+"""Active damping of the drive-shaft mode through a slipping element (docs/model.md,
+"The PID shift law in detail"): the PID and the sliding-mode laws both use it.
+
+The seed's mu(dw) (6.11) falls with slip, so an element slipping through a shift
+damps the ~12 Hz drive-shaft mode negatively. The slipping element's torque is
+modulated to put -D (w_out - R_FD w_wheel) on the output coordinate (the shaft's
+twist rate), led by the actuator's lag (1 + tau s) so that it arrives in phase.
+"""
+from __future__ import annotations
+
+from ..params import I_OUTPUT, I_WHEEL
+
+
+class ShaftDamping:
+    """D (twist rate + tau d(twist rate)/dt) on the output coordinate, N*m; the derivative
+    through a first-order low-pass of ``rate_filter`` s."""
+
+    __slots__ = ("damping", "lead", "rate_filter", "dt", "final_drive_ratio", "_prev", "_rate")
+
+    def __init__(self, damping: float, lead: float, rate_filter: float, dt: float, final_drive_ratio: float):
+        self.damping, self.lead, self.rate_filter = damping, lead, rate_filter
+        self.dt, self.final_drive_ratio = dt, final_drive_ratio
+        self._prev = None
+        self._rate = 0.0
+
+    def output_torque(self, speeds) -> float:
+        """Update with the state's measured speeds; the damping torque on the output
+        coordinate (an element with slip beta w_out per unit output speed carries it as
+        this over beta)."""
+        osc = speeds[I_OUTPUT] - self.final_drive_ratio * speeds[I_WHEEL]
+        if self._prev is None:
+            self._prev = osc
+        raw_rate = (osc - self._prev) / self.dt
+        self._prev = osc
+        self._rate += (raw_rate - self._rate) * (self.dt / (self.rate_filter + self.dt))
+        return self.damping * (osc + self.lead * self._rate)
