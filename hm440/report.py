@@ -251,11 +251,39 @@ def tables(runs: list[tuple[Run, list[dict]]]) -> str:
                            f"{_fmt('{:.1f}', reduction_pct(qa[key], b)):>14}")
             out.append("")
         return "\n".join(out)
-    for run, qs in runs:
+    if len(runs) == 1:
+        for run, qs in runs:
+            for q in qs:
+                out += [f"{q['from_gear']}-{q['to_gear']} shift at {q['t_command']:.3f} s: {run.name}"]
+                out += [f"  {label:36}{_fmt(fmt, q[key]):>12}" for label, key, fmt in ROWS]
+                out.append("")
+        return "\n".join(out)
+    return side_by_side(runs)
+
+
+def side_by_side(runs: list[tuple[Run, list[dict]]]) -> str:
+    """Any number of runs in one table per shift, a column per run: the k-th a-b shift of
+    every run beside the k-th a-b shift of the others (a run without it: '-')."""
+    keyed = []
+    for _, qs in runs:
+        seen, by_key = {}, {}
         for q in qs:
-            out += [f"{q['from_gear']}-{q['to_gear']} shift at {q['t_command']:.3f} s: {run.name}"]
-            out += [f"  {label:36}{_fmt(fmt, q[key]):>12}" for label, key, fmt in ROWS]
-            out.append("")
+            pair = (q["from_gear"], q["to_gear"])
+            seen[pair] = seen.get(pair, 0) + 1
+            by_key[pair + (seen[pair],)] = q
+        keyed.append(by_key)
+    order = []
+    for by_key in keyed:
+        order += [k for k in by_key if k not in order]
+    width = max(12, *(min(len(run.name), 24) + 2 for run, _ in runs))
+    out = []
+    for key in order:
+        out += [f"{key[0]}-{key[1]} shift" + (f" ({key[2]})" if key[2] > 1 else ""),
+                f"{'':36}" + "".join(f"{run.name[:24]:>{width}}" for run, _ in runs)]
+        for label, name, fmt in ROWS:
+            out.append(f"{label:36}" + "".join(
+                f"{(_fmt(fmt, by_key[key][name]) if key in by_key else '-'):>{width}}" for by_key in keyed))
+        out.append("")
     return "\n".join(out)
 
 

@@ -24,31 +24,58 @@ class StampPairing:
     or mismatched message never blocks the states after it. At most ``capacity``
     stamps wait. An input for a state already acted on (or older) is counted in
     ``late`` and ignored.
+
+    ``optional`` inputs (of ``required``) may be waited out: a stamp holding every other
+    input for ``wait_s`` (the caller's clock, ``now``) completes without them, and the
+    missing ones count as *lost* -- later stamps do not wait for them (``waited_out``
+    counts the stamps answered so) until one of them arrives again. A TCU does not stall
+    the lockstep for a dead observer, yet waits for a live one.
     """
 
-    def __init__(self, required, capacity: int = DEFAULT_CAPACITY):
+    def __init__(self, required, capacity: int = DEFAULT_CAPACITY, optional=(), wait_s: float = 0.0):
         self.required = frozenset(required)
         self.capacity = int(capacity)
+        self.optional = frozenset(optional) & self.required
+        self.wait_s = float(wait_s)
         self.pending: dict[int, dict] = {}
+        self.first_seen: dict[int, float] = {}
+        self.lost: set = set()
         self.dropped = 0
         self.late = 0
+        self.waited_out = 0
         self.taken_ns: int | None = None        # newest stamp taken
 
-    def put(self, name: str, stamp_ns: int, value) -> None:
+    def put(self, name: str, stamp_ns: int, value, now: float = 0.0) -> None:
         if self.taken_ns is not None and stamp_ns <= self.taken_ns:
             self.late += 1                      # a state already acted on (or given up)
             return
         self.pending.setdefault(stamp_ns, {})[name] = value
+        self.first_seen.setdefault(stamp_ns, now)
+        self.lost.discard(name)
         while len(self.pending) > self.capacity:
-            del self.pending[min(self.pending)]
+            oldest = min(self.pending)
+            del self.pending[oldest]
+            self.first_seen.pop(oldest, None)
             self.dropped += 1
 
-    def complete(self, stamp_ns: int) -> bool:
-        return self.required <= self.pending.get(stamp_ns, {}).keys()
+    def complete(self, stamp_ns: int, now: float | None = None) -> bool:
+        have = self.pending.get(stamp_ns, {}).keys()
+        if self.required <= have:
+            return True
+        missing = self.required - have
+        if not missing <= self.optional:
+            return False
+        if missing <= self.lost:
+            return True
+        if now is not None and now - self.first_seen.get(stamp_ns, now) >= self.wait_s:
+            self.lost |= missing
+            return True
+        return False
 
-    def take(self) -> list[tuple[int, dict]]:
-        """Every complete stamp, oldest first, with its inputs; older incomplete ones are dropped."""
-        done = sorted(s for s in self.pending if self.complete(s))
+    def take(self, now: float | None = None) -> list[tuple[int, dict]]:
+        """Every complete stamp, oldest first, with its inputs; older incomplete ones are
+        dropped. ``now``: the clock ``put`` was given, for waiting out optional inputs."""
+        done = sorted(s for s in self.pending if self.complete(s, now))
         if not done:
             return []
         out = []
@@ -56,8 +83,11 @@ class StampPairing:
             if stamp > done[-1]:
                 break
             inputs = self.pending.pop(stamp)
+            self.first_seen.pop(stamp, None)
             if stamp in done:
                 out.append((stamp, inputs))
+                if not self.required <= inputs.keys():
+                    self.waited_out += 1
             else:
                 self.dropped += 1
         self.taken_ns = done[-1]

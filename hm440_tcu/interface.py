@@ -64,6 +64,7 @@ class Controller(ABC):
     def __init__(self):
         self.events: list = []          # ShiftEvent, in order
         self.shifts: list = []          # ShiftRecord, in order
+        self.warnings: list = []        # what the adapter should report (/diagnostics), oldest first
 
     @abstractmethod
     def step(self, m: Measurements) -> np.ndarray:
@@ -79,6 +80,8 @@ class ShiftLaw(ABC):
     lockup_ramp: float = 0.0
     # s after the command when the law has done its part (a profile's end); None: at lock-up
     end: float | None = None
+    # what the law reports of itself once something changed it (e.g. a fallback); '' = nothing
+    note: str = ""
 
     @abstractmethod
     def pressures(self, tau: float, m: Measurements, w_out: float, progress: float) -> dict:

@@ -112,7 +112,7 @@ class ShiftRecord:
 
 class _ActiveShift:
     __slots__ = ("record", "t_cmd", "controlled", "hold", "aux_release", "aux_apply", "release_elems",
-                 "law", "lock_values", "t_lock", "power_on", "ramp", "rel_start")
+                 "law", "lock_values", "t_lock", "power_on", "ramp", "rel_start", "law_note")
 
 
 class TransmissionControlUnit(Controller):
@@ -237,6 +237,7 @@ class TransmissionControlUnit(Controller):
         src, dst = self.gear_elements[a_gear], self.gear_elements[b_gear]
         act.power_on = power_on
         act.law = law = self.family.start(a_gear, b_gear, power_on)
+        act.law_note = law.note
         act.controlled = tuple(law.controlled)
         act.ramp = ramp = law.lockup_ramp      # inf: the law commands through lock-up
         act.hold = tuple(e for e in src if e in dst and e not in act.controlled)
@@ -278,6 +279,12 @@ class TransmissionControlUnit(Controller):
         law = act.law
         if phase in (TORQUE, INERTIA):
             out = law.pressures(tau, m, self.output_speed, seq.progress)
+            if law.note != act.law_note:         # the law changed itself (a fallback): say so
+                act.law_note = law.note
+                rec = act.record
+                rec.note = (rec.note + "; " + law.note).strip("; ")
+                self._event(t, phase, law.note)
+                self.warnings.append(f"{rec.from_gear}-{rec.to_gear} shift at t = {t:.3f} s: {law.note}")
             if not act.power_on:
                 # power-off: released elements ramp to zero, nothing to hold back
                 for e in act.release_elems:

@@ -140,3 +140,22 @@ def test_a_sim_result_records_its_parameter_file_and_is_scored_with_it(tmp_path)
     [wide] = score(run_from_result(relabelled, "wide"))
     assert wide["duration_s"] == narrow["duration_s"]       # same detection thresholds
     assert wide["map"] != pytest.approx(narrow["map"], rel=1e-3)
+
+
+def test_any_number_of_runs_side_by_side(tmp_path):
+    """open, PID and SMC of one shift in one table, a column per run, each column the
+    run's own score."""
+    from hm440.report import load_run, score
+    folders = []
+    for controller in ("open", "pid", "smc"):
+        folder = str(tmp_path / controller)
+        out = hm440("sim", "shift-32", "--plant-only", "--controller", controller, "--out", folder, "--no-plots")
+        assert out.returncode == 0, out.stderr
+        folders.append(folder)
+    out = hm440("report", *folders)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert lines[0] == "3-2 shift" and lines[1].split() == ["open", "pid", "smc"]
+    peak_jerk = next(line for line in lines if line.startswith("Peak jerk"))
+    expected = [f"{score(load_run(f))[0]['peak_jerk']:.2f}" for f in folders]
+    assert peak_jerk.split()[-3:] == expected

@@ -293,6 +293,29 @@ class PidShiftLaw(ShiftLaw):
             return dt_e * (1.0 if slip > 0.0 else -1.0) / g
         return 0.0
 
+    @staticmethod
+    def _error(ch: _Channel, w_t: float, w_out: float, p_ref: float) -> float:
+        """A channel's error about the plan, > 0 asking more pressure."""
+        o, d_from, d_to = ch.sign, ch.d_from, ch.d_to
+        s = ch.alpha_s * w_t + ch.beta_s * w_out
+        s_ref = w_out * (d_from + (d_to - d_from) * p_ref)
+        if o * s < 0.0 and o * (d_from - d_to) > 0.0:
+            return -o * s              # oncoming element slipping past sync (flare): hold it
+        return o * (s - s_ref)
+
+    def take_over(self, tau: float, m: Measurements, w_out: float, progress: float, current: dict):
+        """Start this law in the middle of its shift from the pressures ``current`` another law
+        left (a fallback): each PID's integral is set so that its next output is about the
+        current pressure (bumpless, within the integral's limits)."""
+        speeds = m.speeds
+        p_ref = progress_plan(tau, self.design.delay, self.design.duration)
+        self.feedforward(tau, speeds, w_out, progress, p_ref, self.required_torque(tau, speeds, w_out))
+        for k, pid in enumerate(self.pids):
+            ch = self.channels[k]
+            err = self._error(ch, speeds[I_TURBINE], w_out, p_ref)
+            pid.reset(current.get(ch.element, 0.0) - self.ff[k], err)
+            self._last[k] = current.get(ch.element, 0.0)
+
     def feedback(self, speeds, w_out: float, p_ref: float) -> dict:
         """Each PID on its error about the plan, over its feed-forward; the sync latch: an
         oncoming element that has reached sync never loses pressure before lock-up."""
@@ -301,11 +324,7 @@ class PidShiftLaw(ShiftLaw):
         for k, pid in enumerate(self.pids):
             ch = self.channels[k]
             o, d_from, d_to = ch.sign, ch.d_from, ch.d_to
-            s = ch.alpha_s * w_t + ch.beta_s * w_out
-            s_ref = w_out * (d_from + (d_to - d_from) * p_ref)
-            err = o * (s - s_ref)
-            if o * s < 0.0 and o * (d_from - d_to) > 0.0:
-                err = -o * s           # oncoming element slipping past sync (flare): hold it
+            err = self._error(ch, w_t, w_out, p_ref)
             u = pid.update(err, self.dt, self.ff[k] + (self.damp if k == self._damp_k else 0.0))
             if self.synced and o * (d_from - d_to) > 0.0 and u < self._last[k]:
                 u = self._last[k]      # oncoming element has reached sync: never let go before lock-up

@@ -40,6 +40,7 @@ from ..model import ElementModel, TurbineTorqueEstimator
 from ..params import I_ENGINE, I_TURBINE, SHIFT_KEYS, SPEED_INDEX, element_list, line_pressure, shift_pair, \
     tcu_section
 from .damping import ShaftDamping
+from .pid import PidFamily
 
 EIDX = {e: k for k, e in enumerate(ELEMENTS)}
 
@@ -167,10 +168,12 @@ class SmcShiftLaw(ShiftLaw):
 
     def __init__(self, design: SmcDesign, settings: SmcSettings, kin: Kinematics, model: ShiftModel,
                  elements: ElementModel, turbine_torque: TurbineTorqueEstimator, p_line: float, dt: float,
-                 actuator_lag: float, feedback: str, oncoming: str | None, offgoing: str | None, power_on: bool):
+                 actuator_lag: float, feedback: str, oncoming: str | None, offgoing: str | None, power_on: bool,
+                 fallback: ShiftLaw):
         self.design, self.settings, self.model = design, settings, model
         self.elements, self.turbine_torque = elements, turbine_torque
         self.p_line, self.dt, self.feedback = p_line, dt, feedback
+        self.fallback = fallback        # the law that finishes the shift without torques (pressures())
         self.lead = settings.actuator_lead * actuator_lag
         self.shaft = ShaftDamping(settings.shaft_damping, actuator_lag, settings.shaft_damping_filter, dt,
                                   kin.final_drive_ratio)
@@ -197,6 +200,7 @@ class SmcShiftLaw(ShiftLaw):
         self._lead_rate = {e: 0.0 for e in self.controlled}
         self._last = {e: 0.0 for e in self.controlled}
         self.synced = False
+        self._commanded = False
         # when the plan's time starts: at the command, except in a power-off downshift with a
         # controlled off-going element (pressures())
         self._plan_start = None if (not power_on and not upshift and offgoing and self.ratio == oncoming) else 0.0
@@ -252,10 +256,23 @@ class SmcShiftLaw(ShiftLaw):
         return p + self.lead * self._lead_rate[element]
 
     # ------------------------------------------------------------------ the law
+    def usable(self, torques) -> bool:
+        """Element torques the law can act on: six finite values."""
+        if torques is None or len(torques) != len(ELEMENTS):
+            return False
+        return all(math.isfinite(x) for x in torques)
+
     def pressures(self, tau: float, m: Measurements, w_out: float, progress: float) -> dict:
+        torques = m.torque_truth if self.feedback == TORQUE_TRUTH else m.torque_estimate
+        if self.note or not self.usable(torques):
+            if not self.note:
+                # no element torques to act on: the PID law finishes the shift, from where this one left it
+                self.note = f"fallback to pid: {self.feedback} {'missing' if torques is None else 'not finite'}"
+                if self._commanded:         # else the PID starts the shift as it always does
+                    self.fallback.take_over(tau, m, w_out, progress, self._last)
+            return self.fallback.pressures(tau, m, w_out, progress)
         d, st, model = self.design, self.settings, self.model
         speeds = m.speeds
-        torques = m.torque_truth if self.feedback == TORQUE_TRUTH else m.torque_estimate
         w_t = speeds[I_TURBINE]
         dw_out = self._output_acceleration(w_out)
         if self._plan_start is None:
@@ -303,6 +320,7 @@ class SmcShiftLaw(ShiftLaw):
             self._saturated[e] = u >= self.p_line or u <= 0.0
             self._last[e] = u
             out[e] = u
+        self._commanded = True
         return out
 
     @staticmethod
@@ -334,6 +352,7 @@ class SmcFamily(ShiftLawFamily):
         gsec = tcu_section(params).sub("gear_elements")
         self.apply_sets = {g: element_list(gsec, g) for g in ("1", "2", "3", "4")}
         self.dt = dt
+        self.pid = PidFamily(params, kinematics, dt)      # the fallback without torques
 
     def covers(self, from_gear: str, to_gear: str) -> bool:
         return (from_gear, to_gear) in self.designs
@@ -342,4 +361,5 @@ class SmcFamily(ShiftLawFamily):
         key = (from_gear, to_gear)
         on, off = controlled_elements(self.apply_sets, from_gear, to_gear)
         return SmcShiftLaw(self.designs[key], self.settings, self.kinematics, self.models[key], self.element_model,
-                           self.turbine_torque, self.p_line, self.dt, self.lag, self.feedback, on, off, power_on)
+                           self.turbine_torque, self.p_line, self.dt, self.lag, self.feedback, on, off, power_on,
+                           self.pid.start(from_gear, to_gear, power_on))

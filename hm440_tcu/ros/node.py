@@ -17,6 +17,7 @@ message is answered at once with the newest of the other inputs.
 from __future__ import annotations
 
 import json
+import time
 
 import numpy as np
 from rclpy.node import Node
@@ -40,6 +41,7 @@ ANSWER_POLL_S = 0.05
 DRIVER_LOW, DRIVER_HIGH = ([DRIVER_LIMITS[n][i] for n in topics.DRIVER_NAMES] for i in (0, 1))
 STATE_INPUTS = frozenset({SPEEDS, DRIVER})     # every state's own messages: always taken (the plant waits
                                                # for a TCU on both before it starts)
+TORQUE_INPUTS = frozenset({TORQUE_ESTIMATE, TORQUE_TRUTH})     # never held: a bad or missing one is None
 
 
 class TcuNode(Node):
@@ -58,17 +60,25 @@ class TcuNode(Node):
                                  "answer once this many recorders hear the gear topic", 0, 100)
         self.command_listeners = declare(self, "wait_for_command_subscribers", 1,
                                          "...and this many nodes the commands (plant, observer, recorders)", 0, 100)
+        self.torque_timeout = declare(self, "torque_timeout_s", 0.5,
+                                      "lockstep: how long a state waits for its element torques before the TCU "
+                                      "answers it without them (keep below the plant's command_timeout_s); "
+                                      "realtime: the oldest torques it acts on, s of the state's time", 0.001, 60.0)
         self.scenario = load_scenario(scenario_name)
         name = check_controller(controller or self.scenario.tcu.controller, self.scenario.path, "tcu.controller")
         self.logic = make_controller(name, belief, self.scenario, 1.0 / rate_hz, torques)
         self.measures = frozenset(self.logic.measures) | STATE_INPUTS
         self.health = Health(self, "hm440_tcu")
-        self.pairing = StampPairing(self.measures)
+        # element torques come from another node: a state that has the rest waits for them only
+        # torque_timeout_s (a dead observer must not stall the plant); the controller then
+        # goes on without them (the sliding-mode law hands the shift to the PID)
+        self.pairing = StampPairing(self.measures, optional=self.measures & TORQUE_INPUTS,
+                                    wait_s=self.torque_timeout)
+        self.torque_stamp = {name: None for name in TORQUE_INPUTS}     # realtime: the newest torques' stamps
         self.realtime_states: list = []       # realtime: the newest state, to answer with the newest inputs
         self.listeners_matched = False
         # the newest good value of every input (realtime; and what a bad message holds)
-        self.latest = {DRIVER: self.scenario.driver_at(0.0), TORQUE_ESTIMATE: np.zeros(len(ELEMENTS)),
-                       TORQUE_TRUTH: np.zeros(len(ELEMENTS))}
+        self.latest = {DRIVER: self.scenario.driver_at(0.0), TORQUE_ESTIMATE: None, TORQUE_TRUTH: None}
         self.last_command = np.array(self.scenario.initial.actuator_states, dtype=float)
         self.rejected = 0
         self.answered = 0
@@ -107,16 +117,27 @@ class TcuNode(Node):
         return (None, reason) if values is None else (values[topics.TRUTH_ELEMENT_TORQUES], None)
 
     def on_input(self, name: str, topic: str, read, msg: JointState):
-        """Validate, then file by stamp (lockstep) or keep as the newest (realtime)."""
+        """Validate, then file by stamp (lockstep) or keep as the newest (realtime). A bad
+        message's slot holds the last good value -- but element torques are never held: a
+        bad one leaves its state without torques (and stays so if a good one follows for
+        the same stamp: two publishers disagree)."""
         values, reason = read(msg)
+        torques = name in TORQUE_INPUTS
         if values is None:
             self.rejected += 1
-            self.health.problem(WARN, f"bad {topic}: {reason}; holding the last good value", rejected=self.rejected)
-        elif name != SPEEDS:
-            self.latest[name] = values
+            self.health.problem(WARN, f"bad {topic}: {reason}; " + (
+                "the controller goes on without element torques" if torques else "holding the last good value"),
+                rejected=self.rejected)
         stamp = stamp_ns(msg.header.stamp)
+        if torques:
+            self.latest[name] = values
+            self.torque_stamp[name] = stamp
+        elif values is not None and name != SPEEDS:
+            self.latest[name] = values
         if not self.realtime:
-            self.pairing.put(name, stamp, values)
+            if torques and name in self.pairing.pending.get(stamp, {}) and self.pairing.pending[stamp][name] is None:
+                values = None
+            self.pairing.put(name, stamp, values, time.monotonic())
         elif name == SPEEDS:            # realtime controls from the newest state only
             self.realtime_states = [(stamp, {SPEEDS: values})]
         self.answer_pending()
@@ -132,8 +153,12 @@ class TcuNode(Node):
         if self.realtime:
             ready, self.realtime_states = self.realtime_states, []
         else:
-            before = self.pairing.dropped
-            ready = self.pairing.take()
+            before, waited = self.pairing.dropped, self.pairing.waited_out
+            ready = self.pairing.take(time.monotonic())
+            if self.pairing.waited_out > waited:
+                self.health.problem(WARN, f"no element torques ({', '.join(sorted(self.pairing.lost))}) within "
+                                          f"{self.torque_timeout:g} s: answering without them",
+                                    without_torques=self.pairing.waited_out)
             if self.pairing.dropped > before:
                 self.health.problem(WARN, f"gave up {self.pairing.dropped - before} state(s) whose inputs never "
                                           f"all arrived ({', '.join(sorted(self.measures))})",
@@ -143,8 +168,13 @@ class TcuNode(Node):
 
     def answer(self, stamp: int, inputs: dict):
         """The command for the state stamped ``stamp`` (held inputs fill any bad slot)."""
-        held = {name: inputs.get(name) if inputs.get(name) is not None else self.latest[name]
-                for name in (DRIVER, TORQUE_ESTIMATE, TORQUE_TRUTH)}
+        held = {DRIVER: inputs.get(DRIVER) if inputs.get(DRIVER) is not None else self.latest[DRIVER]}
+        for name in TORQUE_INPUTS:
+            if not self.realtime:
+                held[name] = inputs.get(name)
+            else:       # the newest torques, unless older than torque_timeout_s of the state's time
+                age = None if self.torque_stamp[name] is None else (stamp - self.torque_stamp[name]) / 1e9
+                held[name] = self.latest[name] if age is not None and age <= self.torque_timeout else None
         speeds = inputs.get(SPEEDS)
         if speeds is None:          # a bad speeds message: nothing to control from
             command = self.last_command
@@ -153,6 +183,8 @@ class TcuNode(Node):
                              held[TORQUE_TRUTH])
             command = np.asarray(self.logic.step(m), dtype=float)
             self.last_command = command
+            while self.logic.warnings:          # the controller changed itself (a fallback)
+                self.health.problem(WARN, self.logic.warnings.pop(0))
         header_stamp = stamp_from_ns(stamp)
         self.pub_command.publish(joint_state(header_stamp, ELEMENTS, position=command))
         self.pub_gear.publish(joint_state(header_stamp, topics.GEAR_NAMES, position=[
