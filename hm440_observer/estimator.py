@@ -30,7 +30,12 @@ def _thau(params: ParamTree, variants: Variants) -> TorqueEstimator:
     return ThauObserver(params, variants)
 
 
-REGISTRY = {"thau": _thau}
+def _kalman(params: ParamTree, variants: Variants) -> TorqueEstimator:
+    from .kalman import KalmanEstimator
+    return KalmanEstimator(params, variants)
+
+
+REGISTRY = {"thau": _thau, "kalman": _kalman}
 
 
 def estimator_names() -> tuple:

@@ -184,6 +184,29 @@ observer:
   shaft_torque_gain: {value: 2.0e4, unit: N*m/rad, source: "assumed: correction of the drive-shaft torque estimate from the wheel-speed error"}
   substeps:         {value: 10,    unit: "1",   source: "assumed: explicit Euler substeps per update; keeps (T_cap/tol) dt / I_t below 1"}
 
+torque_estimator:
+  # Augmented-state Kalman filter (hm440_observer/kalman.py, docs/estimator.md): mechanism
+  # velocities, drive-shaft torque and one state per friction row (torque while it holds,
+  # capacity scale while it slips), from all six member speeds and the commanded pressures.
+  speed_noise_sd:      {value: 0.05,   unit: rad/s, source: "assumed: the believed speed-sensor noise (sensors.speed_noise_sd suggested for estimator studies)"}
+  force_noise:         {value: 0.05,   unit: N*m/s^(1/2), source: "assumed: tuning"}
+  shaft_noise:         {value: 10.0,   unit: N*m/s^(1/2), source: "assumed: tuning"}
+  locked_torque_noise: {value: 3000.0, unit: N*m/s^(1/2), source: "assumed: tuning"}
+  slip_scale_noise:    {value: 0.3,    unit: 1/s^(1/2), source: "assumed: tuning"}
+  initial_torque_sd:   {value: 300.0,  unit: N*m, source: "assumed: tuning"}
+  initial_shaft_sd:    {value: 300.0,  unit: N*m, source: "assumed: tuning"}
+  initial_scale_sd:    {value: 0.5,    unit: "1", source: "assumed: tuning"}
+  pinned_sd:           {value: 1.0e-3, unit: N*m, source: "assumed: tuning"}
+  mu_low:              {value: 0.3,    unit: "1", source: "assumed: tuning"}
+  mu_high:             {value: 2.0,    unit: "1", source: "assumed: tuning"}
+  pin_torque:          {value: 1.0,    unit: N*m, source: "assumed: tuning"}
+  overrun_slip:        {value: 0.3,    unit: rad/s, source: "assumed: tuning"}
+  slip_on:             {value: 1.0,    unit: rad/s, source: "assumed: tuning"}
+  slip_off:            {value: 0.5,    unit: rad/s, source: "assumed: tuning"}
+  rolling_band:        {value: 0.1,    unit: rad/s, source: "assumed: tuning"}
+  actuator_step:       {value: 1.0e-3, unit: s, source: "assumed: tuning"}
+  max_step:            {value: 0.1,    unit: s, source: "assumed: tuning"}
+
 solver:
   time_step:   {value: 1.0e-3, unit: s, source: "assumed: RK4 step, one per 1 kHz control step; the fastest modes (hydraulic laminar region ~9 ms, shaft with a slipping clutch ~40 Hz) are resolved, and against 0.25 ms the seed-5.3 output torque differs by 0.5 % of its peak (docs/model.md)"}
   output_step: {value: 1.0e-3, unit: s, source: "assumed: trace sample period (1 kHz, the ROS control rate)"}
