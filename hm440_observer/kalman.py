@@ -343,7 +343,9 @@ def _kf_step(x, P, act, force_prev, modes, signs, speeds, command, dt, Minv, Jr,
             for l in range(nv):
                 s += Minv[i, l] * Minv[j, l]
             P[i, j] += qf * s
-    P[I_SHAFT, I_SHAFT] += cfg.shaft_noise * cfg.shaft_noise * h
+    # compliant: T_D follows its twist (model error only); stiff: the shaft's constraint torque, a reaction
+    q_shaft = cfg.shaft_noise if stiff == 0 else cfg.locked_torque_noise
+    P[I_SHAFT, I_SHAFT] += q_shaft * q_shaft * h
     for r in range(nr):
         i = ROW0 + r
         if modes[r] == LOCKED:
