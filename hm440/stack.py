@@ -326,7 +326,9 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr) 
     waits until the recorders hold its last state), then the TCU and the observer, then the
     metrics node (it drains and closes the bag), each with SIGINT and a grace period before
     SIGKILL; each child runs in its own process group so nothing is left behind. Returns
-    0, or raises LaunchError naming the first child that failed and its last line.
+    0, or raises LaunchError naming the first child that failed and its last line. The
+    observer (AUXILIARY) dying mid-run is said at once, and the run goes on without it
+    (the TCU does without its estimates); the launch still fails at the end.
     """
     if options.params_file and not os.path.isfile(options.params_file):
         raise ConfigError(options.params_file, "", "no such ROS parameter file")
@@ -345,8 +347,14 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr) 
             children[name] = Child(name, node_command(name, params[name], options.params_file), env, stream)
         deadline = time.monotonic() + timeout_s
         plant = children["plant"]
+        noted = set()
         while plant.poll() is None and interrupted["signal"] is None and time.monotonic() < deadline:
             dead = [n for n, c in children.items() if n != "plant" and c.poll() is not None]
+            for name in [n for n in dead if n in AUXILIARY and n not in noted]:
+                noted.add(name)       # the drive goes on; the launch still fails at the end
+                print(f"hm440 launch: {name} exited with code {children[name].poll()}; the run goes on without "
+                      f"it (a TCU that reads its estimates falls back to the PID)", file=stream, flush=True)
+            dead = [n for n in dead if n not in AUXILIARY]
             if dead:
                 early = dead[0]
                 break
@@ -371,6 +379,7 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr) 
 
 
 STOP_ORDER = (("plant",), ("tcu", "observer"), ("metrics",))
+AUXILIARY = ("observer",)       # a node the drive does without: its death is reported, not the run's end
 
 
 def stop_in_order(children: dict):

@@ -26,15 +26,19 @@ def recorded(bag: str) -> dict:
     return out
 
 
-@pytest.mark.parametrize("scenario, controller", [("shift-12", ""), ("drive-wot", ""), ("shift-32", "smc")])
-def test_the_closed_loop_equals_the_four_process_stack(scenario, controller, tmp_path, capsys):
-    """... also for the sliding-mode TCU on the plant's true torques (/hm440/truth in the stack)."""
+@pytest.mark.parametrize("scenario, controller, torques", [
+    ("shift-12", "", "thau"), ("drive-wot", "", "thau"), ("shift-32", "smc", "truth"), ("shift-23", "smc", "kalman")])
+def test_the_closed_loop_equals_the_four_process_stack(scenario, controller, torques, tmp_path, capsys):
+    """... also for the sliding-mode TCU on the plant's true torques (/hm440/truth in the
+    stack) and on the kalman estimator's (/hm440/torque_estimate, the observer's)."""
     from hm440.closed_loop import run_closed_loop
-    from hm440.stack import StackOptions, launch
+    from hm440.stack import StackOptions, launch, torque_source
     bag = str(tmp_path / "bag")
+    feedback, estimator = torque_source(torques, None)
     assert launch(StackOptions(scenario=scenario, out_dir=str(tmp_path / "out"), bag_dir=bag,
-                               estimator="thau", controller=controller)) == 0
-    loop = run_closed_loop(load_scenario(scenario), controller=controller or None, estimator="thau")
+                               estimator=estimator or "thau", controller=controller, torques=torques)) == 0
+    loop = run_closed_loop(load_scenario(scenario), controller=controller or None, estimator=estimator or "thau",
+                           torques=feedback)
     streams = recorded(bag)
     stamps = sorted(streams[topics.SPEEDS])
     assert len(stamps) == len(loop.control_t) + 1                       # the final state is not answered

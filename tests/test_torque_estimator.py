@@ -32,17 +32,19 @@ SHIFTS = {"shift-12": ("c2", "c1"), "shift-23": ("c3", "b12"), "shift-34": ("c4"
 _RUNS = {}
 
 
-def run(scenario: str, mu_scale: float = 1.0, noise: float = NOISE, estimator: str = "kalman", cache=True):
+def run(scenario: str, mu_scale: float = 1.0, noise: float = NOISE, estimator: str = "kalman", cache=True,
+        controller: str = "pid"):
+    """The closed loop with the estimator beside the controller; ``smc`` acts on its estimates."""
     from hm440.closed_loop import run_closed_loop
-    key = (scenario, mu_scale, noise, estimator)
+    key = (scenario, mu_scale, noise, estimator, controller)
     if cache and key in _RUNS:
         return _RUNS[key]
     overrides = {"sensors.speed_noise_sd": noise}
     if mu_scale != 1.0:
         overrides.update({"friction.mu_a": MU_A * mu_scale, "friction.mu_b": MU_B * mu_scale})
     truth = load_params(None, overrides)
-    result = run_closed_loop(load_scenario(scenario), params=truth, controller="pid", belief=load_params(),
-                             estimator=estimator)
+    result = run_closed_loop(load_scenario(scenario), params=truth, controller=controller, belief=load_params(),
+                             estimator=estimator, torques="estimate" if controller == "smc" else "truth")
     if cache:
         _RUNS[key] = result
     return result
@@ -53,11 +55,13 @@ def test_the_packaged_mu_is_the_one_scaled():
     assert (tree.value("friction.mu_a"), tree.value("friction.mu_b")) == (MU_A, MU_B)
 
 
+@pytest.mark.parametrize("controller", ["pid", "smc"])
 @pytest.mark.parametrize("mu_scale", [1.0, 0.6, 1.4], ids=["nominal-mu", "plant-mu-x0.6", "plant-mu-x1.4"])
 @pytest.mark.parametrize("scenario", list(SHIFTS))
-def test_oncoming_and_offgoing_torques_tracked_within_10_percent(scenario, mu_scale):
-    r = run(scenario, mu_scale)
-    assert len(r.shifts) == 1
+def test_oncoming_and_offgoing_torques_tracked_within_10_percent(scenario, mu_scale, controller):
+    """... under the PID, and under the sliding-mode TCU acting on these very estimates."""
+    r = run(scenario, mu_scale, controller=controller)
+    assert len(r.shifts) == 1 and "fallback" not in r.shifts[0].note
     scores = score_shift(r)
     for element in SHIFTS[scenario]:
         s = scores[element]

@@ -183,8 +183,10 @@ class TcuNode(Node):
                              held[TORQUE_TRUTH])
             command = np.asarray(self.logic.step(m), dtype=float)
             self.last_command = command
-            while self.logic.warnings:          # the controller changed itself (a fallback)
-                self.health.problem(WARN, self.logic.warnings.pop(0))
+            while self.logic.warnings:          # the controller changed itself (a fallback): always said
+                warning = self.logic.warnings.pop(0)
+                self.health.log(WARN, warning)
+                self.health.set(max(self.health.level, WARN), warning, publish_now=True)
         header_stamp = stamp_from_ns(stamp)
         self.pub_command.publish(joint_state(header_stamp, ELEMENTS, position=command))
         self.pub_gear.publish(joint_state(header_stamp, topics.GEAR_NAMES, position=[

@@ -1,0 +1,166 @@
+"""A TCU that acts on element torques never acts on bad or missing ones (issue 10): the
+sliding-mode law hands the shift in progress to the PID, says so on /diagnostics, and
+the shift completes -- in the ROS-free loop, with a rogue estimate publisher beside the
+observer, and with the observer killed."""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from hm440.closed_loop import run_closed_loop
+from hm440_ros.pairing import StampPairing
+from hm440_sim import topics
+from hm440_sim.friction import ELEMENTS
+from hm440_sim.scenario import load_scenario
+from hm440_tcu.controllers import Measurements, make_controller
+from hm440_sim.config import load_params
+
+ROS_TIMEOUT_S = 240
+MS = 1_000_000
+
+
+def test_a_waited_out_torque_input_is_lost_until_one_arrives_again():
+    p = StampPairing({"speeds", "torque_estimate"}, optional={"torque_estimate"}, wait_s=0.5)
+    p.put("speeds", 1 * MS, "s1", now=10.0)
+    assert p.take(now=10.4) == []                                 # still waiting for it
+    assert p.take(now=10.5) == [(1 * MS, {"speeds": "s1"})] and p.waited_out == 1
+    p.put("speeds", 2 * MS, "s2", now=10.6)
+    assert p.take(now=10.6) == [(2 * MS, {"speeds": "s2"})]       # lost: not waited for
+    p.put("torque_estimate", 3 * MS, "e3", now=10.7)              # it is back
+    p.put("speeds", 4 * MS, "s4", now=10.7)
+    assert p.take(now=10.8) == [] and p.pending                  # 4 waits for its estimate again
+    p.put("torque_estimate", 4 * MS, "e4", now=10.8)
+    assert [s for s, _ in p.take(now=10.8)] == [4 * MS] and p.dropped == 1    # 3 never had speeds
+
+
+@pytest.mark.parametrize("scenario", ["shift-12", "shift-23", "shift-32", "shift-21"])
+def test_torques_going_bad_mid_shift_hand_it_to_the_pid(scenario):
+    """The plant's torques turn NaN 0.2 s into the shift: from there the PID law, started
+    from the sliding-mode law's last pressures; the shift completes with its quality."""
+    sc = load_scenario(scenario)
+    tcu = make_controller("smc", load_params(), sc, 1e-3, "truth")
+    t_bad = sc.shifts[0].t + 0.2
+    smc_step = tcu.step
+
+    def step(m):
+        bad = np.full(len(ELEMENTS), np.nan) if m.t >= t_bad else m.torque_truth
+        return smc_step(Measurements(m.t, m.speeds, m.driver, None, bad))
+    tcu.step = step
+    r = run_closed_loop(sc, tcu=tcu)
+    s = r.shifts[0]
+    assert math.isfinite(s.t_complete) and "fallback to pid: torque_truth not finite" in s.note
+    assert len(tcu.warnings) == 1 and f"t = {t_bad:.3f} s" in tcu.warnings[0]
+    assert np.all(np.isfinite(r.commands))
+    k = int(np.searchsorted(r.control_t, t_bad))
+    # bumpless: the first PID command stays near the last sliding-mode one
+    assert np.max(np.abs(r.commands[k] - r.commands[k - 1])) < 0.1 * 1e6
+    assert s.duration < 0.6
+
+
+def _diagnostics(bag: str, name: str) -> list:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    from hm440_metrics.bag import read_bag
+    return [st.message for m in read_bag(bag, topics=[topics.DIAGNOSTICS])
+            for st in deserialize_message(m.data, DiagnosticArray).status if st.name == name]
+
+
+def _shifts(out_dir: str) -> list:
+    from hm440.report import load_run, score
+    return score(load_run(out_dir))
+
+
+@pytest.mark.usefixtures("ros_domain")
+def test_a_rogue_estimate_publisher_never_reaches_a_command(tmp_path):
+    """Beside the observer, a node publishes NaN estimates stamped like every state: the TCU
+    acts on no estimate of those states, the shift runs on the PID, /diagnostics says so."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+
+    from hm440.stack import StackOptions, launch
+    from hm440_ros.common import STREAM_QOS, joint_state
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("rogue", context=context)
+    pub = node.create_publisher(JointState, topics.TORQUE_ESTIMATE, STREAM_QOS)
+    sent = []
+
+    def echo(msg):
+        pub.publish(joint_state(msg.header.stamp, ELEMENTS, effort=[float("nan")] * len(ELEMENTS)))
+        sent.append(1)
+    node.create_subscription(JointState, topics.SPEEDS, echo, STREAM_QOS)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    stop = threading.Event()
+    spinner = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.01) for _ in iter(stop.is_set, True)])
+    spinner.start()
+    bag, out = str(tmp_path / "bag"), str(tmp_path / "out")
+    try:
+        code = launch(StackOptions(scenario="shift-12", out_dir=out, bag_dir=bag, controller="smc", torques="kalman"),
+                      timeout_s=ROS_TIMEOUT_S)
+    finally:
+        stop.set()
+        spinner.join()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    assert code == 0 and len(sent) > 1000
+    (q,) = [q for q in _shifts(out) if q["from_gear"] == "1"]
+    assert q["complete"] and q["peak_jerk"] < 20.0
+    said = _diagnostics(bag, "hm440_tcu")
+    assert any("fallback to pid: torque_estimate missing" in m for m in said), said
+    assert any("bad /hm440/torque_estimate" in m for m in said)
+
+
+@pytest.mark.usefixtures("ros_domain")
+def test_a_killed_observer_does_not_stall_the_tcu_and_the_shift_completes(tmp_path):
+    """SIGKILL the observer early in the run: every later state waits torque_timeout_s at
+    most once, then the TCU answers without estimates; the 1-2 runs on the PID."""
+    from hm440.stack import LaunchError, StackOptions, launch
+    from hm440_metrics.bag import read_metadata
+    bag, out = str(tmp_path / "bag"), str(tmp_path / "out")
+    killed = {}
+    domain = f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}".encode()      # this test's stack only
+
+    def kill_observer():
+        deadline = time.monotonic() + ROS_TIMEOUT_S
+        while time.monotonic() < deadline and "pid" not in killed:
+            for pid in filter(str.isdigit, os.listdir("/proc")):
+                try:
+                    cmd = open(f"/proc/{pid}/cmdline", "rb").read().split(b"\0")
+                except OSError:
+                    continue
+                try:
+                    ours = domain in open(f"/proc/{pid}/environ", "rb").read().split(b"\0")
+                except OSError:
+                    continue
+                if b"hm440_observer.ros.node" in cmd and ours and \
+                        os.path.exists(os.path.join(bag, "metadata.yaml")) and \
+                        read_metadata(bag)["message_count"] > 500:
+                    os.kill(int(pid), signal.SIGKILL)
+                    killed["pid"] = int(pid)
+                    break
+            time.sleep(0.02)
+    watcher = threading.Thread(target=kill_observer)
+    watcher.start()
+    try:
+        with pytest.raises(LaunchError, match="observer exited with code -9"):
+            launch(StackOptions(scenario="shift-12", out_dir=out, bag_dir=bag, controller="smc", torques="kalman"),
+                   timeout_s=ROS_TIMEOUT_S)
+    finally:
+        killed.setdefault("pid", None)
+        watcher.join()
+    assert killed["pid"]
+    (q,) = [q for q in _shifts(out) if q["from_gear"] == "1"]
+    assert q["complete"] and q["peak_jerk"] < 20.0
+    said = _diagnostics(bag, "hm440_tcu")
+    assert any("answering without them" in m for m in said), said
+    assert any("fallback to pid: torque_estimate missing" in m for m in said), said
