@@ -240,6 +240,21 @@ def _bag_play(args) -> int:
         rclpy.shutdown(context=context)
 
 
+def _cmd_compare(args) -> int:
+    from hm440.compare import SHIFT_SCENARIOS, compare
+    shifts = tuple(args.shifts.split(",")) if args.shifts else tuple(SHIFT_SCENARIOS)
+    unknown = [x for x in shifts if x not in SHIFT_SCENARIOS]
+    if unknown:
+        print(f"hm440 compare: --shifts: unknown shift {unknown[0]!r} (one of {', '.join(SHIFT_SCENARIOS)})",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out = args.out or _default_dir("out", "compare")
+    compare(out, shifts, noise=args.noise, overrides=parse_assignments(args.set or [], "--set"),
+            plots=not args.no_plots, stream=sys.stdout)
+    print(f"wrote {os.path.join(out, 'comparison.md')}, comparison.json" + ("" if args.no_plots else " and figures"))
+    return 0
+
+
 def _cmd_report(args) -> int:
     from hm440_metrics.bag import BagError
     from hm440.report import missing_in, report
@@ -398,6 +413,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--figures", help="write the figures of each shift under this folder")
     p.add_argument("--params", help="the plant's parameter YAML for every run (default: the one each run names)")
     p.set_defaults(func=_cmd_report)
+    p = sub.add_parser("compare", help="every shift under open loop, PID and SMC on true, Thau and kalman torques: "
+                                       "shift quality and estimator error side by side, figures (docs/smc.md)")
+    p.add_argument("--out", help="output folder (default out/compare_TIME)")
+    p.add_argument("--shifts", help="comma-separated, e.g. 1-2,3-2 (default all six)")
+    p.add_argument("--noise", type=float, default=0.0, help="speed-sensor noise sigma, rad/s (sensors.speed_noise_sd)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="override the plant's truth (repeatable)")
+    p.add_argument("--no-plots", action="store_true")
+    p.set_defaults(func=_cmd_compare)
     p = sub.add_parser("reliability", help="reliability studies (docs/reliability.md)")
     rel = p.add_subparsers(dest="study", required=True)
     q = rel.add_parser("drivers", help="random throttle/A-F/spark drives through the plant: no NaN, no crash, "

@@ -140,3 +140,41 @@ def test_smc_power_off_3_2_waits_for_the_release():
     qs = {(q["from_gear"], q["to_gear"]): q for q in score(run_from_result(r, "smc"))}
     q = qs[("3", "2")]
     assert q["complete"] and q["peak_jerk"] < 5.0
+
+
+@pytest.mark.parametrize("shift", SHIFTS)
+def test_smc_on_the_kalman_estimates_shifts_like_smc_on_the_truth(shift, runs):
+    """SMC(estimator): every shift completes without a fallback, MAP within 25 % of the
+    oracle's, with the speed sensors' assumed noise (0.05 rad/s) on."""
+    _, oracle = runs(shift, "smc")
+    truth = load_params(None, {"sensors.speed_noise_sd": 0.05})
+    r = run_closed_loop(load_scenario(SHIFTS[shift]), params=truth, belief=load_params(), controller="smc",
+                        torques="estimate", estimator="kalman")
+    (q,) = score(run_from_result(r, "smc-kalman"))
+    assert q["complete"] and not r.shifts[0].note
+    assert abs(q["map"] - oracle["map"]) <= 0.25 * oracle["map"]
+
+
+def test_the_seeds_thau_observer_fails_beside_smc_on_true_torques():
+    """Seed 6.4.2 (Figs. 6.61-6.64): SMC runs on the true torques, the Thau observer beside
+    it; its C2 estimate is off by more than 50 % of C2's peak torque during the 1-2."""
+    from hm440_metrics.estimation import score_shift
+    r = run_closed_loop(load_scenario("shift-12"), controller="smc", torques="truth", estimator="thau")
+    assert r.shifts[0].note == ""                        # the oracle's shift, untouched by the observer
+    assert score_shift(r)["c2"].peak_percent > 50.0
+
+
+def test_hm440_compare_writes_the_table_the_json_and_the_figures(tmp_path):
+    from conftest import hm440
+    out = hm440("compare", "--shifts", "3-2", "--out", str(tmp_path))
+    assert out.returncode == 0, out.stderr
+    import json
+    data = json.load(open(tmp_path / "comparison.json"))
+    rows = {row["variant"]: row for row in data["shifts"]["3-2"]}
+    assert list(rows) == ["open", "pid", "smc-truth", "smc-thau", "smc-kalman"]
+    assert "estimator" in rows["smc-kalman"] and "estimator" not in rows["smc-truth"]
+    table = (tmp_path / "comparison.md").read_text()
+    assert "| smc-kalman | yes |" in table
+    for name in ("smc_vs_open", "smc_pressures", "estimates"):
+        assert (tmp_path / f"3-2_{name}.png").stat().st_size > 10_000
+    assert hm440("compare", "--shifts", "1-5").returncode == 2
