@@ -76,7 +76,7 @@ def aligned_closed_loop(result) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return t_row[rows], true[rows], np.asarray(result.estimates)[steps]
 
 
-OPEN_WINDOW = 0.8       # s: the window of a shift that never locks up (the longest nominal PID shift, 1-2, takes 0.75 s)
+OPEN_WINDOW = 0.8       # s: an unfinished shift's window (the longest nominal PID shift, 1-2, takes 0.75 s)
 
 
 def _finite(v) -> bool:

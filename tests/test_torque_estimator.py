@@ -32,17 +32,20 @@ SHIFTS = {"shift-12": ("c2", "c1"), "shift-23": ("c3", "b12"), "shift-34": ("c4"
 _RUNS = {}
 
 
-def run(scenario: str, mu_scale: float = 1.0, noise: float = NOISE, estimator: str = "kalman", cache=True):
+def run(scenario: str, mu_scale: float = 1.0, noise: float = NOISE, estimator: str = "kalman", cache=True,
+        sensor=(), belief=()):
+    """The PID shift with the plant's mu scaled and its sensors (noise, then ``sensor``
+    overrides), the estimator on the packaged belief (with ``belief`` overrides)."""
     from hm440.closed_loop import run_closed_loop
-    key = (scenario, mu_scale, noise, estimator)
+    key = (scenario, mu_scale, noise, estimator, tuple(sensor), tuple(belief))
     if cache and key in _RUNS:
         return _RUNS[key]
-    overrides = {"sensors.speed_noise_sd": noise}
+    overrides = {"sensors.speed_noise_sd": noise, **dict(sensor)}
     if mu_scale != 1.0:
         overrides.update({"friction.mu_a": MU_A * mu_scale, "friction.mu_b": MU_B * mu_scale})
     truth = load_params(None, overrides)
-    result = run_closed_loop(load_scenario(scenario), params=truth, controller="pid", belief=load_params(),
-                             estimator=estimator)
+    result = run_closed_loop(load_scenario(scenario), params=truth, controller="pid",
+                             belief=load_params(None, dict(belief)), estimator=estimator)
     if cache:
         _RUNS[key] = result
     return result
@@ -68,6 +71,23 @@ def test_oncoming_and_offgoing_torques_tracked_within_10_percent(scenario, mu_sc
             # 2-1 stay in the old gear): it carries nothing and the estimate must say so
             assert s.peak_error < NOTHING, (scenario, mu_scale, s)
     assert r.observer.overdetermined_steps == 0        # at most three unpinned rows throughout
+
+
+@pytest.mark.parametrize("scenario", list(SHIFTS))
+def test_a_lagging_coarse_sensor_believed_as_such(scenario):
+    """The plant's sensors also lag 2 ms and read in 0.1 rad/s steps; the estimator believes
+    the lag (torque_estimator.speed_lag: the six lagged readings become states). Without
+    that belief the worst element is off by 22 % (docs/estimator.md)."""
+    r = run(scenario, sensor=(("sensors.speed_lag", 0.002), ("sensors.speed_resolution", 0.1)),
+            belief=(("torque_estimator.speed_lag", 0.002),))
+    assert r.observer.n == r.observer.n_base + 6
+    scores = score_shift(r)
+    for element in SHIFTS[scenario]:
+        s = scores[element]
+        if s.peak_true > NOTHING:
+            assert s.rms_percent < TARGET, (scenario, s)
+        else:       # 2-1: with the lag the PID never reaches C1's sync (the sprag carries nothing)
+            assert s.peak_error < NOTHING, (scenario, s)
 
 
 def test_held_elements_reaction_torques_are_tracked_too():

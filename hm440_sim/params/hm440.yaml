@@ -172,7 +172,7 @@ sensors:
   # 0.05 rad/s, resolution 0.1 rad/s, lag 2 ms.
   speed_noise_sd:   {value: 0.0, unit: rad/s, source: "assumed: 0, the seed's exact speeds; a Hall or VR sensor on a 60-tooth wheel counted over 1 ms sees ~0.05 rad/s of jitter"}
   speed_resolution: {value: 0.0, unit: rad/s, source: "assumed: 0 (exact); one tooth of a 60-tooth wheel per 1 s window is 0.1 rad/s"}
-  speed_lag:        {value: 0.0, unit: s,     source: "assumed: 0 (exact); a sensor's filter or a counting window of a few ms"}
+  speed_lag:        {value: 0.0, unit: s,     source: "assumed: the believed sensor lag (hm440_sim.sensors' first-order lag), 0: none; > 0 makes the six lagged readings states. With the plant's 2 ms lag and 0.1 rad/s resolution: worst 10.8 % believing 0, 6.9 % believing 2 ms"}
   seed:             {value: 0,   unit: "1",   source: "the noise's random stream"}
 
 observer:
@@ -185,27 +185,32 @@ observer:
   substeps:         {value: 10,    unit: "1",   source: "assumed: explicit Euler substeps per update; keeps (T_cap/tol) dt / I_t below 1"}
 
 torque_estimator:
-  # Augmented-state Kalman filter (hm440_observer/kalman.py, docs/estimator.md): mechanism
-  # velocities, drive-shaft torque and one state per friction row (torque while it holds,
-  # capacity scale while it slips), from all six member speeds and the commanded pressures.
-  speed_noise_sd:      {value: 0.05,   unit: rad/s, source: "assumed: the believed speed-sensor noise (sensors.speed_noise_sd suggested for estimator studies)"}
-  force_noise:         {value: 0.05,   unit: N*m/s^(1/2), source: "assumed: tuning"}
-  shaft_noise:         {value: 10.0,   unit: N*m/s^(1/2), source: "assumed: tuning"}
-  locked_torque_noise: {value: 3000.0, unit: N*m/s^(1/2), source: "assumed: tuning"}
-  slip_scale_noise:    {value: 0.3,    unit: 1/s^(1/2), source: "assumed: tuning"}
-  initial_torque_sd:   {value: 300.0,  unit: N*m, source: "assumed: tuning"}
-  initial_shaft_sd:    {value: 300.0,  unit: N*m, source: "assumed: tuning"}
-  initial_scale_sd:    {value: 0.5,    unit: "1", source: "assumed: tuning"}
-  pinned_sd:           {value: 1.0e-3, unit: N*m, source: "assumed: tuning"}
-  mu_low:              {value: 0.3,    unit: "1", source: "assumed: tuning"}
-  mu_high:             {value: 2.0,    unit: "1", source: "assumed: tuning"}
-  pin_torque:          {value: 1.0,    unit: N*m, source: "assumed: tuning"}
-  overrun_slip:        {value: 0.3,    unit: rad/s, source: "assumed: tuning"}
-  slip_on:             {value: 1.0,    unit: rad/s, source: "assumed: tuning"}
-  slip_off:            {value: 0.5,    unit: rad/s, source: "assumed: tuning"}
-  rolling_band:        {value: 0.1,    unit: rad/s, source: "assumed: tuning"}
-  actuator_step:       {value: 1.0e-3, unit: s, source: "assumed: tuning"}
-  max_step:            {value: 0.1,    unit: s, source: "assumed: tuning"}
+  # The 'kalman' estimator (hm440_observer/kalman.py, docs/estimator.md): an augmented-state
+  # Kalman filter on the rigid-body model with the drive-shaft torque and one state per friction
+  # row (its torque while it holds, a capacity scale while it slips), from all six member speeds
+  # and the commanded pressures through the actuator model. Its belief, apart from the plant's.
+  # "measured" below: RMS error in % of the element's peak, worst oncoming/off-going element over
+  # the six PID shifts with the plant's mu x1, x0.6, x1.4, sensor noise 0.05 rad/s.
+  speed_noise_sd:      {value: 0.05,   unit: rad/s, source: "assumed: the believed speed-sensor noise, R = sd^2 per reading: the sensor suggested for estimator studies (sensors.speed_noise_sd); kept with exact sensors (worst then 1.7 %)"}
+  speed_lag:           {value: 0.0,    unit: s,     source: "assumed: the believed sensor lag (hm440_sim.sensors' first-order lag), 0: none; > 0 makes the six lagged readings states. With the plant's 2 ms lag: worst 22.4 % believing 0, 7.5 % believing 2 ms (with 0.1 rad/s resolution)"}
+  force_noise:         {value: 0.05,   unit: N*m/s^(1/2), source: "assumed: model error in each generalized force (through M^-1 into the velocities): the converter map at noisy speeds (~0.1 N*m a reading, 0.003 N*m/s^0.5) and the 1 ms discretisation. The first lever: measured 1 -> 12.1 %, 0.1 -> 2.0 %, 0.05 -> 1.9 %, 0.01 -> 2.0 %; a large value lets the heavy wheel's velocity wander, and the wheel is what holds T_D"}
+  shaft_noise:         {value: 1.0,    unit: N*m/s^(1/2), source: "assumed: error of the compliant-shaft model T_D_dot = k (w_C2R1/R_FD - w_wheel), the plant's own (3.25): discretisation only; measured 0.1 and 1 -> 1.9 %, 10 -> 2.8 %, 100 -> 7.3 % (with three element torques unknown in three equations, the twist is what fixes T_D). A stiff shaft's T_D is a reaction and takes locked_torque_noise"}
+  locked_torque_noise: {value: 3000.0, unit: N*m/s^(1/2), source: "assumed: random walk of a holding element's (reaction) torque, which moves by up to ~5000 N*m/s in a torque phase; measured 100 -> 2.8 %, 3000 and 100000 -> 1.9 % (with force_noise small, the velocity model sets the bandwidth)"}
+  slip_scale_noise:    {value: 0.3,    unit: 1/s^(1/2), source: "assumed: random walk of a slipping element's capacity scale, its unknown mu (which falls ~40 % from lock-up to 100 rad/s of slip in the nominal curve: the plant's business, not ours); measured 0.03 -> 20 %, 0.1 -> 3.5 %, 0.3 -> 1.9 %, 1 -> 2.5 %, 3 -> 4.7 %; no slipping parameterisation at all (torques as random walks) -> 28 %"}
+  initial_torque_sd:   {value: 300.0,  unit: N*m, source: "assumed: a holding element's torque before the speeds have said anything, the size of the largest static reaction (B12 ~450 N*m at stall in 1st, friction.elements)"}
+  initial_shaft_sd:    {value: 300.0,  unit: N*m, source: "assumed: T_D at the start, taken as the cruising road load: off by a launch's acceleration at most"}
+  initial_scale_sd:    {value: 0.5,    unit: "1", source: "assumed: a slipping element's mu scale before the speeds have said anything: half the nominal, inside the believed range"}
+  pinned_sd:           {value: 1.0e-3, unit: N*m, source: "assumed: a pinned row's state is out of the dynamics; this only keeps the covariance positive definite"}
+  mu_low:              {value: 0.2,    unit: "1", source: "assumed: lowest believed mu as a fraction of the nominal mu at rest (A + B = 0.1135): 0.023, below the nominal curve at large slip (A = 0.0631) x0.6 = 0.038 (scale 0.33) with margin; 0.5 clamps the scale of a x0.6 plant's slipping element (measured 42 %), 0.1 measures as 0.2"}
+  mu_high:             {value: 2.5,    unit: "1", source: "assumed: highest believed mu as a fraction of the nominal at rest: 0.28, above x1.4 at rest (0.159) with margin; bounds every estimate (an element's box at this mu) and the scales; 1.6 and 4.0 measure as 2.5"}
+  pin_torque:          {value: 1.0,    unit: N*m, source: "assumed: a row whose capacity at the highest believed mu is below this carries nothing (pinned): ~2 % of the smallest shift torque (C4, ~40 N*m), a clutch's capacity at 0.8 kPa; 5 N*m pins releasing elements too early (4.4 %)"}
+  overrun_slip:        {value: 0.3,    unit: rad/s, source: "assumed: a sprag row over-runs beyond this slip in its free direction: ~4 sd of a slip read from 0.05 rad/s sensors (~0.07 rad/s); 0.1 -> 3.2 % (holding sprags pinned on noise)"}
+  overrun_time:        {value: 0.003,  unit: s,     source: "assumed: ... for this long: with 0.1 rad/s resolution one reading past 0.3 rad/s pinned the C1 sprag as it took the 2-1 (mu x0.6: C1 4.2 % at 1 ms, 0.4 % at 3 ms); a real over-run keeps growing, so 3 ms costs nothing"}
+  slip_on:             {value: 1.0,    unit: rad/s, source: "assumed: a row slips (torque = capacity x scale) beyond this slip, the sequencer's lock_slip (~14 sd); below slip_off it holds (torque a random walk, which can follow a slipping torque too, only without the pressure's help); 0.5/0.25 -> 2.2 %, 3/1.5 -> 1.9 %"}
+  slip_off:            {value: 0.5,    unit: rad/s, source: "assumed: hysteresis below slip_on, see slip_on"}
+  rolling_band:        {value: 0.1,    unit: rad/s, source: "assumed: the rolling resistance (a Coulomb force, 3.27) taken linear in the wheel speed within this band: its sign near standstill (0.03 m/s)"}
+  actuator_step:       {value: 1.0e-3, unit: s,     source: "assumed: RK4 step of the actuator model (hydraulics.actuator_rate), the plant's own (solver.time_step)"}
+  max_step:            {value: 0.1,    unit: s,     source: "assumed: updates further apart than this (lost messages) restart the filter rather than predict across the gap: 100 control periods"}
 
 solver:
   time_step:   {value: 1.0e-3, unit: s, source: "assumed: RK4 step, one per 1 kHz control step; the fastest modes (hydraulic laminar region ~9 ms, shaft with a slipping clutch ~40 Hz) are resolved, and against 0.25 ms the seed-5.3 output torque differs by 0.5 % of its peak (docs/model.md)"}
