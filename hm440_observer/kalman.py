@@ -97,12 +97,16 @@ class KalmanConfig:
     max_step: float
 
     MAY_BE_ZERO = ("speed_lag",)
+    ABSURD = 1.0e9          # no tuning value comes near (a square of it stays finite)
+    MU_HIGH_LIMIT = 10.0    # times the believed mu at rest: beyond any friction pair
 
     @classmethod
     def from_params(cls, params: ParamTree) -> "KalmanConfig":
         sec = params.section("torque_estimator")
-        values = {f.name: sec.number(f.name, minimum=0.0) if f.name in cls.MAY_BE_ZERO
-                  else sec.number(f.name, positive=True) for f in fields(cls)}
+        values = {f.name: sec.number(f.name, minimum=0.0, maximum=cls.ABSURD) if f.name in cls.MAY_BE_ZERO
+                  else sec.number(f.name, positive=True, maximum=cls.ABSURD) for f in fields(cls)}
+        if values["mu_high"] > cls.MU_HIGH_LIMIT:
+            raise ConfigError(params.path, "torque_estimator.mu_high", f"must be <= {cls.MU_HIGH_LIMIT:g}")
         if values["mu_low"] >= 1.0 or values["mu_high"] <= 1.0:
             raise ConfigError(params.path, "torque_estimator.mu_low/mu_high",
                               "the believed mu range must hold the nominal mu (mu_low < 1 < mu_high)")

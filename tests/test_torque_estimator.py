@@ -14,9 +14,13 @@ import math
 import numpy as np
 import pytest
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from hm440_metrics.estimation import ElementScore, aligned_closed_loop, score_shift, score_window, shift_window
 from hm440_observer.estimator import make_estimator
-from hm440_sim.config import load_params
+from hm440_observer.kalman import KalmanConfig
+from hm440_sim.config import ConfigError, load_params
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.scenario import load_scenario
 
@@ -90,6 +94,19 @@ def test_a_lagging_coarse_sensor_believed_as_such(scenario):
             assert s.peak_error < NOTHING, (scenario, s)
 
 
+@pytest.mark.parametrize("scenario", list(SHIFTS))
+def test_independent_of_the_controller(scenario):
+    """The calibrated open-loop profiles instead of the PID (the sliding-mode controller will
+    come): the estimator knows nothing of the controller but its commands."""
+    from hm440.closed_loop import run_closed_loop
+    truth = load_params(None, {"sensors.speed_noise_sd": NOISE})
+    r = run_closed_loop(load_scenario(scenario), params=truth, controller="open", belief=load_params(),
+                        estimator="kalman")
+    scores = score_shift(r)
+    for element in SHIFTS[scenario]:
+        assert scores[element].rms_percent < TARGET, (scenario, scores[element])
+
+
 def test_held_elements_reaction_torques_are_tracked_too():
     """The element that holds through a shift carries a reaction the pressures say nothing
     about: B12 in the 1-2 and 2-1, C2 in the others."""
@@ -148,6 +165,39 @@ def test_a_bad_input_keeps_the_last_estimate(bad):
     # and the filter goes on as if the bad sample had not come
     good = est.update(r.control_t[k], r.control_speeds[k], previous)
     assert np.array_equal(good, r.estimates[k])
+
+
+finite = st.floats(-1e3, 1e3, allow_nan=False)
+anything = st.floats(allow_nan=True, allow_infinity=True) | finite
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.floats(-0.01, 0.2) | st.just(math.nan), st.lists(anything, min_size=7, max_size=7),
+                          st.lists(st.floats(-1e7, 1e7) | anything, min_size=6, max_size=6)), min_size=1, max_size=40))
+def test_any_input_sequence_gives_a_finite_estimate(steps):
+    est = make_estimator("kalman", load_params())
+    t = 0.0
+    for dt, speeds, command in steps:
+        t = t + dt
+        out = est.update(t, np.array(speeds), np.array(command))
+        assert out.shape == (len(ELEMENTS),) and np.all(np.isfinite(out))
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.sampled_from([f.name for f in KalmanConfig.__dataclass_fields__.values()]),
+       st.floats(allow_nan=True, allow_infinity=True) | st.sampled_from([0.0, -1.0, 1e-300, 1e300]))
+def test_any_tuning_value_is_refused_in_one_line_or_gives_finite_estimates(name, value):
+    try:
+        tree = load_params(None, {f"torque_estimator.{name}": value})
+        est = make_estimator("kalman", tree)
+    except ConfigError:
+        return
+    r = run("shift-12")
+    previous = np.array(r.scenario.initial.actuator_states, dtype=float)
+    for k in range(1000, 1150):          # through the start of the torque phase
+        out = est.update(r.control_t[k], r.control_speeds[k], previous)
+        previous = r.commands[k]
+        assert np.all(np.isfinite(out))
 
 
 def test_nan_speeds_inside_the_closed_loop_never_make_a_nan_estimate():
