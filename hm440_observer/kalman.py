@@ -654,7 +654,12 @@ class KalmanEstimator(TorqueEstimator):
         overrun[:] = 0.0
         # the actuators settled at the first command (the run's initial actuator states); the
         # valve's command is an opening, not a state: its pistons start empty
-        act[:] = np.clip(command, 0.0, None) if self.actuator != hydraulics.ACTUATOR_VALVE else 0.0
+        if self.actuator == hydraulics.ACTUATOR_VALVE:
+            act[:] = 0.0
+        elif self.actuator == hydraulics.ACTUATOR_FAST:
+            act[:] = np.clip(command, 0.0, self.hp[0].line_pressure)
+        else:
+            act[:] = np.clip(command, 0.0, None)
         _forces(self.hp[0], self.actuator, self.elems, act, self.mu0, force_prev)
         self.t = t
 
@@ -664,7 +669,8 @@ class KalmanEstimator(TorqueEstimator):
                 and bool(np.all(np.abs(y) <= SPEED_LIMIT)))
 
     def update(self, t: float, speeds: np.ndarray, command: np.ndarray) -> np.ndarray:
-        """Torques of the state at ``t`` (ELEMENTS order, N*m); a bad input: the last estimate."""
+        """Torques of the state at ``t`` (ELEMENTS order, N*m). The first good state starts
+        the filter (its estimate: zeros); a bad input returns the last estimate."""
         try:
             t = float(t)
             y = np.ascontiguousarray(speeds, dtype=np.float64).reshape(-1)
