@@ -14,9 +14,13 @@ import math
 import numpy as np
 import pytest
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from hm440_metrics.estimation import ElementScore, aligned_closed_loop, score_shift, score_window, shift_window
 from hm440_observer.estimator import make_estimator
-from hm440_sim.config import load_params
+from hm440_observer.kalman import KalmanConfig
+from hm440_sim.config import ConfigError, load_params
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.scenario import load_scenario
 
@@ -33,18 +37,21 @@ _RUNS = {}
 
 
 def run(scenario: str, mu_scale: float = 1.0, noise: float = NOISE, estimator: str = "kalman", cache=True,
-        controller: str = "pid"):
-    """The closed loop with the estimator beside the controller; ``smc`` acts on its estimates."""
+        sensor=(), belief=(), controller: str = "pid"):
+    """The shift with the plant's mu scaled and its sensors (noise, then ``sensor``
+    overrides), the estimator on the packaged belief (with ``belief`` overrides), beside
+    the PID or under the sliding-mode TCU acting on its estimates (``smc``)."""
     from hm440.closed_loop import run_closed_loop
-    key = (scenario, mu_scale, noise, estimator, controller)
+    key = (scenario, mu_scale, noise, estimator, tuple(sensor), tuple(belief), controller)
     if cache and key in _RUNS:
         return _RUNS[key]
-    overrides = {"sensors.speed_noise_sd": noise}
+    overrides = {"sensors.speed_noise_sd": noise, **dict(sensor)}
     if mu_scale != 1.0:
         overrides.update({"friction.mu_a": MU_A * mu_scale, "friction.mu_b": MU_B * mu_scale})
     truth = load_params(None, overrides)
-    result = run_closed_loop(load_scenario(scenario), params=truth, controller=controller, belief=load_params(),
-                             estimator=estimator, torques="estimate" if controller == "smc" else "truth")
+    result = run_closed_loop(load_scenario(scenario), params=truth, controller=controller,
+                             belief=load_params(None, dict(belief)), estimator=estimator,
+                             torques="estimate" if controller == "smc" else "truth")
     if cache:
         _RUNS[key] = result
     return result
@@ -72,6 +79,36 @@ def test_oncoming_and_offgoing_torques_tracked_within_10_percent(scenario, mu_sc
             # 2-1 stay in the old gear): it carries nothing and the estimate must say so
             assert s.peak_error < NOTHING, (scenario, mu_scale, s)
     assert r.observer.overdetermined_steps == 0        # at most three unpinned rows throughout
+
+
+@pytest.mark.parametrize("scenario", list(SHIFTS))
+def test_a_lagging_coarse_sensor_believed_as_such(scenario):
+    """The plant's sensors also lag 2 ms and read in 0.1 rad/s steps; the estimator believes
+    the lag (torque_estimator.speed_lag: the six lagged readings become states). Without
+    that belief the worst element is off by 22 % (docs/estimator.md)."""
+    r = run(scenario, sensor=(("sensors.speed_lag", 0.002), ("sensors.speed_resolution", 0.1)),
+            belief=(("torque_estimator.speed_lag", 0.002),))
+    assert r.observer.n == r.observer.n_base + 6
+    scores = score_shift(r)
+    for element in SHIFTS[scenario]:
+        s = scores[element]
+        if s.peak_true > NOTHING:
+            assert s.rms_percent < TARGET, (scenario, s)
+        else:       # 2-1: with the lag the PID never reaches C1's sync (the sprag carries nothing)
+            assert s.peak_error < NOTHING, (scenario, s)
+
+
+@pytest.mark.parametrize("scenario", list(SHIFTS))
+def test_independent_of_the_controller(scenario):
+    """The calibrated open-loop profiles instead of the PID (the sliding-mode controller will
+    come): the estimator knows nothing of the controller but its commands."""
+    from hm440.closed_loop import run_closed_loop
+    truth = load_params(None, {"sensors.speed_noise_sd": NOISE})
+    r = run_closed_loop(load_scenario(scenario), params=truth, controller="open", belief=load_params(),
+                        estimator="kalman")
+    scores = score_shift(r)
+    for element in SHIFTS[scenario]:
+        assert scores[element].rms_percent < TARGET, (scenario, scores[element])
 
 
 def test_held_elements_reaction_torques_are_tracked_too():
@@ -132,6 +169,39 @@ def test_a_bad_input_keeps_the_last_estimate(bad):
     # and the filter goes on as if the bad sample had not come
     good = est.update(r.control_t[k], r.control_speeds[k], previous)
     assert np.array_equal(good, r.estimates[k])
+
+
+finite = st.floats(-1e3, 1e3, allow_nan=False)
+anything = st.floats(allow_nan=True, allow_infinity=True) | finite
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.floats(-0.01, 0.2) | st.just(math.nan), st.lists(anything, min_size=7, max_size=7),
+                          st.lists(st.floats(-1e7, 1e7) | anything, min_size=6, max_size=6)), min_size=1, max_size=40))
+def test_any_input_sequence_gives_a_finite_estimate(steps):
+    est = make_estimator("kalman", load_params())
+    t = 0.0
+    for dt, speeds, command in steps:
+        t = t + dt
+        out = est.update(t, np.array(speeds), np.array(command))
+        assert out.shape == (len(ELEMENTS),) and np.all(np.isfinite(out))
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.sampled_from([f.name for f in KalmanConfig.__dataclass_fields__.values()]),
+       st.floats(allow_nan=True, allow_infinity=True) | st.sampled_from([0.0, -1.0, 1e-300, 1e300]))
+def test_any_tuning_value_is_refused_in_one_line_or_gives_finite_estimates(name, value):
+    try:
+        tree = load_params(None, {f"torque_estimator.{name}": value})
+        est = make_estimator("kalman", tree)
+    except ConfigError:
+        return
+    r = run("shift-12")
+    previous = np.array(r.scenario.initial.actuator_states, dtype=float)
+    for k in range(1000, 1150):          # through the start of the torque phase
+        out = est.update(r.control_t[k], r.control_speeds[k], previous)
+        previous = r.commands[k]
+        assert np.all(np.isfinite(out))
 
 
 def test_nan_speeds_inside_the_closed_loop_never_make_a_nan_estimate():
