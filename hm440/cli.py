@@ -54,7 +54,7 @@ def _sim_plant_only(args) -> int:
     truth, belief = _trees(args, args.params)
     from hm440.stack import torque_label, torque_source
     controller = check_controller(args.controller or scenario.tcu.controller, scenario.path, "tcu.controller")
-    feedback, estimator = torque_source(args.torques, args.estimator)
+    feedback, estimator = torque_source(args.torques, args.estimator, controller)
     if controller == "profile" and not estimator and not scenario.faults:
         result = run(scenario, truth)       # the plant's own interpolation of the profiles
     else:   # the controller in the loop, without ROS (hm440.closed_loop)
@@ -101,9 +101,9 @@ def _run_stack(args, in_process: bool) -> int:
     from hm440.stack import LaunchError, StackOptions, launch, run_in_process, shift_table
     from hm440_tcu.controllers import check_controller
     scenario = load_scenario(args.scenario)          # fail early, with exit code 2
-    check_controller(args.controller or scenario.tcu.controller, scenario.path, "tcu.controller")
+    controller = check_controller(args.controller or scenario.tcu.controller, scenario.path, "tcu.controller")
     from hm440.stack import torque_source
-    torque_source(args.torques, args.estimator)      # a bad --torques, too
+    torque_source(args.torques, args.estimator, controller)      # a bad --torques, too
     _trees(args, args.physics)                       # the parameter files and overrides, too
     _faults(args)
     out_dir = args.out or _default_dir("out", args.scenario)
@@ -112,7 +112,7 @@ def _run_stack(args, in_process: bool) -> int:
                            params_file=args.ros_params or "", physics_params=args.physics or "",
                            truth_overrides=tuple(args.set or ()), belief_params=args.belief or "",
                            belief_overrides=tuple(args.set_belief or ()), controller=args.controller or "",
-                           estimator=args.estimator or "", torques=args.torques or "truth",
+                           estimator=args.estimator or "", torques=args.torques or "",
                            faults=tuple(args.fault or ()), rate_hz=args.rate,
                            realtime_factor=args.rtf,
                            compression=args.compression)

@@ -1,10 +1,10 @@
 """``hm440 compare``: every shift under open loop, PID and sliding-mode control on three
 torque sources, side by side (issue 10; docs/smc.md shows the table it writes).
 
-Variants (VARIANTS): ``open`` and ``pid`` (the kalman estimator runs beside the PID,
-so its accuracy under a controller that ignores it is scored too), ``smc-truth`` (the
-plant's element torques: an oracle, the seed's own assumption), ``smc-thau`` (the
-seed's observer, 6.4) and ``smc-kalman`` (hm440_observer/kalman.py). Each runs the
+Variants (``variants()``): ``open``, ``pid``, ``smc-truth`` (the plant's element
+torques: an oracle, the seed's own assumption) and ``smc-<estimator>`` for every
+registered estimator: ``smc-thau`` (the seed's observer, 6.4), ``smc-kalman``
+(hm440_observer/kalman.py), each scored against the plant's torques. Each runs the
 ROS-free closed loop (hm440.closed_loop) on a shift scenario with the plant's truth
 (``--set``, sensor noise ``--noise``) and the controller's nominal belief.
 
@@ -29,9 +29,10 @@ from hm440.report import run_from_result, score
 from hm440_metrics.estimation import score_shift
 from hm440_metrics.quality import json_ready
 from hm440_metrics.shifts import handover_elements
+from hm440_observer.estimator import estimator_names
 from hm440_sim.config import load_params
 from hm440_sim.friction import ELEMENTS
-from hm440_sim.gearset import GEAR_ELEMENTS
+from hm440_sim.analysis import held_element
 from hm440_sim.scenario import load_scenario
 
 SHIFT_SCENARIOS = {"1-2": "shift-12", "2-3": "shift-23", "3-4": "shift-34", "4-3": "shift-43",
@@ -47,24 +48,19 @@ class Variant:
     label: str
 
 
-VARIANTS = (
-    Variant("open", "open", "truth", None, "open loop (calibrated profiles)"),
-    Variant("pid", "pid", "truth", "kalman", "PID (Table 6.1); kalman runs beside it"),
-    Variant("smc-truth", "smc", "truth", None, "SMC on the plant's torques (oracle)"),
-    Variant("smc-thau", "smc", "estimate", "thau", "SMC on the seed's Thau observer"),
-    Variant("smc-kalman", "smc", "estimate", "kalman", "SMC on the kalman estimator"),
-)
+def variants() -> tuple:
+    """open, pid, SMC on the plant's torques, and SMC on every registered estimator's."""
+    return (Variant("open", "open", "truth", None, "open loop (calibrated profiles)"),
+            Variant("pid", "pid", "truth", None, "PID (Table 6.1)"),
+            Variant("smc-truth", "smc", "truth", None, "SMC on the plant's torques (oracle)"),
+            *(Variant(f"smc-{name}", "smc", "estimate", name, f"SMC on the {name} estimator's torques")
+              for name in estimator_names()))
 QUALITY = (  # (column, key, format)
     ("dur s", "duration_s", "{:.3f}"), ("MAP", "map", "{:.4f}"), ("VDV", "vdv", "{:.3f}"),
     ("VDV W_d", "vdv_weighted", "{:.3f}"), ("jerk m/s^3", "peak_jerk", "{:.1f}"),
     ("a p-p m/s^2", "accel_peak_to_peak", "{:.3f}"), ("T_out ovs %", "output_torque_overshoot_pct", "{:.1f}"),
     ("oncoming ovs %", "oncoming_torque_overshoot_pct", "{:.1f}"),
 )
-
-
-def held_element(from_gear: str, to_gear: str) -> str:
-    """The element both gears lock (B12 in 1-2 and 2-1, C2 in the others): it carries a reaction."""
-    return next(e for e in GEAR_ELEMENTS[from_gear] if e in GEAR_ELEMENTS[to_gear])
 
 
 def run_variant(shift: str, variant: Variant, truth, belief):
@@ -86,7 +82,7 @@ def compare(out_dir: str, shifts=tuple(SHIFT_SCENARIOS), noise: float = 0.0, ove
     results = {}
     for shift in shifts:
         runs = {}
-        for v in VARIANTS:
+        for v in variants():
             r, row = run_variant(shift, v, truth, belief)
             runs[v.name] = r
             results.setdefault(shift, []).append(row)
@@ -189,8 +185,10 @@ def write_figures(shift: str, runs: dict, out_dir: str) -> list:
     fig.tight_layout()
     paths.append(_save(fig, out_dir, f"{shift}_smc_pressures.png"))
 
-    fig, ax = plt.subplots(len(shown), 2, figsize=(11, 3 * len(shown)), sharex=True, squeeze=False)
-    for j, name in enumerate(("smc-thau", "smc-kalman")):
+    estimated = [v.name for v in variants() if v.estimator and v.name in runs]
+    fig, ax = plt.subplots(len(shown), len(estimated), figsize=(5.5 * len(estimated), 3 * len(shown)), sharex=True,
+                           squeeze=False)
+    for j, name in enumerate(estimated):
         r = runs[name]
         t_row = r.column("t")
         wc = (r.control_t >= lo) & (r.control_t <= hi)

@@ -242,9 +242,9 @@ def tables(runs: list[tuple[Run, list[dict]]]) -> str:
         for qa in open_q:
             qb = next((q for q in closed_q if (q["from_gear"], q["to_gear"]) == (qa["from_gear"], qa["to_gear"])),
                       None)
-            title = f"{qa['from_gear']}-{qa['to_gear']} shift: {run_a.name} (open) vs " \
-                    f"{run_b.name if qb else '-'} (closed)"
-            out += [title, f"{'':36}{'open':>12}{'closed':>12}{'reduction %':>14}"]
+            title = f"{qa['from_gear']}-{qa['to_gear']} shift: {run_a.name} vs {run_b.name if qb else '-'} " \
+                    f"(reduction: from the first to the second)"
+            out += [title, f"{'':36}{run_a.name[:11]:>12}{run_b.name[:11]:>12}{'reduction %':>14}"]
             for label, key, fmt in ROWS:
                 b = qb[key] if qb else math.nan
                 out.append(f"{label:36}{_fmt(fmt, qa[key]):>12}{_fmt(fmt, b):>12}"

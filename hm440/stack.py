@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 from hm440_observer.estimator import DEFAULT_ESTIMATOR, estimator_names
 from hm440_ros.common import OVERRIDES_PARAMETER
-from hm440_ros.process import SENT_LINE
+from hm440_ros.process import SENT_LINE, STARTED_LINE
 from hm440_sim.config import ConfigError
 from hm440_sim.scenario import load_scenario
 from hm440_tcu.controllers import controller_measures
@@ -46,7 +46,7 @@ class StackOptions:
     belief_overrides: tuple = ()   # NAME=VALUE over the belief
     controller: str = ""
     estimator: str = ""            # '' = DEFAULT_ESTIMATOR (or the one --torques names)
-    torques: str = "truth"         # where a controller with torque feedback reads them (torque_source)
+    torques: str = ""              # where a controller with torque feedback reads them ('' = truth; torque_source)
     faults: tuple = ()             # KIND:key=value,... specs added to the scenario's (hm440_sim.faults)
     rate_hz: float = 1000.0
     realtime_factor: float = 1.0
@@ -57,10 +57,15 @@ class StackOptions:
 TORQUES_TRUTH = "truth"
 
 
-def torque_source(torques: str | None, estimator: str | None) -> tuple[str, str | None]:
+def torque_source(torques: str | None, estimator: str | None, controller: str | None = None) -> tuple[str, str | None]:
     """``--torques`` and ``--estimator`` -> (the TCU's torque feedback, hm440_tcu.interface.
     TORQUE_FEEDBACK; the observer's estimator or None). ``truth``: the plant's element torques,
-    an oracle; an estimator's name: that estimator's, which the observer then runs."""
+    an oracle; an estimator's name: that estimator's, which the observer then runs. Naming a
+    source for a ``controller`` that reads no torques is an error (it would be ignored)."""
+    from hm440_tcu.controllers import uses_torques
+    if torques and controller and not uses_torques(controller):
+        raise ConfigError("--torques", "", f"controller {controller!r} reads no element torques "
+                                          f"(smc does); leave --torques out")
     torques = torques or TORQUES_TRUTH
     if torques == TORQUES_TRUTH:
         return "truth", estimator
@@ -89,8 +94,9 @@ def node_parameters(options: StackOptions) -> dict:
     belief = {"params_file": options.belief_params or options.physics_params,
               OVERRIDES_PARAMETER: list(options.belief_overrides) or [""]}
     recorders = 1 if options.bag_dir else 0
-    feedback, estimator = torque_source(options.torques, options.estimator)
-    measures = controller_measures(options.controller or load_scenario(options.scenario).tcu.controller, feedback)
+    controller = options.controller or load_scenario(options.scenario).tcu.controller
+    feedback, estimator = torque_source(options.torques, options.estimator, controller)
+    measures = controller_measures(controller, feedback)
     return {
         "plant": {"scenario": options.scenario, **truth, "mode": options.mode, "rate_hz": options.rate_hz,
                   "realtime_factor": options.realtime_factor, "command_timeout_s": options.command_timeout_s,
@@ -239,11 +245,15 @@ class Child:
                                      errors="replace")
         self.lines: deque = deque(maxlen=self.KEEP_LINES)
         self.sent: dict[str, int] = {}
+        self.started = False                  # the plant said it has started stepping
         self.reader = threading.Thread(target=self._pump, daemon=True)
         self.reader.start()
 
     def _pump(self):
         for line in self.proc.stderr:
+            if line.rstrip("\n") == STARTED_LINE:
+                self.started = True
+                continue
             if line.startswith(SENT_LINE):      # the node's own count of what it sent, for the bag
                 try:
                     self.sent.update(json.loads(line[len(SENT_LINE):]))
@@ -313,8 +323,9 @@ def check_before_start(options: StackOptions):
         plant.substeps_for(options.rate_hz)
     except ValueError as exc:
         raise ConfigError("--rate", "", str(exc)) from None
-    feedback, estimator = torque_source(options.torques, options.estimator)
-    make_controller(options.controller or scenario.tcu.controller, belief, scenario, 1.0 / options.rate_hz, feedback)
+    controller = options.controller or scenario.tcu.controller
+    feedback, estimator = torque_source(options.torques, options.estimator, controller)
+    make_controller(controller, belief, scenario, 1.0 / options.rate_hz, feedback)
     make_estimator(estimator or DEFAULT_ESTIMATOR, belief, scenario.variants)
     Kinematics.from_params(truth), DetectionSettings.from_params(truth), ScoringSettings.from_params(truth)
 
@@ -342,19 +353,19 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr) 
         interrupted["signal"] = signum
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     early = None
+    gone_early: list = []           # auxiliary nodes that ended while the plant ran
     try:
         for name in NODES:
             children[name] = Child(name, node_command(name, params[name], options.params_file), env, stream)
         deadline = time.monotonic() + timeout_s
         plant = children["plant"]
-        noted = set()
         while plant.poll() is None and interrupted["signal"] is None and time.monotonic() < deadline:
             dead = [n for n, c in children.items() if n != "plant" and c.poll() is not None]
-            for name in [n for n in dead if n in AUXILIARY and n not in noted]:
-                noted.add(name)       # the drive goes on; the launch still fails at the end
+            for name in [n for n in dead if n in AUXILIARY and n not in gone_early and plant.started]:
+                gone_early.append(name)     # the drive goes on; the launch still fails at the end
                 print(f"hm440 launch: {name} exited with code {children[name].poll()}; the run goes on without "
                       f"it (a TCU that reads its estimates falls back to the PID)", file=stream, flush=True)
-            dead = [n for n in dead if n not in AUXILIARY]
+            dead = [n for n in dead if n not in gone_early]     # before the plant starts, every node counts
             if dead:
                 early = dead[0]
                 break
@@ -371,8 +382,8 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr) 
         code = child.poll()
         raise LaunchError(f"{name} exited with code {code}: {child.last_line() or '(nothing on stderr)'}",
                           2 if code == 2 else 1)
-    if early is not None:
-        raise LaunchError(f"{early} exited before the scenario's end", 1)
+    if early is not None or gone_early:
+        raise LaunchError(f"{early or gone_early[0]} exited before the scenario's end", 1)
     if interrupted["signal"] is not None:
         return 130
     return 0

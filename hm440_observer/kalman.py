@@ -613,6 +613,20 @@ class KalmanEstimator(TorqueEstimator):
         self.stats = np.zeros(1, dtype=np.int64)
         self.torques = np.zeros(N_ELEMENTS)
         self.t = None
+        self._compile(state)
+
+    def _compile(self, state):
+        """Run the filter's step once on scratch state: numba compiles it at its first call
+        (seconds on a cold cache), which must not fall on a run's first states -- a TCU
+        waits for the estimates only torque_timeout_s."""
+        keep = self.state, self._work, self.stats, self.torques
+        self.state, self._work, self.stats, self.torques = state(), state(), np.zeros(1, dtype=np.int64), \
+            np.zeros(N_ELEMENTS)
+        speeds, command = np.zeros(len(MEASURED) + 1), np.zeros(N_ELEMENTS)
+        self.update(0.0, speeds, command)
+        self.update(self.config.max_step / 2.0, speeds, command)
+        self.state, self._work, self.stats, self.torques = keep
+        self.t = None
 
     @property
     def x(self) -> np.ndarray:

@@ -25,11 +25,13 @@ class StampPairing:
     stamps wait. An input for a state already acted on (or older) is counted in
     ``late`` and ignored.
 
-    ``optional`` inputs (of ``required``) may be waited out: a stamp holding every other
-    input for ``wait_s`` (the caller's clock, ``now``) completes without them, and the
+    ``optional`` inputs (of ``required``) may be waited out: a stamp that has held every
+    other input for ``wait_s`` (the caller's clock, ``now``) completes without them, and the
     missing ones count as *lost* -- later stamps do not wait for them (``waited_out``
-    counts the stamps answered so) until one of them arrives again. A TCU does not stall
-    the lockstep for a dead observer, yet waits for a live one.
+    counts the stamps answered so) until one of them arrives again, for any stamp (a late
+    one too). An optional input that arrived invalid (None) stays None for its stamp: a
+    good value for the same stamp (a second publisher) does not undo it. A TCU does not
+    stall the lockstep for a dead observer, yet waits for a live one.
     """
 
     def __init__(self, required, capacity: int = DEFAULT_CAPACITY, optional=(), wait_s: float = 0.0):
@@ -46,12 +48,16 @@ class StampPairing:
         self.taken_ns: int | None = None        # newest stamp taken
 
     def put(self, name: str, stamp_ns: int, value, now: float = 0.0) -> None:
+        self.lost.discard(name)                 # it is there again: wait for it
         if self.taken_ns is not None and stamp_ns <= self.taken_ns:
             self.late += 1                      # a state already acted on (or given up)
             return
-        self.pending.setdefault(stamp_ns, {})[name] = value
-        self.first_seen.setdefault(stamp_ns, now)
-        self.lost.discard(name)
+        inputs = self.pending.setdefault(stamp_ns, {})
+        if name in self.optional and name in inputs and inputs[name] is None:
+            return                              # invalid once, invalid for this stamp
+        inputs[name] = value
+        if stamp_ns not in self.first_seen and (self.required - self.optional) <= inputs.keys():
+            self.first_seen[stamp_ns] = now     # the wait for the optional ones starts here
         while len(self.pending) > self.capacity:
             oldest = min(self.pending)
             del self.pending[oldest]
@@ -67,7 +73,7 @@ class StampPairing:
             return False
         if missing <= self.lost:
             return True
-        if now is not None and now - self.first_seen.get(stamp_ns, now) >= self.wait_s:
+        if now is not None and stamp_ns in self.first_seen and now - self.first_seen[stamp_ns] >= self.wait_s:
             self.lost |= missing
             return True
         return False

@@ -19,6 +19,7 @@ SPIN_TIMEOUT_S = 0.1
 DRAIN_QUIET_S = 0.5
 DRAIN_MAX_S = 3.0
 SENT_LINE = "hm440-sent "      # + JSON {topic: count}: the node's last word on stderr, for the launcher
+STARTED_LINE = "hm440-started"  # the plant's word on stderr that it has started stepping, for the launcher
 LINGER_S = 0.5                  # after closing: time for the last messages to be delivered ...
 LINGER_REPEAT_S = 0.1           # ... with the last status repeated this often
 
@@ -53,6 +54,8 @@ def run_node(node_class, argv=None, until_done: bool = False) -> int:
         print(f"{getattr(node_class, '__name__', 'node')}: {exc}", file=sys.stderr)
         rclpy.shutdown(context=context)
         return 2
+    if hasattr(node, "on_start"):       # a node that starts by itself (the plant) says so, for the launcher
+        node.on_start = lambda: print(STARTED_LINE, file=sys.stderr, flush=True)
     executor = EventsExecutor(context=context)
     executor.add_node(node)
     code = 0

@@ -68,6 +68,11 @@ def shift_elements(from_gear: str, to_gear: str) -> tuple[str, str]:
     return oncoming[0], offgoing[0]
 
 
+def held_element(from_gear: str, to_gear: str) -> str:
+    """The element both gears lock (B12 in 1-2 and 2-1, C2 in the others): it carries a reaction."""
+    return next(e for e in GEAR_ELEMENTS[from_gear] if e in GEAR_ELEMENTS[to_gear])
+
+
 def _first(t: np.ndarray, mask: np.ndarray, after: float) -> float:
     idx = np.where(mask & (t >= after))[0]
     return float(t[idx[0]]) if len(idx) else float("nan")

@@ -81,6 +81,19 @@ def shift_pair(key: str) -> tuple[str, str]:
     return a, b
 
 
+class ElementSlip:
+    """An element's slip from the measured speeds: side a - side b (the case at rest)."""
+
+    __slots__ = ("i_a", "i_b")
+
+    def __init__(self, kinematics, element: str):
+        a, b = kinematics.connects[element]
+        self.i_a, self.i_b = SPEED_INDEX.get(a, -1), SPEED_INDEX.get(b, -1)
+
+    def __call__(self, speeds) -> float:
+        return (speeds[self.i_a] if self.i_a >= 0 else 0.0) - (speeds[self.i_b] if self.i_b >= 0 else 0.0)
+
+
 def tcu_section(params: ParamTree) -> ParamSection:
     return params.section("tcu")
 

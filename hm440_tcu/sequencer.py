@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 from hm440_sim.config import ParamTree, settings_from_section
 
-from .params import SPEED_INDEX, tcu_section
+from .params import ElementSlip, tcu_section
 
 IDLE, TORQUE, INERTIA, LOCKUP, COMPLETE = "idle", "torque", "inertia", "lockup", "complete"
 PHASES = (IDLE, TORQUE, INERTIA, LOCKUP, COMPLETE)
@@ -53,6 +53,7 @@ class SequencerSettings:
     torque_timeout: float           # s
     inertia_timeout: float          # s
     release_hold: float             # s
+    sync_progress: float            # 1
 
     @classmethod
     def from_params(cls, params: ParamTree) -> "SequencerSettings":
@@ -63,7 +64,7 @@ class ShiftSequencer:
     """Phase state machine for one shift at a time."""
 
     __slots__ = ("settings", "kin", "phase", "t_phase", "from_gear", "to_gear", "freewheel",
-                 "_r_from", "_r_span", "_slip_idx", "_lock_since", "_release_since", "lockup_ramp",
+                 "_r_from", "_r_span", "_slip_of", "_lock_since", "_release_since", "lockup_ramp",
                  "progress", "slip", "note")
 
     def __init__(self, settings: SequencerSettings, kinematics):
@@ -81,8 +82,7 @@ class ShiftSequencer:
         self.from_gear, self.to_gear = from_gear, to_gear
         self._r_from = self.kin.ratio(from_gear)
         self._r_span = self.kin.ratio(to_gear) - self._r_from
-        a, b = self.kin.connects[oncoming]
-        self._slip_idx = (SPEED_INDEX.get(a, -1), SPEED_INDEX.get(b, -1))
+        self._slip_of = ElementSlip(self.kin, oncoming)
         self.freewheel = freewheel
         self.lockup_ramp = lockup_ramp
         self._lock_since = None
@@ -111,8 +111,7 @@ class ShiftSequencer:
         st = self.settings
         if abs(w_out) > st.min_output_speed:
             self.progress = (w_turbine / w_out - self._r_from) / self._r_span
-        ia, ib = self._slip_idx
-        self.slip = (speeds[ia] if ia >= 0 else 0.0) - (speeds[ib] if ib >= 0 else 0.0)
+        self.slip = self._slip_of(speeds)
         phase = self.phase
         if phase == LOCKUP:
             if t - self.t_phase >= self.lockup_ramp - 1e-9:
@@ -122,7 +121,7 @@ class ShiftSequencer:
         if phase not in (TORQUE, INERTIA):
             return False
         # lock of the oncoming element
-        if abs(self.slip) <= st.lock_slip and self.progress > 0.5:
+        if abs(self.slip) <= st.lock_slip and self.progress > st.sync_progress:
             if self._lock_since is None:
                 self._lock_since = t
             if t - self._lock_since >= st.lock_hold - 1e-9:

@@ -27,14 +27,14 @@ def recorded(bag: str) -> dict:
 
 
 @pytest.mark.parametrize("scenario, controller, torques", [
-    ("shift-12", "", "thau"), ("drive-wot", "", "thau"), ("shift-32", "smc", "truth"), ("shift-23", "smc", "kalman")])
+    ("shift-12", "", ""), ("drive-wot", "", ""), ("shift-32", "smc", "truth"), ("shift-23", "smc", "kalman")])
 def test_the_closed_loop_equals_the_four_process_stack(scenario, controller, torques, tmp_path, capsys):
     """... also for the sliding-mode TCU on the plant's true torques (/hm440/truth in the
     stack) and on the kalman estimator's (/hm440/torque_estimate, the observer's)."""
     from hm440.closed_loop import run_closed_loop
     from hm440.stack import StackOptions, launch, torque_source
     bag = str(tmp_path / "bag")
-    feedback, estimator = torque_source(torques, None)
+    feedback, estimator = torque_source(torques, None, controller or None)
     assert launch(StackOptions(scenario=scenario, out_dir=str(tmp_path / "out"), bag_dir=bag,
                                estimator=estimator or "thau", controller=controller, torques=torques)) == 0
     loop = run_closed_loop(load_scenario(scenario), controller=controller or None, estimator=estimator or "thau",

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from hm440.closed_loop import run_closed_loop
+from hm440.compare import SHIFT_SCENARIOS
 from hm440.report import run_from_result, score
 from hm440_sim.config import load_params
 from hm440_sim.friction import ELEMENTS, MODE_OPEN
@@ -18,8 +19,7 @@ from hm440_tcu.controllers.smc import controlled_elements, slip_plan
 from hm440_tcu.interface import TORQUE_ESTIMATE, TORQUE_TRUTH
 from hm440_tcu.params import tcu_section
 
-SHIFTS = {"1-2": "shift-12", "2-3": "shift-23", "3-4": "shift-34", "4-3": "shift-43", "3-2": "shift-32",
-          "2-1": "shift-21"}
+SHIFTS = SHIFT_SCENARIOS
 FLARE_LIMIT = 10.0          # rad/s above the turbine speed of the gear it should be in (issue 10)
 TIE_UP_FRACTION = 0.35      # a downshift's output torque never falls below this of its pre-shift value
 
@@ -127,10 +127,18 @@ def test_smc_shifts_as_well_as_pid_and_far_better_than_open_loop(shift, runs):
     assert smc["output_torque_overshoot_pct"] <= 0.5 * open_loop["output_torque_overshoot_pct"]
     if shift == "1-2":
         assert smc["output_torque_overshoot_pct"] <= pid["output_torque_overshoot_pct"]
-    else:
-        # 3-2: both leave the new gear's output torque within 1 % (smc 0.8 %, pid 0.5 %: the
-        # ringing after the TCU's common lock-up ramp, docs/smc.md); not strictly below pid's
-        assert smc["output_torque_overshoot_pct"] < 1.0 and pid["output_torque_overshoot_pct"] < 1.0
+
+
+@pytest.mark.xfail(strict=True, reason="3-2: SMC's output-torque overshoot after lock-up is 0.8 %, the PID's 0.5 % "
+                                       "(the ringing after the TCU's common lock-up ramp, docs/smc.md): not met")
+def test_smc_3_2_output_torque_overshoot_no_worse_than_pid(runs):
+    smc, pid = (runs("3-2", c)[1] for c in ("smc", "pid"))
+    assert smc["output_torque_overshoot_pct"] <= pid["output_torque_overshoot_pct"]
+
+
+def test_smc_3_2_output_torque_overshoot_stays_where_it_is(runs):
+    """A regression bound on the unmet criterion above (measured 0.81 %)."""
+    assert runs("3-2", "smc")[1]["output_torque_overshoot_pct"] < 0.9
 
 
 def test_smc_power_off_3_2_waits_for_the_release():
@@ -178,3 +186,20 @@ def test_hm440_compare_writes_the_table_the_json_and_the_figures(tmp_path):
     for name in ("smc_vs_open", "smc_pressures", "estimates"):
         assert (tmp_path / f"3-2_{name}.png").stat().st_size > 10_000
     assert hm440("compare", "--shifts", "1-5").returncode == 2
+
+
+def test_a_switching_term_with_a_boundary_layer_keeps_the_shift():
+    """eta > 0 (6.23 with a switching term, linear within +-phi of the surface): the 1-2
+    still completes and shifts about as well (the packaged eta = 0, the seed's law)."""
+    tree = load_params(None, {"tcu.smc.switching_gain": 50.0, "tcu.smc.boundary_layer": 2.0})
+    r = run_closed_loop(load_scenario("shift-12"), params=tree, belief=tree, controller="smc")
+    (q,) = score(run_from_result(r, "smc-eta"))
+    assert q["complete"] and not r.shifts[0].note and q["peak_jerk"] < 20.0
+
+
+def test_torques_for_a_controller_that_reads_none_is_one_line_and_exit_2(tmp_path):
+    from conftest import hm440
+    out = hm440("sim", "shift-12", "--plant-only", "--controller", "pid", "--torques", "kalman",
+                "--out", str(tmp_path), "--no-plots")
+    assert out.returncode == 2 and "reads no element torques" in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1

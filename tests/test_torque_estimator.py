@@ -69,6 +69,8 @@ def test_oncoming_and_offgoing_torques_tracked_within_10_percent(scenario, mu_sc
     """... under the PID, and under the sliding-mode TCU acting on these very estimates."""
     r = run(scenario, mu_scale, controller=controller)
     assert len(r.shifts) == 1 and "fallback" not in r.shifts[0].note
+    if controller == "smc":     # on these estimates SMC completes every shift (the PID fails 3 of 6 at x0.6, x1.4)
+        assert math.isfinite(r.shifts[0].t_complete)
     scores = score_shift(r)
     for element in SHIFTS[scenario]:
         s = scores[element]

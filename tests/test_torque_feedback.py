@@ -26,41 +26,68 @@ MS = 1_000_000
 
 
 def test_a_waited_out_torque_input_is_lost_until_one_arrives_again():
-    p = StampPairing({"speeds", "torque_estimate"}, optional={"torque_estimate"}, wait_s=0.5)
+    """Lockstep's real order: a state's speeds and driver first, its estimate later (the
+    observer needs the command before it); a waited-out estimate arriving late clears
+    the loss, so the next state waits again."""
+    p = StampPairing({"speeds", "driver", "torque_estimate"}, optional={"torque_estimate"}, wait_s=0.5)
+    p.put("torque_estimate", 1 * MS, "e1", now=9.0)           # early: the wait starts with speeds and driver
     p.put("speeds", 1 * MS, "s1", now=10.0)
-    assert p.take(now=10.4) == []                                 # still waiting for it
-    assert p.take(now=10.5) == [(1 * MS, {"speeds": "s1"})] and p.waited_out == 1
-    p.put("speeds", 2 * MS, "s2", now=10.6)
-    assert p.take(now=10.6) == [(2 * MS, {"speeds": "s2"})]       # lost: not waited for
-    p.put("torque_estimate", 3 * MS, "e3", now=10.7)              # it is back
-    p.put("speeds", 4 * MS, "s4", now=10.7)
-    assert p.take(now=10.8) == [] and p.pending                  # 4 waits for its estimate again
-    p.put("torque_estimate", 4 * MS, "e4", now=10.8)
-    assert [s for s, _ in p.take(now=10.8)] == [4 * MS] and p.dropped == 1    # 3 never had speeds
+    p.put("driver", 1 * MS, "d1", now=10.0)
+    assert [s for s, _ in p.take(now=10.0)] == [1 * MS]
+    p.put("speeds", 2 * MS, "s2", now=10.1)
+    p.put("driver", 2 * MS, "d2", now=10.2)
+    assert p.take(now=10.69) == []                             # 0.5 s from the driver, not the speeds
+    assert p.take(now=10.7) == [(2 * MS, {"speeds": "s2", "driver": "d2"})] and p.waited_out == 1
+    p.put("speeds", 3 * MS, "s3", now=10.8)
+    p.put("driver", 3 * MS, "d3", now=10.8)
+    assert [s for s, _ in p.take(now=10.8)] == [3 * MS]        # lost: not waited for
+    p.put("torque_estimate", 3 * MS, "e3", now=10.9)           # late, but it is back
+    assert p.late == 1 and not p.lost
+    p.put("speeds", 4 * MS, "s4", now=11.0)
+    p.put("driver", 4 * MS, "d4", now=11.0)
+    assert p.take(now=11.1) == []                              # 4 waits for its estimate again
+    p.put("torque_estimate", 4 * MS, "e4", now=11.1)
+    assert p.take(now=11.1) == [(4 * MS, {"speeds": "s4", "driver": "d4", "torque_estimate": "e4"})]
 
 
-@pytest.mark.parametrize("scenario", ["shift-12", "shift-23", "shift-32", "shift-21"])
+def test_a_bad_torque_message_is_not_undone_by_a_good_one_for_the_same_state():
+    p = StampPairing({"speeds", "torque_estimate"}, optional={"torque_estimate"}, wait_s=0.5)
+    p.put("torque_estimate", 1 * MS, None)                      # a rogue publisher's NaN (rejected)
+    p.put("torque_estimate", 1 * MS, "good")                    # the observer's
+    p.put("speeds", 1 * MS, "s1")
+    assert p.take(now=0.0) == [(1 * MS, {"torque_estimate": None, "speeds": "s1"})]
+
+
+FALLBACK_AFTER = (0.05, 0.1, 0.2, 0.3)      # s after the command: torque phase to late inertia phase
+
+
+@pytest.mark.parametrize("scenario", ["shift-12", "shift-23", "shift-34", "shift-43", "shift-32", "shift-21"])
 def test_torques_going_bad_mid_shift_hand_it_to_the_pid(scenario):
-    """The plant's torques turn NaN 0.2 s into the shift: from there the PID law, started
-    from the sliding-mode law's last pressures; the shift completes with its quality."""
+    """The plant's torques turn NaN at four moments of the shift: from there the PID law,
+    started from the sliding-mode law's last pressures; the shift completes, the first PID
+    command is within 10 % of line pressure of the last SMC one, and the peak jerk stays
+    within 1.5 times the worse of the two laws' own."""
+    from hm440.report import run_from_result, score
     sc = load_scenario(scenario)
-    tcu = make_controller("smc", load_params(), sc, 1e-3, "truth")
-    t_bad = sc.shifts[0].t + 0.2
-    smc_step = tcu.step
+    own = {c: score(run_from_result(run_closed_loop(sc, controller=c), c))[0]["peak_jerk"] for c in ("smc", "pid")}
+    for after in FALLBACK_AFTER:
+        tcu = make_controller("smc", load_params(), sc, 1e-3, "truth")
+        t_bad = sc.shifts[0].t + after
+        smc_step = tcu.step
 
-    def step(m):
-        bad = np.full(len(ELEMENTS), np.nan) if m.t >= t_bad else m.torque_truth
-        return smc_step(Measurements(m.t, m.speeds, m.driver, None, bad))
-    tcu.step = step
-    r = run_closed_loop(sc, tcu=tcu)
-    s = r.shifts[0]
-    assert math.isfinite(s.t_complete) and "fallback to pid: torque_truth not finite" in s.note
-    assert len(tcu.warnings) == 1 and f"t = {t_bad:.3f} s" in tcu.warnings[0]
-    assert np.all(np.isfinite(r.commands))
-    k = int(np.searchsorted(r.control_t, t_bad))
-    # bumpless: the first PID command stays near the last sliding-mode one
-    assert np.max(np.abs(r.commands[k] - r.commands[k - 1])) < 0.1 * 1e6
-    assert s.duration < 0.6
+        def step(m):
+            bad = np.full(len(ELEMENTS), np.nan) if m.t >= t_bad else m.torque_truth
+            return smc_step(Measurements(m.t, m.speeds, m.driver, None, bad))
+        tcu.step = step
+        r = run_closed_loop(sc, tcu=tcu)
+        s = r.shifts[0]
+        assert math.isfinite(s.t_complete) and "fallback to pid: torque_truth not finite" in s.note, after
+        assert len(tcu.warnings) == 1 and f"t = {t_bad:.3f} s" in tcu.warnings[0]
+        assert np.all(np.isfinite(r.commands))
+        k = int(np.searchsorted(r.control_t, t_bad))
+        assert np.max(np.abs(r.commands[k] - r.commands[k - 1])) < 0.1 * 1e6, after
+        q = score(run_from_result(r, "fallback"))[0]
+        assert q["complete"] and q["peak_jerk"] < 1.5 * max(own.values()), (after, q["peak_jerk"], own)
 
 
 def _diagnostics(bag: str, name: str) -> list:

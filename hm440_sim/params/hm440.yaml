@@ -257,6 +257,13 @@ tcu:
     torque_timeout:  {value: 1.5, unit: s, source: "assumed: longest torque phase before the sequencer moves on"}
     inertia_timeout: {value: 2.5, unit: s, source: "assumed: longest inertia phase before lock-up is forced"}
     release_hold:    {value: 0.1, unit: s, source: "assumed: a free-wheel (power-off sprag) downshift completes when the released element has been commanded to 0 this long"}
+    sync_progress:   {value: 0.5, unit: "1", source: "assumed: the shift counts as past its half (an oncoming element at zero slip is synchronising, not slipping at the start) from this measured progress on; the lock test, the PID's and the SMC's sync latch"}
+  shift_control:
+    # What every closed-loop shift law (pid, smc) shares: the active damping of the drive
+    # shaft through the slipping element (hm440_tcu/controllers/damping.py) and the sync latch.
+    shaft_damping: {value: 15.0, unit: N*m*s/rad, source: "assumed: active damping of the drive-shaft mode while an element slips: the slipping element's torque is modulated to put -D (w_out - R_FD w_wheel) on the output, led by the actuator's tau. The seed's mu(dw) (6.11) falls with slip, so a slipping element damps that mode negatively (~ -6 N*m*s/rad at the end of a 1-2 at WOT): the oscillation that grows before every lock-up in seed-5.3"}
+    shaft_damping_filter: {value: 0.003, unit: s, source: "assumed: low-pass on the twist-rate derivative used for the lead"}
+    sync_slip: {value: 2.0, unit: rad/s, source: "assumed: once the oncoming element's slip has come this close to zero (past half the shift), its pressure may only rise until lock-up: it must not let go at sync; within it an element may also carry torque against its slip's sign (it is about to lock)"}
   pid:
     # Table 6.1, gains in SI (1 kPa = 1000 Pa). Every controller of a shift also gets
     # gain_scale: with the seed's gains as printed, the derivative loop gain
@@ -266,9 +273,6 @@ tcu:
     # 0 <-> line pressure at ~25 Hz) above. The scale keeps Table 6.1's gain ratios and
     # puts K_D dT/dP / I_eff near 2 (3-2's gains are already there: scale 1).
     derivative_filter: {value: 0.005, unit: s, source: "assumed: first-order filter on de/dt; the seed gives none"}
-    shaft_damping: {value: 15.0, unit: N*m*s/rad, source: "assumed: active damping of the drive-shaft mode while an element slips: the slipping element's torque is modulated to put -D (w_out - R_FD w_wheel) on the output, led by the actuator's tau. The seed's mu(dw) (6.11) falls with slip, so a slipping element damps that mode negatively (~ -6 N*m*s/rad at the end of a 1-2 at WOT): the oscillation that grows before every lock-up in seed-5.3"}
-    shaft_damping_filter: {value: 0.003, unit: s, source: "assumed: low-pass on the twist-rate derivative used for the lead"}
-    sync_slip: {value: 2.0, unit: rad/s, source: "assumed: once the oncoming element's slip has come this close to zero (past half the shift), its pressure may only rise until lock-up: it must not let go at sync"}
     "1-2":
       gain_scale:  {value: 0.005, unit: "1", source: "assumed: K_D dT/dP / I_eff = 1.9 (I_eff 0.0121 kg m^2 for the C2 slip with B12 held, dT/dP = 4.5e-4 N m/Pa at mu(0))"}
       delay:       {value: 0.15, unit: s, source: "assumed: progress plan starts once C2 has taken the torque (fill_time)"}
@@ -395,11 +399,6 @@ tcu:
     switching_gain: {value: 0.0, unit: rad/s^2, source: "assumed: eta of the switching term; 0 = the seed's continuous v = -kappa r (6.23)"}
     boundary_layer: {value: 1.0, unit: rad/s, source: "assumed: phi, the switching term's boundary layer (linear within +-phi of the surface)"}
     acceleration_filter: {value: 0.01, unit: s, source: "assumed: low-pass on the derivative of the (already low-passed) output speed, dw_out/dt in the law"}
-    actuator_lead: {value: 0.0, unit: "1", source: "assumed: the command is led by this fraction of the actuator's tau (6.2), p + lead tau dp/dt"}
-    lead_filter: {value: 0.005, unit: s, source: "assumed: low-pass on dp/dt of the lead"}
-    shaft_damping: {value: 15.0, unit: N*m*s/rad, source: "assumed: as tcu.pid.shaft_damping (hm440_tcu/controllers/damping.py)"}
-    shaft_damping_filter: {value: 0.003, unit: s, source: "assumed: as tcu.pid.shaft_damping_filter"}
-    sync_slip: {value: 2.0, unit: rad/s, source: "assumed: as tcu.pid.sync_slip; also the slip within which an element may carry torque against its slip's sign (it is about to lock)"}
     "1-2":
       surface_slope:  {value: 5.0, unit: 1/s, source: "assumed: lambda (6.12)"}
       reaching_rate:  {value: 20.0, unit: 1/s, source: "assumed: kappa (6.23)"}
@@ -409,7 +408,6 @@ tcu:
       plan_edge:      {value: 0.15, unit: "1", source: "assumed"}
       fill_time:      {value: 0.25, unit: s, source: "assumed: C2 takes up the turbine torque over this time (longer than the PID's 0.15 s: the plan's inertia torque already adds to it)"}
       fill_delay:     {value: 0.0, unit: s, source: "assumed: as tcu.pid"}
-      handover_progress: {value: 0.0, unit: "1", source: "assumed: as tcu.pid"}
       lockup_ramp:    {value: 0.2, unit: s, source: "assumed: as tcu.pid"}
     "2-3":
       surface_slope:  {value: 5.0, unit: 1/s, source: "assumed: lambda (6.12)"}
@@ -420,7 +418,6 @@ tcu:
       plan_edge:      {value: 0.15, unit: "1", source: "assumed"}
       fill_time:      {value: 0.08, unit: s, source: "assumed: as tcu.pid"}
       fill_delay:     {value: 0.05, unit: s, source: "assumed: as tcu.pid"}
-      handover_progress: {value: 0.0, unit: "1", source: "assumed: as tcu.pid"}
       lockup_ramp:    {value: 0.2, unit: s, source: "assumed: as tcu.pid"}
     "3-4":
       surface_slope:  {value: 5.0, unit: 1/s, source: "assumed: lambda (6.12)"}
@@ -431,18 +428,13 @@ tcu:
       plan_edge:      {value: 0.15, unit: "1", source: "assumed"}
       fill_time:      {value: 0.08, unit: s, source: "assumed: as tcu.pid"}
       fill_delay:     {value: 0.0, unit: s, source: "assumed: as tcu.pid"}
-      handover_progress: {value: 0.0, unit: "1", source: "assumed: as tcu.pid"}
       lockup_ramp:    {value: 0.2, unit: s, source: "assumed: as tcu.pid"}
     "4-3":
       surface_slope:  {value: 5.0, unit: 1/s, source: "assumed: lambda (6.12)"}
       reaching_rate:  {value: 20.0, unit: 1/s, source: "assumed: kappa (6.23)"}
       delay:          {value: 0.05, unit: s, source: "assumed: as tcu.pid"}
       duration:       {value: 0.4, unit: s, source: "assumed: as tcu.pid"}
-      power_off_duration: {value: 0.4, unit: s, source: "power-off this is a free-wheel shift onto the sprag (tcu.release_ramp), no plan"}
       plan_edge:      {value: 0.15, unit: "1", source: "assumed"}
-      fill_time:      {value: 0.0, unit: s, source: "assumed: as tcu.pid"}
-      fill_delay:     {value: 0.0, unit: s, source: "assumed: as tcu.pid"}
-      handover_progress: {value: 0.0, unit: "1", source: "assumed: as tcu.pid"}
       lockup_ramp:    {value: 0.1, unit: s, source: "assumed: as tcu.pid"}
     "3-2":
       surface_slope:  {value: 5.0, unit: 1/s, source: "assumed: lambda (6.12)"}
@@ -451,8 +443,6 @@ tcu:
       duration:       {value: 0.4, unit: s, source: "assumed: as tcu.pid"}
       power_off_duration: {value: 1.0, unit: s, source: "assumed: closed throttle, B12 must pull the driven turbine and engine up to 2nd's speed from the vehicle's inertia: over 0.4 s that is a 70 m/s^3 jerk; the PID needs ~1 s here (its gains cannot follow 0.4 s)"}
       plan_edge:      {value: 0.15, unit: "1", source: "assumed"}
-      fill_time:      {value: 0.0, unit: s, source: "assumed: as tcu.pid"}
-      fill_delay:     {value: 0.0, unit: s, source: "assumed: as tcu.pid"}
       handover_progress: {value: 0.8, unit: "1", source: "assumed: as tcu.pid"}
       lockup_ramp:    {value: 0.15, unit: s, source: "assumed: as tcu.pid"}
     "2-1":
@@ -460,11 +450,7 @@ tcu:
       reaching_rate:  {value: 20.0, unit: 1/s, source: "assumed: kappa (6.23)"}
       delay:          {value: 0.05, unit: s, source: "assumed: as tcu.pid"}
       duration:       {value: 0.4, unit: s, source: "assumed: as tcu.pid"}
-      power_off_duration: {value: 0.4, unit: s, source: "power-off this is a free-wheel shift onto the sprag (tcu.release_ramp), no plan"}
       plan_edge:      {value: 0.15, unit: "1", source: "assumed"}
-      fill_time:      {value: 0.0, unit: s, source: "assumed: as tcu.pid"}
-      fill_delay:     {value: 0.0, unit: s, source: "assumed: as tcu.pid"}
-      handover_progress: {value: 0.0, unit: "1", source: "assumed: as tcu.pid"}
       lockup_ramp:    {value: 0.1, unit: s, source: "assumed: as tcu.pid"}
   open_loop:
     # [t after the command (s), desired pressure (Pa)], linear in between, held after the last

@@ -132,6 +132,7 @@ class PlantNode(Node):
         self.exit_code = 0                          # run_node's: 3 when the run could not be trusted
         self.failsafe = False
         self.started = False
+        self.on_start = None            # called once the plant starts stepping
         self.done = False
         self.done_wall = None
         self.final_state_unrecorded = False
@@ -219,6 +220,8 @@ class PlantNode(Node):
             return
         self.start_timer.cancel()
         self.started = True
+        if self.on_start is not None:
+            self.on_start()             # run as a process: the launcher learns it (hm440_ros.process)
         self.wall_start = now
         self.last_valid_wall = now
         self.health.set(OK, "running")

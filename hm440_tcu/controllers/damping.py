@@ -8,7 +8,30 @@ twist rate), led by the actuator's lag (1 + tau s) so that it arrives in phase.
 """
 from __future__ import annotations
 
-from ..params import I_OUTPUT, I_WHEEL
+from dataclasses import dataclass
+
+from hm440_sim.config import ParamTree
+
+from ..params import I_OUTPUT, I_WHEEL, tcu_section
+
+
+@dataclass(frozen=True)
+class ShiftControlSettings:
+    """``tcu.shift_control`` (the damping and the sync latch every closed-loop law shares)
+    and ``tcu.sequencer.sync_progress``; units and reasons in hm440.yaml."""
+
+    shaft_damping: float            # N*m*s/rad
+    shaft_damping_filter: float     # s
+    sync_slip: float                # rad/s
+    sync_progress: float            # 1
+
+    @classmethod
+    def from_params(cls, params: ParamTree) -> "ShiftControlSettings":
+        sec = tcu_section(params)
+        shared = sec.sub("shift_control")
+        return cls(shared.number("shaft_damping", minimum=0.0), shared.number("shaft_damping_filter", minimum=0.0),
+                   shared.number("sync_slip", minimum=0.0),
+                   sec.sub("sequencer").number("sync_progress", minimum=0.0, maximum=1.0))
 
 
 class ShaftDamping:

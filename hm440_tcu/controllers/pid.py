@@ -15,10 +15,10 @@ from hm440_sim.friction import ELEMENTS, MEMBERS
 from hm440_sim.kinematics import Kinematics, ShiftModel
 
 from ..model import ElementModel, TurbineTorqueEstimator
-from ..params import I_ENGINE, I_TURBINE, SPEED_INDEX, SHIFT_KEYS, line_pressure, shift_pair, \
+from ..params import I_ENGINE, I_TURBINE, SHIFT_KEYS, ElementSlip, line_pressure, shift_pair, \
     tcu_section
 from ..interface import Measurements, ShiftLaw, ShiftLawFamily
-from .damping import ShaftDamping
+from .damping import ShaftDamping, ShiftControlSettings
 
 ROLES = ("apply", "release")
 
@@ -74,6 +74,13 @@ def progress_plan(tau: float, delay: float, duration: float) -> float:
     if x >= duration:
         return 1.0
     return 0.5 - 0.5 * math.cos(math.pi * x / duration)
+
+
+def fill_fraction(tau: float, fill_delay: float, fill_time: float) -> float:
+    """How much of its torque the oncoming element has taken up in the torque phase, in [0, 1]:
+    0 until ``fill_delay``, then linear over ``fill_time`` (0: at once)."""
+    x = tau - fill_delay
+    return (1.0 if x >= 0.0 else 0.0) if fill_time <= 0.0 else min(1.0, max(0.0, x / fill_time))
 
 
 @dataclass(frozen=True)
@@ -141,7 +148,7 @@ def load_pid_designs(params: ParamTree) -> dict:
 
 @dataclass(frozen=True)
 class PidSettings:
-    """``tcu.pid`` settings shared by every shift (units and reasons in hm440.yaml)."""
+    """``tcu.pid`` settings shared by every shift, with tcu.shift_control's (units and reasons in hm440.yaml)."""
 
     derivative_filter: float        # s
     sync_slip: float                # rad/s
@@ -149,19 +156,21 @@ class PidSettings:
     shaft_damping_filter: float     # s
     actuator_lag: float             # s, the fast actuator's tau (6.2), from hydraulics
 
+    sync_progress: float            # 1
+
     @classmethod
     def from_params(cls, params: ParamTree) -> "PidSettings":
-        sec = tcu_section(params).sub("pid")
-        return cls(sec.number("derivative_filter", minimum=0.0), sec.number("sync_slip", minimum=0.0),
-                   sec.number("shaft_damping", minimum=0.0), sec.number("shaft_damping_filter", minimum=0.0),
-                   params.section("hydraulics").number("fast_time_constant", positive=True))
+        shared = ShiftControlSettings.from_params(params)
+        return cls(tcu_section(params).sub("pid").number("derivative_filter", minimum=0.0), shared.sync_slip,
+                   shared.shaft_damping, shared.shaft_damping_filter,
+                   params.section("hydraulics").number("fast_time_constant", positive=True), shared.sync_progress)
 
 
 class _Channel:
     """One controlled element: its error's kinematics and its slip's, in the shift's
     two-degree-of-freedom model (s = alpha w_t + beta w_out)."""
 
-    __slots__ = ("element", "sign", "d_from", "d_to", "alpha_s", "beta_s", "i_a", "i_b", "alpha", "beta")
+    __slots__ = ("element", "sign", "d_from", "d_to", "alpha_s", "beta_s", "measured_slip", "alpha", "beta")
 
     def __init__(self, c: ChannelSpec, design: PidDesign, kin: Kinematics, model: ShiftModel):
         self.element = c.element
@@ -172,17 +181,12 @@ class _Channel:
         self.d_from, self.d_to = d_from, d_to
         self.alpha_s = (d_from - d_to) / (model.r_from - model.r_to)
         self.beta_s = d_from - self.alpha_s * model.r_from
-        a, b = kin.connects[c.element]
-        self.i_a, self.i_b = SPEED_INDEX.get(a, -1), SPEED_INDEX.get(b, -1)
-        self.alpha = model.alpha[c.element]
-        self.beta = kin.slip(design.from_gear, c.element) - self.alpha * model.r_from
+        self.measured_slip = ElementSlip(kin, c.element)       # from the speed sensors
+        self.alpha, self.beta = model.alpha[c.element], model.beta[c.element]
 
     def smooth_slip(self, w_t: float, w_out: float) -> float:
         """The element's slip from the turbine speed and the low-passed output speed."""
         return self.alpha * w_t + self.beta * w_out
-
-    def measured_slip(self, speeds) -> float:
-        return (speeds[self.i_a] if self.i_a >= 0 else 0.0) - (speeds[self.i_b] if self.i_b >= 0 else 0.0)
 
 
 class PidShiftLaw(ShiftLaw):
@@ -207,7 +211,7 @@ class PidShiftLaw(ShiftLaw):
         self._release = [k for k, c in enumerate(design.channels) if c.role == "release"]
         self.ff = [0.0] * len(self.pids)
         self._last = [0.0] * len(self.pids)
-        self.sync_slip = settings.sync_slip
+        self.sync_slip, self.sync_progress = settings.sync_slip, settings.sync_progress
         self.synced = False
         # active damping of the drive-shaft mode through the element that slips in the
         # inertia phase: the oncoming one in upshifts and power-off shifts, the off-going one
@@ -221,6 +225,7 @@ class PidShiftLaw(ShiftLaw):
         self.damp = 0.0
         self.power_on = power_on
         self._carried = 0.0      # what the oncoming element takes, through the actuator's lag
+        self._take_over = None   # pressures to start from at the next step (take_over)
 
     def pressures(self, tau: float, m: Measurements, w_out: float, progress: float) -> dict:
         """The channels' pressures ``tau`` s after the command: feed-forward, shaft damping,
@@ -230,7 +235,24 @@ class PidShiftLaw(ShiftLaw):
         q = self.required_torque(tau, speeds, w_out)
         self.feedforward(tau, speeds, w_out, progress, p_ref, q)
         self.damp = self.shaft_damping(speeds, w_out) if self._damp_k >= 0 else self.damp
+        if self._take_over is not None:
+            self._start_from(self._take_over, speeds[I_TURBINE], w_out, p_ref)
         return self.feedback(speeds, w_out, p_ref)
+
+    def _start_from(self, current: dict, w_t: float, w_out: float, p_ref: float):
+        """take_over's reset, with this step's feed-forward and damping known."""
+        self._take_over = None
+        for k, pid in enumerate(self.pids):
+            ch = self.channels[k]
+            p = current.get(ch.element, 0.0)
+            err = self._error(ch, w_t, w_out, p_ref)
+            if k in self._release:
+                # a released element follows its feed-forward (what the oncoming one does not yet
+                # carry) as at a normal start; an integral holding its pressure would tie the shift up
+                pid.reset(0.0, err)
+            else:
+                pid.reset(p - self.ff[k] - (self.damp if k == self._damp_k else 0.0), err)
+            self._last[k] = p
 
     def required_torque(self, tau: float, speeds, w_out: float) -> float:
         """Q = T_t - J_in dw_t,ref/dt: the turbine-coordinate torque the shifting elements
@@ -248,8 +270,7 @@ class PidShiftLaw(ShiftLaw):
         alpha as h ramps in (torque phase; by progress in a power-on downshift), the
         off-going one keeps what the oncoming one does not yet carry."""
         d = self.design
-        x_fill = tau - d.fill_delay
-        h = (1.0 if x_fill >= 0.0 else 0.0) if d.fill_time <= 0.0 else min(1.0, max(0.0, x_fill / d.fill_time))
+        h = fill_fraction(tau, d.fill_delay, d.fill_time)
         by_progress = d.handover_progress > 0.0 and self.power_on
         if by_progress:
             # power-on downshift: the oncoming element takes over only as sync approaches
@@ -258,7 +279,7 @@ class PidShiftLaw(ShiftLaw):
         w_t = speeds[I_TURBINE]
         for k in self._apply:
             ch = self.channels[k]
-            if abs(ch.measured_slip(speeds)) < self.sync_slip and progress > 0.5:
+            if abs(ch.measured_slip(speeds)) < self.sync_slip and progress > self.sync_progress:
                 self.synced = True
             slip = ch.smooth_slip(w_t, w_out)
             t_on = h * q / ch.alpha
@@ -268,8 +289,11 @@ class PidShiftLaw(ShiftLaw):
             ready = by_progress or t_on * slip >= 0.0
             self.ff[k] = self.elements.pressure_for(ch.element, t_on, slip) if ready else 0.0
         # the off-going element hands over what the oncoming one really has: its feedforward
-        # through the actuator's lag (a release ahead of the apply flares the turbine)
-        if self._lead > 0.0:
+        # through the actuator's lag (a release ahead of the apply flares the turbine); a law
+        # taking over mid-shift starts the filter at its input
+        if self._take_over is not None:
+            self._carried = carried
+        elif self._lead > 0.0:
             self._carried += (carried - self._carried) * (self.dt / (self._lead + self.dt))
         else:
             self._carried = carried
@@ -303,18 +327,16 @@ class PidShiftLaw(ShiftLaw):
             return -o * s              # oncoming element slipping past sync (flare): hold it
         return o * (s - s_ref)
 
-    def take_over(self, tau: float, m: Measurements, w_out: float, progress: float, current: dict):
+    def take_over(self, current: dict, shaft: ShaftDamping | None = None):
         """Start this law in the middle of its shift from the pressures ``current`` another law
-        left (a fallback): each PID's integral is set so that its next output is about the
-        current pressure (bumpless, within the integral's limits)."""
-        speeds = m.speeds
-        p_ref = progress_plan(tau, self.design.delay, self.design.duration)
-        self.feedforward(tau, speeds, w_out, progress, p_ref, self.required_torque(tau, speeds, w_out))
-        for k, pid in enumerate(self.pids):
-            ch = self.channels[k]
-            err = self._error(ch, speeds[I_TURBINE], w_out, p_ref)
-            pid.reset(current.get(ch.element, 0.0) - self.ff[k], err)
-            self._last[k] = current.get(ch.element, 0.0)
+        left (a fallback), bumplessly: at its next step the carried-torque filter starts at
+        its input and each applied element's PID integral is set so that its output is the
+        current pressure (within the integral's limits; a released element starts from its
+        feed-forward, as at a normal start); ``shaft``, the other law's shaft damping, carries
+        its state over."""
+        self._take_over = dict(current)
+        if shaft is not None:
+            self.shaft = shaft
 
     def feedback(self, speeds, w_out: float, p_ref: float) -> dict:
         """Each PID on its error about the plan, over its feed-forward; the sync latch: an

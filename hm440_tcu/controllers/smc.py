@@ -20,27 +20,28 @@ The *ratio element* c (the oncoming element in an upshift or a power-off shift,
 the off-going one in a power-on downshift) closes the loop on the torques the
 others measurably carry: alpha_c T_c = Q_c - sum_(j != c) alpha_j T_j -- the torque
 feedback; the *handover element* of a swap shift takes its planned share of its own
-surface's demand, alpha_h T_h = share Q_h (by time in an upshift, by progress in a
-power-on downshift, as the PID's feed-forward). Torques become pressures through
-the believed capacity law (6.26), (6.57)-(6.58) (model.ElementModel), led by the
-actuator's lag (6.2).
+surface's demand less what the uncontrolled elements carry, alpha_h T_h = share (Q_h -
+sum_(j uncontrolled) alpha_j T_j) (by time in an upshift, by progress in a power-on
+downshift, as the PID's feed-forward). Torques become pressures through the believed
+capacity law (6.26), (6.57)-(6.58) (model.ElementModel). Without six finite torques the
+shift in progress goes on under the PID law (``fallback``).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
-from hm440_sim.config import ParamTree, settings_from_section
+from hm440_sim.config import ConfigError, ParamTree
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.gearset import GEAR_ELEMENTS
 from hm440_sim.kinematics import Kinematics, ShiftModel
 
 from ..interface import TORQUE_FEEDBACK, TORQUE_TRUTH, Measurements, ShiftLaw, ShiftLawFamily
 from ..model import ElementModel, TurbineTorqueEstimator
-from ..params import I_ENGINE, I_TURBINE, SHIFT_KEYS, SPEED_INDEX, element_list, line_pressure, shift_pair, \
+from ..params import I_ENGINE, I_TURBINE, SHIFT_KEYS, ElementSlip, element_list, line_pressure, shift_pair, \
     tcu_section
-from .damping import ShaftDamping
-from .pid import PidFamily
+from .damping import ShaftDamping, ShiftControlSettings
+from .pid import PidFamily, fill_fraction
 
 EIDX = {e: k for k, e in enumerate(ELEMENTS)}
 
@@ -63,35 +64,53 @@ class SmcDesign:
 
 @dataclass(frozen=True)
 class SmcSettings:
-    """``tcu.smc`` settings shared by every shift."""
+    """``tcu.smc`` settings shared by every shift, with tcu.shift_control's."""
 
     switching_gain: float           # eta, rad/s^2
     boundary_layer: float           # phi, rad/s
     acceleration_filter: float      # s
-    actuator_lead: float            # 1, fraction of the actuator's tau the command is led by
-    lead_filter: float              # s
-    sync_slip: float                # rad/s
-    shaft_damping: float            # N*m*s/rad
-    shaft_damping_filter: float     # s
+    shared: ShiftControlSettings    # tcu.shift_control: the shaft damping and the sync latch
 
     @classmethod
     def from_params(cls, params: ParamTree) -> "SmcSettings":
-        return settings_from_section(cls, tcu_section(params).sub("smc"))
+        sec = tcu_section(params).sub("smc")
+        return cls(sec.number("switching_gain", minimum=0.0), sec.number("boundary_layer", positive=True),
+                   sec.number("acceleration_filter", minimum=0.0), ShiftControlSettings.from_params(params))
 
 
 def load_smc_designs(params: ParamTree) -> dict:
-    """``tcu.smc``: {(from, to): SmcDesign} for the six shifts."""
+    """``tcu.smc``: {(from, to): SmcDesign} for the six shifts. A shift has only the fields
+    its kind uses (a field it does not use is an error, so a value never sits there
+    unread): the torque phase's ``fill_time`` and ``fill_delay`` in an upshift, the
+    ``handover_progress`` in a downshift with a controlled oncoming element (3-2), the
+    ``power_off_duration`` where a power-off shift has a plan (not the free-wheel 4-3, 2-1)."""
     sec = tcu_section(params).sub("smc")
+    gsec = tcu_section(params).sub("gear_elements")
+    apply_sets = {g: element_list(gsec, g) for g in ("1", "2", "3", "4")}
     out = {}
     for key in SHIFT_KEYS:
         s = sec.sub(key)
-        out[shift_pair(key)] = SmcDesign(
+        a, b = shift_pair(key)
+        on, _ = controlled_elements(apply_sets, a, b)
+        upshift = int(b) > int(a)
+        uses = {"fill_time": upshift, "fill_delay": upshift, "handover_progress": not upshift and on is not None,
+                "power_off_duration": upshift or on is not None}
+        for name, used in uses.items():
+            if used != (name in s.node):
+                raise ConfigError(s.path, f"{s.prefix}.{name}", f"{'missing' if used else 'not used in a'} "
+                                                                f"{key} shift")
+        duration = s.number("duration", positive=True)
+        unused = {"fill_time": 0.0, "fill_delay": 0.0, "handover_progress": 0.0, "power_off_duration": duration}
+
+        def field(name: str, **bounds) -> float:
+            return s.number(name, **bounds) if uses[name] else unused[name]
+        out[(a, b)] = SmcDesign(
             surface_slope=s.number("surface_slope", positive=True), reaching_rate=s.number("reaching_rate", positive=True),
-            delay=s.number("delay", minimum=0.0), duration=s.number("duration", positive=True),
-            power_off_duration=s.number("power_off_duration", positive=True),
+            delay=s.number("delay", minimum=0.0), duration=duration,
+            power_off_duration=field("power_off_duration", positive=True),
             plan_edge=s.number("plan_edge", positive=True, maximum=0.5),
-            fill_time=s.number("fill_time", minimum=0.0), fill_delay=s.number("fill_delay", minimum=0.0),
-            handover_progress=s.number("handover_progress", minimum=0.0, maximum=0.99),
+            fill_time=field("fill_time", minimum=0.0), fill_delay=field("fill_delay", minimum=0.0),
+            handover_progress=field("handover_progress", minimum=0.0, maximum=0.99),
             lockup_ramp=s.number("lockup_ramp", minimum=0.0))
     return out
 
@@ -132,30 +151,27 @@ def slip_plan(tau: float, delay: float, duration: float, edge: float) -> tuple[f
 class _Surface:
     """One element's sliding surface (6.12) on its slip, about the shift's plan."""
 
-    __slots__ = ("element", "alpha", "beta", "d_from", "d_to", "i_a", "i_b", "integral", "r")
+    __slots__ = ("element", "alpha", "beta", "d_from", "d_to", "measured_slip", "integral", "r")
 
     def __init__(self, element: str, kin: Kinematics, model: ShiftModel):
         self.element = element
         self.alpha, self.beta = model.alpha[element], model.beta[element]
         self.d_from, self.d_to = kin.slip(model.from_gear, element), kin.slip(model.to_gear, element)
-        a, b = kin.connects[element]
-        self.i_a, self.i_b = SPEED_INDEX.get(a, -1), SPEED_INDEX.get(b, -1)
+        self.measured_slip = ElementSlip(kin, element)          # from the speed sensors
         self.integral = 0.0
         self.r = 0.0
 
-    def measured_slip(self, speeds) -> float:
-        return (speeds[self.i_a] if self.i_a >= 0 else 0.0) - (speeds[self.i_b] if self.i_b >= 0 else 0.0)
-
     def turbine_acceleration(self, w_t: float, w_out: float, dw_out: float, p_ref: float, dp_ref: float,
-                             lam: float, kappa: float, st: SmcSettings, dt: float, saturated: bool) -> float:
-        """dw_t/dt that makes dr/dt = -kappa r - eta sat(r/phi) (6.21)-(6.24). While the
-        element's command is saturated the integral may only shrink (anti-windup)."""
+                             lam: float, kappa: float, st: SmcSettings, dt: float, blocked: float) -> float:
+        """dw_t/dt that makes dr/dt = -kappa r - eta sat(r/phi) (6.21)-(6.24). ``blocked``: the
+        sign of a change of the integral that would push the element's pressure further into
+        the limit it met at the last step (0: none); such a change is not made (anti-windup)."""
         span = self.d_to - self.d_from
         s = self.alpha * w_t + self.beta * w_out             # the slip below the drive-shaft mode
         s_ref = w_out * (self.d_from + span * p_ref)
         ds_ref = dw_out * (self.d_from + span * p_ref) + w_out * span * dp_ref
         err = s - s_ref
-        if not (saturated and err * self.integral > 0.0):
+        if not (blocked != 0.0 and err * blocked > 0.0):
             self.integral += err * dt
         self.r = r = err + lam * self.integral
         sat = max(-1.0, min(1.0, r / st.boundary_layer))
@@ -174,8 +190,7 @@ class SmcShiftLaw(ShiftLaw):
         self.elements, self.turbine_torque = elements, turbine_torque
         self.p_line, self.dt, self.feedback = p_line, dt, feedback
         self.fallback = fallback        # the law that finishes the shift without torques (pressures())
-        self.lead = settings.actuator_lead * actuator_lag
-        self.shaft = ShaftDamping(settings.shaft_damping, actuator_lag, settings.shaft_damping_filter, dt,
+        self.shaft = ShaftDamping(settings.shared.shaft_damping, actuator_lag, settings.shared.shaft_damping_filter, dt,
                                   kin.final_drive_ratio)
         self.power_on = power_on
         self.duration = design.duration if power_on else design.power_off_duration
@@ -195,9 +210,7 @@ class SmcShiftLaw(ShiftLaw):
                         if e not in self.controlled and model.alpha[e] != 0.0]
         self._w_out_prev = None
         self._dw_out = 0.0
-        self._saturated = {e: False for e in self.controlled}   # the last command at zero or line pressure
-        self._lead_prev = {e: None for e in self.controlled}
-        self._lead_rate = {e: 0.0 for e in self.controlled}
+        self._saturated = {e: 0.0 for e in self.controlled}   # the integral's direction that is blocked (0: none)
         self._last = {e: 0.0 for e in self.controlled}
         self.synced = False
         self._commanded = False
@@ -223,37 +236,19 @@ class SmcShiftLaw(ShiftLaw):
         sync approaches (by measured progress)."""
         d = self.design
         if self.handover == self.offgoing:
-            x = tau - d.fill_delay
-            fill = (1.0 if x >= 0.0 else 0.0) if d.fill_time <= 0.0 else min(1.0, max(0.0, x / d.fill_time))
-            return 1.0 - fill
+            return 1.0 - fill_fraction(tau, d.fill_delay, d.fill_time)
         return min(1.0, max(0.0, (progress - d.handover_progress) / (1.0 - d.handover_progress)))
 
-    def _fill(self, tau: float) -> float:
-        d = self.design
-        x = tau - d.fill_delay
-        return (1.0 if x >= 0.0 else 0.0) if d.fill_time <= 0.0 else min(1.0, max(0.0, x / d.fill_time))
-
-    def _pressure(self, element: str, torque: float, slip: float) -> float:
+    def _pressure(self, element: str, torque: float, slip: float) -> tuple[float, int]:
         """(6.26), (6.57)-(6.58): the pressure at which the element carries ``torque`` at its
-        slip with the believed mu; 0 for a torque against its slip (it cannot make one),
-        except for a power-on downshift's oncoming element, made ready to hold at sync."""
+        slip with the believed mu, clamped to [0, line pressure] -- 0 for a torque against its
+        slip (it cannot make one), except for a power-on downshift's oncoming element, made
+        ready to hold at sync -- and which limit it met (+1 line pressure, -1 zero, 0 none)."""
         ready = element == self.oncoming and element == self.handover and self.power_on
-        if torque * slip < 0.0 and abs(slip) > self.settings.sync_slip and not ready:
-            return 0.0
-        return min(self.elements.pressure_for(element, torque, slip), self.p_line)
-
-    def _lead(self, element: str, p: float) -> float:
-        """p + (lead tau) dp/dt, dp/dt through ``lead_filter``: the actuator's lag (6.2) undone."""
-        st = self.settings
-        if self.lead <= 0.0:
-            return p
-        prev = self._lead_prev[element]
-        self._lead_prev[element] = p
-        if prev is None:
-            return p
-        self._lead_rate[element] += ((p - prev) / self.dt - self._lead_rate[element]) * \
-            (self.dt / (st.lead_filter + self.dt))
-        return p + self.lead * self._lead_rate[element]
+        if torque * slip < 0.0 and abs(slip) > self.settings.shared.sync_slip and not ready:
+            return 0.0, -1
+        p = self.elements.pressure_for(element, torque, slip)
+        return (self.p_line, 1) if p >= self.p_line else (p, 0)
 
     # ------------------------------------------------------------------ the law
     def usable(self, torques) -> bool:
@@ -269,7 +264,7 @@ class SmcShiftLaw(ShiftLaw):
                 # no element torques to act on: the PID law finishes the shift, from where this one left it
                 self.note = f"fallback to pid: {self.feedback} {'missing' if torques is None else 'not finite'}"
                 if self._commanded:         # else the PID starts the shift as it always does
-                    self.fallback.take_over(tau, m, w_out, progress, self._last)
+                    self.fallback.take_over(self._last, self.shaft)
             return self.fallback.pressures(tau, m, w_out, progress)
         d, st, model = self.design, self.settings, self.model
         speeds = m.speeds
@@ -278,7 +273,7 @@ class SmcShiftLaw(ShiftLaw):
         if self._plan_start is None:
             # a power-off downshift: the plan waits until the off-going element, ramped out by
             # the TCU, has let go (its slip leaves zero), so no surface error builds against it
-            if abs(self.surfaces[self.offgoing].measured_slip(speeds)) > st.sync_slip:
+            if abs(self.surfaces[self.offgoing].measured_slip(speeds)) > st.shared.sync_slip:
                 self._plan_start = tau
         p_ref, dp_ref = slip_plan(tau - (self._plan_start if self._plan_start is not None else tau), d.delay,
                                   self.duration, d.plan_edge * self.duration)
@@ -297,27 +292,29 @@ class SmcShiftLaw(ShiftLaw):
             q_c -= model.alpha[h] * torques[EIDX[h]]
             self.torque_demand[h] = self._share(tau, progress) * (demand[h] - carried) / model.alpha[h]
         if c == self.oncoming and self.upshift:
-            # the torque phase: the oncoming element takes up its planned share whatever the
-            # others still carry (a holding sprag's reaction would otherwise cancel it); in a
-            # power-off downshift it takes what the off-going element, ramped out by the TCU,
-            # measurably lets go
-            q_c = self._at_least(q_c, self._fill(tau) * demand[c])
+            # an upshift's torque phase: the oncoming element takes up its planned share whatever
+            # the others still carry (a holding sprag's reaction would otherwise cancel it); in a
+            # downshift it takes only what the torque feedback leaves it
+            q_c = self._at_least(q_c, fill_fraction(tau, d.fill_delay, d.fill_time) * demand[c])
         self.torque_demand[c] = q_c / model.alpha[c]
         damping = self.shaft.output_torque(speeds)
         src = self.surfaces[c]
-        if src.beta != 0.0 and not self.synced and abs(src.alpha * w_t + src.beta * w_out) > st.sync_slip:
+        if src.beta != 0.0 and not self.synced and abs(src.alpha * w_t + src.beta * w_out) > st.shared.sync_slip:
             self.torque_demand[c] += damping / src.beta      # the slipping element damps the shaft (damping.py)
         out = {}
         for e in self.controlled:
             srf = self.surfaces[e]
             slip = srf.alpha * w_t + srf.beta * w_out
-            if e == self.oncoming and abs(srf.measured_slip(speeds)) < st.sync_slip and progress > 0.5:
+            if e == self.oncoming and abs(srf.measured_slip(speeds)) < st.shared.sync_slip and \
+                    progress > st.shared.sync_progress:
                 self.synced = True
-            p = self._pressure(e, self.torque_demand[e], slip)
-            u = min(max(self._lead(e, p), 0.0), self.p_line)
+            u, limit = self._pressure(e, self.torque_demand[e], slip)
             if self.synced and e == self.oncoming and u < self._last[e]:
                 u = self._last[e]        # the oncoming element has reached sync: never let go before lock-up
-            self._saturated[e] = u >= self.p_line or u <= 0.0
+            # the direction in which the surface's integral raises this pressure: the demand
+            # grows with it (dT/de_int = J_in kappa lambda / alpha^2 > 0), the pressure with T
+            # along the slip
+            self._saturated[e] = limit * (1.0 if slip >= 0.0 else -1.0)
             self._last[e] = u
             out[e] = u
         self._commanded = True

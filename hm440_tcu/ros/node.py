@@ -75,6 +75,7 @@ class TcuNode(Node):
         self.pairing = StampPairing(self.measures, optional=self.measures & TORQUE_INPUTS,
                                     wait_s=self.torque_timeout)
         self.torque_stamp = {name: None for name in TORQUE_INPUTS}     # realtime: the newest torques' stamps
+        self.said_lost: set = set()           # torque inputs whose loss /diagnostics has been told
         self.realtime_states: list = []       # realtime: the newest state, to answer with the newest inputs
         self.listeners_matched = False
         # the newest good value of every input (realtime; and what a bad message holds)
@@ -130,13 +131,12 @@ class TcuNode(Node):
                 rejected=self.rejected)
         stamp = stamp_ns(msg.header.stamp)
         if torques:
-            self.latest[name] = values
-            self.torque_stamp[name] = stamp
+            if self.torque_stamp[name] is None or stamp >= self.torque_stamp[name]:     # the newest only
+                self.latest[name] = values
+                self.torque_stamp[name] = stamp
         elif values is not None and name != SPEEDS:
             self.latest[name] = values
         if not self.realtime:
-            if torques and name in self.pairing.pending.get(stamp, {}) and self.pairing.pending[stamp][name] is None:
-                values = None
             self.pairing.put(name, stamp, values, time.monotonic())
         elif name == SPEEDS:            # realtime controls from the newest state only
             self.realtime_states = [(stamp, {SPEEDS: values})]
@@ -155,10 +155,12 @@ class TcuNode(Node):
         else:
             before, waited = self.pairing.dropped, self.pairing.waited_out
             ready = self.pairing.take(time.monotonic())
-            if self.pairing.waited_out > waited:
-                self.health.problem(WARN, f"no element torques ({', '.join(sorted(self.pairing.lost))}) within "
-                                          f"{self.torque_timeout:g} s: answering without them",
-                                    without_torques=self.pairing.waited_out)
+            if self.pairing.waited_out > waited and self.pairing.lost != self.said_lost:
+                self.said_lost = set(self.pairing.lost)     # once per loss, never lost in a flood of WARNs
+                self.say(f"no element torques ({', '.join(sorted(self.pairing.lost))}) within "
+                         f"{self.torque_timeout:g} s: answering without them", without_torques=self.pairing.waited_out)
+            elif not self.pairing.lost:
+                self.said_lost = set()
             if self.pairing.dropped > before:
                 self.health.problem(WARN, f"gave up {self.pairing.dropped - before} state(s) whose inputs never "
                                           f"all arrived ({', '.join(sorted(self.measures))})",
@@ -183,10 +185,8 @@ class TcuNode(Node):
                              held[TORQUE_TRUTH])
             command = np.asarray(self.logic.step(m), dtype=float)
             self.last_command = command
-            while self.logic.warnings:          # the controller changed itself (a fallback): always said
-                warning = self.logic.warnings.pop(0)
-                self.health.log(WARN, warning)
-                self.health.set(max(self.health.level, WARN), warning, publish_now=True)
+            while self.logic.warnings:          # the controller changed itself (a fallback)
+                self.say(self.logic.warnings.pop(0))
         header_stamp = stamp_from_ns(stamp)
         self.pub_command.publish(joint_state(header_stamp, ELEMENTS, position=command))
         self.pub_gear.publish(joint_state(header_stamp, topics.GEAR_NAMES, position=[
@@ -199,6 +199,12 @@ class TcuNode(Node):
                 {"t": round(topics.seconds_of(stamp), 9), "gear": state[0], "target_gear": state[1],
                  "phase": state[2]})))
         self.answered += 1
+
+    def say(self, warning: str, **values):
+        """A WARN that is always logged and published at once (Health.problem would fold it
+        into a flood of bad-message WARNs); the level never drops."""
+        self.health.log(WARN, warning)
+        self.health.set(max(self.health.level, WARN), warning, publish_now=True, **values)
 
     def close(self):
         """The last status, with what was sent and answered (recorders compare the counts)."""
