@@ -52,7 +52,7 @@ def _sim_plant_only(args) -> int:
     scenario = load_scenario(args.scenario)
     scenario.faults += _faults(args)
     truth, belief = _trees(args, args.params)
-    from hm440.stack import torque_label, torque_source
+    from hm440.torques import torque_label, torque_source
     controller = check_controller(args.controller or scenario.tcu.controller, scenario.path, "tcu.controller")
     feedback, estimator = torque_source(args.torques, args.estimator, controller)
     if controller == "profile" and not estimator and not scenario.faults:
@@ -102,7 +102,7 @@ def _run_stack(args, in_process: bool) -> int:
     from hm440_tcu.controllers import check_controller
     scenario = load_scenario(args.scenario)          # fail early, with exit code 2
     controller = check_controller(args.controller or scenario.tcu.controller, scenario.path, "tcu.controller")
-    from hm440.stack import torque_source
+    from hm440.torques import torque_source
     torque_source(args.torques, args.estimator, controller)      # a bad --torques, too
     _trees(args, args.physics)                       # the parameter files and overrides, too
     _faults(args)

@@ -13,7 +13,8 @@ import time
 from collections import deque
 from dataclasses import dataclass
 
-from hm440_observer.estimator import DEFAULT_ESTIMATOR, estimator_names
+from hm440.torques import torque_source
+from hm440_observer.estimator import DEFAULT_ESTIMATOR
 from hm440_ros.common import OVERRIDES_PARAMETER
 from hm440_ros.process import SENT_LINE, STARTED_LINE
 from hm440_sim.config import ConfigError
@@ -52,39 +53,6 @@ class StackOptions:
     realtime_factor: float = 1.0
     command_timeout_s: float = 1.0
     compression: str = "none"      # bag chunk compression: none | zstd | lz4
-
-
-TORQUES_TRUTH = "truth"
-
-
-def torque_source(torques: str | None, estimator: str | None, controller: str | None = None) -> tuple[str, str | None]:
-    """``--torques`` and ``--estimator`` -> (the TCU's torque feedback, hm440_tcu.interface.
-    TORQUE_FEEDBACK; the observer's estimator or None). ``truth``: the plant's element torques,
-    an oracle; an estimator's name: that estimator's, which the observer then runs. Naming a
-    source for a ``controller`` that reads no torques is an error (it would be ignored)."""
-    from hm440_tcu.controllers import uses_torques
-    if torques and controller and not uses_torques(controller):
-        raise ConfigError("--torques", "", f"controller {controller!r} reads no element torques "
-                                          f"(smc does); leave --torques out")
-    torques = torques or TORQUES_TRUTH
-    if torques == TORQUES_TRUTH:
-        return "truth", estimator
-    if torques not in estimator_names():
-        raise ConfigError("--torques", "", f"unknown torque source {torques!r} (truth or an estimator: "
-                                          f"{', '.join(estimator_names())})")
-    if estimator and estimator != torques:
-        raise ConfigError("--torques", "", f"the controller reads {torques}'s torques but --estimator names "
-                                          f"{estimator}: the observer runs one estimator")
-    return "estimate", torques
-
-
-def torque_label(controller: str, torques: str | None) -> str:
-    """How outputs name a controller with torque feedback: ``smc (truth torques, oracle)``."""
-    from hm440_tcu.controllers import uses_torques
-    if not controller or not uses_torques(controller):
-        return controller
-    torques = torques or TORQUES_TRUTH
-    return f"{controller} ({torques} torques{', oracle' if torques == TORQUES_TRUTH else ''})"
 
 
 def node_parameters(options: StackOptions) -> dict:

@@ -32,7 +32,8 @@ def test_the_closed_loop_equals_the_four_process_stack(scenario, controller, tor
     """... also for the sliding-mode TCU on the plant's true torques (/hm440/truth in the
     stack) and on the kalman estimator's (/hm440/torque_estimate, the observer's)."""
     from hm440.closed_loop import run_closed_loop
-    from hm440.stack import StackOptions, launch, torque_source
+    from hm440.stack import StackOptions, launch
+    from hm440.torques import torque_source
     bag = str(tmp_path / "bag")
     feedback, estimator = torque_source(torques, None, controller or None)
     assert launch(StackOptions(scenario=scenario, out_dir=str(tmp_path / "out"), bag_dir=bag,

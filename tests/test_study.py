@@ -52,6 +52,19 @@ def test_the_same_seed_gives_the_same_table_with_one_and_two_workers(tmp_path):
     np.testing.assert_array_equal(a, study.samples()[:, 0])
 
 
+def test_sliding_mode_on_an_estimator_joins_a_study(tmp_path):
+    """``smc@kalman``: the sliding-mode TCU on the kalman estimator's torques, beside the PID."""
+    study = load_study(study_file(tmp_path, runs=2, controllers=["pid", "smc@kalman"]))
+    run_study(study, str(tmp_path / "out"), workers=1, progress=False, plots=False)
+    rows = table(tmp_path / "out")
+    head = rows[0]
+    assert [r[head.index("controller")] for r in rows[1:]] == ["pid", "smc@kalman"] * 2
+    assert [r[head.index("status")] for r in rows[1:]] == ["ok"] * 4
+    task = next(t for t in tasks_of(study, study.samples(), str(tmp_path)) if t.controller == "smc@kalman")
+    result, _ = simulate(task)
+    assert result.observer is not None and result.estimates is not None and not result.shifts[0].note
+
+
 def test_sampled_friction_reaches_the_plant_and_not_the_controller(tmp_path):
     study = load_study(study_file(tmp_path, runs=2))
     task = tasks_of(study, study.samples(), str(tmp_path))[0]
@@ -128,6 +141,8 @@ def test_a_run_that_raises_or_never_shifts_is_recorded():
      "parameters.friction.mu_a.sd"),
     ({"runs": 0}, "runs"),
     ({"controllers": ["pid", "nope"]}, "controllers[1]"),
+    ({"controllers": ["pid", "pid@kalman"]}, "controllers[1]"),       # the PID reads no torques
+    ({"controllers": ["smc@nope"]}, "controllers[0]"),
     ({"sampling": "sobol"}, "sampling"),
     ({"sensitivity": "sobol", "runs": 4}, "runs"),
     ({"parameters": {"friction.mu_a": {"distribution": "uniform", "low": 0.1, "high": 0.05}}},

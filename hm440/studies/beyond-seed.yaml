@@ -1,10 +1,11 @@
 name: beyond-seed
 description: >
-  Past the seed: open loop against PID on the 1-2 upshift when the friction law (Table 6.5),
-  the vehicle's mass (+-20 %), the road grade (+-6 %), the line pressure (up to 15 % low) and the
-  valves' time constant (x0.5-2) vary on the plant; both TCUs keep their nominal belief.
+  Past the seed: open loop, PID and sliding-mode control on the kalman estimator's torques on the
+  1-2 upshift when the friction law (Table 6.5), the vehicle's mass (+-20 %), the road grade
+  (+-6 %), the line pressure (up to 15 % low) and the valves' time constant (x0.5-2) vary on the
+  plant; every TCU and the estimator keep their nominal belief.
 scenarios: shift-12
-controllers: [open, pid]
+controllers: [open, pid, smc@kalman]
 runs: 500
 seed: 7
 sampling: latin_hypercube

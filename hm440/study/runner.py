@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hm440.closed_loop import run_closed_loop
+from hm440.torques import controller_entry
 from hm440.report import Scoring, run_from_result, score
 from hm440_metrics.quality import json_ready
 from hm440_sim.config import ConfigError, load_params
@@ -109,8 +110,9 @@ def simulate(task: RunTask, stop_after: int | None = None):
     base = _base_params(task.params_file)
     truth = base.with_overrides(task.truth, source="study (truth)")
     belief = base.with_overrides(task.belief, source="study (belief)")
-    return run_closed_loop(_scenario(task.scenario), truth, task.controller, belief=belief,
-                           stop_after=stop_after), truth
+    controller, feedback, estimator = controller_entry(task.controller)
+    return run_closed_loop(_scenario(task.scenario), truth, controller, belief=belief, estimator=estimator,
+                           torques=feedback, stop_after=stop_after), truth
 
 
 def warm_up(task: RunTask) -> None:

@@ -24,7 +24,7 @@ from scipy.stats import qmc
 from hm440_metrics.quality import SHIFT_QUALITY_KEYS
 from hm440_sim.config import DEFAULT_PARAMS, ConfigError, load_params, load_yaml, named_files, resolve_named
 from hm440_sim.scenario import load_scenario, resolve
-from hm440_tcu.controllers import check_controller
+from hm440.torques import controller_entry
 
 STUDY_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "studies")
 SAMPLINGS = ("monte_carlo", "latin_hypercube")
@@ -253,8 +253,8 @@ def load_study(name_or_path: str, params_file: str | None = None, runs: int | No
         except ConfigError as exc:
             raise ConfigError(path, f"scenarios[{i}]", str(exc)) from None
     controllers = _names(path, "controllers", raw["controllers"])
-    for i, controller in enumerate(controllers):
-        check_controller(controller, path, f"controllers[{i}]")
+    for i, controller in enumerate(controllers):       # pid, smc, smc@kalman (hm440.stack.controller_entry)
+        controller_entry(controller, path, f"controllers[{i}]")
     runs_field = ("--runs", "") if runs is not None else (path, "runs")
     count = _number(*runs_field, raw["runs"] if runs is None else runs, positive=True, integer=True)
     if count > MAX_RUNS:
