@@ -50,6 +50,7 @@ import numpy as np
 from hm440_sim import converter, driveline, hydraulics
 from hm440_sim.config import ConfigError, ParamTree, load_params
 from hm440_sim.friction import ELEMENTS, FrictionLaw, clamp_force_for_capacity, elements_from_config, torque_box
+from hm440_sim.hybrid import cholesky_solve
 from hm440_sim.jit import make_record, njit
 from hm440_sim.kinematics import N_VELOCITIES, Kinematics
 from hm440_sim.powertrain import Variants
@@ -434,18 +435,8 @@ def _correct(x, P, xn, y, H, lagged, sd):
         nu[m] = s
     # K = P H^T S^-1: solve S K^T = (P H^T)^T, one row of K at a time
     K = np.zeros((n, nm))
-    z = np.zeros(nm)
     for i in range(n):
-        for m in range(nm):
-            s = PHt[i, m]
-            for l in range(m):
-                s -= L[m, l] * z[l]
-            z[m] = s / L[m, m]
-        for m in range(nm - 1, -1, -1):
-            s = z[m]
-            for l in range(m + 1, nm):
-                s -= L[l, m] * K[i, l]
-            K[i, m] = s / L[m, m]
+        cholesky_solve(L, nm, PHt[i], K[i])
     for i in range(n):
         s = 0.0
         for m in range(nm):

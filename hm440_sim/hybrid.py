@@ -126,7 +126,8 @@ def _cholesky(W, idx, n, eps, L):
 
 
 @njit
-def _cholesky_solve(L, n, b, out):
+def cholesky_solve(L, n, b, out):
+    """Solve L L^T out = b for the leading n x n of a lower-triangular L (forward, then back)."""
     for i in range(n):
         s = b[i]
         for k in range(i):
@@ -161,7 +162,7 @@ def _solve_static(W, a, cand, nc, state, lam, lo, hi, eps, sidx, L, rhs, sol):
             if state[kb] != 0:
                 s -= W[k, kb] * lam[kb]
         rhs[i] = s
-    _cholesky_solve(L, ns, rhs, sol)
+    cholesky_solve(L, ns, rhs, sol)
     for i in range(ns):
         lam[sidx[i]] = sol[i]
     return ns
@@ -354,7 +355,7 @@ def _break_away(mech, sidx, ns, lo, hi, rhs, sol):
                         acc -= W[sidx[i], sidx[q]] * sol[q]
                 rhs2[ii] = acc
                 ii += 1
-        _cholesky_solve(L2, nf, rhs2, sol2)
+        cholesky_solve(L2, nf, rhs2, sol2)
         ii = 0
         for i in range(ns):
             if fixed[i] == 0:
@@ -383,7 +384,7 @@ def _evaluate(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n,
         _matvec(Minv, g, vdot)   # free accelerations, before the captured rows' torques
         for i in range(ns):
             rhs[i] = _row_dot(J, sidx[i], vdot)
-        _cholesky_solve(L, ns, rhs, sol)
+        cholesky_solve(L, ns, rhs, sol)
         clipped = False
         for i in range(ns):
             if sol[i] > hi[sidx[i]] or sol[i] < lo[sidx[i]]:
@@ -450,7 +451,7 @@ def _classify(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, flags, modes, sid
         e0 = _kinetic_energy(mech.M, x, off)
         for i in range(ns):
             rhs[i] = slip[sidx[i]]
-        _cholesky_solve(L, ns, rhs, sol)
+        cholesky_solve(L, ns, rhs, sol)
         for j in range(nv):
             s = 0.0
             for i in range(ns):

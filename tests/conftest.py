@@ -96,3 +96,40 @@ def module_ros_domain():
     with pytest.MonkeyPatch.context() as patch:
         _ros_domain_env(patch)
         yield
+
+
+class NodeKiller:
+    """SIGKILL a stack's node once ``ready()`` says so: a thread that looks for the process
+    whose command line holds ``module`` and (if given) ``marker``, in this test's ROS
+    domain only. ``pid`` is the one killed (None: it never was)."""
+
+    def __init__(self, module: str, ready, marker: str = "", timeout_s: float = 240.0):
+        import threading
+        self.module, self.marker, self.ready, self.timeout_s = module.encode(), marker.encode(), ready, timeout_s
+        self.domain = f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '')}".encode()
+        self.pid = None
+        self.thread = threading.Thread(target=self._watch, daemon=True)
+        self.thread.start()
+
+    def _ours(self, pid: str) -> bool:
+        try:
+            cmd = open(f"/proc/{pid}/cmdline", "rb").read().split(b"\0")
+            env = open(f"/proc/{pid}/environ", "rb").read().split(b"\0")
+        except OSError:
+            return False
+        return self.module in cmd and (not self.marker or self.marker in cmd) and self.domain in env
+
+    def _watch(self):
+        import signal
+        deadline = time.monotonic() + self.timeout_s
+        while time.monotonic() < deadline:
+            if self.ready():
+                for pid in filter(str.isdigit, os.listdir("/proc")):
+                    if self._ours(pid):
+                        os.kill(int(pid), signal.SIGKILL)
+                        self.pid = int(pid)
+                        return
+            time.sleep(0.02)
+
+    def join(self):
+        self.thread.join()

@@ -450,38 +450,20 @@ def test_a_killed_recorder_keeps_every_written_chunk(short_seed, tmp_path):
     bag holds every message: test_launch_equals_sim counts them.)"""
     from hm440_metrics.bag import read_metadata
     from hm440_metrics.bagtools import bag_info, reindex
-    import threading
 
+    from conftest import NodeKiller
     from hm440.stack import StackOptions, launch
     bag = str(tmp_path / "killed")
-    killed = {}
-
-    def kill_recorder():
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:
-            for pid in os.listdir("/proc"):
-                if not pid.isdigit():
-                    continue
-                try:
-                    cmd = open(f"/proc/{pid}/cmdline", "rb").read().split(b"\0")
-                except OSError:
-                    continue
-                if b"hm440_metrics.ros.node" in cmd and f"bag_dir:={bag}".encode() in cmd:
-                    # wait for some chunks to be written, then kill
-                    meta = os.path.join(bag, "metadata.yaml")
-                    if os.path.exists(meta) and read_metadata(bag)["message_count"] > 2000:
-                        os.kill(int(pid), signal.SIGKILL)
-                        killed["pid"] = int(pid)
-                        return
-            time.sleep(0.05)
-    watcher = threading.Thread(target=kill_recorder)
-    watcher.start()
+    def chunks_written():
+        meta = os.path.join(bag, "metadata.yaml")
+        return os.path.exists(meta) and read_metadata(bag)["message_count"] > 2000
+    killer = NodeKiller("hm440_metrics.ros.node", chunks_written, marker=f"bag_dir:={bag}", timeout_s=120)
     from hm440.stack import LaunchError
     with pytest.raises(LaunchError, match="metrics exited with code -9"):     # the launch says so
         launch(StackOptions(scenario=short_seed, out_dir=str(tmp_path / "out"), bag_dir=bag),
                timeout_s=ROS_TIMEOUT_S)
-    watcher.join()
-    assert "pid" in killed
+    killer.join()
+    assert killer.pid
     before = bag_info(bag)
     assert not before["complete"] and before["message_count"] > 2000
     done = reindex(bag)

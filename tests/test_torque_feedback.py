@@ -6,9 +6,7 @@ from __future__ import annotations
 
 import math
 import os
-import signal
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -151,41 +149,20 @@ def test_a_rogue_estimate_publisher_never_reaches_a_command(tmp_path):
 def test_a_killed_observer_does_not_stall_the_tcu_and_the_shift_completes(tmp_path):
     """SIGKILL the observer early in the run: every later state waits torque_timeout_s at
     most once, then the TCU answers without estimates; the 1-2 runs on the PID."""
+    from conftest import NodeKiller
     from hm440.stack import LaunchError, StackOptions, launch
     from hm440_metrics.bag import read_metadata
     bag, out = str(tmp_path / "bag"), str(tmp_path / "out")
-    killed = {}
-    domain = f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}".encode()      # this test's stack only
-
-    def kill_observer():
-        deadline = time.monotonic() + ROS_TIMEOUT_S
-        while time.monotonic() < deadline and "pid" not in killed:
-            for pid in filter(str.isdigit, os.listdir("/proc")):
-                try:
-                    cmd = open(f"/proc/{pid}/cmdline", "rb").read().split(b"\0")
-                except OSError:
-                    continue
-                try:
-                    ours = domain in open(f"/proc/{pid}/environ", "rb").read().split(b"\0")
-                except OSError:
-                    continue
-                if b"hm440_observer.ros.node" in cmd and ours and \
-                        os.path.exists(os.path.join(bag, "metadata.yaml")) and \
-                        read_metadata(bag)["message_count"] > 500:
-                    os.kill(int(pid), signal.SIGKILL)
-                    killed["pid"] = int(pid)
-                    break
-            time.sleep(0.02)
-    watcher = threading.Thread(target=kill_observer)
-    watcher.start()
+    def running():
+        return os.path.exists(os.path.join(bag, "metadata.yaml")) and read_metadata(bag)["message_count"] > 500
+    killer = NodeKiller("hm440_observer.ros.node", running, timeout_s=ROS_TIMEOUT_S)
     try:
         with pytest.raises(LaunchError, match="observer exited with code -9"):
             launch(StackOptions(scenario="shift-12", out_dir=out, bag_dir=bag, controller="smc", torques="kalman"),
                    timeout_s=ROS_TIMEOUT_S)
     finally:
-        killed.setdefault("pid", None)
-        watcher.join()
-    assert killed["pid"]
+        killer.join()
+    assert killer.pid
     (q,) = [q for q in _shifts(out) if q["from_gear"] == "1"]
     assert q["complete"] and q["peak_jerk"] < 20.0
     said = _diagnostics(bag, "hm440_tcu")
