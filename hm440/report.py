@@ -27,7 +27,7 @@ from hm440_sim.columns import COLUMNS, TRACE_COLUMNS, with_jerk
 from hm440_sim.scenario import Shift as ScenarioShift
 
 from hm440_metrics.bag import PARAMS_FILE_KEY, PARAMS_OVERRIDES_KEY, BagError, read_metadata
-from hm440_metrics.quality import default_scoring, jerk, json_ready, shift_quality
+from hm440_metrics.quality import default_scoring, jerk, json_ready, shift_quality, unanswered_pct
 from hm440_metrics.shifts import default_detection, default_kinematics, detect_from_speeds, held_per_sample
 
 ROWS = [  # (label, key, format) of a Table 6.2-style comparison
@@ -50,6 +50,7 @@ ROWS = [  # (label, key, format) of a Table 6.2-style comparison
     ("  from the off-going let-go", "map_inertia_phase", "{:.4f}"),
     ("VDV", "vdv", "{:.4f}"),
     ("VDV, W_d weighted", "vdv_weighted", "{:.4f}"),
+    ("TCU steps missed (%)", "tcu_missed_pct", "{:.1f}"),     # a recorded run only
 ]
 
 
@@ -63,6 +64,7 @@ class Run:
     variants: object = None   # the plant's model variants, where known (sim folders)
     params_file: str = ""     # the plant's parameter YAML (config.params_reference: '' = packaged)
     params_overrides: str = ""  # ... and the overrides over it (ParamTree.overrides_json; '' = none)
+    answers: tuple | None = None  # a bag's (state times s, answered by the TCU: bool), per state
 
     def column(self, name: str) -> np.ndarray:
         return self.data[:, self.columns.index(name)]
@@ -73,14 +75,18 @@ def _from_bag(path: str) -> Run:
     from sensor_msgs.msg import JointState
 
     from hm440_metrics.bag import read_bag
-    truth, gear = {}, {}
-    for m in read_bag(path, topics=[topics.TRUTH, topics.GEAR]):
+    truth, gear, states, answered = {}, {}, set(), set()
+    for m in read_bag(path, topics=[topics.TRUTH, topics.GEAR, topics.SPEEDS, topics.PRESSURE_COMMAND]):
         try:
             msg = deserialize_message(m.data, JointState)
         except Exception as exc:       # noqa: BLE001 -- rclpy raises its own RMWError for bad CDR
             raise BagError(f"{path}: a {m.topic} message at t = {m.t_ns * 1e-9:.6f} s does not decode as "
                            f"sensor_msgs/JointState ({type(exc).__name__})") from None
-        (truth if m.topic == topics.TRUTH else gear)[m.t_ns] = msg
+        if m.topic in (topics.TRUTH, topics.GEAR):
+            (truth if m.topic == topics.TRUTH else gear)[m.t_ns] = msg
+        else:       # a state (its speeds) and the TCU's answer to it carry the state's stamp
+            stamp = msg.header.stamp.sec * topics.NS_PER_S + msg.header.stamp.nanosec
+            (states if m.topic == topics.SPEEDS else answered).add(stamp)
     if not truth:
         raise BagError(f"{path}: no {topics.TRUTH} messages to score")
     stamps = sorted(truth)
@@ -91,8 +97,12 @@ def _from_bag(path: str) -> Run:
     cmd = held_per_sample(stamps, gear_stamps,
                           [topics.GEAR_BY_CODE.get(int(gear[s].position[1]), "") for s in gear_stamps])
     custom = read_metadata(path).get("custom_data") or {}
-    return _run(path, rows, cmd, params_file=str(custom.get(PARAMS_FILE_KEY) or ""),
-                params_overrides=str(custom.get(PARAMS_OVERRIDES_KEY) or ""))
+    run = _run(path, rows, cmd, params_file=str(custom.get(PARAMS_FILE_KEY) or ""),
+               params_overrides=str(custom.get(PARAMS_OVERRIDES_KEY) or ""))
+    if states:
+        order = sorted(states)
+        run.answers = (np.array(order) * 1e-9, np.array([s in answered for s in order]))
+    return run
 
 
 def _from_trace(path: str) -> Run:
@@ -219,10 +229,27 @@ def score(run: Run, scoring: Scoring | None = None) -> list[dict]:
     results = []
     for shift in detect(run, scoring):
         oncoming = np.abs(run.column(f"torque_{shift.oncoming}")) if shift.oncoming else None
-        results.append(shift_quality(t, run.column("vehicle_accel"), run.column("torque_output_shaft"), shift,
-                                     extra_signals={"oncoming_torque": oncoming},
-                                     pre_window=scoring.detection.pre_window, **scoring.windows.keywords()))
+        q = shift_quality(t, run.column("vehicle_accel"), run.column("torque_output_shaft"), shift,
+                          extra_signals={"oncoming_torque": oncoming},
+                          pre_window=scoring.detection.pre_window, **scoring.windows.keywords())
+        if run.answers is not None:     # a recorded run: how much of the shift the TCU missed
+            end = q["t_end"] if math.isfinite(q["t_end"]) else q["window_end"]
+            q["tcu_missed_pct"] = unanswered_pct(*run.answers, q["t_command"], end)
+            q["tcu_missed"] = bool(q["tcu_missed_pct"] > scoring.windows.tcu_missed_warn_pct)
+        results.append(q)
     return results
+
+
+def missed_note(q: dict, scoring: Scoring | None = None) -> str:
+    """A line flagging a shift the TCU did not answer fully ('' if it did, or if unknown)."""
+    if not q.get("tcu_missed"):
+        return ""
+    return (f"  ! the TCU missed {q['tcu_missed_pct']:.1f} % of its steps during this shift: its quality is the "
+            f"starved TCU's, not the controller's")
+
+
+def _num(value) -> float:
+    return math.nan if value is None else value
 
 
 def reduction_pct(open_value: float, closed_value: float) -> float:
@@ -246,16 +273,18 @@ def tables(runs: list[tuple[Run, list[dict]]]) -> str:
                     f"(reduction: from the first to the second)"
             out += [title, f"{'':36}{run_a.name[:11]:>12}{run_b.name[:11]:>12}{'reduction %':>14}"]
             for label, key, fmt in ROWS:
-                b = qb[key] if qb else math.nan
-                out.append(f"{label:36}{_fmt(fmt, qa[key]):>12}{_fmt(fmt, b):>12}"
-                           f"{_fmt('{:.1f}', reduction_pct(qa[key], b)):>14}")
+                a, b = qa.get(key), (qb.get(key) if qb else math.nan)
+                out.append(f"{label:36}{_fmt(fmt, a):>12}{_fmt(fmt, b):>12}"
+                           f"{_fmt('{:.1f}', reduction_pct(_num(a), _num(b))):>14}")
+            out += [note for note in (missed_note(qa), missed_note(qb or {})) if note]
             out.append("")
         return "\n".join(out)
     if len(runs) == 1:
         for run, qs in runs:
             for q in qs:
                 out += [f"{q['from_gear']}-{q['to_gear']} shift at {q['t_command']:.3f} s: {run.name}"]
-                out += [f"  {label:36}{_fmt(fmt, q[key]):>12}" for label, key, fmt in ROWS]
+                out += [f"  {label:36}{_fmt(fmt, q.get(key)):>12}" for label, key, fmt in ROWS]
+                out += [note for note in (missed_note(q),) if note]
                 out.append("")
         return "\n".join(out)
     return side_by_side(runs)
@@ -282,7 +311,9 @@ def side_by_side(runs: list[tuple[Run, list[dict]]]) -> str:
                 f"{'':36}" + "".join(f"{run.name[:24]:>{width}}" for run, _ in runs)]
         for label, name, fmt in ROWS:
             out.append(f"{label:36}" + "".join(
-                f"{(_fmt(fmt, by_key[key][name]) if key in by_key else '-'):>{width}}" for by_key in keyed))
+                f"{(_fmt(fmt, by_key[key].get(name)) if key in by_key else '-'):>{width}}" for by_key in keyed))
+        out += [f"{note} ({run.name})" for (run, _), by_key in zip(runs, keyed) if key in by_key
+                for note in (missed_note(by_key[key]),) if note]
         out.append("")
     return "\n".join(out)
 

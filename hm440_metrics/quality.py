@@ -51,6 +51,7 @@ __all__ = [
     "overshoot_pct",
     "oscillation_count",
     "torque_phase_dip",
+    "unanswered_pct",
     "shift_quality",
     "SHIFT_QUALITY_KEYS",
     "json_ready",
@@ -66,6 +67,7 @@ class ScoringSettings:
     settle: float
     settle_window: float
     oscillation_hysteresis: float
+    tcu_missed_warn_pct: float
 
     @classmethod
     def from_params(cls, tree: ParamTree) -> "ScoringSettings":
@@ -93,6 +95,15 @@ MAP_WINDOW_S = _DEFAULT.map_window              # eq. 2.1 integration window (t_
 SETTLE_S = _DEFAULT.settle                      # analysis window runs to t_end + SETTLE_S
 SETTLE_WINDOW_S = _DEFAULT.settle_window        # settled value = mean over the last SETTLE_WINDOW_S
 HYSTERESIS = _DEFAULT.oscillation_hysteresis    # oscillation dead band, fraction of the largest deviation
+
+
+def unanswered_pct(state_t, answered, t_start: float, t_end: float) -> float:
+    """Percentage of the states in [t_start, t_end] (their times ``state_t``) that the TCU
+    did not answer (``answered`` False); nan if none lies there."""
+    state_t = np.asarray(state_t, dtype=float)
+    window = (state_t >= t_start) & (state_t <= t_end)
+    n = int(np.count_nonzero(window))
+    return float("nan") if n == 0 else 100.0 * float(np.count_nonzero(~np.asarray(answered, bool)[window])) / n
 
 
 # --------------------------------------------------------------------------- helpers

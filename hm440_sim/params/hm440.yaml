@@ -496,3 +496,4 @@ metrics:
     settle:           {value: 0.5,  unit: s, source: "assumed: the analysis window runs from the command to the shift end plus this (overshoot, oscillations, VDV)"}
     settle_window:    {value: 0.2,  unit: s, source: "assumed: the settled post-shift value is the mean over the last this-long of the analysis window (about two periods of the 12 Hz drive-shaft mode)"}
     oscillation_hysteresis: {value: 0.05, unit: "1", source: "assumed: oscillation cycles are counted with a dead band of this fraction of the largest deviation from the settled value (Tables 6.2-6.4 count cycles per shift; the seed gives no criterion)"}
+    tcu_missed_warn_pct: {value: 1.0, unit: "%", source: "assumed: hm440 report flags a shift during which the TCU answered fewer than 99 % of the states (a recorded run): its quality is then the starved TCU's, not the controller's (issue 12: a TCU answering 20 % of the states flared the 2-3 to 265 rad/s)"}

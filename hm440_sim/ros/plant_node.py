@@ -91,9 +91,6 @@ class PlantNode(Node):
                                           "lockstep: wall seconds waiting for a recorder before going on "
                                           "without it", 0.001, 3600.0),
             "trace_out": declare(self, "trace_out", "", "folder for trace.csv and summary.json ('' = none)"),
-            "unanswered_warn_fraction": declare(self, "unanswered_warn_fraction", 0.01,
-                                                "the final status is a WARN when more than this fraction of "
-                                                "the states went unanswered by the TCU", 0.0, 1.0),
         }
         self.health = Health(self, "hm440_plant", stamp=lambda: stamp_from_seconds(self.state.t if self.state else 0.0))
         self.state = None
@@ -101,7 +98,12 @@ class PlantNode(Node):
         extra = declare(self, "faults", [""], "faults added to the scenario's (KIND:key=value,..., hm440_sim.faults)")
         faults = self.scenario.faults + tuple(parse_fault(text, "parameter faults", f"faults[{i}]")
                                               for i, text in enumerate(t for t in extra if t))
-        self.plant = Powertrain(declare_params_tree(self, "the plant's truth"), self.scenario.variants,
+        truth = declare_params_tree(self, "the plant's truth")
+        # the final status is a WARN when more of the states than this went unanswered by the
+        # TCU: the scoring's own threshold (metrics.scoring.tcu_missed_warn_pct), one owner
+        self.unanswered_warn_fraction = truth.section("metrics").sub("scoring").number(
+            "tcu_missed_warn_pct", minimum=0.0, maximum=100.0) / 100.0
+        self.plant = Powertrain(truth, self.scenario.variants,
                                 wear=wear_scale(faults))
         try:
             self.substeps = self.plant.substeps_for(p["rate_hz"])
@@ -442,7 +444,7 @@ class PlantNode(Node):
         timing = self.timing()
         late = timing["unanswered_states"] / max(self.k + 1, 1)
         level = level if level is not None else ERROR if self.failsafe else \
-            WARN if late > self.parameters["unanswered_warn_fraction"] else OK
+            WARN if late > self.unanswered_warn_fraction else OK
         if level == WARN and message is None:
             message = (f"scenario complete; the TCU did not answer {timing['unanswered_states']} of the "
                        f"{self.k + 1} states ({100 * late:.1f} %)")
