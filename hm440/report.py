@@ -99,7 +99,7 @@ def _from_bag(path: str) -> Run:
     custom = read_metadata(path).get("custom_data") or {}
     run = _run(path, rows, cmd, params_file=str(custom.get(PARAMS_FILE_KEY) or ""),
                params_overrides=str(custom.get(PARAMS_OVERRIDES_KEY) or ""))
-    if states:
+    if states and answered:         # a bag that recorded the states and the TCU's answers
         order = sorted(states)
         run.answers = (np.array(order) * 1e-9, np.array([s in answered for s in order]))
     return run
@@ -240,7 +240,7 @@ def score(run: Run, scoring: Scoring | None = None) -> list[dict]:
     return results
 
 
-def missed_note(q: dict, scoring: Scoring | None = None) -> str:
+def missed_note(q: dict) -> str:
     """A line flagging a shift the TCU did not answer fully ('' if it did, or if unknown)."""
     if not q.get("tcu_missed"):
         return ""
@@ -276,7 +276,8 @@ def tables(runs: list[tuple[Run, list[dict]]]) -> str:
                 a, b = qa.get(key), (qb.get(key) if qb else math.nan)
                 out.append(f"{label:36}{_fmt(fmt, a):>12}{_fmt(fmt, b):>12}"
                            f"{_fmt('{:.1f}', reduction_pct(_num(a), _num(b))):>14}")
-            out += [note for note in (missed_note(qa), missed_note(qb or {})) if note]
+            out += [f"{note} ({run.name})" for run, q in ((run_a, qa), (run_b, qb or {}))
+                    for note in (missed_note(q),) if note]
             out.append("")
         return "\n".join(out)
     if len(runs) == 1:

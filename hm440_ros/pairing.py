@@ -28,8 +28,8 @@ class StampPairing:
     ``optional`` inputs (of ``required``) may be waited out: a stamp that has held every
     other input for ``wait_s`` (the caller's clock, ``now``) completes without them, and the
     missing ones count as *lost* -- later stamps do not wait for them (``waited_out``
-    counts the stamps answered so) until one of them arrives again, for any stamp (a late
-    one too). An optional input that arrived invalid (None) stays None for its stamp: a
+    counts the stamps answered so) until a valid one of them arrives again, for any stamp
+    (a late one too). An optional input that arrived invalid (None) stays None for its stamp: a
     good value for the same stamp (a second publisher) does not undo it. A TCU does not
     stall the lockstep for a dead observer, yet waits for a live one.
     """
@@ -48,7 +48,8 @@ class StampPairing:
         self.taken_ns: int | None = None        # newest stamp taken
 
     def put(self, name: str, stamp_ns: int, value, now: float = 0.0) -> None:
-        self.lost.discard(name)                 # it is there again: wait for it
+        if value is not None:
+            self.lost.discard(name)             # it is there again (a late one too): wait for it
         if self.taken_ns is not None and stamp_ns <= self.taken_ns:
             self.late += 1                      # a state already acted on (or given up)
             return

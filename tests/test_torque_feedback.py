@@ -39,8 +39,10 @@ def test_a_waited_out_torque_input_is_lost_until_one_arrives_again():
     p.put("speeds", 3 * MS, "s3", now=10.8)
     p.put("driver", 3 * MS, "d3", now=10.8)
     assert [s for s, _ in p.take(now=10.8)] == [3 * MS]        # lost: not waited for
+    p.put("torque_estimate", 3 * MS, None, now=10.85)          # late and invalid (a rogue's): still lost
+    assert p.lost == {"torque_estimate"}
     p.put("torque_estimate", 3 * MS, "e3", now=10.9)           # late, but it is back
-    assert p.late == 1 and not p.lost
+    assert p.late == 2 and not p.lost
     p.put("speeds", 4 * MS, "s4", now=11.0)
     p.put("driver", 4 * MS, "d4", now=11.0)
     assert p.take(now=11.1) == []                              # 4 waits for its estimate again

@@ -253,7 +253,7 @@ def load_study(name_or_path: str, params_file: str | None = None, runs: int | No
         except ConfigError as exc:
             raise ConfigError(path, f"scenarios[{i}]", str(exc)) from None
     controllers = _names(path, "controllers", raw["controllers"])
-    for i, controller in enumerate(controllers):       # pid, smc, smc@kalman (hm440.stack.controller_entry)
+    for i, controller in enumerate(controllers):       # pid, smc, smc@kalman (hm440.torques.controller_entry)
         controller_entry(controller, path, f"controllers[{i}]")
     runs_field = ("--runs", "") if runs is not None else (path, "runs")
     count = _number(*runs_field, raw["runs"] if runs is None else runs, positive=True, integer=True)

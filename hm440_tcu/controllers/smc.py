@@ -233,22 +233,24 @@ class SmcShiftLaw(ShiftLaw):
     def _share(self, tau: float, progress: float) -> float:
         """The handover element's share of its demand: an upshift's off-going element lets
         go over the torque phase; a power-on downshift's oncoming element takes over as
-        sync approaches (by measured progress)."""
+        sync approaches (by measured progress). (A power-off downshift's off-going element
+        gets 0 at once: the TCU ramps it out over tcu.release_ramp whatever the law says.)"""
         d = self.design
         if self.handover == self.offgoing:
             return 1.0 - fill_fraction(tau, d.fill_delay, d.fill_time)
         return min(1.0, max(0.0, (progress - d.handover_progress) / (1.0 - d.handover_progress)))
 
-    def _pressure(self, element: str, torque: float, slip: float) -> tuple[float, int]:
+    def _pressure(self, element: str, torque: float, slip: float) -> tuple[float, bool]:
         """(6.26), (6.57)-(6.58): the pressure at which the element carries ``torque`` at its
         slip with the believed mu, clamped to [0, line pressure] -- 0 for a torque against its
         slip (it cannot make one), except for a power-on downshift's oncoming element, made
-        ready to hold at sync -- and which limit it met (+1 line pressure, -1 zero, 0 none)."""
+        ready to hold at sync -- and whether it met a limit (more torque in its own sign
+        would only push it further in: to line pressure, or deeper against the slip)."""
         ready = element == self.oncoming and element == self.handover and self.power_on
         if torque * slip < 0.0 and abs(slip) > self.settings.shared.sync_slip and not ready:
-            return 0.0, -1
+            return 0.0, True
         p = self.elements.pressure_for(element, torque, slip)
-        return (self.p_line, 1) if p >= self.p_line else (p, 0)
+        return (self.p_line, True) if p >= self.p_line else (p, False)
 
     # ------------------------------------------------------------------ the law
     def usable(self, torques) -> bool:
@@ -308,13 +310,13 @@ class SmcShiftLaw(ShiftLaw):
             if e == self.oncoming and abs(srf.measured_slip(speeds)) < st.shared.sync_slip and \
                     progress > st.shared.sync_progress:
                 self.synced = True
-            u, limit = self._pressure(e, self.torque_demand[e], slip)
+            torque = self.torque_demand[e]
+            u, limited = self._pressure(e, torque, slip)
             if self.synced and e == self.oncoming and u < self._last[e]:
                 u = self._last[e]        # the oncoming element has reached sync: never let go before lock-up
-            # the direction in which the surface's integral raises this pressure: the demand
-            # grows with it (dT/de_int = J_in kappa lambda / alpha^2 > 0), the pressure with T
-            # along the slip
-            self._saturated[e] = limit * (1.0 if slip >= 0.0 else -1.0)
+            # the integral's direction that pushes a limited pressure further in: the demand
+            # grows with the integral (dT/de_int = J_in kappa lambda / alpha^2 > 0), so T's sign
+            self._saturated[e] = (1.0 if torque >= 0.0 else -1.0) if limited else 0.0
             self._last[e] = u
             out[e] = u
         self._commanded = True

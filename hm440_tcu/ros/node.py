@@ -76,6 +76,7 @@ class TcuNode(Node):
                                     wait_s=self.torque_timeout)
         self.torque_stamp = {name: None for name in TORQUE_INPUTS}     # realtime: the newest torques' stamps
         self.said_lost: set = set()           # torque inputs whose loss /diagnostics has been told
+        self.newest_state_ns = None           # realtime: the newest state's stamp
         self.realtime_states: list = []       # realtime: the newest state, to answer with the newest inputs
         self.listeners_matched = False
         # the newest good value of every input (realtime; and what a bad message holds)
@@ -100,7 +101,7 @@ class TcuNode(Node):
                          lambda msg, n=input_name, tp=topic, r=read: self.on_input(n, tp, r, msg), qos)
         self.create_timer(ANSWER_POLL_S, self.answer_pending, clock=steady_clock())
         self.health.set(OK, "running", controller=name, schedule=self.scenario.tcu.schedule,
-                        measures=", ".join(sorted(self.measures)))
+                        measures=", ".join(sorted(self.measures)), torques=torques)
 
     # ------------------------------------------------------------------ inputs
     def read_speeds(self, msg):
@@ -130,8 +131,18 @@ class TcuNode(Node):
                 "the controller goes on without element torques" if torques else "holding the last good value"),
                 rejected=self.rejected)
         stamp = stamp_ns(msg.header.stamp)
+        if name == SPEEDS and self.realtime:
+            if self.newest_state_ns is not None and stamp < self.newest_state_ns:
+                self.torque_stamp = dict.fromkeys(TORQUE_INPUTS)      # time went back (a bag looped)
+            self.newest_state_ns = stamp
         if torques:
-            if self.torque_stamp[name] is None or stamp >= self.torque_stamp[name]:     # the newest only
+            ahead = self.realtime and self.newest_state_ns is not None and \
+                stamp > self.newest_state_ns + self.torque_timeout * 1e9
+            if ahead:       # torques of a state far beyond the newest: a bad clock or publisher
+                self.rejected += 1
+                self.health.problem(WARN, f"{topic} stamped {(stamp - self.newest_state_ns) / 1e9:.3f} s ahead of "
+                                          f"the newest state: ignored", rejected=self.rejected)
+            elif self.torque_stamp[name] is None or stamp >= self.torque_stamp[name]:     # the newest only
                 self.latest[name] = values
                 self.torque_stamp[name] = stamp
         elif values is not None and name != SPEEDS:
