@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hm440.closed_loop import run_closed_loop
-from hm440.report import run_from_result, score
+from hm440.report import format_value, run_from_result, score
 from hm440_metrics.estimation import score_shift
 from hm440_metrics.quality import json_ready
 from hm440_metrics.shifts import handover_elements
@@ -99,10 +99,6 @@ def compare(out_dir: str, shifts=tuple(SHIFT_SCENARIOS), noise: float = 0.0, ove
     return results
 
 
-def _fmt(fmt: str, value) -> str:
-    return "n/a" if value is None or (isinstance(value, float) and not math.isfinite(value)) else fmt.format(value)
-
-
 def table(results: dict, noise: float = 0.0, overrides=()) -> str:
     """Markdown: per shift, a row per variant: shift quality, then the estimator's error
     (RMS / peak, % of the element's peak torque) on the oncoming, off-going and held element."""
@@ -119,12 +115,12 @@ def table(results: dict, noise: float = 0.0, overrides=()) -> str:
             q = row["quality"]
             cells = [row["variant"], "yes" if q["complete"] and "fallback" not in row["note"] else
                      ("fallback" if "fallback" in row["note"] else "no")]
-            cells += [_fmt(fmt, q.get(key)) for _, key, fmt in QUALITY]
+            cells += [format_value(fmt, q.get(key)) for _, key, fmt in QUALITY]
             est = row.get("estimator")
             for e in (on, off, held):
                 s = est.get(e) if est else None
-                cells.append("-" if s is None else f"{_fmt('{:.1f}', s['rms_percent'])} / "
-                                                   f"{_fmt('{:.1f}', s['peak_percent'])}")
+                cells.append("-" if s is None else f"{format_value('{:.1f}', s['rms_percent'])} / "
+                                                   f"{format_value('{:.1f}', s['peak_percent'])}")
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
     return "\n".join(lines)

@@ -85,8 +85,7 @@ def _from_bag(path: str) -> Run:
         if m.topic in (topics.TRUTH, topics.GEAR):
             (truth if m.topic == topics.TRUTH else gear)[m.t_ns] = msg
         else:       # a state (its speeds) and the TCU's answer to it carry the state's stamp
-            stamp = msg.header.stamp.sec * topics.NS_PER_S + msg.header.stamp.nanosec
-            (states if m.topic == topics.SPEEDS else answered).add(stamp)
+            (states if m.topic == topics.SPEEDS else answered).add(topics.ns_of_stamp(msg.header.stamp))
     if not truth:
         raise BagError(f"{path}: no {topics.TRUTH} messages to score")
     stamps = sorted(truth)
@@ -258,7 +257,8 @@ def reduction_pct(open_value: float, closed_value: float) -> float:
     return 100.0 * (open_value - closed_value) / abs(open_value)
 
 
-def _fmt(fmt: str, value) -> str:
+def format_value(fmt: str, value) -> str:
+    """``fmt`` of ``value``, or n/a for a missing or non-finite one."""
     return "n/a" if value is None or (isinstance(value, float) and not math.isfinite(value)) else fmt.format(value)
 
 
@@ -274,8 +274,8 @@ def tables(runs: list[tuple[Run, list[dict]]]) -> str:
             out += [title, f"{'':36}{run_a.name[:11]:>12}{run_b.name[:11]:>12}{'reduction %':>14}"]
             for label, key, fmt in ROWS:
                 a, b = qa.get(key), (qb.get(key) if qb else math.nan)
-                out.append(f"{label:36}{_fmt(fmt, a):>12}{_fmt(fmt, b):>12}"
-                           f"{_fmt('{:.1f}', reduction_pct(_num(a), _num(b))):>14}")
+                out.append(f"{label:36}{format_value(fmt, a):>12}{format_value(fmt, b):>12}"
+                           f"{format_value('{:.1f}', reduction_pct(_num(a), _num(b))):>14}")
             out += [f"{note} ({run.name})" for run, q in ((run_a, qa), (run_b, qb or {}))
                     for note in (missed_note(q),) if note]
             out.append("")
@@ -284,7 +284,7 @@ def tables(runs: list[tuple[Run, list[dict]]]) -> str:
         for run, qs in runs:
             for q in qs:
                 out += [f"{q['from_gear']}-{q['to_gear']} shift at {q['t_command']:.3f} s: {run.name}"]
-                out += [f"  {label:36}{_fmt(fmt, q.get(key)):>12}" for label, key, fmt in ROWS]
+                out += [f"  {label:36}{format_value(fmt, q.get(key)):>12}" for label, key, fmt in ROWS]
                 out += [note for note in (missed_note(q),) if note]
                 out.append("")
         return "\n".join(out)
@@ -312,7 +312,7 @@ def side_by_side(runs: list[tuple[Run, list[dict]]]) -> str:
                 f"{'':36}" + "".join(f"{run.name[:24]:>{width}}" for run, _ in runs)]
         for label, name, fmt in ROWS:
             out.append(f"{label:36}" + "".join(
-                f"{(_fmt(fmt, by_key[key].get(name)) if key in by_key else '-'):>{width}}" for by_key in keyed))
+                f"{(format_value(fmt, by_key[key].get(name)) if key in by_key else '-'):>{width}}" for by_key in keyed))
         out += [f"{note} ({run.name})" for (run, _), by_key in zip(runs, keyed) if key in by_key
                 for note in (missed_note(by_key[key]),) if note]
         out.append("")

@@ -275,6 +275,28 @@ def _modes(x, P, modes, signs, overrun, force, force_prev, v_read, dt, Jr, row_o
 
 
 @njit
+def _mat_mul(A, B, out):
+    """out = A B, each sum in index order (the same bits every run, unlike a BLAS call)."""
+    for i in range(A.shape[0]):
+        for j in range(B.shape[1]):
+            s = 0.0
+            for l in range(A.shape[1]):
+                s += A[i, l] * B[l, j]
+            out[i, j] = s
+
+
+@njit
+def _mat_mul_bt(A, B, out):
+    """out = A B^T."""
+    for i in range(A.shape[0]):
+        for j in range(B.shape[0]):
+            s = 0.0
+            for l in range(A.shape[1]):
+                s += A[i, l] * B[j, l]
+            out[i, j] = s
+
+
+@njit
 def _predict(x, P, modes, speeds, dt, Minv, Jr, H, g_avg, stiff, cp, dp, cfg, frozen, xn):
     """x_k- = F x + Gamma b into xn, P = F P F^T + G Q G^T (in place)."""
     nv = Minv.shape[0]
@@ -340,12 +362,7 @@ def _predict(x, P, modes, speeds, dt, Minv, Jr, H, g_avg, stiff, cp, dp, cfg, fr
             F[nb + m, c] = g_lag * s
         F[nb + m, nb + m] = 1.0 - g_lag
     FP = np.zeros((n, n))
-    for i in range(n):
-        for j in range(n):
-            s = 0.0
-            for l in range(n):
-                s += F[i, l] * P[l, j]
-            FP[i, j] = s
+    _mat_mul(F, P, FP)
     for i in range(n):
         for j in range(i, n):
             s = 0.0
@@ -403,19 +420,10 @@ def _correct(x, P, xn, y, H, lagged, sd):
             for j in range(nv):
                 Hm[m, j] = H[m, j]
     PHt = np.zeros((n, nm))
-    for i in range(n):
-        for m in range(nm):
-            s = 0.0
-            for j in range(n):
-                s += P[i, j] * Hm[m, j]
-            PHt[i, m] = s
+    _mat_mul_bt(P, Hm, PHt)
     S = np.zeros((nm, nm))
+    _mat_mul(Hm, PHt, S)
     for a in range(nm):
-        for c in range(nm):
-            s = 0.0
-            for j in range(n):
-                s += Hm[a, j] * PHt[j, c]
-            S[a, c] = s
         S[a, a] += sd * sd
     L = np.zeros((nm, nm))         # S = L L^T
     for i in range(nm):

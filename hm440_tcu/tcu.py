@@ -104,6 +104,10 @@ class ShiftRecord:
     t_complete: float = math.nan
     note: str = ""
 
+    def add_note(self, note: str):
+        """Append ``note`` to the record's notes ("; "-separated)."""
+        self.note = (self.note + "; " + note).strip("; ")
+
     @property
     def duration(self) -> float:
         """Command to lock-up (oncoming element held), s."""
@@ -262,7 +266,7 @@ class TransmissionControlUnit(Controller):
         act = self._active
         act.record.t_complete = t
         if note:
-            act.record.note = (act.record.note + "; " + note).strip("; ")
+            act.record.add_note(note)
         self._gear = act.record.to_gear
         self._active = None
         self.sequencer.finish()
@@ -282,7 +286,7 @@ class TransmissionControlUnit(Controller):
             if law.note != act.law_note:         # the law changed itself (a fallback): say so
                 act.law_note = law.note
                 rec = act.record
-                rec.note = (rec.note + "; " + law.note).strip("; ")
+                rec.add_note(law.note)
                 self._event(t, phase, law.note)
                 self.warnings.append(f"{rec.from_gear}-{rec.to_gear} shift at t = {t:.3f} s: {law.note}")
             if not act.power_on:
@@ -325,7 +329,7 @@ class TransmissionControlUnit(Controller):
                 if math.isnan(rec.t_inertia):
                     rec.t_inertia = t
             if seq.note:
-                rec.note = (rec.note + "; " + f"{seq.phase}: {seq.note}").strip("; ")
+                rec.add_note(f"{seq.phase}: {seq.note}")
         end = act.law.end
         if end is not None and seq.phase in (TORQUE, INERTIA, LOCKUP):
             # a law with an end (a profile): complete when it has ended and the oncoming element holds

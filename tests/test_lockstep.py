@@ -22,7 +22,7 @@ def recorded(bag: str) -> dict:
     out = {t: {} for t in (topics.SPEEDS, topics.PRESSURE_COMMAND, topics.TORQUE_ESTIMATE)}
     for m in read_bag(bag, topics=list(out)):
         msg = deserialize_message(m.data, JointState)
-        out[m.topic][msg.header.stamp.sec * topics.NS_PER_S + msg.header.stamp.nanosec] = msg
+        out[m.topic][topics.ns_of_stamp(msg.header.stamp)] = msg
     return out
 
 
