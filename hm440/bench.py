@@ -259,6 +259,9 @@ def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = 
         report["ros"] = ros_report
         report["lockstep_steps_per_s"] = ros_report["lockstep_steps_per_s"]
         report["realtime"] = ros_report["realtime"]
+        from .bench_dds import bench_dds_floor
+        report["dds_floor"] = bench_dds_floor()
+        report["lockstep_floor_steps_per_s"] = report["dds_floor"]["stack"]["steps_per_s"]
     if study:
         report["study"] = bench_study(study_runs)
         report["study_1000_s"] = report["study"]["study_1000_s"]
@@ -272,7 +275,9 @@ def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = 
               f"{c['controller_step_us_p50']:.1f} / {c['controller_step_us_p99']:.1f} us "
               f"(target p99 < {c['target_controller_step_us_p99']:.0f} us)")
         if ros:
+            from .bench_dds import format_floor
             print(format_ros_report(report["ros"]))
+            print(format_floor(report["dds_floor"], report["lockstep_steps_per_s"]))
         if study:
             print(format_study_report(report["study"]))
     return 0
