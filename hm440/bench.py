@@ -161,6 +161,9 @@ def bench_ros(scenario_name: str, seconds: float = ROS_SECONDS) -> dict:
         # the newest state only, so count the plant's own streams
         streams = STREAMS if kw.get("mode") == "lockstep" else PLANT_STREAMS
         timing["recorder"] = recorder_report(bag, timing["steps"] + 1, streams)
+        # the states the TCU answered; a run that went into the fail-safe (the TCU silent
+        # for command_timeout_s) measured a plant without its TCU: flagged, never quoted as the stack's
+        timing["tcu_answered_fraction"] = 1.0 - timing["unanswered_states"] / (timing["steps"] + 1)
         return timing
     with tempfile.TemporaryDirectory() as tmp:
         scenario = _short_scenario(scenario_name, seconds, tmp)
@@ -171,22 +174,28 @@ def bench_ros(scenario_name: str, seconds: float = ROS_SECONDS) -> dict:
             realtime.append({"rate_hz": rate, "achieved_rate_hz": t["achieved_rate_hz"],
                              "jitter_p50_ms": t["jitter_p50_ms"], "jitter_p99_ms": t["jitter_p99_ms"],
                              "latency_p50_ms": t["latency_p50_ms"], "latency_p99_ms": t["latency_p99_ms"],
-                             "recorder": t["recorder"]})
+                             "tcu_answered_fraction": t["tcu_answered_fraction"],
+                             "failsafe_entries": t["failsafe_entries"], "recorder": t["recorder"]})
     return {"scenario": scenario_name, "simulated_s": seconds,
             "lockstep_steps_per_s": lockstep["achieved_rate_hz"], "lockstep_rate_hz": 1000.0,
             "lockstep_latency_p50_ms": lockstep["latency_p50_ms"], "lockstep_recorder": lockstep["recorder"],
-            "realtime": realtime}
+            "lockstep_failsafe_entries": lockstep["failsafe_entries"], "realtime": realtime}
 
 
 def format_ros_report(r: dict) -> str:
     lines = [f"hm440 bench: ROS stack as separate processes on {r['scenario']} ({r['simulated_s']:.0f} s)",
              f"  lockstep plant<->TCU at 1 kHz control: {r['lockstep_steps_per_s']:8.0f} steps/s "
              f"({r['lockstep_steps_per_s'] / r['lockstep_rate_hz']:.2f}x real time; target >= 1x)",
-             "  realtime (factor 1.0):  rate Hz   achieved   jitter p50/p99 ms   latency p50/p99 ms"]
+             "  realtime (factor 1.0):  rate Hz   achieved   jitter p50/p99 ms   latency p50/p99 ms   TCU answered"]
+    if r["lockstep_failsafe_entries"]:
+        lines.insert(2, "    (the lockstep run went into the fail-safe: the TCU fell silent; not the stack's rate)")
     for x in r["realtime"]:
         lines.append(f"                         {x['rate_hz']:7.0f} {x['achieved_rate_hz']:10.1f}"
                      f"   {x['jitter_p50_ms']:7.3f} / {x['jitter_p99_ms']:6.3f}"
-                     f"     {x['latency_p50_ms']:7.3f} / {x['latency_p99_ms']:6.3f}")
+                     f"     {x['latency_p50_ms']:7.3f} / {x['latency_p99_ms']:6.3f}"
+                     f"      {100 * x['tcu_answered_fraction']:6.2f} %"
+                     + ("   FAIL-SAFE: the TCU fell silent, not a measurement of the stack"
+                        if x["failsafe_entries"] else ""))
     lines.append("  recorder (metrics node):  run            msgs/s   dropped   CPU")
     for tag, rec in [("lockstep 1 kHz", r["lockstep_recorder"])] + \
             [(f"realtime {x['rate_hz']:.0f} Hz", x["recorder"]) for x in r["realtime"]]:

@@ -239,9 +239,13 @@ def test_silent_tcu_triggers_the_fail_safe(short_fast):
         noticed = time.monotonic() - start
         assert noticed < 1.0                                    # timeout 0.2 s, watchdog at 20 Hz
         np.testing.assert_array_equal(plant.command, 0.0)       # every element released
-        bench.pump(50)
-        errors = [m for level, m in statuses(probe, "hm440_plant") if level == 2]
-        assert any("fail-safe" in m for m in errors)
+        assert plant.timing()["failsafe_entries"] == 1          # counted (summary.json, hm440 bench)
+
+        def said():     # the ERROR goes out at once and with every ~1 Hz status after it (the
+            # probe may match the plant's /diagnostics only after the first)
+            return any(level == 2 and "fail-safe" in m for level, m in statuses(probe, "hm440_plant"))
+        bench.pump(300, until=said)
+        assert said(), statuses(probe, "hm440_plant")
     finally:
         bench.close()
 

@@ -133,6 +133,7 @@ class PlantNode(Node):
         self.unanswered = 0                         # published states the TCU never answered
         self.exit_code = 0                          # run_node's: 3 when the run could not be trusted
         self.failsafe = False
+        self.failsafe_entries = 0                   # times the fail-safe was entered
         self.started = False
         self.on_start = None            # called once the plant starts stepping
         self.done = False
@@ -194,6 +195,7 @@ class PlantNode(Node):
     def stop_for(self, reason: str):
         """End the run under the fail-safe with ERROR (run_node exits with 3)."""
         self.failsafe = True
+        self.failsafe_entries += 1
         self.command = np.zeros(len(ELEMENTS))
         self.exit_code = 3
         self.health.problem(ERROR, f"{reason}: fail-safe, all elements released, run stopped", failsafe="neutral")
@@ -378,6 +380,7 @@ class PlantNode(Node):
             return
         if not self.failsafe:
             self.failsafe = True
+            self.failsafe_entries += 1
             self.command = np.zeros(len(ELEMENTS))
             self.health.problem(ERROR, f"TCU silent for {silent:.2f} s: fail-safe, all elements released",
                                 failsafe="neutral")
@@ -413,6 +416,7 @@ class PlantNode(Node):
             "commands_lost": self.faults.lost,
             # the states never answered (the last one cannot be yet when the run ends)
             "unanswered_states": self.unanswered + max(len(self.published_wall) - 1, 0),
+            "failsafe_entries": self.failsafe_entries,
             "sent": dict(self.health.sent),
             **self.gate.timing(),
         }
