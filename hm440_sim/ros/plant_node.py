@@ -20,11 +20,14 @@ Timing modes:
 * ``realtime`` -- a steady-clock timer advances one control step per period
   (``realtime_factor`` 1.0 = wall speed, 0 = as fast as possible) with the
   latest valid command held (zero-order hold), as a TCU on a vehicle bus sees it.
+  With subscribers to wait for, the timer starts at the TCU's first answer to the
+  first state, as lockstep's first step does: a TCU still matching the listeners of
+  its commands must not spend the run's first second under the fail-safe.
 
 Bad commands (NaN/inf, negative, wrong length, other element order) are
 rejected with a WARN on /diagnostics and the last good command is held. If no
-valid command arrives for ``command_timeout_s`` (wall time; in lockstep, which does not
-step before it, ``first_command_timeout_s`` for the first, since a TCU answers only once
+valid command arrives for ``command_timeout_s`` (wall time; for the first command, before
+which the plant does not step, ``first_command_timeout_s``, since a TCU answers only once
 it has discovered its listeners), the plant applies
 its fail-safe -- every element released (neutral: no tie-up is possible, the
 car coasts) -- and reports ERROR on /diagnostics until commands return.
@@ -70,10 +73,10 @@ class PlantNode(Node):
             "command_timeout_s": declare(self, "command_timeout_s", 1.0,
                                          "wall seconds without a valid command before the fail-safe", 0.001, 3600.0),
             "first_command_timeout_s": declare(self, "first_command_timeout_s", 10.0,
-                                               "lockstep: the same for the first command (the plant has not "
-                                               "stepped yet): a TCU answers once it has discovered every "
-                                               "listener of its commands, which can take seconds on a loaded "
-                                               "machine", 0.001, 3600.0),
+                                               "the same for the first command (the plant has not stepped "
+                                               "yet; in realtime too, with subscribers to wait for): a TCU "
+                                               "answers once it has discovered every listener of its commands, "
+                                               "which can take seconds on a loaded machine", 0.001, 3600.0),
             "wait_for_subscribers": declare(self, "wait_for_subscribers", 1,
                                             "start once this many nodes subscribe to the speeds", 0, 100),
             "wait_for_recorders": declare(self, "wait_for_recorders", 0,
@@ -160,6 +163,7 @@ class PlantNode(Node):
         self.start_timer = self.create_timer(START_POLL_S, self.try_start, clock=steady_clock())
         self.watchdog = self.create_timer(WATCHDOG_PERIOD_S, self.check_command_timeout, clock=steady_clock())
         self.step_timer = None
+        self.awaiting_first_command = False       # realtime: the clock waits for the TCU's first answer
         self.ready_since = None
         self.health.set(OK, "waiting for subscribers", mode=p["mode"], scenario=self.scenario.name)
 
@@ -231,9 +235,22 @@ class PlantNode(Node):
         self.health.set(OK, "running")
         self.publish_state()
         if self.parameters["mode"] == "realtime":
-            rtf = self.parameters["realtime_factor"]
-            period = self.control_period / rtf if rtf > 0 else 0.0
-            self.step_timer = self.create_timer(period, self.realtime_tick, clock=steady_clock())
+            if self.parameters["wait_for_subscribers"] > 0:
+                # the clock starts with the TCU's first answer (to the state just published):
+                # a TCU still matching its listeners must not cost the run its first second
+                self.awaiting_first_command = True
+            else:
+                self.start_realtime_clock(now)
+
+    def start_realtime_clock(self, now: float):
+        """Realtime: step on a steady timer from ``now``, the first state's schedule time."""
+        self.awaiting_first_command = False
+        self.wall_start = now
+        if self.publish_walls:
+            self.publish_walls[0] = now
+        rtf = self.parameters["realtime_factor"]
+        period = self.control_period / rtf if rtf > 0 else 0.0
+        self.step_timer = self.create_timer(period, self.realtime_tick, clock=steady_clock())
 
     # ------------------------------------------------------------------ stepping
     def driver_inputs(self, t: float) -> list[float]:
@@ -321,6 +338,9 @@ class PlantNode(Node):
                 self.failsafe = False
                 self.health.set(OK, "running (commands are back)", publish_now=True, failsafe="none")
         sent = self.published_wall.pop(stamp, None)
+        if self.awaiting_first_command and values is not None:
+            sent = None                 # its latency is the TCU's start-up, not the loop's
+            self.start_realtime_clock(wall_time())
         for old in [s for s in self.published_wall if s < stamp]:
             del self.published_wall[old]      # states the TCU skipped (realtime): no answer will come
             self.unanswered += 1
@@ -371,9 +391,9 @@ class PlantNode(Node):
                 self.step_when_recorded()
                 return
         silent = wall_time() - self.last_valid_wall
-        # lockstep waits for the first answer without stepping, so it may wait longer for it;
-        # realtime steps on with the initial commands, so it never waits longer than usual
-        patient = not self.commands_valid and self.parameters["mode"] == "lockstep"
+        # a plant that waits for the first answer without stepping (lockstep; realtime before
+        # its clock starts) may wait longer for it; once stepping, never longer than usual
+        patient = not self.commands_valid and (self.parameters["mode"] == "lockstep" or self.awaiting_first_command)
         timeout = max(self.parameters["command_timeout_s"], self.parameters["first_command_timeout_s"]) \
             if patient else self.parameters["command_timeout_s"]
         if silent < timeout:
@@ -384,6 +404,8 @@ class PlantNode(Node):
             self.command = np.zeros(len(ELEMENTS))
             self.health.problem(ERROR, f"TCU silent for {silent:.2f} s: fail-safe, all elements released",
                                 failsafe="neutral")
+            if self.awaiting_first_command:     # realtime: run on under the fail-safe
+                self.start_realtime_clock(wall_time())
         if self.parameters["mode"] == "lockstep":
             # nobody answers: run on under the fail-safe (about real time, a watchdog
             # period's worth of steps per tick) so the scenario still ends
