@@ -37,6 +37,35 @@ def _timed_advance_untraced(plant, scenario, repeats: int) -> float:
     return best
 
 
+BREAKDOWN_SAMPLES = 20          # states along the run at which a step's parts are timed
+BREAKDOWN_REPEATS = 1000        # calls of each part per state
+
+
+def step_breakdown(plant, scenario, samples: int = BREAKDOWN_SAMPLES, repeats: int = BREAKDOWN_REPEATS) -> dict:
+    """Where a step's microseconds go: each compiled part timed alone (Powertrain.part_costs)
+    at ``samples`` states spread over the run, averaged; then a nominal 1 ms step's
+    composition (one mode decision, four RK4 derivatives, the grid hook, and for a traced
+    step one more derivative and the row). Events (a cut step) add mode decisions and
+    derivatives on top."""
+    import numpy as np
+    n_steps = int(round(scenario.duration / plant.time_step))
+    profiles = make_profiles(scenario.channels())
+    state = plant.initial_state(scenario.initial)
+    per_part = []
+    chunk = max(n_steps // samples, 1)
+    for _ in range(samples):
+        plant.advance(state, chunk, profiles, None)
+        per_part.append(plant.part_costs(state, profiles, repeats))
+    mean = {name: float(np.mean([p[name] for p in per_part])) for name in per_part[0]}
+    prologue = mean["inputs"] + mean["forces"] + mean["limits"]
+    untraced = mean["mode_decision"] + 4 * mean["derivative"] + mean["grid_hook"] + mean["inputs"]
+    return {"us_per_call": mean, "samples": samples,
+            "derivative_split_us": {"derivs": mean["derivs"], "inputs_forces_limits": prologue,
+                                    "mechanism_solves": max(mean["derivative"] - mean["derivs"] - prologue, 0.0)},
+            "nominal_step_us": {"untraced": untraced,
+                                "traced": untraced + mean["derivative"] + mean["record"]}}
+
+
 def bench_plant(scenario_name: str = "seed-5.3", repeats: int = 3) -> dict:
     start = time.perf_counter()
     scenario = load_scenario(scenario_name)
@@ -69,6 +98,8 @@ def bench_plant(scenario_name: str = "seed-5.3", repeats: int = 3) -> dict:
             "file_output": file_output,
         },
         "us_per_step": 1e6 * without_trace / steps,
+        "us_per_step_traced": 1e6 * with_trace / steps,
+        "step_breakdown": step_breakdown(plant, scenario),
         "events": result.stats["events"],
         "cpu_count": os.cpu_count(),
     }
@@ -216,6 +247,20 @@ def format_report(r: dict) -> str:
         f"      integration only    {s['integration_without_trace']:8.3f}   ({r['us_per_step']:.2f} us/step)",
         f"      trace recording     {s['trace_recording']:8.3f}",
         f"    trace.csv + summary   {s['file_output']:8.3f}   (excluded)",
+    ]
+    b = r["step_breakdown"]
+    c, split, nominal = b["us_per_call"], b["derivative_split_us"], b["nominal_step_us"]
+    lines += [
+        f"  where a step's microseconds go (each compiled part timed alone at {b['samples']} states of the run):",
+        f"    mode decision (box LCP, capture)   1 x {c['mode_decision']:5.2f} us",
+        f"    RK4 derivative                     4 x {c['derivative']:5.2f} us   (derivs {split['derivs']:.2f}, "
+        f"inputs + forces + torque boxes {split['inputs_forces_limits']:.2f}, mechanism solves "
+        f"{split['mechanism_solves']:.2f})",
+        f"    grid hook (delay lines) + inputs   1 x {c['grid_hook'] + c['inputs']:5.2f} us",
+        f"    trace row: a derivative + record   1 x {c['derivative'] + c['record']:5.2f} us   (traced steps only)",
+        f"    nominal step: {nominal['untraced']:.2f} us untraced, {nominal['traced']:.2f} traced; measured "
+        f"{r['us_per_step']:.2f} / {r['us_per_step_traced']:.2f} (the rest: events' extra sub-steps, RK4 "
+        "bookkeeping, the call)",
     ]
     return "\n".join(lines)
 

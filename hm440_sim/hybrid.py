@@ -50,7 +50,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from .jit import njit
+from .jit import njit, wall_seconds
 
 MODE_OPEN, MODE_IN_MOTION, MODE_CAPTURED_ACCELERATING, MODE_CAPTURED_STATIC = 0, 1, 2, 3
 
@@ -611,10 +611,97 @@ def _observe(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, 
     record(sysp, t, x, u, ws, slip, torque, vdot, state, stats, row)
 
 
+PART_NAMES = ("inputs", "forces", "limits", "mode_decision", "derivative", "derivs", "record", "grid_hook")
+
+
+def _time_parts(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, repeats, row, seconds):
+    """Wall seconds of ``repeats`` calls of each part of a step at (t, x), into ``seconds``
+    (PART_NAMES order): the profiles' interpolation, the system's forces and torque boxes,
+    the mode decision (_classify: a prologue and the box LCP), one RK4 derivative
+    (_evaluate: a prologue, the captured rows' solve and derivs), derivs alone, a trace
+    row, the grid hook. Works on copies: the state is left as it was."""
+    m, nv = mech.J.shape
+    nx = x.shape[0]
+    xc, modes_c, flags_c, ws_c, stats_c = x.copy(), modes.copy(), flags.copy(), ws.copy(), stats.copy()
+    u = np.zeros(prof_n.shape[0])
+    f, g, vdot = np.zeros(nv), np.zeros(nv), np.zeros(nv)
+    slip, lo, hi, a, lam, torque = (np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m),
+                                    np.zeros(m))
+    rhs, sol = np.zeros(m), np.zeros(m)
+    state, side = np.zeros(m, dtype=np.int64), np.ones(m, dtype=np.int64)
+    cand, sidx = np.zeros(m, dtype=np.int64), np.zeros(m, dtype=np.int64)
+    L = np.zeros((m, m))
+    dx = np.zeros(nx)
+    ns = _classify(sysp, mech, t, xc, u, ws_c, prof_t, prof_v, prof_n, flags_c, modes_c, side, sidx, L, f, g,
+                   slip, lo, hi, a, cand, state, lam, rhs, sol, stats_c)
+    _evaluate(sysp, mech, t, xc, u, ws_c, prof_t, prof_v, prof_n, modes_c, side, sidx, ns, L, f, g, slip, lo,
+              hi, torque, vdot, rhs, sol, dx)
+    # every call sees a slightly different state (1e-12 apart), so the compiler cannot
+    # hoist a call with loop-invariant inputs out of its loop; what the perturbation
+    # itself costs is measured alone and taken off
+    xb = xc.copy()
+    start = wall_seconds()
+    for i in range(repeats):
+        _perturb(xc, xb, i)
+    base = wall_seconds() - start
+    start = wall_seconds()
+    for i in range(repeats):
+        _perturb(xc, xb, i)
+        eval_inputs(prof_t, prof_v, prof_n, t + 1e-12 * i, u)
+    seconds[0] = wall_seconds() - start
+    start = wall_seconds()
+    for i in range(repeats):
+        _perturb(xc, xb, i)
+        forces(sysp, t, xc, u, ws_c, f)
+    seconds[1] = wall_seconds() - start
+    start = wall_seconds()
+    for i in range(repeats):
+        _perturb(xc, xb, i)
+        limits(sysp, t, xc, u, ws_c, slip, lo, hi)
+    seconds[2] = wall_seconds() - start
+    start = wall_seconds()
+    for i in range(repeats):
+        _perturb(xc, xb, i)
+        modes_c[:] = modes
+        flags_c[:] = flags
+        ns = _classify(sysp, mech, t, xc, u, ws_c, prof_t, prof_v, prof_n, flags_c, modes_c, side, sidx, L, f, g,
+                       slip, lo, hi, a, cand, state, lam, rhs, sol, stats_c)
+    seconds[3] = wall_seconds() - start
+    start = wall_seconds()
+    for i in range(repeats):
+        _perturb(xc, xb, i)
+        _evaluate(sysp, mech, t, xc, u, ws_c, prof_t, prof_v, prof_n, modes_c, side, sidx, ns, L, f, g, slip, lo,
+                  hi, torque, vdot, rhs, sol, dx)
+    seconds[4] = wall_seconds() - start
+    start = wall_seconds()
+    for i in range(repeats):
+        _perturb(xc, xb, i)
+        derivs(sysp, t, xc, u, ws_c, slip, torque, vdot, dx)
+    seconds[5] = wall_seconds() - start
+    start = wall_seconds()
+    for i in range(repeats):
+        _perturb(xc, xb, i)
+        record(sysp, t, xc, u, ws_c, slip, torque, vdot, state, stats_c, row)
+    seconds[6] = wall_seconds() - start
+    start = wall_seconds()
+    for i in range(repeats):
+        _perturb(xc, xb, i)
+        grid_hook(sysp, t, xc, u, ws_c)
+    seconds[7] = wall_seconds() - start
+    for k in range(seconds.shape[0]):
+        seconds[k] = max(seconds[k] - base, 0.0)
+
+
+@njit
+def _perturb(x, base, i):
+    for j in range(x.shape[0]):
+        x[j] = base[j] + 1e-12 * i
+
+
 # --------------------------------------------------------------------------- per-system steppers
 
 _SYSTEM_FUNCTIONS = ("forces", "limits", "derivs", "grid_hook", "record")
-_STEPPER_FUNCTIONS = ("_prologue", "_evaluate", "_classify", "_advance", "_observe")
+_STEPPER_FUNCTIONS = ("_prologue", "_evaluate", "_classify", "_advance", "_observe", "_time_parts")
 
 
 def make_stepper(forces, limits, derivs, grid_hook, record):
@@ -632,9 +719,22 @@ def make_stepper(forces, limits, derivs, grid_hook, record):
     observe(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, row) records the
     present state into ``row``.
     """
+    scope = _system_scope(forces, limits, derivs, grid_hook, record)
+    return scope["_advance"], scope["_observe"]
+
+
+def make_part_timer(forces, limits, derivs, grid_hook, record):
+    """_time_parts compiled for one system's five functions (as make_stepper), for benchmarks:
+    time_parts(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, repeats, row,
+    seconds) (compiled at its first call only)."""
+    return _system_scope(forces, limits, derivs, grid_hook, record)["_time_parts"]
+
+
+def _system_scope(forces, limits, derivs, grid_hook, record) -> dict:
+    """The stepper's functions, each compiled (lazily) with the system's five as globals."""
     scope = dict(globals())
     scope.update(zip(_SYSTEM_FUNCTIONS, (forces, limits, derivs, grid_hook, record)))
     for name in _STEPPER_FUNCTIONS:
         py = globals()[name]
         scope[name] = njit(types.FunctionType(py.__code__, scope, name, py.__defaults__, py.__closure__))
-    return scope["_advance"], scope["_observe"]
+    return scope

@@ -7,6 +7,7 @@ but lets a debugger step through the physics.
 from __future__ import annotations
 
 import os
+import time
 
 import numpy as np
 
@@ -15,6 +16,9 @@ if os.environ.get("HM440_NO_JIT"):
         if len(args) == 1 and callable(args[0]) and not kwargs:
             return args[0]
         return lambda fn: fn
+
+    def wall_seconds() -> float:
+        return time.perf_counter()
 else:
     from numba import njit as _njit
 
@@ -27,6 +31,15 @@ else:
         if len(args) == 1 and callable(args[0]):
             return _njit(**kwargs)(args[0])
         return _njit(*args, **kwargs)
+
+    from numba import objmode
+
+    @njit(nogil=False)       # it holds the GIL for the Python call anyway
+    def wall_seconds() -> float:
+        """time.perf_counter() from compiled code (a benchmark's clock; ~1 us per call)."""
+        with objmode(now="float64"):
+            now = time.perf_counter()
+        return now
 
 
 def make_record(fields: list[tuple[str, float]]) -> np.record:

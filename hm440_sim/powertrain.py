@@ -29,7 +29,7 @@ from .config import ConfigError, ParamTree, load_params
 from .delay import history_push, history_read, make_history
 from .friction import (ELEMENTS, FRICTION_MODELS, MODEL_WOODS, FrictionLaw, clamp_force_for_capacity,
                        elements_from_config, friction_coefficient, torque_box)
-from .hybrid import N_STATS, STAT_RESET_ENERGY, Mechanism, make_mechanism, make_stepper
+from .hybrid import N_STATS, PART_NAMES, STAT_RESET_ENERGY, Mechanism, make_mechanism, make_part_timer, make_stepper
 from .columns import C_CAPACITY, C_MODE, C_PRESSURE, C_SLIP, C_TORQUE, COL, COLUMNS  # noqa: F401 (re-exported)
 from .jit import make_record, njit
 from .kinematics import N_ROWS, ROW_ROAD, ROW_STIFF_SHAFT, Kinematics
@@ -217,6 +217,7 @@ def _record(sp, t, x, u, ws, slip, torque, vdot, modes, stats, row):
 
 
 _advance, _observe = make_stepper(_forces, _limits, _derivs, _grid_hook, _record)
+_time_parts = make_part_timer(_forces, _limits, _derivs, _grid_hook, _record)     # benchmarks only
 
 
 def plant_arrays(system: PlantSystem) -> PlantArrays:
@@ -238,6 +239,12 @@ def _advance_arrays(sa, mech, x, modes, flags, ws, stats, t0, dt, n_steps, prof_
 def _observe_arrays(sa, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, row):
     sp = PlantSystem(sa.ep[0], sa.cp[0], sa.hp[0], sa.dp[0], sa.elems, sa.misc[0], sa.rows_sun, sa.mass, sa.wear)
     _observe(sp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, row)
+
+
+@njit
+def _time_parts_arrays(sa, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, repeats, row, seconds):
+    sp = PlantSystem(sa.ep[0], sa.cp[0], sa.hp[0], sa.dp[0], sa.elems, sa.misc[0], sa.rows_sun, sa.mass, sa.wear)
+    _time_parts(sp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, repeats, row, seconds)
 
 
 # --------------------------------------------------------------------------- Python side
@@ -381,6 +388,16 @@ class Powertrain:
         _observe_arrays(self.system_arrays, self.mech, state.x, state.modes, state.flags, state.ws, state.stats,
                         state.t, *self._hold(state.t, driver, commands), row)
         return row
+
+    def part_costs(self, state: PlantState, profiles, repeats: int = 200) -> dict:
+        """Microseconds per call of each part of a step at ``state`` (hybrid.PART_NAMES:
+        the inputs' interpolation, forces, torque boxes, the mode decision, one RK4
+        derivative, derivs alone, a trace row, the grid hook); the state is not changed."""
+        seconds = np.zeros(len(PART_NAMES))
+        prof_t, prof_v, prof_n = profiles
+        _time_parts_arrays(self.system_arrays, self.mech, state.x, state.modes, state.flags, state.ws, state.stats,
+                           state.t, prof_t, prof_v, prof_n, int(repeats), np.zeros(len(COLUMNS)), seconds)
+        return {name: 1e6 * s / repeats for name, s in zip(PART_NAMES, seconds)}
 
     def advance(self, state: PlantState, n_steps: int, profiles, out: np.ndarray | None = None,
                 out_every: int | None = None) -> int:

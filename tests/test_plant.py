@@ -201,3 +201,31 @@ def test_a_grade_adds_g_sin_theta_to_the_coasting_deceleration():
         # more aero downhill, where the car is faster)
         rolling = d["work_road"] - sign * mass * g * np.sin(theta) * distance
         assert rolling == pytest.approx(level_road_work, rel=0.03)
+
+
+def test_timing_a_steps_parts_leaves_the_run_as_it_was():
+    """Powertrain.part_costs (hm440 bench's breakdown of a step) works on copies: the state
+    after it, and the trace the run goes on to write, are bit for bit those of a run never
+    timed; every part's cost is a finite, non-negative number of microseconds."""
+    from hm440_sim.hybrid import PART_NAMES, make_profiles
+    from hm440_sim.powertrain import COLUMNS
+    from hm440_sim.scenario import load_scenario
+    scenario = load_scenario("shift-12")
+    plant = Powertrain(variants=scenario.variants)
+    profiles = make_profiles(scenario.channels())
+    timed, plain = plant.initial_state(scenario.initial), plant.initial_state(scenario.initial)
+    rows = {}
+    for name, state in (("timed", timed), ("plain", plain)):
+        out = np.zeros((600, len(COLUMNS)))
+        plant.advance(state, 1100, profiles, None)      # into the 1-2 shift's torque phase
+        if name == "timed":
+            before = state.copy()
+            costs = plant.part_costs(state, profiles, repeats=20)
+            for field in ("x", "modes", "flags", "ws", "stats"):
+                np.testing.assert_array_equal(getattr(state, field), getattr(before, field))
+            assert state.t == before.t
+            assert set(costs) == set(PART_NAMES)
+            assert all(np.isfinite(v) and v >= 0.0 for v in costs.values())
+        plant.advance(state, 600, profiles, out, 1)
+        rows[name] = out
+    np.testing.assert_array_equal(rows["timed"], rows["plain"])
