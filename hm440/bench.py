@@ -39,6 +39,7 @@ def _timed_advance_untraced(plant, scenario, repeats: int) -> float:
 
 BREAKDOWN_SAMPLES = 20          # states along the run at which a step's parts are timed
 BREAKDOWN_REPEATS = 1000        # calls of each part per state
+RK4_STAGES = 4                  # derivatives per RK4 step (hybrid._advance)
 
 
 def step_breakdown(plant, scenario, samples: int = BREAKDOWN_SAMPLES, repeats: int = BREAKDOWN_REPEATS) -> dict:
@@ -58,7 +59,7 @@ def step_breakdown(plant, scenario, samples: int = BREAKDOWN_SAMPLES, repeats: i
         per_part.append(plant.part_costs(state, profiles, repeats))
     mean = {name: float(np.mean([p[name] for p in per_part])) for name in per_part[0]}
     prologue = mean["inputs"] + mean["forces"] + mean["limits"]
-    untraced = mean["mode_decision"] + 4 * mean["derivative"] + mean["grid_hook"] + mean["inputs"]
+    untraced = mean["mode_decision"] + RK4_STAGES * mean["derivative"] + mean["grid_hook"] + mean["inputs"]
     return {"us_per_call": mean, "samples": samples,
             "derivative_split_us": {"derivs": mean["derivs"], "inputs_forces_limits": prologue,
                                     "mechanism_solves": max(mean["derivative"] - mean["derivs"] - prologue, 0.0)},
@@ -253,7 +254,7 @@ def format_report(r: dict) -> str:
     lines += [
         f"  where a step's microseconds go (each compiled part timed alone at {b['samples']} states of the run):",
         f"    mode decision (box LCP, capture)   1 x {c['mode_decision']:5.2f} us",
-        f"    RK4 derivative                     4 x {c['derivative']:5.2f} us   (derivs {split['derivs']:.2f}, "
+        f"    RK4 derivative                     {RK4_STAGES} x {c['derivative']:5.2f} us   (derivs {split['derivs']:.2f}, "
         f"inputs + forces + torque boxes {split['inputs_forces_limits']:.2f}, mechanism solves "
         f"{split['mechanism_solves']:.2f})",
         f"    grid hook (delay lines) + inputs   1 x {c['grid_hook'] + c['inputs']:5.2f} us",
@@ -314,8 +315,11 @@ def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = 
         report["lockstep_steps_per_s"] = ros_report["lockstep_steps_per_s"]
         report["realtime"] = ros_report["realtime"]
         from .bench_dds import bench_dds_floor
-        report["dds_floor"] = bench_dds_floor()
-        report["lockstep_floor_steps_per_s"] = report["dds_floor"]["stack"]["steps_per_s"]
+        try:
+            report["dds_floor"] = bench_dds_floor()
+            report["lockstep_floor_steps_per_s"] = report["dds_floor"]["stack"]["steps_per_s"]
+        except RuntimeError as exc:         # the stack's numbers stand; the floor says why it is missing
+            report["dds_floor"] = {"error": str(exc)}
     if study:
         report["study"] = bench_study(study_runs)
         report["study_1000_s"] = report["study"]["study_1000_s"]
@@ -331,7 +335,9 @@ def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = 
         if ros:
             from .bench_dds import format_floor
             print(format_ros_report(report["ros"]))
-            print(format_floor(report["dds_floor"], report["lockstep_steps_per_s"]))
+            floor = report["dds_floor"]
+            print(f"hm440 bench: the middleware's floor failed: {floor['error']}" if "error" in floor
+                  else format_floor(floor, report["lockstep_steps_per_s"]))
         if study:
             print(format_study_report(report["study"]))
     return 0

@@ -58,9 +58,12 @@ LAYOUTS = {
         "tcu": (("speeds",), ("pressure_command",)),
     },
 }
-DISCOVERY_TIMEOUT_S = 20.0
-SETTLE_S = 1.0
-RUN_TIMEOUT_S = 120.0
+DISCOVERY_TIMEOUT_S = 20.0      # every role's publishers and subscriptions matched within this
+SETTLE_S = 0.5                  # the plant waits this long more once every role is ready
+RUN_TIMEOUT_S = 120.0           # a role gives up after this long
+STOP_TIMEOUT_S = 10.0           # a listener told to stop reports within this
+STEP_NS = 1_000_000             # a state's stamp: step k at k ms (the stack's 1 kHz control)
+READY_FILE = "{role}.ready"     # a role's word, in the run's folder, that it is matched
 
 
 def _topic(key: str) -> tuple[str, type, int]:
@@ -79,13 +82,12 @@ def _topic(key: str) -> tuple[str, type, int]:
     return table[key]
 
 
-def _message(key: str, k: int):
-    """Step k's message on stream ``key``: the stack's type and size, stamp k ms."""
-    from hm440_ros.common import joint_state, stamp_from_ns
+def _message(key: str, stamp, k: int):
+    """Step k's message on stream ``key``: the stack's type and size, stamped ``stamp``."""
+    from hm440_ros.common import joint_state
     from hm440_sim import topics
     from hm440_sim.friction import ELEMENTS
     _, cls, n = _topic(key)
-    stamp = stamp_from_ns(k * 1_000_000)
     if key == "clock":
         return cls(clock=stamp)
     names = {"speeds": topics.SPEED_NAMES, "driver": topics.DRIVER_NAMES, "truth": topics.TRUTH_NAMES,
@@ -103,129 +105,177 @@ def _cpu_s() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def run_role(layout: str, role: str, steps: int) -> dict:
-    """One process of a layout until ``steps`` states have been answered (or, for the
-    plant, published and answered); returns its rate and CPU per step."""
+def _expected_matches(layout: str, role: str) -> tuple[dict, dict]:
+    """({published key: subscriptions of other roles}, {taken key: publishers of other roles})."""
+    roles = LAYOUTS[layout]
+    takes, publishes = roles[role]
+    subs = {key: sum(roles[r][0].count(key) for r in roles if r != role) for key in publishes}
+    pubs = {key: sum(1 for r in roles if r != role and key in roles[r][1]) for key in set(takes)}
+    return subs, pubs
+
+
+def run_role(layout: str, role: str, steps: int, folder: str) -> dict:
+    """One process of a layout. Every role first waits until its publishers and
+    subscriptions are matched and says so (READY_FILE in ``folder``); the plant, once
+    every other role is ready, publishes state 0 and steps on each answering command
+    until ``steps`` states are answered; the others run until SIGTERM (or
+    RUN_TIMEOUT_S), timing from their first message taken to their last."""
+    import signal
+
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
 
-    from hm440_ros.common import STREAM_QOS, stamp_ns
+    from hm440_ros.common import STREAM_QOS, stamp_from_ns, stamp_ns
     takes, publishes = LAYOUTS[layout][role]
+    stop = {"flag": False}
     context = rclpy.Context()
     rclpy.init(context=context)
+    signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))      # ours, over rclpy's
     node = Node(f"hm440_bench_dds_{role}", context=context)
     executor = EventsExecutor(context=context)
     executor.add_node(node)
     pubs = {key: node.create_publisher(_topic(key)[1], _topic(key)[0], STREAM_QOS) for key in publishes}
-    state = {"k": 0, "seen": 0, "t0": None, "cpu0": None, "t1": None, "cpu1": None}
+    state = {"k": 0, "seen": 0, "answered": 0, "t0": None, "cpu0": None, "t1": None, "cpu1": None}
     pending: dict = {}
     # what a state needs before it is answered: the TCU every stream it takes but its
     # clock, the observer the command
     need = {k for k in takes if k != "clock"} if role == "tcu" else {"pressure_command"}
 
-    def mark(k: int):
+    def mark():
+        now, cpu = time.perf_counter(), _cpu_s()
         if state["t0"] is None:
-            state["t0"], state["cpu0"] = time.perf_counter(), _cpu_s()
-        if k >= steps - 1 and state["t1"] is None:
-            state["t1"], state["cpu1"] = time.perf_counter(), _cpu_s()
+            state["t0"], state["cpu0"] = now, cpu
+        state["t1"], state["cpu1"] = now, cpu
 
-    def publish_state(k: int):
+    def publish(k: int):
+        stamp = stamp_from_ns(k * STEP_NS)
         for key in publishes:
-            pubs[key].publish(_message(key, k))
+            pubs[key].publish(_message(key, stamp, k))
 
     def on_message(key: str, data):
         state["seen"] += 1
-        if role == "recorder":              # raw bytes, as the recorder takes them: counted
-            if state["seen"] == 1:
-                mark(0)
-            if state["seen"] >= steps * len(takes):
-                mark(steps - 1)
+        if role == "recorder" or key == "clock":    # taken (raw, as the recorder does), nothing to answer
+            mark()
             return
-        if key == "clock":                  # a node's sim-time clock: taken, nothing to answer
-            return
-        k = stamp_ns(data.header.stamp) // 1_000_000
+        k = stamp_ns(data.header.stamp) // STEP_NS
         if role == "plant":                 # the command answering the state: the next state
             if k != state["k"]:
                 return
-            mark(k)
+            mark()
             state["k"] = k + 1
             if state["k"] < steps:
-                publish_state(state["k"])
+                publish(state["k"])
+            return
+        if key not in need:
             return
         got = pending.setdefault(k, set())
         got.add(key)
         if got >= need:
             del pending[k]
-            mark(k)
-            for out in publishes:
-                pubs[out].publish(_message(out, k))
+            mark()
+            state["answered"] += 1
+            publish(k)
 
+    subs = {}
     for key in takes:
         name, cls, _ = _topic(key)
-        node.create_subscription(cls, name, lambda data, key=key: on_message(key, data), STREAM_QOS,
-                                 raw=(role == "recorder"))
-    others = [r for r in LAYOUTS[layout] if r != "plant"]
+        subs.setdefault(key, []).append(node.create_subscription(
+            cls, name, lambda data, key=key: on_message(key, data), STREAM_QOS, raw=(role == "recorder")))
+    want_subs, want_pubs = _expected_matches(layout, role)
+    others = [r for r in LAYOUTS[layout] if r != role]
     deadline = time.monotonic() + DISCOVERY_TIMEOUT_S
+
+    def matched() -> bool:
+        return all(pubs[key].get_subscription_count() >= n for key, n in want_subs.items()) and \
+            all(sub.get_publisher_count() >= want_pubs[key] for key, group in subs.items() for sub in group)
+    while not matched() or (role == "plant" and not all(
+            os.path.exists(os.path.join(folder, READY_FILE.format(role=r))) for r in others)):
+        executor.spin_once(timeout_sec=0.05)
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"bench_dds {layout} {role}: not matched within {DISCOVERY_TIMEOUT_S:.0f} s")
     if role == "plant":
-        # every other role's subscriptions matched, and the TCU's command publisher
-        want = {key: sum(LAYOUTS[layout][r][0].count(key) for r in others) for key in publishes}
-        while any(pubs[key].get_subscription_count() < n for key, n in want.items()) or \
-                node.count_publishers(_topic("pressure_command")[0]) < 1:
-            executor.spin_once(timeout_sec=0.05)
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"bench_dds {layout}: the other roles were not discovered in "
-                                   f"{DISCOVERY_TIMEOUT_S:.0f} s")
-        settle = time.monotonic() + SETTLE_S       # let every late match complete
+        settle = time.monotonic() + SETTLE_S
         while time.monotonic() < settle:
             executor.spin_once(timeout_sec=0.01)
-        publish_state(0)
+        publish(0)
+    else:
+        open(os.path.join(folder, READY_FILE.format(role=role)), "w").close()
     deadline = time.monotonic() + RUN_TIMEOUT_S
-    while state["t1"] is None and time.monotonic() < deadline and context.ok():
-        executor.spin_once(timeout_sec=0.1)
-    if role != "plant":                     # the last answers still in flight
-        linger = time.monotonic() + 0.5
-        while time.monotonic() < linger:
-            executor.spin_once(timeout_sec=0.05)
+    while context.ok() and not stop["flag"] and time.monotonic() < deadline and \
+            not (role == "plant" and state["k"] >= steps):
+        executor.spin_once(timeout_sec=0.05)
     node.destroy_node()
     rclpy.shutdown(context=context)
-    if state["t1"] is None or state["t0"] is None:
-        return {"role": role, "complete": False}
+    out = {"role": role, "messages_taken": state["seen"], "messages_expected": steps * len(takes),
+           "complete": state["t1"] is not None and (role != "plant" or state["k"] >= steps)}
+    if state["t1"] is None or state["t1"] <= state["t0"]:
+        return out
     wall = state["t1"] - state["t0"]
-    return {"role": role, "complete": True, "steps": steps, "wall_s": wall,
-            "steps_per_s": (steps - 1) / wall if wall > 0 else float("inf"),
-            "cpu_ms_per_step": 1e3 * (state["cpu1"] - state["cpu0"]) / max(steps - 1, 1)}
+    out.update(wall_s=wall, steps_per_s=(steps - 1) / wall,
+               cpu_ms_per_step=1e3 * (state["cpu1"] - state["cpu0"]) / max(steps - 1, 1))
+    return out
 
 
 def measure(layout: str, steps: int = 3000, env: dict | None = None) -> dict:
-    """Run one layout as separate processes; the plant's steps/s and each role's CPU per step.
-    The recorder role measures until the plant's last state and is stopped after it."""
+    """Run one layout as separate processes (on a domain of its own unless ``env`` says
+    otherwise); the plant's steps/s and each role's CPU per step. Raises RuntimeError,
+    naming the role and its last line, if any role fails or does not finish."""
+    import signal
+    import tempfile
+
+    from .stack import ros_environment
     roles = list(LAYOUTS[layout])
-    env = dict(os.environ if env is None else env)
-    procs = {}
-    try:
-        # listeners first, the plant last (it waits for their subscriptions)
-        for role in sorted(roles, key=lambda r: r == "plant"):
-            procs[role] = subprocess.Popen([sys.executable, "-m", "hm440.bench_dds", layout, role, str(steps)],
-                                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-        out = {}
-        for role in roles:
-            stdout, stderr = procs[role].communicate(timeout=RUN_TIMEOUT_S + DISCOVERY_TIMEOUT_S + 10)
-            if procs[role].returncode != 0:
-                last = (stderr.strip().splitlines() or ["no output"])[-1]
-                raise RuntimeError(f"bench_dds {layout} {role} exited {procs[role].returncode}: {last}")
-            out[role] = json.loads(stdout.strip().splitlines()[-1])
-    finally:
-        for p in procs.values():
-            if p.poll() is None:
-                p.kill()
-                p.wait()
-    plant = out["plant"]
-    if not plant.get("complete"):
-        raise RuntimeError(f"bench_dds {layout}: the plant did not finish {steps} steps")
-    return {"layout": layout, "steps": steps, "steps_per_s": plant["steps_per_s"],
-            "cpu_ms_per_step": {r: out[r].get("cpu_ms_per_step") for r in roles},
-            "messages_taken_per_step": {r: len(LAYOUTS[layout][r][0]) for r in roles}}
+    env = ros_environment() if env is None else dict(env)
+    procs, logs = {}, {}
+    with tempfile.TemporaryDirectory(prefix="hm440_bench_dds_") as folder:
+        try:
+            for role in roles:          # outputs to files: a chatty role never blocks on a pipe
+                logs[role] = (open(os.path.join(folder, f"{role}.out"), "w+"),
+                              open(os.path.join(folder, f"{role}.err"), "w+"))
+                procs[role] = subprocess.Popen(
+                    [sys.executable, "-m", "hm440.bench_dds", layout, role, str(steps), folder],
+                    stdout=logs[role][0], stderr=logs[role][1], text=True, env=env)
+            procs["plant"].wait(timeout=DISCOVERY_TIMEOUT_S + RUN_TIMEOUT_S + SETTLE_S)
+            for role in roles:
+                if role != "plant" and procs[role].poll() is None:
+                    procs[role].send_signal(signal.SIGTERM)
+            for role in roles:
+                procs[role].wait(timeout=STOP_TIMEOUT_S)
+            out = {}
+            for role in roles:
+                stdout, stderr = (_read(f) for f in logs[role])
+                if procs[role].returncode != 0 or not stdout.strip():
+                    last = (stderr.strip().splitlines() or ["no output"])[-1]
+                    raise RuntimeError(f"bench_dds {layout} {role} exited {procs[role].returncode}: {last}")
+                out[role] = json.loads(stdout.strip().splitlines()[-1])
+                if not out[role]["complete"] or "cpu_ms_per_step" not in out[role]:
+                    raise RuntimeError(f"bench_dds {layout} {role}: did not finish ({out[role]})")
+        except subprocess.TimeoutExpired as exc:
+            raise RuntimeError(f"bench_dds {layout}: a role did not finish in time ({exc})") from None
+        finally:
+            for p in procs.values():
+                if p.poll() is None:
+                    p.terminate()
+                    try:
+                        p.wait(timeout=STOP_TIMEOUT_S)
+                    except subprocess.TimeoutExpired:
+                        p.kill()
+                        p.wait()
+            for pair in logs.values():
+                for f in pair:
+                    f.close()
+    return {"layout": layout, "steps": steps, "steps_per_s": out["plant"]["steps_per_s"],
+            "cpu_ms_per_step": {r: out[r]["cpu_ms_per_step"] for r in roles},
+            "messages_taken_per_step": {r: len(LAYOUTS[layout][r][0]) for r in roles},
+            "messages_missing": {r: out[r]["messages_expected"] - out[r]["messages_taken"] for r in roles
+                                 if r != "plant" and out[r]["messages_taken"] < out[r]["messages_expected"]}}
+
+
+def _read(handle) -> str:
+    handle.flush()
+    handle.seek(0)
+    return handle.read()
 
 
 def bench_dds_floor(steps: int = 3000, layouts=tuple(LAYOUTS)) -> dict:
@@ -252,8 +302,8 @@ def format_floor(floor: dict, lockstep_steps_per_s: float | None = None) -> str:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    layout, role, steps = argv[0], argv[1], int(argv[2])
-    print(json.dumps(run_role(layout, role, steps)), flush=True)
+    layout, role, steps, folder = argv[0], argv[1], int(argv[2]), argv[3]
+    print(json.dumps(run_role(layout, role, steps, folder)), flush=True)
     return 0
 
 

@@ -592,17 +592,8 @@ def _advance(sysp, mech, x, modes, flags, ws, stats,
 
 def _observe(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, row):
     """Settle the modes at (t, x) and record one output row there, without stepping."""
-    m, nv = mech.J.shape
-    nx = x.shape[0]
-    u = np.zeros(prof_n.shape[0])
-    f, g, vdot = np.zeros(nv), np.zeros(nv), np.zeros(nv)
-    slip, lo, hi, a, lam, torque = (np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m),
-                                    np.zeros(m))
-    rhs, sol = np.zeros(m), np.zeros(m)
-    state, side = np.zeros(m, dtype=np.int64), np.ones(m, dtype=np.int64)
-    cand, sidx = np.zeros(m, dtype=np.int64), np.zeros(m, dtype=np.int64)
-    L = np.zeros((m, m))
-    dx = np.zeros(nx)
+    u, f, g, vdot, slip, lo, hi, a, lam, torque, rhs, sol, state, side, cand, sidx, L, dx = \
+        _scratch(mech.J.shape[0], mech.J.shape[1], x.shape[0], prof_n.shape[0])
     ns = _classify(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, flags, modes, side, sidx, L, f, g,
                    slip, lo, hi, a, cand, state, lam, rhs, sol, stats)
     _evaluate(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, modes, side, sidx, ns, L, f, g, slip, lo,
@@ -612,6 +603,7 @@ def _observe(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, 
 
 
 PART_NAMES = ("inputs", "forces", "limits", "mode_decision", "derivative", "derivs", "record", "grid_hook")
+TIMING_PERTURBATION = 1e-12     # _time_parts: call i sees the state and time moved by i times this
 
 
 def _time_parts(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, repeats, row, seconds):
@@ -620,23 +612,14 @@ def _time_parts(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_
     the mode decision (_classify: a prologue and the box LCP), one RK4 derivative
     (_evaluate: a prologue, the captured rows' solve and derivs), derivs alone, a trace
     row, the grid hook. Works on copies: the state is left as it was."""
-    m, nv = mech.J.shape
-    nx = x.shape[0]
     xc, modes_c, flags_c, ws_c, stats_c = x.copy(), modes.copy(), flags.copy(), ws.copy(), stats.copy()
-    u = np.zeros(prof_n.shape[0])
-    f, g, vdot = np.zeros(nv), np.zeros(nv), np.zeros(nv)
-    slip, lo, hi, a, lam, torque = (np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m),
-                                    np.zeros(m))
-    rhs, sol = np.zeros(m), np.zeros(m)
-    state, side = np.zeros(m, dtype=np.int64), np.ones(m, dtype=np.int64)
-    cand, sidx = np.zeros(m, dtype=np.int64), np.zeros(m, dtype=np.int64)
-    L = np.zeros((m, m))
-    dx = np.zeros(nx)
+    u, f, g, vdot, slip, lo, hi, a, lam, torque, rhs, sol, state, side, cand, sidx, L, dx = \
+        _scratch(mech.J.shape[0], mech.J.shape[1], x.shape[0], prof_n.shape[0])
     ns = _classify(sysp, mech, t, xc, u, ws_c, prof_t, prof_v, prof_n, flags_c, modes_c, side, sidx, L, f, g,
                    slip, lo, hi, a, cand, state, lam, rhs, sol, stats_c)
     _evaluate(sysp, mech, t, xc, u, ws_c, prof_t, prof_v, prof_n, modes_c, side, sidx, ns, L, f, g, slip, lo,
               hi, torque, vdot, rhs, sol, dx)
-    # every call sees a slightly different state (1e-12 apart), so the compiler cannot
+    # every call sees a slightly different state (TIMING_PERTURBATION apart), so the compiler cannot
     # hoist a call with loop-invariant inputs out of its loop; what the perturbation
     # itself costs is measured alone and taken off
     xb = xc.copy()
@@ -647,7 +630,7 @@ def _time_parts(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_
     start = wall_seconds()
     for i in range(repeats):
         _perturb(xc, xb, i)
-        eval_inputs(prof_t, prof_v, prof_n, t + 1e-12 * i, u)
+        eval_inputs(prof_t, prof_v, prof_n, t + TIMING_PERTURBATION * i, u)
     seconds[0] = wall_seconds() - start
     start = wall_seconds()
     for i in range(repeats):
@@ -695,7 +678,18 @@ def _time_parts(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_
 @njit
 def _perturb(x, base, i):
     for j in range(x.shape[0]):
-        x[j] = base[j] + 1e-12 * i
+        x[j] = base[j] + TIMING_PERTURBATION * i
+
+
+@njit
+def _scratch(m, nv, nx, n_inputs):
+    """Work arrays of one mode decision and derivative (_observe, _time_parts): inputs u;
+    f, g, vdot (velocities); slip, lo, hi, a, lam, torque, rhs, sol (rows); state, side,
+    cand, sidx (row indices; side starts at 1); L (rows x rows); dx (state)."""
+    return (np.zeros(n_inputs), np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(m), np.zeros(m),
+            np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m),
+            np.zeros(m, dtype=np.int64), np.ones(m, dtype=np.int64), np.zeros(m, dtype=np.int64),
+            np.zeros(m, dtype=np.int64), np.zeros((m, m)), np.zeros(nx))
 
 
 # --------------------------------------------------------------------------- per-system steppers

@@ -19,7 +19,7 @@ whose ``name`` says what each entry is; the header stamp is simulated time.
 """
 from __future__ import annotations
 
-import math
+import numpy as np
 
 from .columns import COLUMNS, ELEMENT_TORQUES
 
@@ -42,7 +42,8 @@ LOCKSTEP_STREAMS = (CLOCK, SPEEDS, DRIVER, TRUTH, PRESSURE_COMMAND, GEAR, TORQUE
 SPEED_NAMES = ("engine", "turbine", "sun1", "carrier1_ring2", "sun2", "carrier2_ring1", "wheel")
 SPEED_LIMIT = 5000.0        # rad/s: a measured speed beyond this is a broken sensor, not a shaft
 SPEED_COLUMNS = tuple(f"omega_{n}" for n in SPEED_NAMES)
-SPEED_IN_ROW = [COLUMNS.index(c) for c in SPEED_COLUMNS]     # where the speeds sit in a plant row
+# where the speeds sit in a plant row (an index array: a list index is converted every step)
+SPEED_IN_ROW = np.array([COLUMNS.index(c) for c in SPEED_COLUMNS], dtype=np.intp)
 DRIVER_NAMES = ("throttle", "air_fuel", "spark")
 GEAR_NAMES = ("gear", "target_gear", "phase")
 TRUTH_NAMES = tuple(COLUMNS[1:])            # the plant's row (columns.py) without its time
@@ -58,7 +59,11 @@ NS_PER_S = 1_000_000_000
 
 def valid_speeds(values) -> bool:
     """A speeds vector a node acts on: SPEED_NAMES' length, finite, within SPEED_LIMIT."""
-    return len(values) == len(SPEED_NAMES) and all(math.isfinite(v) and abs(v) <= SPEED_LIMIT for v in values)
+    values = values.tolist() if isinstance(values, np.ndarray) else values
+    if len(values) != len(SPEED_NAMES):
+        return False
+    # NaN fails the comparison and an infinity exceeds the (finite) limit: finite and within it
+    return all(abs(v) <= SPEED_LIMIT for v in values)
 
 
 def stamp_ns_of(t: float) -> int:

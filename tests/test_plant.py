@@ -211,11 +211,11 @@ def test_timing_a_steps_parts_leaves_the_run_as_it_was():
     from hm440_sim.powertrain import COLUMNS
     from hm440_sim.scenario import load_scenario
     scenario = load_scenario("shift-12")
-    plant = Powertrain(variants=scenario.variants)
     profiles = make_profiles(scenario.channels())
-    timed, plain = plant.initial_state(scenario.initial), plant.initial_state(scenario.initial)
     rows = {}
-    for name, state in (("timed", timed), ("plain", plain)):
+    for name in ("plain", "timed"):     # the plain run first, on a plant of its own
+        plant = Powertrain(variants=scenario.variants)
+        state = plant.initial_state(scenario.initial)
         out = np.zeros((600, len(COLUMNS)))
         plant.advance(state, 1100, profiles, None)      # into the 1-2 shift's torque phase
         if name == "timed":

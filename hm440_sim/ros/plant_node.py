@@ -198,8 +198,9 @@ class PlantNode(Node):
 
     def stop_for(self, reason: str):
         """End the run under the fail-safe with ERROR (run_node exits with 3)."""
+        if not self.failsafe:
+            self.failsafe_entries += 1
         self.failsafe = True
-        self.failsafe_entries += 1
         self.command = np.zeros(len(ELEMENTS))
         self.exit_code = 3
         self.health.problem(ERROR, f"{reason}: fail-safe, all elements released, run stopped", failsafe="neutral")
@@ -246,6 +247,8 @@ class PlantNode(Node):
         """Realtime: step on a steady timer from ``now``, the first state's schedule time."""
         self.awaiting_first_command = False
         self.wall_start = now
+        if not self.failsafe:
+            self.last_valid_wall = max(self.last_valid_wall or now, now)    # its silence counts from here
         if self.publish_walls:
             self.publish_walls[0] = now
         rtf = self.parameters["realtime_factor"]
@@ -338,8 +341,10 @@ class PlantNode(Node):
                 self.failsafe = False
                 self.health.set(OK, "running (commands are back)", publish_now=True, failsafe="none")
         sent = self.published_wall.pop(stamp, None)
-        if self.awaiting_first_command and values is not None:
-            sent = None                 # its latency is the TCU's start-up, not the loop's
+        if self.awaiting_first_command:
+            # the TCU answers (a rejected command too: the last good one is held, and
+            # command_timeout_s counts from here as usual); its latency is its start-up
+            sent = None
             self.start_realtime_clock(wall_time())
         for old in [s for s in self.published_wall if s < stamp]:
             del self.published_wall[old]      # states the TCU skipped (realtime): no answer will come
