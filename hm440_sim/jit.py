@@ -49,3 +49,35 @@ def make_record(fields: list[tuple[str, float]]) -> np.record:
     for name, value in fields:
         arr[0][name] = value
     return arr.view(np.recarray)[0]
+
+
+def arithmetic_platform() -> str:
+    """What a run's floating-point results depend on besides the code: the CPU (model and
+    the instruction sets libm and numba choose code paths by), the C library and the
+    numpy/numba versions. Two runs agree to the bit only where this agrees: glibc picks
+    exp/pow/log implementations by CPU feature, and the last bit of one of them is enough
+    to move a stiff 2.5 s run by ~1e-13 rad/s."""
+    import platform
+
+    import numpy
+    model, flags = "", set()
+    try:
+        with open("/proc/cpuinfo") as handle:
+            for line in handle:
+                key, _, value = line.partition(":")
+                if key.strip() == "model name" and not model:
+                    model = value.strip()
+                elif key.strip() == "flags" and not flags:
+                    flags = set(value.split())
+    except OSError:
+        model = platform.processor()
+    features = ",".join(f for f in ("sse4_2", "avx", "avx2", "fma", "avx512f") if f in flags)
+    try:
+        import numba
+        jit_version = "off" if os.environ.get("HM440_NO_JIT") else numba.__version__
+    except ImportError:
+        jit_version = "none"
+    libc = "-".join(platform.libc_ver())
+    return (f"{platform.machine()} {model} [{features}]; {libc}; numpy {numpy.__version__}; "
+            f"numba {jit_version}")
+

@@ -28,13 +28,30 @@ def test_reference_bag_decodes_and_matches_its_metadata(name):
     assert read_metadata(bag)["message_count"] == sum(counts.values())
 
 
+# rad/s: a bag recorded on another arithmetic platform (hm440_sim.jit.arithmetic_platform)
+# re-simulates to within libm's last bit amplified by the run: 1.6e-13 seen for shift-12
+# recorded on one x86_64 machine and re-simulated on an AMD EPYC one. A change to the
+# physics, the TCU or a parameter moves the speeds by far more than this (1e-6 rad/s and up).
+OTHER_PLATFORM_SPEED_TOLERANCE = 1e-9
+
+
 @pytest.mark.parametrize("name", BAGS)
 def test_reference_bag_resimulates_exactly(name):
+    """To the bit on the platform the bag was recorded on; elsewhere to within
+    OTHER_PLATFORM_SPEED_TOLERANCE (the same-machine exactness of a freshly recorded bag is
+    test_ros_stack's test_resimulating_a_lockstep_bag_reproduces_it_exactly)."""
     from hm440.replay import resimulate
+    from hm440_metrics.bag import PLATFORM_KEY, read_metadata
+    from hm440_sim.jit import arithmetic_platform
     scenario, rate, n = BAGS[name]
-    replay = resimulate(os.path.join(ROOT, name), scenario, rate_hz=rate)
+    bag = os.path.join(ROOT, name)
+    replay = resimulate(bag, scenario, rate_hz=rate)
     assert len(replay.t) == n
-    assert replay.max_abs_error == 0.0
+    recorded_on = (read_metadata(bag).get("custom_data") or {}).get(PLATFORM_KEY)
+    if recorded_on == arithmetic_platform():
+        assert replay.max_abs_error == 0.0
+    else:
+        assert replay.max_abs_error <= OTHER_PLATFORM_SPEED_TOLERANCE, f"recorded on {recorded_on!r}"
 
 
 def test_replaying_a_shift_into_the_metrics_node_gives_the_live_scores(tmp_path):

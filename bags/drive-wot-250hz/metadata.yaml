@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 20000000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 35052
+  message_count: 35070
   topics_with_message_count:
     - topic_metadata:
         name: /hm440/shift_quality
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-      message_count: 29
+      message_count: 47
     - topic_metadata:
         name: /parameter_events
         type: rcl_interfaces/msg/ParameterEvent
@@ -259,8 +259,11 @@ rosbag2_bagfile_information:
         nanoseconds_since_epoch: 0
       duration:
         nanoseconds: 20000000000
-      message_count: 35052
+      message_count: 35070
   custom_data:
     hm440.params_file: ''
     hm440.params_overrides: '{}'
+    hm440.platform: x86_64 AMD EPYC [sse4_2,avx,avx2,fma]; glibc-2.36; numpy 2.4.6; numba 0.68.1
+    hm440.time_base: simulated
+    hm440.sent: '{"/clock": 5001, "/hm440/driver": 5001, "/hm440/gear": 5001, "/hm440/pressure_command": 5001, "/hm440/shift_event": 13, "/hm440/speeds": 5001, "/hm440/torque_estimate": 5001, "/hm440/truth": 5001}'
   ros_distro: jazzy

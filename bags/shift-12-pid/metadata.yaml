@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 2500000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 17532
+  message_count: 17548
   topics_with_message_count:
     - topic_metadata:
         name: /hm440/shift_quality
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-      message_count: 19
+      message_count: 35
     - topic_metadata:
         name: /parameter_events
         type: rcl_interfaces/msg/ParameterEvent
@@ -259,8 +259,11 @@ rosbag2_bagfile_information:
         nanoseconds_since_epoch: 0
       duration:
         nanoseconds: 2500000000
-      message_count: 17532
+      message_count: 17548
   custom_data:
     hm440.params_file: ''
     hm440.params_overrides: '{}'
+    hm440.platform: x86_64 AMD EPYC [sse4_2,avx,avx2,fma]; glibc-2.36; numpy 2.4.6; numba 0.68.1
+    hm440.time_base: simulated
+    hm440.sent: '{"/clock": 2501, "/hm440/driver": 2501, "/hm440/gear": 2501, "/hm440/pressure_command": 2501, "/hm440/shift_event": 5, "/hm440/speeds": 2501, "/hm440/torque_estimate": 2501, "/hm440/truth": 2501}'
   ros_distro: jazzy

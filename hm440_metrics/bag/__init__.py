@@ -34,7 +34,7 @@ reader, recovery (a killed recorder's bag).
 from __future__ import annotations
 
 from .format import (DEFAULT_CHUNK_SIZE, DEFAULT_QOS_YAML, METADATA_FILE, PARAMS_FILE_KEY, PARAMS_OVERRIDES_KEY,
-                     SENT_KEY, TIME_BASE_KEY, BagError, bag_file_name, msg_dependencies, normalize_type_name, qos_profile_yaml, read_metadata,
+                     PLATFORM_KEY, SENT_KEY, TIME_BASE_KEY, BagError, bag_file_name, msg_dependencies, normalize_type_name, qos_profile_yaml, read_metadata,
                      schema_text, type_hash, type_name_of)
 from .reader import BagMessage, read_bag
 from .recovery import ScanResult, recover_bag, scan_bag
@@ -44,5 +44,5 @@ __all__ = [
     "BagError", "BagWriter", "BagMessage", "ScanResult", "DEFAULT_QOS_YAML", "DEFAULT_CHUNK_SIZE",
     "qos_profile_yaml", "schema_text", "type_hash", "normalize_type_name", "type_name_of",
     "read_bag", "read_metadata", "scan_bag", "recover_bag", "bag_file_name", "PARAMS_FILE_KEY",
-    "PARAMS_OVERRIDES_KEY", "METADATA_FILE", "msg_dependencies", "SENT_KEY", "TIME_BASE_KEY",
+    "PARAMS_OVERRIDES_KEY", "PLATFORM_KEY", "METADATA_FILE", "msg_dependencies", "SENT_KEY", "TIME_BASE_KEY",
 ]

@@ -257,6 +257,9 @@ def bag_file_name(bag_dir: Union[str, os.PathLike]) -> str:
 PARAMS_FILE_KEY = "hm440.params_file"
 # ... and the overrides applied over it (hm440_sim.config.ParamTree.overrides_json)
 PARAMS_OVERRIDES_KEY = "hm440.params_overrides"
+# ... and the arithmetic platform of the run (hm440_sim.jit.arithmetic_platform): a bag
+# re-simulates to the bit only on the platform it was recorded on
+PLATFORM_KEY = "hm440.platform"
 # the log time of messages without a stamp: "simulated" (the latest /clock) or "wall"
 TIME_BASE_KEY = "hm440.time_base"
 # JSON {topic: messages its publishers said they sent} (their last /diagnostics "sent:<topic>"):

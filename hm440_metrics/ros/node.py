@@ -32,11 +32,12 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from hm440_sim import topics
 from hm440_sim.config import params_reference
+from hm440_sim.jit import arithmetic_platform
 from hm440_sim.kinematics import Kinematics
 from hm440_ros.common import ERROR, OK, WARN, Health, declare, declare_params_tree, publisher, steady_clock, with_sim_time
 
 from hm440_metrics import weighting  # noqa: F401 -- scipy.signal loaded before the run, not at its first shift
-from hm440_metrics.bag import PARAMS_FILE_KEY, PARAMS_OVERRIDES_KEY, BagWriter
+from hm440_metrics.bag import PARAMS_FILE_KEY, PARAMS_OVERRIDES_KEY, PLATFORM_KEY, BagWriter
 from hm440_metrics.ros.recorder import TopicRecorder
 from hm440_metrics.quality import ScoringSettings, json_ready, shift_quality
 from hm440_metrics.shifts import DetectionSettings, detect_from_speeds, held_per_sample
@@ -73,7 +74,8 @@ class MetricsNode(Node):
         self.scoring = ScoringSettings.from_params(tree)
         self.bag = BagWriter(self.bag_dir, compression=compression, serialize=serialize_message,
                              custom_data={PARAMS_FILE_KEY: params_reference(tree.path),
-                                          PARAMS_OVERRIDES_KEY: tree.overrides_json}) if self.bag_dir else None
+                                          PARAMS_OVERRIDES_KEY: tree.overrides_json,
+                                          PLATFORM_KEY: arithmetic_platform()}) if self.bag_dir else None
         self.published = 0
         self.out_of_order = 0
         self.samples = {"t": [], "speeds": [], "accel": [], "torque": [], "t_gear": [], "gear": []}
