@@ -724,8 +724,19 @@ def make_part_timer(forces, limits, derivs, grid_hook, record):
     return _system_scope(forces, limits, derivs, grid_hook, record)["_time_parts"]
 
 
+_SCOPES: dict = {}
+
+
 def _system_scope(forces, limits, derivs, grid_hook, record) -> dict:
-    """The stepper's functions, each compiled (lazily) with the system's five as globals."""
+    """The stepper's functions, each compiled (lazily) with the system's five as globals;
+    one scope per system, so the part timer calls the stepper's own compiled functions."""
+    key = (forces, limits, derivs, grid_hook, record)
+    if key not in _SCOPES:
+        _SCOPES[key] = _new_scope(*key)
+    return _SCOPES[key]
+
+
+def _new_scope(forces, limits, derivs, grid_hook, record) -> dict:
     scope = dict(globals())
     scope.update(zip(_SYSTEM_FUNCTIONS, (forces, limits, derivs, grid_hook, record)))
     for name in _STEPPER_FUNCTIONS:
