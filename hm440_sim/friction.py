@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import ConfigError, ParamSection, ParamTree, settings_from_section
-from .jit import njit
+from .jit import njit, record_rows
 
 ELEMENTS = ("c1", "c2", "c3", "c4", "b12", "br")
 KINDS = {"clutch": 0, "sprag_positive": 1, "sprag_negative": 2, "band": 3}
@@ -75,7 +75,7 @@ def elements_from_config(sec: ParamSection):
                 or len(pair["value"]) != 2 or any(m not in MEMBERS for m in pair["value"]):
             raise ConfigError(sec.path, field, f"expected value: [side_a, side_b] from {', '.join(MEMBERS)}")
         members[name] = tuple(pair["value"])
-    return rows, members
+    return record_rows(rows), members
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,9 @@ import time
 
 import numpy as np
 
-if os.environ.get("HM440_NO_JIT"):
+NO_JIT = bool(os.environ.get("HM440_NO_JIT"))
+
+if NO_JIT:
     def njit(*args, **kwargs):
         if len(args) == 1 and callable(args[0]) and not kwargs:
             return args[0]
@@ -40,6 +42,12 @@ else:
         with objmode(now="float64"):
             now = time.perf_counter()
         return now
+
+
+def record_rows(rows: np.ndarray) -> np.ndarray:
+    """A structured array whose rows read as ``row.name``: compiled code does that on the
+    plain array; plain Python needs the recarray view (its rows are numpy.void otherwise)."""
+    return rows.view(np.recarray) if NO_JIT else rows
 
 
 def make_record(fields: list[tuple[str, float]]) -> np.record:
@@ -74,7 +82,7 @@ def arithmetic_platform() -> str:
     features = ",".join(f for f in ("sse4_2", "avx", "avx2", "fma", "avx512f") if f in flags)
     try:
         import numba
-        jit_version = "off" if os.environ.get("HM440_NO_JIT") else numba.__version__
+        jit_version = "off" if NO_JIT else numba.__version__
     except ImportError:
         jit_version = "none"
     libc = "-".join(platform.libc_ver())

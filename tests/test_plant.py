@@ -229,3 +229,22 @@ def test_timing_a_steps_parts_leaves_the_run_as_it_was():
         plant.advance(state, 600, profiles, out, 1)
         rows[name] = out
     np.testing.assert_array_equal(rows["timed"], rows["plain"])
+
+
+def test_the_plain_python_physics_is_the_compiled_physics(tmp_path):
+    """HM440_NO_JIT=1 (hm440_sim/jit.py: the physics as plain Python, for a debugger) runs and
+    gives the compiled trace to the bit, into the 1-2 shift's torque phase."""
+    import os
+    import subprocess
+    import sys
+
+    from hm440.bench import _short_scenario
+    from hm440_sim.scenario import load_scenario
+    path = _short_scenario("shift-12", 1.2, str(tmp_path))
+    out = tmp_path / "plain.npy"
+    code = ("import sys, numpy as np\nfrom hm440_sim.scenario import load_scenario\n"
+            "from hm440_sim.simulate import run\nnp.save(sys.argv[2], run(load_scenario(sys.argv[1])).data)\n")
+    done = subprocess.run([sys.executable, "-c", code, path, str(out)], capture_output=True, text=True,
+                          timeout=300, env=dict(os.environ, HM440_NO_JIT="1"))
+    assert done.returncode == 0, done.stderr[-2000:]
+    np.testing.assert_array_equal(np.load(out), run(load_scenario(path)).data)
