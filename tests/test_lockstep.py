@@ -26,20 +26,24 @@ def recorded(bag: str) -> dict:
     return out
 
 
-@pytest.mark.parametrize("scenario, controller, torques", [
-    ("shift-12", "", ""), ("drive-wot", "", ""), ("shift-32", "smc", "truth"), ("shift-23", "smc", "kalman")])
-def test_the_closed_loop_equals_the_four_process_stack(scenario, controller, torques, tmp_path, capsys):
+@pytest.mark.parametrize("scenario, controller, torques, rate_hz", [
+    ("shift-12", "", "", 1000.0), ("drive-wot", "", "", 500.0), ("shift-32", "smc", "truth", 1000.0),
+    ("shift-23", "smc", "kalman", 1000.0)])
+def test_the_closed_loop_equals_the_four_process_stack(scenario, controller, torques, rate_hz, tmp_path, capsys):
     """... also for the sliding-mode TCU on the plant's true torques (/hm440/truth in the
-    stack) and on the kalman estimator's (/hm440/torque_estimate, the observer's)."""
+    stack) and on the kalman estimator's (/hm440/torque_estimate, the observer's); the
+    whole drive, its schedule's three upshifts, at 500 Hz (10000 states: half the CI time
+    of 1 kHz, which the single shifts cover)."""
     from hm440.closed_loop import run_closed_loop
     from hm440.stack import StackOptions, launch
     from hm440.torques import torque_source
     bag = str(tmp_path / "bag")
     feedback, estimator = torque_source(torques, None, controller or None)
     assert launch(StackOptions(scenario=scenario, out_dir=str(tmp_path / "out"), bag_dir=bag,
-                               estimator=estimator or "thau", controller=controller, torques=torques)) == 0
+                               estimator=estimator or "thau", controller=controller, torques=torques,
+                               rate_hz=rate_hz)) == 0
     loop = run_closed_loop(load_scenario(scenario), controller=controller or None, estimator=estimator or "thau",
-                           torques=feedback)
+                           torques=feedback, rate_hz=rate_hz)
     streams = recorded(bag)
     stamps = sorted(streams[topics.SPEEDS])
     assert len(stamps) == len(loop.control_t) + 1                       # the final state is not answered
