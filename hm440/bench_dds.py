@@ -26,6 +26,7 @@ it takes.
 """
 from __future__ import annotations
 
+import functools
 import json
 import os
 import resource
@@ -66,38 +67,40 @@ STEP_NS = 1_000_000             # a state's stamp: step k at k ms (the stack's 1
 READY_FILE = "{role}.ready"     # a role's word, in the run's folder, that it is matched
 
 
-def _topic(key: str) -> tuple[str, type, int]:
-    """(name, message type, entries) of a stream, from the topic contract."""
+@functools.lru_cache(maxsize=None)
+def _streams() -> dict:
+    """{stream: (topic name, message type, entry names)} from the topic contract; built once
+    per process (a message is made every step: no import or table on that path)."""
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
     from hm440_sim import topics
     from hm440_sim.friction import ELEMENTS
-    table = {"clock": (topics.CLOCK, Clock, 0), "speeds": (topics.SPEEDS, JointState, len(topics.SPEED_NAMES)),
-             "driver": (topics.DRIVER, JointState, len(topics.DRIVER_NAMES)),
-             "truth": (topics.TRUTH, JointState, len(topics.TRUTH_NAMES)),
-             "pressure_command": (topics.PRESSURE_COMMAND, JointState, len(ELEMENTS)),
-             "gear": (topics.GEAR, JointState, len(topics.GEAR_NAMES)),
-             "torque_estimate": (topics.TORQUE_ESTIMATE, JointState, len(ELEMENTS))}
-    return table[key]
+    return {"clock": (topics.CLOCK, Clock, ()), "speeds": (topics.SPEEDS, JointState, topics.SPEED_NAMES),
+            "driver": (topics.DRIVER, JointState, topics.DRIVER_NAMES),
+            "truth": (topics.TRUTH, JointState, topics.TRUTH_NAMES),
+            "pressure_command": (topics.PRESSURE_COMMAND, JointState, ELEMENTS),
+            "gear": (topics.GEAR, JointState, topics.GEAR_NAMES),
+            "torque_estimate": (topics.TORQUE_ESTIMATE, JointState, ELEMENTS)}
+
+
+def _topic(key: str) -> tuple[str, type]:
+    """(name, message type) of a stream."""
+    name, cls, _ = _streams()[key]
+    return name, cls
+
+
+# the JointState field each stream carries its values in (the rest: position)
+VALUE_FIELD = {"speeds": "velocity", "torque_estimate": "effort"}
 
 
 def _message(key: str, stamp, k: int):
     """Step k's message on stream ``key``: the stack's type and size, stamped ``stamp``."""
     from hm440_ros.common import joint_state
-    from hm440_sim import topics
-    from hm440_sim.friction import ELEMENTS
-    _, cls, n = _topic(key)
+    _, cls, names = _streams()[key]
     if key == "clock":
         return cls(clock=stamp)
-    names = {"speeds": topics.SPEED_NAMES, "driver": topics.DRIVER_NAMES, "truth": topics.TRUTH_NAMES,
-             "gear": topics.GEAR_NAMES}.get(key, ELEMENTS)
-    values = [float(k)] * n
-    if key == "speeds":
-        return joint_state(stamp, names, velocity=values)
-    if key == "torque_estimate":
-        return joint_state(stamp, names, effort=values)
-    return joint_state(stamp, names, position=values)
+    return joint_state(stamp, names, **{VALUE_FIELD.get(key, "position"): [float(k)] * len(names)})
 
 
 def _cpu_s() -> float:
@@ -179,7 +182,7 @@ def run_role(layout: str, role: str, steps: int, folder: str) -> dict:
 
     subs = {}
     for key in takes:
-        name, cls, _ = _topic(key)
+        name, cls = _topic(key)
         subs.setdefault(key, []).append(node.create_subscription(
             cls, name, lambda data, key=key: on_message(key, data), STREAM_QOS, raw=(role == "recorder")))
     want_subs, want_pubs = _expected_matches(layout, role)

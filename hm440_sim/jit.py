@@ -66,8 +66,6 @@ def arithmetic_platform() -> str:
     exp/pow/log implementations by CPU feature, and the last bit of one of them is enough
     to move a stiff 2.5 s run by ~1e-13 rad/s."""
     import platform
-
-    import numpy
     model, flags = "", set()
     try:
         with open("/proc/cpuinfo") as handle:
@@ -86,6 +84,5 @@ def arithmetic_platform() -> str:
     except ImportError:
         jit_version = "none"
     libc = "-".join(platform.libc_ver())
-    return (f"{platform.machine()} {model} [{features}]; {libc}; numpy {numpy.__version__}; "
+    return (f"{platform.machine()} {model} [{features}]; {libc}; numpy {np.__version__}; "
             f"numba {jit_version}")
-

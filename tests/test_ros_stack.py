@@ -175,11 +175,18 @@ def statuses(probe, name):
 class PlantBench:
     """A plant node (own context) and a probe node (own context), pumped together."""
 
-    def __init__(self, scenario, mode="realtime", **params):
+    def __init__(self, scenario, mode="realtime", listen=(), **params):
+        """``listen``: (topic, message type) the probe subscribes to (what it hears is in
+        ``heard[topic]``), so a plant with wait_for_subscribers > 0 finds its consumers."""
         from rclpy.executors import SingleThreadedExecutor
-        self.context, self.plant = plant_in_process(scenario, mode=mode, wait_for_subscribers=0,
-                                                    realtime_factor=0.2, **params)
+
+        from hm440_ros.common import STREAM_QOS
+        params = {"wait_for_subscribers": 0, "realtime_factor": 0.2, **params}
+        self.context, self.plant = plant_in_process(scenario, mode=mode, **params)
         self.probe = Probe()
+        self.heard = {topic: [] for topic, _ in listen}
+        for topic, msg_type in listen:
+            self.probe.node.create_subscription(msg_type, topic, self.heard[topic].append, STREAM_QOS)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.plant)
         self.other = SingleThreadedExecutor(context=self.probe.context)
@@ -254,42 +261,25 @@ def test_realtime_starts_its_clock_at_the_tcus_first_answer(short_fast):
     """Realtime with a TCU to wait for: the first state goes out and the plant does not
     step while the TCU is still silent (first_command_timeout_s is the limit then, not
     command_timeout_s), and steps from its first answer on, with no fail-safe."""
-    from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
-    from hm440_ros.common import STREAM_QOS, joint_state
-    context, plant = plant_in_process(short_fast, mode="realtime", wait_for_subscribers=1, realtime_factor=0.2,
-                                      command_timeout_s=0.2, first_command_timeout_s=60.0)
-    probe = Probe()
-    states = []
-    probe.node.create_subscription(JointState, topics.SPEEDS, states.append, STREAM_QOS)
-    probe.node.create_subscription(JointState, topics.DRIVER, lambda m: None, STREAM_QOS)
-    probe.node.create_subscription(Clock, topics.CLOCK, lambda m: None, STREAM_QOS)
-    executor, other = SingleThreadedExecutor(context=context), SingleThreadedExecutor(context=probe.context)
-    executor.add_node(plant)
-    other.add_node(probe.node)
-
-    def pump(seconds, until=lambda: False):
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline and not until():
-            spin(other, 0.005)
-            spin(executor, 0.005)
+    from hm440_ros.common import joint_state
+    bench = PlantBench(short_fast, listen=((topics.SPEEDS, JointState), (topics.DRIVER, JointState),
+                                           (topics.CLOCK, Clock)),
+                       wait_for_subscribers=1, command_timeout_s=0.2, first_command_timeout_s=60.0)
+    plant, states = bench.plant, bench.heard[topics.SPEEDS]
     try:
-        pump(20.0, until=lambda: plant.started and states)
+        bench.pump(1000, until=lambda: states)
         assert plant.started and len(states) == 1
-        pump(1.0)                                   # five command timeouts of silence
+        bench.pump(50)                              # five command timeouts of silence
         assert plant.k == 0 and not plant.failsafe and len(states) == 1
-        probe.pub.publish(joint_state(states[0].header.stamp, ELEMENTS, position=[0.0] * len(ELEMENTS)))
-        pump(20.0, until=lambda: plant.k >= 5)
+        bench.probe.pub.publish(joint_state(states[0].header.stamp, ELEMENTS, position=[0.0] * len(ELEMENTS)))
+        bench.pump(1000, until=lambda: plant.k >= 5)
         assert plant.k >= 5 and not plant.failsafe
         assert plant.timing()["failsafe_entries"] == 0
     finally:
-        executor.shutdown()
-        plant.destroy_node()
-        import rclpy
-        rclpy.shutdown(context=context)
-        probe.close()
+        bench.close()
 
 
 def test_a_first_command_late_by_discovery_is_waited_for_and_later_silence_is_not(short_fast):

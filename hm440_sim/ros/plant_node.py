@@ -248,7 +248,7 @@ class PlantNode(Node):
         self.awaiting_first_command = False
         self.wall_start = now
         if not self.failsafe:
-            self.last_valid_wall = max(self.last_valid_wall or now, now)    # its silence counts from here
+            self.last_valid_wall = max(self.last_valid_wall, now)    # its silence counts from here
         if self.publish_walls:
             self.publish_walls[0] = now
         rtf = self.parameters["realtime_factor"]
