@@ -143,6 +143,37 @@ def test_the_observer_pairs_each_state_with_the_previous_states_command(graph, m
         assert got[k * MS] == command[k - 1], k
 
 
+def test_an_observer_with_listeners_to_wait_for_hears_no_state_before_they_hear_it(graph, monkeypatch):
+    """CI lost every estimate of a run (stop 17): the recorder matched the observer
+    only after the plant had started. The observer subscribes to the speeds once its
+    listeners are matched, so the plant (waiting for its speed readers) waits for that,
+    and the first state after it is estimated and heard."""
+    import rclpy
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+
+    from hm440_observer import estimator as estimator_module
+    from hm440_observer.ros.node import ObserverNode
+    from hm440_ros.common import STREAM_QOS, joint_state
+    monkeypatch.setitem(estimator_module.REGISTRY, "echo", Echo)
+    context, executor, add = graph
+    observer = add(ObserverNode(context=context, parameter_overrides=[
+        Parameter("estimator", value="echo"), Parameter("scenario", value="shift-12"),
+        Parameter("wait_for_subscribers", value=1)]))
+    probe = add(rclpy.create_node("listener_probe", context=context))
+    speeds = probe.create_publisher(JointState, topics.SPEEDS, STREAM_QOS)
+    commands = probe.create_publisher(JointState, topics.PRESSURE_COMMAND, STREAM_QOS)
+    spin(executor, lambda: False, 1.0)
+    assert speeds.get_subscription_count() == 0 and commands.get_subscription_count() == 0
+    got = []
+    probe.create_subscription(JointState, topics.TORQUE_ESTIMATE, got.append, STREAM_QOS)
+    assert spin(executor, lambda: speeds.get_subscription_count() and commands.get_subscription_count())
+    assert observer.pub.get_subscription_count() == 1
+    speeds.publish(joint_state(0.0, topics.SPEED_NAMES, velocity=[0.0] * len(topics.SPEED_NAMES)))
+    assert spin(executor, lambda: len(got) == 1)
+    assert got[0].header.stamp.sec == 0 and got[0].header.stamp.nanosec == 0
+
+
 def test_one_unmatched_speeds_message_does_not_stall_the_lockstep_tcu(graph):
     import rclpy
     from rclpy.parameter import Parameter

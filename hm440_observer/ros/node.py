@@ -4,7 +4,9 @@ Subscribes /hm440/speeds and /hm440/pressure_command (what a TCU has), publishes
 /hm440/torque_estimate (JointState, effort in N*m, element order c1 c2 c3 c4 b12
 br) once per state, stamped with the state's stamp. ``estimator`` picks one of the
 registry (hm440_observer.estimator), built on the observer's parameter tree (its
-belief: ``params_file`` and ``params_overrides``).
+belief: ``params_file`` and ``params_overrides``). With ``wait_for_subscribers``
+it subscribes only once that many nodes hear its estimates: a lockstep plant waits
+for its speed readers, so none of its states goes by unestimated or unheard.
 
 Pairing (hm440_ros.pairing.PreviousCommandPairing): the estimate of the state at
 t_k uses the command that answered the state t_(k-1) -- the one the plant applied
@@ -20,7 +22,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from hm440_ros.common import (OK, WARN, CountedPublisher, Health, declare, declare_params_tree, joint_state,
-                              stamp_from_ns, stamp_ns, subscription, validate_vector, with_sim_time)
+                              stamp_from_ns, stamp_ns, steady_clock, subscription, validate_vector,
+                              with_sim_time)
 from hm440_ros.pairing import PreviousCommandPairing
 from hm440_sim import topics
 from hm440_sim.friction import ELEMENTS
@@ -28,6 +31,8 @@ from hm440_sim.powertrain import Variants
 from hm440_sim.scenario import ACTUATOR_LIMITS, load_scenario
 
 from ..estimator import DEFAULT_ESTIMATOR, estimator_names, make_estimator
+
+LISTEN_POLL_S = 0.01            # how often the listeners' match is looked at, until they are all there
 
 
 class ObserverNode(Node):
@@ -48,17 +53,36 @@ class ObserverNode(Node):
         # a command obeys the bounds the plant checks it against
         self.command_limits = ACTUATOR_LIMITS[variants.actuator]
         self.listeners = declare(self, "wait_for_subscribers", 0,
-                                 "publish once this many nodes hear the estimates (recorders, a TCU that "
-                                 "measures them)", 0, 100)
-        self.ready: list = []               # paired states waiting for the listeners to match
-        self.listeners_matched = False
+                                 "listen (subscribe to speeds and commands) once this many nodes hear the "
+                                 "estimates (recorders, a TCU that measures them)", 0, 100)
         self.torques = np.zeros(len(ELEMENTS))
         self.health = Health(self, "hm440_observer")
         self.rejected = 0
         self.pub = CountedPublisher(self, self.health, JointState, topics.TORQUE_ESTIMATE)
+        self.estimator_name = estimator
+        self.listen_timer = None
+        if self.listeners_matched():
+            self.listen()
+        else:
+            # a plant waits until its consumers hear its speeds, and nobody waits for the
+            # estimates: so estimates are heard from the first state only if this node
+            # does not hear the speeds before its listeners hear it
+            self.health.set(OK, "waiting for listeners", estimator=estimator, listeners=self.listeners)
+            self.listen_timer = self.create_timer(LISTEN_POLL_S, self.listen_when_matched, clock=steady_clock())
+
+    def listeners_matched(self) -> bool:
+        return self.pub.get_subscription_count() >= self.listeners
+
+    def listen_when_matched(self):
+        if self.listeners_matched():
+            self.listen_timer.cancel()
+            self.listen()
+
+    def listen(self):
+        """Subscribe to the speeds and commands: from here every state gets its estimate."""
         subscription(self, JointState, topics.SPEEDS, self.on_speeds)
         subscription(self, JointState, topics.PRESSURE_COMMAND, self.on_command)
-        self.health.set(OK, "running", estimator=estimator)
+        self.health.set(OK, "running", estimator=self.estimator_name)
 
     def reject(self, topic: str, reason: str):
         self.rejected += 1
@@ -85,18 +109,10 @@ class ObserverNode(Node):
                                 unpaired=self.pairing.held)
 
     def publish_ready(self, paired: list):
-        # a listener that is not matched yet would miss the first estimates: hold them;
-        # once all are there the gate stays open (one leaving must not stall the others)
-        self.ready.extend(paired)
-        if not self.listeners_matched:
-            if self.pub.get_subscription_count() < self.listeners:
-                return
-            self.listeners_matched = True
-        for stamp, speeds, command in self.ready:
+        for stamp, speeds, command in paired:
             if speeds is not None:
                 self.torques = self.estimator.update(topics.seconds_of(stamp), speeds, command)
             self.pub.publish(joint_state(stamp_from_ns(stamp), ELEMENTS, effort=self.torques))
-        self.ready.clear()
 
     def close(self):
         """The last status, with what was sent (recorders compare the counts)."""
