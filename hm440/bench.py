@@ -184,11 +184,15 @@ def bench_ros(scenario_name: str, seconds: float = ROS_SECONDS) -> dict:
 
     def run(folder: str, tag: str, **kw) -> dict:
         out, bag = os.path.join(folder, tag), os.path.join(folder, tag + "_bag")
-        code = launch(StackOptions(scenario=scenario, out_dir=out, bag_dir=bag, **kw))
+        cpu: dict = {}
+        code = launch(StackOptions(scenario=scenario, out_dir=out, bag_dir=bag, **kw), cpu_out=cpu)
         if code != 0:
             raise RuntimeError(f"bench run {tag} failed (plant exit code {code})")
         with open(os.path.join(out, "summary.json")) as handle:
             timing = json.load(handle)["timing"]
+        # each node's CPU per step while the plant stepped: what the nodes' work adds to
+        # the middleware's floor (hm440.bench_dds)
+        timing["cpu_ms_per_step"] = {name: 1e3 * used / max(timing["steps"], 1) for name, used in cpu.items()}
         # lockstep: every stream once per state; realtime: the TCU and observer answer
         # the newest state only, so count the plant's own streams
         streams = STREAMS if kw.get("mode") == "lockstep" else PLANT_STREAMS
@@ -207,11 +211,13 @@ def bench_ros(scenario_name: str, seconds: float = ROS_SECONDS) -> dict:
                              "jitter_p50_ms": t["jitter_p50_ms"], "jitter_p99_ms": t["jitter_p99_ms"],
                              "latency_p50_ms": t["latency_p50_ms"], "latency_p99_ms": t["latency_p99_ms"],
                              "tcu_answered_fraction": t["tcu_answered_fraction"],
-                             "failsafe_entries": t["failsafe_entries"], "recorder": t["recorder"]})
+                             "failsafe_entries": t["failsafe_entries"], "recorder": t["recorder"],
+                             "cpu_ms_per_step": t["cpu_ms_per_step"]})
     return {"scenario": scenario_name, "simulated_s": seconds,
             "lockstep_steps_per_s": lockstep["achieved_rate_hz"], "lockstep_rate_hz": 1000.0,
             "lockstep_latency_p50_ms": lockstep["latency_p50_ms"], "lockstep_recorder": lockstep["recorder"],
-            "lockstep_failsafe_entries": lockstep["failsafe_entries"], "realtime": realtime}
+            "lockstep_failsafe_entries": lockstep["failsafe_entries"],
+            "lockstep_cpu_ms_per_step": lockstep["cpu_ms_per_step"], "realtime": realtime}
 
 
 def format_ros_report(r: dict) -> str:
@@ -228,6 +234,10 @@ def format_ros_report(r: dict) -> str:
                      f"      {100 * x['tcu_answered_fraction']:6.2f} %"
                      + ("   FAIL-SAFE: the TCU fell silent, not a measurement of the stack"
                         if x["failsafe_entries"] else ""))
+    cpu = r["lockstep_cpu_ms_per_step"]
+    lines.append("  lockstep CPU ms per step: " + "  ".join(f"{name} {ms:.3f}" for name, ms in cpu.items())
+                 + f"  (all {sum(cpu.values()):.3f}; {os.cpu_count()} cores have {os.cpu_count() or 1:.1f} ms of CPU "
+                   f"per step at 1 kHz)")
     lines.append("  recorder (metrics node):  run            msgs/s   dropped   CPU")
     for tag, rec in [("lockstep 1 kHz", r["lockstep_recorder"])] + \
             [(f"realtime {x['rate_hz']:.0f} Hz", x["recorder"]) for x in r["realtime"]]:
@@ -314,12 +324,16 @@ def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = 
         report["ros"] = ros_report
         report["lockstep_steps_per_s"] = ros_report["lockstep_steps_per_s"]
         report["realtime"] = ros_report["realtime"]
-        from .bench_dds import bench_dds_floor
+        from .bench_dds import bench_dds_floor, bench_dds_realtime_floor
         try:
             report["dds_floor"] = bench_dds_floor()
             report["lockstep_floor_steps_per_s"] = report["dds_floor"]["stack"]["steps_per_s"]
         except RuntimeError as exc:         # the stack's numbers stand; the floor says why it is missing
             report["dds_floor"] = {"error": str(exc)}
+        try:
+            report["dds_floor_realtime"] = bench_dds_realtime_floor()
+        except RuntimeError as exc:
+            report["dds_floor_realtime"] = {"error": str(exc)}
     if study:
         report["study"] = bench_study(study_runs)
         report["study_1000_s"] = report["study"]["study_1000_s"]
@@ -333,11 +347,14 @@ def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = 
               f"{c['controller_step_us_p50']:.1f} / {c['controller_step_us_p99']:.1f} us "
               f"(target p99 < {c['target_controller_step_us_p99']:.0f} us)")
         if ros:
-            from .bench_dds import format_floor
+            from .bench_dds import format_floor, format_realtime_floor
             print(format_ros_report(report["ros"]))
             floor = report["dds_floor"]
             print(f"hm440 bench: the middleware's floor failed: {floor['error']}" if "error" in floor
                   else format_floor(floor, report["lockstep_steps_per_s"]))
+            floor = report["dds_floor_realtime"]
+            print(f"hm440 bench: the middleware's realtime floor failed: {floor['error']}" if "error" in floor
+                  else format_realtime_floor(floor))
         if study:
             print(format_study_report(report["study"]))
     return 0

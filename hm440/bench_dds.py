@@ -1,11 +1,14 @@
-"""The floor the middleware sets under the lockstep stack: its exchange with no-op nodes.
+"""The floor the middleware sets under the stack: its exchange with no-op nodes.
 
 ``hm440 bench`` measures the four-process stack. This module measures, in the same
 run, what rclpy and Fast DDS cost on this machine for the same per-step traffic when
 the nodes do nothing else: each role is a separate process with the stack's topics,
 message types and sizes, QoS (hm440_ros.common.STREAM_QOS) and executor, and its
 callback only pairs stamps and answers. Whatever the nodes' own work costs comes on
-top, so the stack's lockstep rate cannot pass the ``stack`` layout's.
+top, so the stack's lockstep rate cannot pass the ``stack`` layout's. In realtime
+(``rate_hz``) the plant publishes on a steady timer, as the plant node does, and the
+publish jitter, the answers' latency and the answered fraction it gets are the best
+the stack can get on that traffic.
 
 Layouts (``LAYOUTS``; who publishes and who takes what, per control step):
 
@@ -14,10 +17,12 @@ Layouts (``LAYOUTS``; who publishes and who takes what, per control step):
   the TCU takes driver, speeds and /clock (its sim-time clock) and publishes command and
   gear; the observer takes speeds, command and /clock and publishes its estimate; the
   recorder (the metrics node) takes every per-step stream raw and /clock.
+* ``stack_bag_record`` -- ``stack`` with one more recorder of every stream (the issue's
+  "one extra ``bag record`` running too").
 * ``no_listeners`` -- the same plant and TCU without the observer and the recorder.
 * ``lean`` -- a contract cut to the bone: one state message per step (no /clock, driver
   or truth stream, no sim-time clock in the nodes), command back, the observer's
-  estimate, the recorder taking those three.
+  estimate, the recorder taking those three; ``lean_bag_record`` with one more recorder.
 * ``pair`` -- the least any lockstep exchange needs: speeds out, command back.
 
 Per role it reports the CPU time per step (user + system, the role's own process),
@@ -34,7 +39,8 @@ import subprocess
 import sys
 import time
 
-ROLES = ("plant", "tcu", "observer", "recorder")
+ROLES = ("plant", "tcu", "observer", "recorder", "bag_record")
+RECORDERS = ("recorder", "bag_record")      # take every stream raw, answer nothing
 # role -> (topics it takes, topics it publishes); the plant publishes in this order each step
 LAYOUTS = {
     "stack": {
@@ -43,6 +49,14 @@ LAYOUTS = {
         "observer": (("speeds", "pressure_command", "clock"), ("torque_estimate",)),
         "recorder": (("clock", "speeds", "driver", "truth", "pressure_command", "gear", "torque_estimate", "clock"),
                      ()),
+    },
+    "stack_bag_record": {       # the stack with one more recorder of every stream (hm440 bag record)
+        "plant": (("pressure_command",), ("clock", "driver", "speeds", "truth")),
+        "tcu": (("driver", "speeds", "clock"), ("pressure_command", "gear")),
+        "observer": (("speeds", "pressure_command", "clock"), ("torque_estimate",)),
+        "recorder": (("clock", "speeds", "driver", "truth", "pressure_command", "gear", "torque_estimate", "clock"),
+                     ()),
+        "bag_record": (("clock", "speeds", "driver", "truth", "pressure_command", "gear", "torque_estimate"), ()),
     },
     "no_listeners": {
         "plant": (("pressure_command",), ("clock", "driver", "speeds", "truth")),
@@ -54,6 +68,13 @@ LAYOUTS = {
         "observer": (("speeds", "pressure_command"), ("torque_estimate",)),
         "recorder": (("speeds", "pressure_command", "torque_estimate"), ()),
     },
+    "lean_bag_record": {        # the lean contract with one more recorder of its streams
+        "plant": (("pressure_command",), ("speeds",)),
+        "tcu": (("speeds",), ("pressure_command",)),
+        "observer": (("speeds", "pressure_command"), ("torque_estimate",)),
+        "recorder": (("speeds", "pressure_command", "torque_estimate"), ()),
+        "bag_record": (("speeds", "pressure_command", "torque_estimate"), ()),
+    },
     "pair": {
         "plant": (("pressure_command",), ("speeds",)),
         "tcu": (("speeds",), ("pressure_command",)),
@@ -64,6 +85,8 @@ SETTLE_S = 0.5                  # the plant waits this long more once every role
 RUN_TIMEOUT_S = 120.0           # a role gives up after this long
 STOP_TIMEOUT_S = 10.0           # a listener told to stop reports within this
 STEP_NS = 1_000_000             # a state's stamp: step k at k ms (the stack's 1 kHz control)
+MAX_CATCH_UP_STEPS = 5          # realtime: states a late tick publishes at most (the plant node's)
+ANSWER_GRACE_S = 0.2            # realtime: the plant waits this long after its last state for answers
 READY_FILE = "{role}.ready"     # a role's word, in the run's folder, that it is matched
 
 
@@ -117,20 +140,25 @@ def _expected_matches(layout: str, role: str) -> tuple[dict, dict]:
     return subs, pubs
 
 
-def run_role(layout: str, role: str, steps: int, folder: str) -> dict:
+def run_role(layout: str, role: str, steps: int, folder: str, rate_hz: float = 0.0) -> dict:
     """One process of a layout. Every role first waits until its publishers and
     subscriptions are matched and says so (READY_FILE in ``folder``); the plant, once
-    every other role is ready, publishes state 0 and steps on each answering command
-    until ``steps`` states are answered; the others run until SIGTERM (or
-    RUN_TIMEOUT_S), timing from their first message taken to their last."""
+    every other role is ready, publishes state 0 and then, in lockstep (``rate_hz`` 0),
+    steps on each answering command until ``steps`` states are answered, or in realtime
+    publishes state k at k / ``rate_hz`` on a steady timer (as the plant node does) and
+    notes every answer; the others run until SIGTERM (or RUN_TIMEOUT_S), timing from
+    their first message taken to their last. In realtime the TCU and the observer answer
+    each speeds message with the newest of the rest, as the stack's nodes do."""
     import signal
 
+    import numpy as np
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
 
-    from hm440_ros.common import STREAM_QOS, stamp_from_ns, stamp_ns
+    from hm440_ros.common import LATEST_ONLY_QOS, STREAM_QOS, stamp_from_ns, stamp_ns, steady_clock
     takes, publishes = LAYOUTS[layout][role]
+    realtime = rate_hz > 0.0
     stop = {"flag": False}
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -141,9 +169,16 @@ def run_role(layout: str, role: str, steps: int, folder: str) -> dict:
     pubs = {key: node.create_publisher(_topic(key)[1], _topic(key)[0], STREAM_QOS) for key in publishes}
     state = {"k": 0, "seen": 0, "answered": 0, "t0": None, "cpu0": None, "t1": None, "cpu1": None}
     pending: dict = {}
+    sent_at: list[float] = []               # realtime plant: when state k went out
+    scheduled_at: list[float] = []          # ... and when it was due
+    latencies: list[float] = []             # ... each answer's, from its state's publication
+    answered: set = set()
     # what a state needs before it is answered: the TCU every stream it takes but its
-    # clock, the observer the command
-    need = {k for k in takes if k != "clock"} if role == "tcu" else {"pressure_command"}
+    # clock, the observer the command; in realtime both answer the speeds
+    if realtime:
+        need = {"speeds"}
+    else:
+        need = {k for k in takes if k != "clock"} if role == "tcu" else {"pressure_command"}
 
     def mark():
         now, cpu = time.perf_counter(), _cpu_s()
@@ -151,18 +186,26 @@ def run_role(layout: str, role: str, steps: int, folder: str) -> dict:
             state["t0"], state["cpu0"] = now, cpu
         state["t1"], state["cpu1"] = now, cpu
 
+    published = dict.fromkeys(publishes, 0)
+
     def publish(k: int):
         stamp = stamp_from_ns(k * STEP_NS)
         for key in publishes:
             pubs[key].publish(_message(key, stamp, k))
+            published[key] += 1
 
     def on_message(key: str, data):
         state["seen"] += 1
-        if role == "recorder" or key == "clock":    # taken (raw, as the recorder does), nothing to answer
+        if role in RECORDERS or key == "clock":     # taken (raw, as the recorder does), nothing to answer
             mark()
             return
         k = stamp_ns(data.header.stamp) // STEP_NS
         if role == "plant":                 # the command answering the state: the next state
+            if realtime:
+                if 0 <= k < len(sent_at) and k not in answered:
+                    answered.add(k)
+                    latencies.append(time.perf_counter() - sent_at[k])
+                return
             if k != state["k"]:
                 return
             mark()
@@ -180,11 +223,27 @@ def run_role(layout: str, role: str, steps: int, folder: str) -> dict:
             state["answered"] += 1
             publish(k)
 
+    def tick():
+        """Realtime plant: publish every state now due (a few at most: a late tick catches up)."""
+        now = time.perf_counter()
+        due = int((now - state["t0"]) * rate_hz)
+        for _ in range(MAX_CATCH_UP_STEPS):
+            k = state["k"]
+            if k > due or k >= steps:
+                break
+            sent_at.append(time.perf_counter())
+            scheduled_at.append(state["t0"] + k / rate_hz)
+            publish(k)
+            state["k"] = k + 1
+        state["t1"], state["cpu1"] = time.perf_counter(), _cpu_s()
+
     subs = {}
     for key in takes:
         name, cls = _topic(key)
+        # the realtime TCU reads the newest of each input (the stack's TCU node)
+        qos = LATEST_ONLY_QOS if realtime and role == "tcu" else STREAM_QOS
         subs.setdefault(key, []).append(node.create_subscription(
-            cls, name, lambda data, key=key: on_message(key, data), STREAM_QOS, raw=(role == "recorder")))
+            cls, name, lambda data, key=key: on_message(key, data), qos, raw=(role in RECORDERS)))
     want_subs, want_pubs = _expected_matches(layout, role)
     others = [r for r in LAYOUTS[layout] if r != role]
     deadline = time.monotonic() + DISCOVERY_TIMEOUT_S
@@ -201,29 +260,51 @@ def run_role(layout: str, role: str, steps: int, folder: str) -> dict:
         settle = time.monotonic() + SETTLE_S
         while time.monotonic() < settle:
             executor.spin_once(timeout_sec=0.01)
-        publish(0)
+        if realtime:
+            state["t0"], state["cpu0"] = time.perf_counter(), _cpu_s()
+            timer = node.create_timer(1.0 / rate_hz, tick, clock=steady_clock())
+            tick()
+        else:
+            publish(0)
     else:
         open(os.path.join(folder, READY_FILE.format(role=role)), "w").close()
     deadline = time.monotonic() + RUN_TIMEOUT_S
     while context.ok() and not stop["flag"] and time.monotonic() < deadline and \
             not (role == "plant" and state["k"] >= steps):
         executor.spin_once(timeout_sec=0.05)
+    if role == "plant" and realtime:
+        timer.cancel()
+        grace = time.monotonic() + ANSWER_GRACE_S       # the last states' answers
+        while time.monotonic() < grace and len(answered) < steps:
+            executor.spin_once(timeout_sec=0.01)
     node.destroy_node()
     rclpy.shutdown(context=context)
-    out = {"role": role, "messages_taken": state["seen"], "messages_expected": steps * len(takes),
+    out = {"role": role, "messages_taken": state["seen"], "published": published,
            "complete": state["t1"] is not None and (role != "plant" or state["k"] >= steps)}
     if state["t1"] is None or state["t1"] <= state["t0"]:
         return out
     wall = state["t1"] - state["t0"]
     out.update(wall_s=wall, steps_per_s=(steps - 1) / wall,
                cpu_ms_per_step=1e3 * (state["cpu1"] - state["cpu0"]) / max(steps - 1, 1))
+    if role == "plant" and realtime:
+        late = np.array(sent_at) - np.array(scheduled_at)
+        jitter = np.abs(late)
+        lat = np.array(latencies) if latencies else np.full(1, np.nan)
+        out.update(achieved_rate_hz=(len(sent_at) - 1) / (sent_at[-1] - sent_at[0]),
+                   jitter_p50_ms=1e3 * float(np.percentile(jitter, 50)),
+                   jitter_p99_ms=1e3 * float(np.percentile(jitter, 99)),
+                   latency_p50_ms=1e3 * float(np.percentile(lat, 50)),
+                   latency_p99_ms=1e3 * float(np.percentile(lat, 99)),
+                   answered_fraction=len(answered) / steps, early_states=int(np.count_nonzero(late < 0.0)))
     return out
 
 
-def measure(layout: str, steps: int = 3000, env: dict | None = None) -> dict:
+def measure(layout: str, steps: int = 3000, env: dict | None = None, rate_hz: float = 0.0) -> dict:
     """Run one layout as separate processes (on a domain of its own unless ``env`` says
-    otherwise); the plant's steps/s and each role's CPU per step. Raises RuntimeError,
-    naming the role and its last line, if any role fails or does not finish."""
+    otherwise), in lockstep or (``rate_hz`` > 0) in realtime; the plant's steps/s (and in
+    realtime its jitter, latency and answered fraction) and each role's CPU per step.
+    Raises RuntimeError, naming the role and its last line, if any role fails or does
+    not finish."""
     import signal
     import tempfile
 
@@ -237,7 +318,7 @@ def measure(layout: str, steps: int = 3000, env: dict | None = None) -> dict:
                 logs[role] = (open(os.path.join(folder, f"{role}.out"), "w+"),
                               open(os.path.join(folder, f"{role}.err"), "w+"))
                 procs[role] = subprocess.Popen(
-                    [sys.executable, "-m", "hm440.bench_dds", layout, role, str(steps), folder],
+                    [sys.executable, "-m", "hm440.bench_dds", layout, role, str(steps), folder, repr(rate_hz)],
                     stdout=logs[role][0], stderr=logs[role][1], text=True, env=env)
             procs["plant"].wait(timeout=DISCOVERY_TIMEOUT_S + RUN_TIMEOUT_S + SETTLE_S)
             for role in roles:
@@ -254,6 +335,9 @@ def measure(layout: str, steps: int = 3000, env: dict | None = None) -> dict:
                 out[role] = json.loads(stdout.strip().splitlines()[-1])
                 if not out[role]["complete"] or "cpu_ms_per_step" not in out[role]:
                     raise RuntimeError(f"bench_dds {layout} {role}: did not finish ({out[role]})")
+            sent = {key: n for r in out.values() for key, n in r["published"].items()}
+            for r in out.values():          # all that was published on the streams it takes
+                r["messages_expected"] = sum(sent[key] for key in LAYOUTS[layout][r["role"]][0])
         except subprocess.TimeoutExpired as exc:
             raise RuntimeError(f"bench_dds {layout}: a role did not finish in time ({exc})") from None
         finally:
@@ -268,11 +352,19 @@ def measure(layout: str, steps: int = 3000, env: dict | None = None) -> dict:
             for pair in logs.values():
                 for f in pair:
                     f.close()
-    return {"layout": layout, "steps": steps, "steps_per_s": out["plant"]["steps_per_s"],
-            "cpu_ms_per_step": {r: out[r]["cpu_ms_per_step"] for r in roles},
-            "messages_taken_per_step": {r: len(LAYOUTS[layout][r][0]) for r in roles},
-            "messages_missing": {r: out[r]["messages_expected"] - out[r]["messages_taken"] for r in roles
-                                 if r != "plant" and out[r]["messages_taken"] < out[r]["messages_expected"]}}
+    result = {"layout": layout, "steps": steps, "rate_hz": rate_hz, "steps_per_s": out["plant"]["steps_per_s"],
+              "cpu_ms_per_step": {r: out[r]["cpu_ms_per_step"] for r in roles},
+              "messages_taken_per_step": {r: len(LAYOUTS[layout][r][0]) for r in roles},
+              # of what was published on the streams a role takes; a realtime TCU reads the
+              # newest state only: what it skips is not a loss
+              "messages_missing": {r: out[r]["messages_expected"] - out[r]["messages_taken"] for r in roles
+                                   if r != "plant" and out[r]["messages_taken"] < out[r]["messages_expected"]}}
+    result.update({key: out["plant"][key] for key in REALTIME_KEYS if key in out["plant"]})
+    return result
+
+
+REALTIME_KEYS = ("achieved_rate_hz", "jitter_p50_ms", "jitter_p99_ms", "latency_p50_ms", "latency_p99_ms",
+                 "answered_fraction", "early_states")
 
 
 def _read(handle) -> str:
@@ -284,6 +376,28 @@ def _read(handle) -> str:
 def bench_dds_floor(steps: int = 3000, layouts=tuple(LAYOUTS)) -> dict:
     """Every layout, one after the other, in this run."""
     return {name: measure(name, steps) for name in layouts}
+
+
+REALTIME_LAYOUTS = ("stack", "stack_bag_record", "lean", "lean_bag_record", "pair")
+
+
+def bench_dds_realtime_floor(rate_hz: float = 1000.0, steps: int = 3000, layouts=REALTIME_LAYOUTS) -> dict:
+    """The realtime floor: no-op nodes on the stack's traffic at ``rate_hz``, every layout
+    in turn: what jitter, latency and answered fraction the middleware alone leaves."""
+    return {name: measure(name, steps, rate_hz=rate_hz) for name in layouts}
+
+
+def format_realtime_floor(floor: dict) -> str:
+    rate = next(iter(floor.values()))["rate_hz"]
+    lines = [f"hm440 bench: the middleware's realtime floor at {rate:.0f} Hz (no-op nodes, separate processes)",
+             "  layout            achieved Hz  jitter p50/p99 ms  latency p50/p99 ms  answered  recorder drops"
+             "  CPU ms per step (all roles)"]
+    for name, r in floor.items():
+        drops = sum(n for role, n in r["messages_missing"].items() if role in RECORDERS)
+        lines.append(f"  {name:<18}{r['achieved_rate_hz']:11.1f}  {r['jitter_p50_ms']:7.3f} / {r['jitter_p99_ms']:7.3f}"
+                     f"   {r['latency_p50_ms']:7.3f} / {r['latency_p99_ms']:7.3f}  {100 * r['answered_fraction']:7.2f} %"
+                     f"  {drops:14d}  {sum(r['cpu_ms_per_step'].values()):8.3f}")
+    return "\n".join(lines)
 
 
 def format_floor(floor: dict, lockstep_steps_per_s: float | None = None) -> str:
@@ -306,7 +420,8 @@ def format_floor(floor: dict, lockstep_steps_per_s: float | None = None) -> str:
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     layout, role, steps, folder = argv[0], argv[1], int(argv[2]), argv[3]
-    print(json.dumps(run_role(layout, role, steps, folder)), flush=True)
+    rate_hz = float(argv[4]) if len(argv) > 4 else 0.0
+    print(json.dumps(run_role(layout, role, steps, folder, rate_hz)), flush=True)
     return 0
 
 

@@ -298,7 +298,20 @@ def check_before_start(options: StackOptions):
     Kinematics.from_params(truth), DetectionSettings.from_params(truth), ScoringSettings.from_params(truth)
 
 
-def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr) -> int:
+def process_cpu_s(pid: int) -> float | None:
+    """User + system CPU seconds of a live process (Linux /proc), None if it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as handle:
+            fields = handle.read().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS_PER_S
+
+
+CLOCK_TICKS_PER_S = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+
+
+def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr, cpu_out: dict | None = None) -> int:
     """Start the four nodes as separate processes, wait for the scenario's end, stop them.
 
     The plant is stopped first (Ctrl-C, SIGTERM or its own end: it writes its outputs and
@@ -307,7 +320,9 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr) 
     SIGKILL; each child runs in its own process group so nothing is left behind. Returns
     0, or raises LaunchError naming the first child that failed and its last line. The
     observer (AUXILIARY) dying mid-run is said at once, and the run goes on without it
-    (the TCU does without its estimates); the launch still fails at the end.
+    (the TCU does without its estimates); the launch still fails at the end. ``cpu_out``, if
+    given, gets each node's CPU seconds while the plant stepped (from its start to the last
+    look before its end, every POLL_S; ``hm440 bench`` divides them by the steps).
     """
     if options.params_file and not os.path.isfile(options.params_file):
         raise ConfigError(options.params_file, "", "no such ROS parameter file")
@@ -322,12 +337,19 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr) 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     early = None
     gone_early: list = []           # auxiliary nodes that ended while the plant ran
+    cpu_start, cpu_last = {}, {}    # each node's CPU seconds at the plant's start, and lately
     try:
         for name in NODES:
             children[name] = Child(name, node_command(name, params[name], options.params_file), env, stream)
         deadline = time.monotonic() + timeout_s
         plant = children["plant"]
         while plant.poll() is None and interrupted["signal"] is None and time.monotonic() < deadline:
+            if cpu_out is not None and plant.started:
+                for name, child in children.items():
+                    used = process_cpu_s(child.proc.pid)
+                    if used is not None:
+                        cpu_start.setdefault(name, used)
+                        cpu_last[name] = used
             dead = [n for n, c in children.items() if n != "plant" and c.poll() is not None]
             for name in [n for n in dead if n in AUXILIARY and n not in gone_early and plant.started]:
                 gone_early.append(name)     # the drive goes on; the launch still fails at the end
@@ -342,6 +364,8 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr) 
         stop_in_order(children)
         for s, handler in old.items():
             signal.signal(s, handler)
+    if cpu_out is not None:
+        cpu_out.update({name: cpu_last[name] - cpu_start[name] for name in cpu_last})
     note_counts(options, {t: n for c in children.values() for t, n in c.sent.items()})
     failed = [(n, c) for n, c in children.items() if c.poll() not in (0, None)]
     if failed:

@@ -28,3 +28,20 @@ def test_every_role_of_a_layout_runs_to_the_end_and_reports_its_cpu(layout):
     assert set(r["cpu_ms_per_step"]) == set(LAYOUTS[layout])
     assert all(v is not None and v > 0.0 for v in r["cpu_ms_per_step"].values())
     assert r["messages_taken_per_step"] == {role: len(LAYOUTS[layout][role][0]) for role in LAYOUTS[layout]}
+
+
+def test_the_extra_recorder_takes_every_stream_beside_the_stack():
+    layout = LAYOUTS["stack_bag_record"]
+    assert {_topic(k)[0] for k in layout["bag_record"][0]} == set(topics.LOCKSTEP_STREAMS)
+    assert {role: layout[role] for role in LAYOUTS["stack"]} == LAYOUTS["stack"]
+
+
+def test_the_realtime_floor_publishes_on_schedule_and_counts_the_answers():
+    """Every state goes out once and never before its time (the achieved rate cannot pass
+    the schedule's), and the no-op TCU's answers are counted."""
+    rate = 200.0
+    r = measure("pair", steps=200, rate_hz=rate)
+    assert r["rate_hz"] == rate and r["achieved_rate_hz"] > 0.0 and r["early_states"] == 0
+    assert 0.0 <= r["jitter_p50_ms"] <= r["jitter_p99_ms"]
+    assert 0.0 < r["latency_p50_ms"] <= r["latency_p99_ms"]
+    assert 0.0 < r["answered_fraction"] <= 1.0

@@ -103,3 +103,17 @@ def test_a_low_rate_run_scores_what_it_can_and_exits_0(tmp_path):
     assert bag_info(str(bag))["complete"]
     (shift,) = json.loads((bag / "shift_quality.json").read_text())
     assert shift["vdv_weighted"] is None and shift["vdv"] is not None and shift["complete"]
+
+
+def test_a_process_cpu_time_is_read_while_it_lives_and_none_after():
+    from hm440.stack import process_cpu_s
+    busy = subprocess.Popen([sys.executable, "-c", "import time\nt = time.process_time()\n"
+                             "while time.process_time() - t < 0.3: pass\ninput()"], stdin=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while (process_cpu_s(busy.pid) or 0.0) < 0.3 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert process_cpu_s(busy.pid) >= 0.3          # its own 0.3 s spin, at least
+    finally:
+        busy.communicate("\n", timeout=60)
+    assert process_cpu_s(busy.pid) is None              # reaped: gone

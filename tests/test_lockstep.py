@@ -35,13 +35,15 @@ def test_the_closed_loop_equals_the_four_process_stack(scenario, controller, tor
     whole drive, its schedule's three upshifts, at 500 Hz (10000 states: half the CI time
     of 1 kHz, which the single shifts cover)."""
     from hm440.closed_loop import run_closed_loop
-    from hm440.stack import StackOptions, launch
+    from hm440.stack import NODES, StackOptions, launch
     from hm440.torques import torque_source
     bag = str(tmp_path / "bag")
     feedback, estimator = torque_source(torques, None, controller or None)
+    cpu: dict = {}
     assert launch(StackOptions(scenario=scenario, out_dir=str(tmp_path / "out"), bag_dir=bag,
                                estimator=estimator or "thau", controller=controller, torques=torques,
-                               rate_hz=rate_hz)) == 0
+                               rate_hz=rate_hz), cpu_out=cpu) == 0
+    assert set(cpu) == set(NODES) and all(used > 0.0 for used in cpu.values()), cpu   # hm440 bench's CPU per node
     loop = run_closed_loop(load_scenario(scenario), controller=controller or None, estimator=estimator or "thau",
                            torques=feedback, rate_hz=rate_hz)
     streams = recorded(bag)
