@@ -140,7 +140,7 @@ def _expected_matches(layout: str, role: str) -> tuple[dict, dict]:
     return subs, pubs
 
 
-def run_role(layout: str, role: str, steps: int, folder: str, rate_hz: float = 0.0) -> dict:
+def run_role(layout: str, role: str, steps: int, folder: str, rate_hz: float = 0.0):
     """One process of a layout. Every role first waits until its publishers and
     subscriptions are matched and says so (READY_FILE in ``folder``); the plant, once
     every other role is ready, publishes state 0 and then, in lockstep (``rate_hz`` 0),
@@ -148,7 +148,9 @@ def run_role(layout: str, role: str, steps: int, folder: str, rate_hz: float = 0
     publishes state k at k / ``rate_hz`` on a steady timer (as the plant node does) and
     notes every answer; the others run until SIGTERM (or RUN_TIMEOUT_S), timing from
     their first message taken to their last. In realtime the TCU and the observer answer
-    each speeds message with the newest of the rest, as the stack's nodes do."""
+    each speeds message with the newest of the rest, as the stack's nodes do. Returns the
+    role's numbers and the teardown to call once they are out (main prints them first:
+    a slow teardown cannot cost the measurement)."""
     import signal
 
     import numpy as np
@@ -277,12 +279,15 @@ def run_role(layout: str, role: str, steps: int, folder: str, rate_hz: float = 0
         grace = time.monotonic() + ANSWER_GRACE_S       # the last states' answers
         while time.monotonic() < grace and len(answered) < steps:
             executor.spin_once(timeout_sec=0.01)
-    node.destroy_node()
-    rclpy.shutdown(context=context)
+
+    def teardown():
+        executor.remove_node(node)          # as hm440_ros.process does, before the node goes
+        node.destroy_node()
+        rclpy.shutdown(context=context)
     out = {"role": role, "messages_taken": state["seen"], "published": published,
            "complete": state["t1"] is not None and (role != "plant" or state["k"] >= steps)}
     if state["t1"] is None or state["t1"] <= state["t0"]:
-        return out
+        return out, teardown
     wall = state["t1"] - state["t0"]
     out.update(wall_s=wall, steps_per_s=(steps - 1) / wall,
                cpu_ms_per_step=1e3 * (state["cpu1"] - state["cpu0"]) / max(steps - 1, 1))
@@ -296,7 +301,7 @@ def run_role(layout: str, role: str, steps: int, folder: str, rate_hz: float = 0
                    latency_p50_ms=1e3 * float(np.percentile(lat, 50)),
                    latency_p99_ms=1e3 * float(np.percentile(lat, 99)),
                    answered_fraction=len(answered) / steps, early_states=int(np.count_nonzero(late < 0.0)))
-    return out
+    return out, teardown
 
 
 def measure(layout: str, steps: int = 3000, env: dict | None = None, rate_hz: float = 0.0) -> dict:
@@ -324,12 +329,20 @@ def measure(layout: str, steps: int = 3000, env: dict | None = None, rate_hz: fl
             for role in roles:
                 if role != "plant" and procs[role].poll() is None:
                     procs[role].send_signal(signal.SIGTERM)
+            slow_exit = []          # told to stop, its numbers out, but it did not exit: killed, and said
             for role in roles:
-                procs[role].wait(timeout=STOP_TIMEOUT_S)
+                try:
+                    procs[role].wait(timeout=STOP_TIMEOUT_S)
+                except subprocess.TimeoutExpired:
+                    if not _read(logs[role][0]).strip():
+                        raise
+                    procs[role].kill()
+                    procs[role].wait()
+                    slow_exit.append(role)
             out = {}
             for role in roles:
                 stdout, stderr = (_read(f) for f in logs[role])
-                if procs[role].returncode != 0 or not stdout.strip():
+                if (procs[role].returncode != 0 and role not in slow_exit) or not stdout.strip():
                     last = (stderr.strip().splitlines() or ["no output"])[-1]
                     raise RuntimeError(f"bench_dds {layout} {role} exited {procs[role].returncode}: {last}")
                 out[role] = json.loads(stdout.strip().splitlines()[-1])
@@ -360,6 +373,8 @@ def measure(layout: str, steps: int = 3000, env: dict | None = None, rate_hz: fl
               "messages_missing": {r: out[r]["messages_expected"] - out[r]["messages_taken"] for r in roles
                                    if r != "plant" and out[r]["messages_taken"] < out[r]["messages_expected"]}}
     result.update({key: out["plant"][key] for key in REALTIME_KEYS if key in out["plant"]})
+    if slow_exit:
+        result["killed_after_stop"] = slow_exit
     return result
 
 
@@ -387,6 +402,11 @@ def bench_dds_realtime_floor(rate_hz: float = 1000.0, steps: int = 3000, layouts
     return {name: measure(name, steps, rate_hz=rate_hz) for name in layouts}
 
 
+def _slow_exits(floor: dict) -> list[str]:
+    return [f"  ({name}: {', '.join(r['killed_after_stop'])} reported but did not exit within {STOP_TIMEOUT_S:.0f} s "
+            f"of being told to stop: killed)" for name, r in floor.items() if r.get("killed_after_stop")]
+
+
 def format_realtime_floor(floor: dict) -> str:
     rate = next(iter(floor.values()))["rate_hz"]
     lines = [f"hm440 bench: the middleware's realtime floor at {rate:.0f} Hz (no-op nodes, separate processes)",
@@ -397,16 +417,17 @@ def format_realtime_floor(floor: dict) -> str:
         lines.append(f"  {name:<18}{r['achieved_rate_hz']:11.1f}  {r['jitter_p50_ms']:7.3f} / {r['jitter_p99_ms']:7.3f}"
                      f"   {r['latency_p50_ms']:7.3f} / {r['latency_p99_ms']:7.3f}  {100 * r['answered_fraction']:7.2f} %"
                      f"  {drops:14d}  {sum(r['cpu_ms_per_step'].values()):8.3f}")
-    return "\n".join(lines)
+    return "\n".join(lines + _slow_exits(floor))
 
 
 def format_floor(floor: dict, lockstep_steps_per_s: float | None = None) -> str:
     lines = ["hm440 bench: the middleware's floor (no-op nodes, the stack's topics and QoS, separate processes)",
-             "  layout          steps/s   CPU ms per step: " + "  ".join(f"{r:>8}" for r in ROLES)]
+             "  layout              steps/s   CPU ms per step: " + "  ".join(f"{r:>10}" for r in ROLES)]
     for name, r in floor.items():
-        cpu = "  ".join(f"{r['cpu_ms_per_step'][role]:8.3f}" if role in r["cpu_ms_per_step"] else f"{'-':>8}"
+        cpu = "  ".join(f"{r['cpu_ms_per_step'][role]:10.3f}" if role in r["cpu_ms_per_step"] else f"{'-':>10}"
                         for role in ROLES)
-        lines.append(f"  {name:<14}{r['steps_per_s']:8.0f}                    {cpu}")
+        lines.append(f"  {name:<18}{r['steps_per_s']:8.0f}                    {cpu}")
+    lines += _slow_exits(floor)
     rec = floor.get("stack", {})
     if rec and rec["cpu_ms_per_step"].get("recorder"):
         per_msg = 1e3 * rec["cpu_ms_per_step"]["recorder"] / rec["messages_taken_per_step"]["recorder"]
@@ -421,7 +442,9 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     layout, role, steps, folder = argv[0], argv[1], int(argv[2]), argv[3]
     rate_hz = float(argv[4]) if len(argv) > 4 else 0.0
-    print(json.dumps(run_role(layout, role, steps, folder, rate_hz)), flush=True)
+    out, teardown = run_role(layout, role, steps, folder, rate_hz)
+    print(json.dumps(out), flush=True)
+    teardown()
     return 0
 
 
