@@ -298,6 +298,10 @@ def check_before_start(options: StackOptions):
     Kinematics.from_params(truth), DetectionSettings.from_params(truth), ScoringSettings.from_params(truth)
 
 
+# /proc's CPU time unit; where there is no sysconf there is no /proc either (process_cpu_s: None)
+CLOCK_TICKS_PER_S = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 1
+
+
 def process_cpu_s(pid: int) -> float | None:
     """User + system CPU seconds of a live process (Linux /proc), None if it is gone."""
     try:
@@ -307,8 +311,6 @@ def process_cpu_s(pid: int) -> float | None:
         return None
     return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS_PER_S
 
-
-CLOCK_TICKS_PER_S = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
 
 
 def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr, cpu_out: dict | None = None) -> int:

@@ -64,9 +64,8 @@ class ObserverNode(Node):
         if self.listeners_matched():
             self.listen()
         else:
-            # a plant waits until its consumers hear its speeds, and nobody waits for the
-            # estimates: so estimates are heard from the first state only if this node
-            # does not hear the speeds before its listeners hear it
+            # nobody waits for the estimates, but the plant waits for its speed readers:
+            # reading the speeds only once the listeners hear us makes it wait for them too
             self.health.set(OK, "waiting for listeners", estimator=estimator, listeners=self.listeners)
             self.listen_timer = self.create_timer(LISTEN_POLL_S, self.listen_when_matched, clock=steady_clock())
 
