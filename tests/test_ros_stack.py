@@ -559,6 +559,29 @@ def test_a_plant_refuses_to_start_beside_another_plant(short_fast):
         rclpy.shutdown(context=context)
 
 
+def test_a_plant_that_cannot_start_says_who_it_waits_for(short_fast, monkeypatch):
+    """No TCU, observer or recorder: the plant does not start, and says on /diagnostics
+    (WARN, repeated) which topics lack readers or publishers."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from hm440_ros.common import WARN
+    from hm440_sim.ros import plant_node
+    monkeypatch.setattr(plant_node, "START_WAIT_WARN_S", 0.3)
+    context, plant = plant_in_process(short_fast, wait_for_subscribers=2, wait_for_recorders=1)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(plant)
+    try:
+        spin(executor, 10.0, until=lambda: plant.start_warnings >= 2)
+        assert not plant.started and plant.start_warnings >= 2 and plant.health.level == WARN
+        message = plant.health.message
+        assert message.startswith("waiting") and "/hm440/speeds: 0 of 2 readers" in message
+        assert f"{topics.PRESSURE_COMMAND}: 0 of 1 publishers" in message and "/hm440/gear: 0 of 1 readers" in message
+    finally:
+        plant.destroy_node()
+        rclpy.shutdown(context=context)
+
+
 def test_lockstep_obeys_only_the_answer_to_the_current_state(short_fast):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor

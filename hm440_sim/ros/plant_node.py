@@ -56,6 +56,7 @@ from .flow_control import RecorderGate
 MODES = ("lockstep", "realtime")
 START_POLL_S = 0.02
 START_SETTLE_S = 0.5
+START_WAIT_WARN_S = 10.0        # not all matched after this long: say who is missing (and again as often)
 MAX_CATCH_UP_STEPS = 5
 WATCHDOG_PERIOD_S = 0.05
 FAILSAFE_STEPS_PER_TICK = 50
@@ -165,24 +166,41 @@ class PlantNode(Node):
         self.step_timer = None
         self.awaiting_first_command = False       # realtime: the clock waits for the TCU's first answer
         self.ready_since = None
+        self.waiting_since = wall_time()
+        self.start_warnings = 0
         self.health.set(OK, "waiting for subscribers", mode=p["mode"], scenario=self.scenario.name)
 
     # ------------------------------------------------------------------ start
-    def graph_ready(self) -> bool:
-        """Everyone who must hear the first state is matched: our own publishers by their
-        writer-side match counts, the TCU's topics by the graph."""
+    def graph_shortfall(self) -> list[str]:
+        """Who must hear the first state and is not matched yet ([] = everyone is): our own
+        publishers by their writer-side match counts, the TCU's topics by the graph."""
         p = self.parameters
         recorders = p["wait_for_recorders"]
         consumers = p["wait_for_subscribers"]       # TCU, observer, ... each on sim time
         tcu = 1 if consumers else 0
-        own = (self.pub_speeds.get_subscription_count() >= consumers
-               and self.pub_clock.get_subscription_count() >= consumers + recorders
-               and self.pub_driver.get_subscription_count() >= tcu + recorders
-               and self.pub_truth.get_subscription_count() >= recorders + p["truth_consumers"])
-        return (own and self.count_subscribers(topics.PRESSURE_COMMAND) >= 1 + recorders
-                and self.count_subscribers(topics.GEAR) >= recorders
-                and self.count_subscribers(topics.TORQUE_ESTIMATE) >= recorders
-                and (p["wait_for_subscribers"] == 0 or self.count_publishers(topics.PRESSURE_COMMAND) >= 1))
+        wanted = [(topics.SPEEDS, "readers", self.pub_speeds.get_subscription_count(), consumers),
+                  (topics.CLOCK, "readers", self.pub_clock.get_subscription_count(), consumers + recorders),
+                  (topics.DRIVER, "readers", self.pub_driver.get_subscription_count(), tcu + recorders),
+                  (topics.TRUTH, "readers", self.pub_truth.get_subscription_count(),
+                   recorders + p["truth_consumers"]),
+                  (topics.PRESSURE_COMMAND, "readers", self.count_subscribers(topics.PRESSURE_COMMAND),
+                   1 + recorders),
+                  (topics.GEAR, "readers", self.count_subscribers(topics.GEAR), recorders),
+                  (topics.TORQUE_ESTIMATE, "readers", self.count_subscribers(topics.TORQUE_ESTIMATE), recorders),
+                  (topics.PRESSURE_COMMAND, "publishers", self.count_publishers(topics.PRESSURE_COMMAND), tcu)]
+        return [f"{topic}: {have} of {need} {kind}" for topic, kind, have, need in wanted if have < need]
+
+    def graph_ready(self) -> bool:
+        return not self.graph_shortfall()
+
+    def say_what_is_missing(self, now: float):
+        """Still waiting after START_WAIT_WARN_S (and every as long again): a WARN naming what
+        is not matched, so a stack that cannot start says why instead of waiting silently."""
+        waited = now - self.waiting_since
+        if waited >= START_WAIT_WARN_S * (self.start_warnings + 1):
+            self.start_warnings += 1
+            self.health.problem(WARN, f"waiting {waited:.0f} s for subscribers: " +
+                                "; ".join(self.graph_shortfall()), waiting_s=round(waited, 1))
 
     def authority_conflict(self) -> str:
         """Why the run cannot be trusted ('' if it can): another plant on this domain, or
@@ -219,10 +237,11 @@ class PlantNode(Node):
         if conflict:
             self.stop_for(conflict)
             return
+        now = wall_time()
         if not self.graph_ready():
             self.ready_since = None
+            self.say_what_is_missing(now)
             return
-        now = wall_time()
         if self.ready_since is None:
             self.ready_since = now
         if now - self.ready_since < START_SETTLE_S and self.parameters["wait_for_subscribers"] > 0:
