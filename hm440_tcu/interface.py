@@ -88,6 +88,11 @@ class ShiftLaw(ABC):
         """{element: command} at ``tau`` s after the command; ``w_out`` the TCU's output speed
         low-passed below the drive-shaft mode, ``progress`` the measured shift progress."""
 
+    def lockup_fraction(self, element: str, x: float) -> float:
+        """How far, 0..1, ``element`` has gone from its command at lock-up to its target
+        (holding or zero) ``x`` s into the lock-up ramp: linear, f = x / lockup_ramp."""
+        return 1.0 if self.lockup_ramp <= 0.0 else min(1.0, x / self.lockup_ramp)
+
 
 class ShiftLawFamily(ABC):
     """Makes the :class:`ShiftLaw` of each shift it covers; built as

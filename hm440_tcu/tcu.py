@@ -40,8 +40,8 @@ In a shift from gear a to gear b:
 * elements in both apply sets hold;
 * the shift's controlled elements (the Table 6.1 PIDs, or the open-loop
   profiles) follow their controller until lock-up; then an element of b ramps
-  linearly to its holding pressure over ``lockup_ramp`` and an element not in
-  b is exhausted;
+  to its holding pressure and an element not in b to zero over ``lockup_ramp``,
+  linearly unless the law shapes it (``ShiftLaw.lockup_fraction``);
 * other elements of a (C1 in 2-3) are exhausted at the command, other
   elements of b (C1 in 3-2) are applied at lock-up.
 
@@ -304,11 +304,11 @@ class TransmissionControlUnit(Controller):
                 for e, p in law.pressures(tau, m, self.output_speed, seq.progress).items():
                     cmd[EIDX[e]] = p
             else:
-                x = 1.0 if act.ramp <= 0.0 else min(1.0, (t - act.t_lock) / act.ramp)
                 for e, p0 in act.lock_values.items():
-                    # oncoming up to holding, off-going down to zero, both over the ramp
+                    # oncoming up to holding, off-going down to zero, both over the ramp (the
+                    # law's shape: linear unless it says otherwise)
                     target = 0.0 if e in act.release_elems else self.holding[e]
-                    cmd[EIDX[e]] = p0 + (target - p0) * x
+                    cmd[EIDX[e]] = p0 + (target - p0) * law.lockup_fraction(e, t - act.t_lock)
             for e in act.aux_apply:
                 cmd[EIDX[e]] = self.holding[e]
         for e in act.hold:

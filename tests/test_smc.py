@@ -129,16 +129,34 @@ def test_smc_shifts_as_well_as_pid_and_far_better_than_open_loop(shift, runs):
         assert smc["output_torque_overshoot_pct"] <= pid["output_torque_overshoot_pct"]
 
 
-@pytest.mark.xfail(strict=True, reason="3-2: SMC's output-torque overshoot after lock-up is 0.8 %, the PID's 0.5 % "
-                                       "(the ringing after the TCU's common lock-up ramp, docs/smc.md): not met")
 def test_smc_3_2_output_torque_overshoot_no_worse_than_pid(runs):
+    """C3's release after lock-up shaped on the shaft mode (release_decay, docs/smc.md): 0.33 %
+    against the PID's 0.46 % (0.81 % with the PID's linear 0.15 s release)."""
     smc, pid = (runs("3-2", c)[1] for c in ("smc", "pid"))
     assert smc["output_torque_overshoot_pct"] <= pid["output_torque_overshoot_pct"]
 
 
 def test_smc_3_2_output_torque_overshoot_stays_where_it_is(runs):
-    """A regression bound on the unmet criterion above (measured 0.81 %)."""
-    assert runs("3-2", "smc")[1]["output_torque_overshoot_pct"] < 0.9
+    """A regression bound on the criterion above (measured 0.33 %)."""
+    assert runs("3-2", "smc")[1]["output_torque_overshoot_pct"] < 0.38
+
+
+def test_the_3_2_release_is_shaped_and_the_others_linear():
+    """The off-going C3 of a power-on 3-2 lets go from 0 to 1 over lockup_ramp at a rate decaying
+    as exp(-release_decay t); the oncoming element and the other shifts' elements go linearly."""
+    params = load_params()
+    family = make_controller("smc", params, load_scenario(SHIFTS["3-2"]), 1e-3).family
+    law = family.start("3", "2", True)
+    ramp, sigma = law.lockup_ramp, law.design.release_decay
+    assert sigma > 0.0
+    x = np.linspace(0.0, ramp, 11)
+    f = [law.lockup_fraction("c3", v) for v in x]
+    assert f[0] == 0.0 and f[-1] == pytest.approx(1.0) and law.lockup_fraction("c3", 2 * ramp) == 1.0
+    assert np.all(np.diff(f) > 0.0) and np.all(np.diff(f, 2) < 0.0)        # a decaying rate
+    assert f[5] == pytest.approx((1 - math.exp(-sigma * ramp / 2)) / (1 - math.exp(-sigma * ramp)))
+    assert law.lockup_fraction("b12", ramp / 2) == pytest.approx(0.5)
+    up = family.start("1", "2", True)
+    assert up.lockup_fraction("c2", up.lockup_ramp / 4) == pytest.approx(0.25)
 
 
 def test_smc_power_off_3_2_waits_for_the_release():

@@ -444,7 +444,8 @@ tcu:
       power_off_duration: {value: 1.0, unit: s, source: "assumed: closed throttle, B12 must pull the driven turbine and engine up to 2nd's speed from the vehicle's inertia: over 0.4 s that is a 70 m/s^3 jerk; the PID needs ~1 s here (its gains cannot follow 0.4 s)"}
       plan_edge:      {value: 0.15, unit: "1", source: "assumed"}
       handover_progress: {value: 0.8, unit: "1", source: "assumed: as tcu.pid"}
-      lockup_ramp:    {value: 0.15, unit: s, source: "assumed: as tcu.pid"}
+      lockup_ramp:    {value: 0.25, unit: s, source: "chosen with release_decay: over this time C3 (off-going) lets go and B12 goes to holding; ~2.7 periods of the 10.7 Hz drive-shaft mode, so C3's release ends as its ringing cancels what lock-up left (docs/smc.md, 3-2; the PID's linear 0.15 s left SMC's lock-up ringing on, 0.81 %)"}
+      release_decay:  {value: 7.5, unit: 1/s, source: "chosen: C3's release rate decays as exp(-7.5 t) over lockup_ramp (0 = linear). With the shaft mode fitted on shift-32's step release of C3 (67.5 rad/s, decay 10.4 1/s) the ringings of lock-up and of the release add as phasors; (7.1 1/s, 0.250 s) cancels them, measured: 0.33 % here, 0.31-0.45 % over +-5 ms and +-1 1/s around it"}
     "2-1":
       surface_slope:  {value: 5.0, unit: 1/s, source: "assumed: lambda (6.12)"}
       reaching_rate:  {value: 20.0, unit: 1/s, source: "assumed: kappa (6.23)"}

@@ -24,7 +24,10 @@ surface's demand less what the uncontrolled elements carry, alpha_h T_h = share 
 sum_(j uncontrolled) alpha_j T_j) (by time in an upshift, by progress in a power-on
 downshift, as the PID's feed-forward). Torques become pressures through the believed
 capacity law (6.26), (6.57)-(6.58) (model.ElementModel). Without six finite torques the
-shift in progress goes on under the PID law (``fallback``).
+shift in progress goes on under the PID law (``fallback``). After lock-up the TCU takes the
+elements to holding / zero over ``lockup_ramp``; a power-on downshift's off-going element
+along f = (1 - exp(-sigma x)) / (1 - exp(-sigma lockup_ramp)), sigma = ``release_decay``
+(``lockup_fraction``), so the shaft ringing of its release cancels that of lock-up.
 """
 from __future__ import annotations
 
@@ -60,6 +63,7 @@ class SmcDesign:
     fill_delay: float         # s, ... starting this long after the command
     handover_progress: float  # power-on downshift: the oncoming element takes over from this progress
     lockup_ramp: float        # s, to holding / zero after lock-up
+    release_decay: float      # 1/s, power-on downshift: the off-going element's release rate decays so (0: linear)
 
 
 @dataclass(frozen=True)
@@ -82,7 +86,7 @@ def load_smc_designs(params: ParamTree) -> dict:
     """``tcu.smc``: {(from, to): SmcDesign} for the six shifts. A shift has only the fields
     its kind uses (a field it does not use is an error, so a value never sits there
     unread): the torque phase's ``fill_time`` and ``fill_delay`` in an upshift, the
-    ``handover_progress`` in a downshift with a controlled oncoming element (3-2), the
+    ``handover_progress`` and ``release_decay`` in a downshift with a controlled oncoming element (3-2), the
     ``power_off_duration`` where a power-off shift has a plan (not the free-wheel 4-3, 2-1)."""
     sec = tcu_section(params).sub("smc")
     gsec = tcu_section(params).sub("gear_elements")
@@ -94,13 +98,14 @@ def load_smc_designs(params: ParamTree) -> dict:
         on, _ = controlled_elements(apply_sets, a, b)
         upshift = int(b) > int(a)
         uses = {"fill_time": upshift, "fill_delay": upshift, "handover_progress": not upshift and on is not None,
-                "power_off_duration": upshift or on is not None}
+                "release_decay": not upshift and on is not None, "power_off_duration": upshift or on is not None}
         for name, used in uses.items():
             if used != (name in s.node):
                 raise ConfigError(s.path, f"{s.prefix}.{name}", f"{'missing' if used else 'not used in a'} "
                                                                 f"{key} shift")
         duration = s.number("duration", positive=True)
-        unused = {"fill_time": 0.0, "fill_delay": 0.0, "handover_progress": 0.0, "power_off_duration": duration}
+        unused = {"fill_time": 0.0, "fill_delay": 0.0, "handover_progress": 0.0, "release_decay": 0.0,
+                  "power_off_duration": duration}
 
         def field(name: str, **bounds) -> float:
             return s.number(name, **bounds) if uses[name] else unused[name]
@@ -111,7 +116,7 @@ def load_smc_designs(params: ParamTree) -> dict:
             plan_edge=s.number("plan_edge", positive=True, maximum=0.5),
             fill_time=field("fill_time", minimum=0.0), fill_delay=field("fill_delay", minimum=0.0),
             handover_progress=field("handover_progress", minimum=0.0, maximum=0.99),
-            lockup_ramp=s.number("lockup_ramp", minimum=0.0))
+            lockup_ramp=s.number("lockup_ramp", minimum=0.0), release_decay=field("release_decay", minimum=0.0))
     return out
 
 
@@ -321,6 +326,15 @@ class SmcShiftLaw(ShiftLaw):
             out[e] = u
         self._commanded = True
         return out
+
+    def lockup_fraction(self, element: str, x: float) -> float:
+        """f = (1 - exp(-sigma x)) / (1 - exp(-sigma L)), L = lockup_ramp, sigma = release_decay: the
+        off-going element of a power-on downshift lets go at a rate decaying as exp(-sigma x), so the
+        drive-shaft ringing its release makes cancels what lock-up left (docs/smc.md); else linear."""
+        sigma, ramp = self.design.release_decay, self.lockup_ramp
+        if element != self.offgoing or not self.power_on or sigma <= 0.0 or ramp <= 0.0:
+            return super().lockup_fraction(element, x)
+        return min(1.0, (1.0 - math.exp(-sigma * x)) / (1.0 - math.exp(-sigma * ramp)))
 
     @staticmethod
     def _at_least(q: float, floor: float) -> float:
