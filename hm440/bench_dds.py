@@ -85,7 +85,6 @@ SETTLE_S = 0.5                  # the plant waits this long more once every role
 RUN_TIMEOUT_S = 120.0           # a role gives up after this long
 STOP_TIMEOUT_S = 10.0           # a listener told to stop reports within this
 STEP_NS = 1_000_000             # a state's stamp: step k at k ms (the stack's 1 kHz control)
-MAX_CATCH_UP_STEPS = 5          # realtime: states a late tick publishes at most (the plant node's)
 ANSWER_GRACE_S = 0.2            # realtime: the plant waits this long after its last state for answers
 READY_FILE = "{role}.ready"     # a role's word, in the run's folder, that it is matched
 
@@ -224,6 +223,9 @@ def run_role(layout: str, role: str, steps: int, folder: str, rate_hz: float = 0
             mark()
             state["answered"] += 1
             publish(k)
+
+    if realtime and role == "plant":
+        from hm440_sim.ros.plant_node import MAX_CATCH_UP_STEPS     # the plant node's catch-up rule
 
     def tick():
         """Realtime plant: publish every state now due (a few at most: a late tick catches up)."""
