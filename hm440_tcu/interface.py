@@ -17,11 +17,14 @@ Two levels, as ros2_control separates a controller from the manager that wires i
 """
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
+
+from hm440_sim.jit import njit
 
 # what a controller may measure, each a field of Measurements:
 SPEEDS, DRIVER, TORQUE_ESTIMATE, TORQUE_TRUTH = "speeds", "driver", "torque_estimate", "torque_truth"
@@ -88,10 +91,26 @@ class ShiftLaw(ABC):
         """{element: command} at ``tau`` s after the command; ``w_out`` the TCU's output speed
         low-passed below the drive-shaft mode, ``progress`` the measured shift progress."""
 
+    def lockup_decay(self, element: str) -> float:
+        """The decay rate sigma (1/s) of ``element``'s lock-up ramp (lockup_fraction); 0: linear."""
+        return 0.0
+
     def lockup_fraction(self, element: str, x: float) -> float:
         """How far, 0..1, ``element`` has gone from its command at lock-up to its target
-        (holding or zero) ``x`` s into the lock-up ramp: linear, f = x / lockup_ramp."""
-        return 1.0 if self.lockup_ramp <= 0.0 else min(1.0, x / self.lockup_ramp)
+        (holding or zero) ``x`` s into the lock-up ramp (ramp_fraction with lockup_decay)."""
+        return ramp_fraction(self.lockup_decay(element), self.lockup_ramp, x)
+
+
+@njit
+def ramp_fraction(decay, ramp, x):
+    """How far, 0..1, a lock-up ramp of ``ramp`` s has gone ``x`` s in: linear, f = x / ramp,
+    for ``decay`` <= 0; else at a rate decaying as exp(-decay x),
+    f = (1 - exp(-decay x)) / (1 - exp(-decay ramp)) (docs/smc.md)."""
+    if ramp <= 0.0:
+        return 1.0
+    if decay <= 0.0:
+        return min(1.0, x / ramp)
+    return min(1.0, (1.0 - math.exp(-decay * x)) / (1.0 - math.exp(-decay * ramp)))
 
 
 class ShiftLawFamily(ABC):

@@ -13,6 +13,7 @@ import numpy as np
 
 from hm440_sim.config import ConfigError, ParamSection, ParamTree
 from hm440_sim.friction import ELEMENTS
+from hm440_sim.jit import njit
 from hm440_sim.topics import SPEED_NAMES
 
 GEARS = ("1", "2", "3", "4")            # forward gears the schedule moves between
@@ -91,7 +92,13 @@ class ElementSlip:
         self.i_a, self.i_b = SPEED_INDEX.get(a, -1), SPEED_INDEX.get(b, -1)
 
     def __call__(self, speeds) -> float:
-        return (speeds[self.i_a] if self.i_a >= 0 else 0.0) - (speeds[self.i_b] if self.i_b >= 0 else 0.0)
+        return element_slip(speeds, self.i_a, self.i_b)
+
+
+@njit
+def element_slip(speeds, i_a, i_b):
+    """speeds[i_a] - speeds[i_b], a side at -1 being the case (at rest)."""
+    return (speeds[i_a] if i_a >= 0 else 0.0) - (speeds[i_b] if i_b >= 0 else 0.0)
 
 
 def tcu_section(params: ParamTree) -> ParamSection:

@@ -27,19 +27,29 @@ longer than ``inertia_timeout`` moves on to the next phase (noted in the
 event), so a shift that does not progress still ends in a defined state.
 
 Inputs are measured speeds (SPEED_NAMES order) and the TCU's own commands;
-never plant ground truth.
+never plant ground truth. The state lives in the TCU's arrays (layout.py); these
+functions are compiled (numba) and run inside the TCU's step.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from hm440_sim.config import ParamTree, settings_from_section
 
-from .params import ElementSlip, tcu_section
+from hm440_sim.jit import njit
+
+from .layout import (TI_FREEWHEEL, TI_PHASE, TI_SEQ_NOTE, TI_SLIP_A, TI_SLIP_B, TP_INERTIA_START_PROGRESS,
+                     TP_INERTIA_TIMEOUT, TP_LOCK_HOLD, TP_LOCK_SLIP, TP_MIN_OUTPUT_SPEED, TP_RELEASE_HOLD,
+                     TP_SYNC_PROGRESS, TP_TORQUE_TIMEOUT, TS_LOCK_SINCE, TS_LOCKUP_RAMP, TS_PROGRESS, TS_R_FROM,
+                     TS_R_SPAN, TS_RELEASE_SINCE, TS_SLIP, TS_T_PHASE, NOTE_FLARE, NOTE_FREEWHEEL, NOTE_NONE,
+                     NOTE_TIMEOUT)
+from .params import element_slip, tcu_section
 
 IDLE, TORQUE, INERTIA, LOCKUP, COMPLETE = "idle", "torque", "inertia", "lockup", "complete"
 PHASES = (IDLE, TORQUE, INERTIA, LOCKUP, COMPLETE)
 PHASE_CODES = {p: i for i, p in enumerate(PHASES)}
+PH_IDLE, PH_TORQUE, PH_INERTIA, PH_LOCKUP, PH_COMPLETE = range(len(PHASES))
 
 
 @dataclass(frozen=True)
@@ -59,94 +69,89 @@ class SequencerSettings:
     def from_params(cls, params: ParamTree) -> "SequencerSettings":
         return settings_from_section(cls, tcu_section(params).sub("sequencer"))
 
+    def fill(self, tp):
+        """Into the TCU's float settings (layout.TP_*)."""
+        for index, value in ((TP_INERTIA_START_PROGRESS, self.inertia_start_progress), (TP_LOCK_SLIP, self.lock_slip),
+                             (TP_LOCK_HOLD, self.lock_hold), (TP_MIN_OUTPUT_SPEED, self.min_output_speed),
+                             (TP_TORQUE_TIMEOUT, self.torque_timeout), (TP_INERTIA_TIMEOUT, self.inertia_timeout),
+                             (TP_RELEASE_HOLD, self.release_hold), (TP_SYNC_PROGRESS, self.sync_progress)):
+            tp[index] = value
 
-class ShiftSequencer:
-    """Phase state machine for one shift at a time."""
 
-    __slots__ = ("settings", "kin", "phase", "t_phase", "from_gear", "to_gear", "freewheel",
-                 "_r_from", "_r_span", "_slip_of", "_lock_since", "_release_since", "lockup_ramp",
-                 "progress", "slip", "note")
+# The phase state machine, one shift at a time, on the TCU's state arrays (layout.py):
+# phase, the time it was entered, its note; progress and the oncoming element's slip.
 
-    def __init__(self, settings: SequencerSettings, kinematics):
-        self.settings, self.kin = settings, kinematics
-        self.phase = IDLE
-        self.t_phase = 0.0
-        self.from_gear = self.to_gear = None
-        self.freewheel = False
-        self.progress = 0.0
-        self.slip = 0.0
-        self.note = ""
+@njit
+def sequencer_enter(ts, ti, phase, t, note):
+    ti[TI_PHASE] = phase
+    ts[TS_T_PHASE] = t
+    ti[TI_SEQ_NOTE] = note
 
-    def begin(self, t: float, from_gear: str, to_gear: str, oncoming: str, freewheel: bool,
-              lockup_ramp: float):
-        self.from_gear, self.to_gear = from_gear, to_gear
-        self._r_from = self.kin.ratio(from_gear)
-        self._r_span = self.kin.ratio(to_gear) - self._r_from
-        self._slip_of = ElementSlip(self.kin, oncoming)
-        self.freewheel = freewheel
-        self.lockup_ramp = lockup_ramp
-        self._lock_since = None
-        self._release_since = None
-        self.progress = 0.0
-        self.note = ""
-        self._enter(TORQUE, t)
 
-    def _enter(self, phase: str, t: float, note: str = ""):
-        self.phase, self.t_phase, self.note = phase, t, note
+@njit
+def sequencer_begin(ts, ti, t, r_from, r_to, slip_a, slip_b, freewheel, lockup_ramp):
+    """A shift from the gear of ratio ``r_from`` to ``r_to``; the oncoming element joins the
+    speeds ``slip_a`` and ``slip_b`` (SPEED_NAMES indices, -1: the case)."""
+    ts[TS_R_FROM] = r_from
+    ts[TS_R_SPAN] = r_to - r_from
+    ti[TI_SLIP_A], ti[TI_SLIP_B] = slip_a, slip_b
+    ti[TI_FREEWHEEL] = freewheel
+    ts[TS_LOCKUP_RAMP] = lockup_ramp
+    ts[TS_LOCK_SINCE] = math.nan
+    ts[TS_RELEASE_SINCE] = math.nan
+    ts[TS_PROGRESS] = 0.0
+    sequencer_enter(ts, ti, PH_TORQUE, t, NOTE_NONE)
 
-    def complete(self, t: float, note: str = ""):
-        """End the shift from outside the speed logic (an open-loop profile has run out)."""
-        self._enter(COMPLETE, t, note)
 
-    def finish(self):
-        self.phase = IDLE
+@njit
+def sequencer_update(tp, ts, ti, t, speeds, w_turbine, w_out, released):
+    """Advance the phase; True when it changed.
 
-    def update(self, t: float, speeds, w_turbine: float, w_out: float, released: bool) -> bool:
-        """Advance the phase; True when it changed.
-
-        ``w_turbine``, ``w_out``: turbine and output speeds, both through the same
-        low-pass (below the drive-shaft mode, so the ratio stays the gear's when the
-        shaft rings); ``released``: every off-going command is 0.
-        """
-        st = self.settings
-        if abs(w_out) > st.min_output_speed:
-            self.progress = (w_turbine / w_out - self._r_from) / self._r_span
-        self.slip = self._slip_of(speeds)
-        phase = self.phase
-        if phase == LOCKUP:
-            if t - self.t_phase >= self.lockup_ramp - 1e-9:
-                self._enter(COMPLETE, t)
-                return True
-            return False
-        if phase not in (TORQUE, INERTIA):
-            return False
-        # lock of the oncoming element
-        if abs(self.slip) <= st.lock_slip and self.progress > st.sync_progress:
-            if self._lock_since is None:
-                self._lock_since = t
-            if t - self._lock_since >= st.lock_hold - 1e-9:
-                self._enter(LOCKUP, t)
+    ``w_turbine``, ``w_out``: turbine and output speeds, both through the same
+    low-pass (below the drive-shaft mode, so the ratio stays the gear's when the
+    shaft rings); ``released``: every off-going command is 0.
+    """
+    if abs(w_out) > tp[TP_MIN_OUTPUT_SPEED]:
+        ts[TS_PROGRESS] = (w_turbine / w_out - ts[TS_R_FROM]) / ts[TS_R_SPAN]
+    progress = ts[TS_PROGRESS]
+    slip = element_slip(speeds, ti[TI_SLIP_A], ti[TI_SLIP_B])
+    ts[TS_SLIP] = slip
+    phase = ti[TI_PHASE]
+    if phase == PH_LOCKUP:
+        if t - ts[TS_T_PHASE] >= ts[TS_LOCKUP_RAMP] - 1e-9:
+            sequencer_enter(ts, ti, PH_COMPLETE, t, NOTE_NONE)
+            return True
+        return False
+    if phase != PH_TORQUE and phase != PH_INERTIA:
+        return False
+    # lock of the oncoming element
+    if abs(slip) <= tp[TP_LOCK_SLIP] and progress > tp[TP_SYNC_PROGRESS]:
+        if math.isnan(ts[TS_LOCK_SINCE]):
+            ts[TS_LOCK_SINCE] = t
+        if t - ts[TS_LOCK_SINCE] >= tp[TP_LOCK_HOLD] - 1e-9:
+            sequencer_enter(ts, ti, PH_LOCKUP, t, NOTE_NONE)
+            return True
+    else:
+        ts[TS_LOCK_SINCE] = math.nan
+    if ti[TI_FREEWHEEL]:
+        if released:
+            if math.isnan(ts[TS_RELEASE_SINCE]):
+                ts[TS_RELEASE_SINCE] = t
+            if t - ts[TS_RELEASE_SINCE] >= tp[TP_RELEASE_HOLD] - 1e-9:
+                sequencer_enter(ts, ti, PH_COMPLETE, t, NOTE_FREEWHEEL)
                 return True
         else:
-            self._lock_since = None
-        if self.freewheel:
-            if released:
-                if self._release_since is None:
-                    self._release_since = t
-                if t - self._release_since >= st.release_hold - 1e-9:
-                    self._enter(COMPLETE, t, "free-wheel")
-                    return True
-            else:
-                self._release_since = None
-        if phase == TORQUE:
-            if abs(self.progress) >= st.inertia_start_progress:
-                self._enter(INERTIA, t, "flare" if self.progress < 0.0 and not self.freewheel else "")
-                return True
-            if t - self.t_phase > st.torque_timeout:
-                self._enter(INERTIA, t, "timeout")
-                return True
-        elif phase == INERTIA:
-            if t - self.t_phase > st.inertia_timeout:
-                self._enter(LOCKUP, t, "timeout")
-                return True
-        return False
+            ts[TS_RELEASE_SINCE] = math.nan
+    if phase == PH_TORQUE:
+        if abs(progress) >= tp[TP_INERTIA_START_PROGRESS]:
+            sequencer_enter(ts, ti, PH_INERTIA, t,
+                            NOTE_FLARE if progress < 0.0 and not ti[TI_FREEWHEEL] else NOTE_NONE)
+            return True
+        if t - ts[TS_T_PHASE] > tp[TP_TORQUE_TIMEOUT]:
+            sequencer_enter(ts, ti, PH_INERTIA, t, NOTE_TIMEOUT)
+            return True
+    elif phase == PH_INERTIA:
+        if t - ts[TS_T_PHASE] > tp[TP_INERTIA_TIMEOUT]:
+            sequencer_enter(ts, ti, PH_LOCKUP, t, NOTE_TIMEOUT)
+            return True
+    return False

@@ -12,6 +12,11 @@
 (``family``: open-loop profiles, PID, ...) command a shift's controlled elements
 from the command to lock-up; this class does the rest, the same for all.
 
+The step's logic is compiled (numba) on the flat arrays of layout.py: ``step``
+validates the inputs, calls those functions around the shift law's ``pressures`` and
+turns their event log into ShiftEvent and ShiftRecord objects; hm440.fast_loop runs the
+same functions with the plant inside one compiled loop.
+
 ``step`` is deterministic (same inputs, same outputs), keeps all its state in
 the object, uses only what it measures (the speeds, the throttle; the shift
 law may declare more) and its own commands (``hm440 bench`` times it). A step
@@ -65,18 +70,35 @@ import numpy as np
 from hm440_sim.config import ConfigError, ParamTree
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.gearset import GEAR_ELEMENTS
+from hm440_sim.jit import njit
 from hm440_sim.kinematics import Kinematics
 from hm440_sim.topics import SPEED_NAMES
 
-from .interface import DRIVER, SPEEDS, Controller, Measurements, ShiftLawFamily
-from .params import ALL_GEARS, GEARS, I_ENGINE, I_OUTPUT, I_TURBINE, element_list, line_pressure, tcu_section
+from .interface import DRIVER, SPEEDS, Controller, Measurements, ShiftLawFamily, ramp_fraction
+from .layout import (EV_FROM, EV_KIND, EV_NOTE, EV_PHASE, EV_T, EV_TO, EV_VALUE, EV_WIDTH, EVENT_CAPACITY,
+                     FIRST_FORWARD, GEAR_INDEX, K_ENGAGE, K_EVENT, K_FINISH, K_PHASE, K_RECORD, LAST_FORWARD,
+                     N_GEARS, NOTE_ENGAGE, NOTE_FREEWHEEL, NOTE_NONE, NOTE_POWER_OFF, NOTE_POWER_OFF_FREEWHEEL,
+                     NOTE_POWER_ON, NOTE_REFUSED, NOTE_SKIPPED, NOTE_TEXT, NOTE_TIMEOUT, SOURCE_COMMANDED,
+                     SOURCE_SCHEDULE, SOURCES, TI_ACTIVE, TI_AUX_APPLY, TI_AUX_RELEASE, TI_CONTROLLED,
+                     TI_FILTERED, TI_FROM_GEAR, TI_GEAR, TI_HOLD, TI_LOCK_SET, TI_LOST_EVENTS, TI_N_EVENTS,
+                     TI_PHASE, TI_POWER_ON, TI_QUEUE_NEXT, TI_REFUSED, TI_REFUSED_FROM, TI_REFUSED_TO,
+                     TI_RELEASE_ELEMS, TI_SEQ_NOTE, TI_SIZE, TI_TARGET, TP_DT, TP_FINAL_DRIVE_RATIO, TP_HOLDING,
+                     TP_INERTIA_TIMEOUT, TP_MAX_TURBINE_AFTER_DOWNSHIFT, TP_OUTPUT_FILTER, TP_P_LINE,
+                     TP_POWER_ON_THROTTLE, TP_RATIO, TP_RELEASE_RAMP, TP_SIZE, TP_WHEEL_RADIUS, TQ_APPLY,
+                     TQ_ONCOMING, TQ_ROWS, TQ_SLIP_A, TQ_SLIP_B, TQ_SPRAG, TS_CMD, TS_LAW_END, TS_LOCK_DECAY,
+                     TS_LOCK_VALUES, TS_LOCKUP_RAMP, TS_OUTPUT_SPEED, TS_PROGRESS, TS_REL_START, TS_SIZE,
+                     TS_T_CMD, TS_T_LOCK, TS_TURBINE_SPEED, TS_VEHICLE_SPEED)
+from .params import ALL_GEARS, GEARS, I_ENGINE, I_OUTPUT, I_TURBINE, ElementSlip, element_list, line_pressure, \
+    tcu_section
 from .schedule import ScheduleTracker, ShiftSchedule
-from .sequencer import (COMPLETE, IDLE, INERTIA, LOCKUP, TORQUE, SequencerSettings,
-                        ShiftSequencer)
+from .sequencer import (INERTIA, LOCKUP, PH_COMPLETE, PH_IDLE, PH_INERTIA, PH_LOCKUP, PH_TORQUE,
+                        PHASES, TORQUE, SequencerSettings, sequencer_begin, sequencer_enter, sequencer_update)
 
 N_ELEMENTS = len(ELEMENTS)
 N_SPEEDS = len(SPEED_NAMES)
 EIDX = {e: k for k, e in enumerate(ELEMENTS)}
+# what tcu_update leaves to its caller
+STEP_FINISHED, STEP_RAMP, STEP_LAW = -1, 0, 1
 
 
 @dataclass(frozen=True)
@@ -114,14 +136,22 @@ class ShiftRecord:
         return self.t_lockup - self.t_command
 
 
-class _ActiveShift:
-    __slots__ = ("record", "t_cmd", "controlled", "hold", "aux_release", "aux_apply", "release_elems",
-                 "law", "lock_values", "t_lock", "power_on", "ramp", "rel_start", "law_note")
+@dataclass
+class TcuArrays:
+    """The compiled step's settings, tables, state, event log and commanded shifts (layout.py;
+    ``queue``: one row (t, from gear, to gear) per commanded shift, in time order)."""
+
+    tp: np.ndarray
+    tq: np.ndarray
+    ts: np.ndarray
+    ti: np.ndarray
+    ev: np.ndarray
+    queue: np.ndarray
 
 
 class TransmissionControlUnit(Controller):
     """Shift schedule, sequencer and holding pressures of the HM440 around a family of
-    shift laws (pure Python, no ROS)."""
+    shift laws (no ROS; the step's logic compiled on ``arrays``)."""
 
     base_measures = frozenset({SPEEDS, DRIVER})      # the schedule and the power-on test need the throttle
 
@@ -136,7 +166,7 @@ class TransmissionControlUnit(Controller):
         self.params, self.family = params, family
         self.measures = self.base_measures | family.measures
         self.dt = float(control_period)
-        self.kin = kinematics or Kinematics.from_params(params)
+        self.kin = kin = kinematics or Kinematics.from_params(params)
         self.p_line = line_pressure(params)
         sec = tcu_section(params)
         hold = sec.sub("holding_pressure")
@@ -158,7 +188,6 @@ class TransmissionControlUnit(Controller):
         self.output_filter = sec.number("output_speed_filter", minimum=0.0)
         self.schedule = ShiftSchedule.from_params(params)
         self.tracker = ScheduleTracker(self.schedule) if schedule else None
-        self.sequencer = ShiftSequencer(SequencerSettings.from_params(params), self.kin)
         for s in commanded_shifts:
             for g in (s.from_gear, s.to_gear):
                 if g not in ALL_GEARS:
@@ -166,184 +195,174 @@ class TransmissionControlUnit(Controller):
             if s.from_gear in GEARS and s.to_gear in GEARS and abs(int(s.to_gear) - int(s.from_gear)) != 1:
                 raise ValueError(f"commanded shift {s.from_gear}-{s.to_gear}: the TCU shifts one gear "
                                  f"at a time (command each step)")
-        self._queue = sorted(commanded_shifts, key=lambda s: s.t)
-        self._gear = initial_gear
-        self._target = initial_gear
-        self._active: _ActiveShift | None = None
-        self._cmd = [0.0] * N_ELEMENTS
-        self._apply_holding()
+        queue = sorted(commanded_shifts, key=lambda s: s.t)
+        self.arrays = TcuArrays(self._settings(SequencerSettings.from_params(params)), self._tables(kin),
+                                np.zeros(TS_SIZE), np.zeros(TI_SIZE, dtype=np.int64),
+                                np.zeros((EVENT_CAPACITY, EV_WIDTH)),
+                                np.array([(s.t, GEAR_INDEX[s.from_gear], GEAR_INDEX[s.to_gear]) for s in queue],
+                                         dtype=float).reshape(len(queue), 3))
+        a = self.arrays
+        a.ti[TI_GEAR] = a.ti[TI_TARGET] = GEAR_INDEX[initial_gear]
+        a.ti[TI_REFUSED_FROM] = a.ti[TI_REFUSED_TO] = -1
+        tcu_apply_holding(a.tp, a.tq, a.ts, a.ti)
+        self._law = None
+        self._law_note = ""
+        self._speeds = np.zeros(N_SPEEDS)
+        self._law_out = np.zeros(N_ELEMENTS)
         self.bad_inputs = 0
-        self.refused_shifts = 0
-        self.vehicle_speed = 0.0
-        self.output_speed = None         # low-passed output speed, rad/s
-        self.turbine_speed = None        # low-passed turbine speed, rad/s
+
+    def _settings(self, sequencer: SequencerSettings) -> np.ndarray:
+        tp = np.zeros(TP_SIZE)
+        kin = self.kin
+        tp[TP_DT], tp[TP_P_LINE], tp[TP_POWER_ON_THROTTLE] = self.dt, self.p_line, self.power_on_throttle
+        tp[TP_MAX_TURBINE_AFTER_DOWNSHIFT], tp[TP_RELEASE_RAMP] = self.max_turbine_after_downshift, self.release_ramp
+        tp[TP_OUTPUT_FILTER], tp[TP_FINAL_DRIVE_RATIO], tp[TP_WHEEL_RADIUS] = \
+            self.output_filter, kin.final_drive_ratio, kin.wheel_radius
+        sequencer.fill(tp)
+        tp[TP_HOLDING:TP_HOLDING + N_ELEMENTS] = [self.holding[e] for e in ELEMENTS]
+        tp[TP_RATIO:TP_RATIO + N_GEARS] = [kin.ratio(g) if g in GEARS else math.nan for g in ALL_GEARS]
+        return tp
+
+    def _tables(self, kin: Kinematics) -> np.ndarray:
+        tq = np.zeros((TQ_ROWS, N_ELEMENTS), dtype=np.int64)
+        for g in ALL_GEARS:
+            tq[TQ_APPLY + GEAR_INDEX[g]] = [1 if e in self.gear_elements[g] else 0 for e in ELEMENTS]
+            for b in ALL_GEARS:
+                oncoming = [e for e in GEAR_ELEMENTS.get(b, ()) if e not in GEAR_ELEMENTS.get(g, ())]
+                tq[TQ_ONCOMING + GEAR_INDEX[g], GEAR_INDEX[b]] = EIDX[oncoming[0]] if oncoming else -1
+        for e in ELEMENTS:
+            slip = ElementSlip(kin, e)
+            tq[TQ_SPRAG, EIDX[e]] = 1 if kin.is_sprag(e) else 0
+            tq[TQ_SLIP_A, EIDX[e]], tq[TQ_SLIP_B, EIDX[e]] = slip.i_a, slip.i_b
+        return tq
 
     # ---------------------------------------------------------------- read-only state
     @property
     def gear(self) -> str:
-        return self._gear
+        return ALL_GEARS[self.arrays.ti[TI_GEAR]]
 
     @property
     def target_gear(self) -> str:
-        return self._target
+        return ALL_GEARS[self.arrays.ti[TI_TARGET]]
 
     @property
     def phase(self) -> str:
-        return self.sequencer.phase
+        return PHASES[self.arrays.ti[TI_PHASE]]
 
-    # ---------------------------------------------------------------- helpers
-    def _apply_holding(self):
-        elems = self.gear_elements[self._gear]
-        for k, e in enumerate(ELEMENTS):
-            self._cmd[k] = self.holding[e] if e in elems else 0.0
+    @property
+    def refused_shifts(self) -> int:
+        return int(self.arrays.ti[TI_REFUSED])
 
-    def _event(self, t: float, phase: str, note: str = ""):
-        a = self._active
-        self.events.append(ShiftEvent(t, a.record.from_gear, a.record.to_gear, phase, note))
+    @property
+    def vehicle_speed(self) -> float:
+        return float(self.arrays.ts[TS_VEHICLE_SPEED])
+
+    @property
+    def output_speed(self) -> float | None:
+        """The low-passed output speed, rad/s (None before the first step)."""
+        return float(self.arrays.ts[TS_OUTPUT_SPEED]) if self.arrays.ti[TI_FILTERED] else None
+
+    @property
+    def turbine_speed(self) -> float | None:
+        """The low-passed turbine speed, rad/s (None before the first step)."""
+        return float(self.arrays.ts[TS_TURBINE_SPEED]) if self.arrays.ti[TI_FILTERED] else None
+
+    @property
+    def command(self) -> np.ndarray:
+        """The present command, Pa (ELEMENTS order)."""
+        return self.arrays.ts[TS_CMD:TS_CMD + N_ELEMENTS].copy()
+
+    # ---------------------------------------------------------------- the event log
+    def drain(self):
+        """The compiled step's event log into ``events`` and ``shifts`` (and empty it)."""
+        a = self.arrays
+        for row in a.ev[:a.ti[TI_N_EVENTS]]:
+            kind, t = int(row[EV_KIND]), float(row[EV_T])
+            a_gear, b_gear = ALL_GEARS[int(row[EV_FROM])], ALL_GEARS[int(row[EV_TO])]
+            phase, note = PHASES[int(row[EV_PHASE])], int(row[EV_NOTE])
+            if kind == K_RECORD:
+                self.shifts.append(ShiftRecord(a_gear, b_gear, t, bool(note), SOURCES[int(row[EV_VALUE])]))
+                continue
+            rec = self.shifts[-1] if self.shifts else None
+            text = self._note_text(note, float(row[EV_VALUE]), b_gear)
+            if kind in (K_EVENT, K_PHASE):
+                self.events.append(ShiftEvent(t, a_gear, b_gear, phase, text))
+            if kind == K_PHASE:
+                if phase == INERTIA:
+                    rec.t_inertia = t
+                elif phase == LOCKUP:
+                    rec.t_lockup = t
+                    if math.isnan(rec.t_inertia):
+                        rec.t_inertia = t
+                if text:
+                    rec.add_note(f"{phase}: {text}")
+            elif kind == K_FINISH:
+                if note == NOTE_FREEWHEEL and math.isnan(rec.t_lockup):
+                    rec.t_lockup = t
+                rec.t_complete = t
+                if text:
+                    rec.add_note(text)
+            elif kind == K_ENGAGE:
+                rec.t_inertia = rec.t_lockup = rec.t_complete = t
+        a.ti[TI_N_EVENTS] = 0
+
+    def _note_text(self, note: int, value: float, to_gear: str) -> str:
+        if note == NOTE_REFUSED:
+            return (f"refused: in {to_gear} the turbine would turn {value:.0f} rad/s, above the "
+                    f"{self.max_turbine_after_downshift:.0f} rad/s the engine allows")
+        if note == NOTE_SKIPPED:
+            return f"skipped: in gear {ALL_GEARS[int(value)]}"
+        return NOTE_TEXT[note]
 
     # ---------------------------------------------------------------- shifts
-    def _refused(self, t: float, to_gear: str) -> bool:
-        """A downshift that would turn the turbine past the engine's limit is not made (an
-        IDLE event says why, once per request)."""
-        if to_gear not in GEARS or self._gear not in GEARS or int(to_gear) >= int(self._gear):
-            return False
-        turbine = self.kin.ratio(to_gear) * self.output_speed
-        if turbine <= self.max_turbine_after_downshift:
-            return False
-        note = (f"refused: in {to_gear} the turbine would turn {turbine:.0f} rad/s, above the "
-                f"{self.max_turbine_after_downshift:.0f} rad/s the engine allows")
-        last = self.events[-1] if self.events else None
-        if last is None or (last.from_gear, last.to_gear) != (self._gear, to_gear) or not last.note.startswith("refused"):
-            self.events.append(ShiftEvent(t, self._gear, to_gear, IDLE, note))
-        self.refused_shifts += 1
-        return True
-
-    def _start(self, t: float, to_gear: str, speeds, throttle: float, source: str):
-        a_gear, b_gear = self._gear, to_gear
-        power_on = throttle >= self.power_on_throttle and speeds[I_ENGINE] >= speeds[I_TURBINE]
-        rec = ShiftRecord(a_gear, b_gear, t, power_on, source)
-        self.shifts.append(rec)
+    def _start(self, t: float, to_gear: int, speeds: np.ndarray, throttle: float, source: int):
+        a = self.arrays
+        power_on = bool(tcu_power_on(a.tp, speeds, throttle))
         if self.tracker is not None:
             self.tracker.reset()
-        act = _ActiveShift()
-        act.record = rec
-        act.t_cmd = t
-        self._active = act
-        self._target = b_gear
-        if a_gear not in GEARS or b_gear not in GEARS or not self.family.covers(a_gear, b_gear):
-            # garage shift (N -> 1 etc.): the target gear's elements at once
-            self.events.append(ShiftEvent(t, a_gear, b_gear, COMPLETE, "engage"))
-            rec.t_inertia = rec.t_lockup = rec.t_complete = t
-            self._gear = b_gear
-            self._active = None
-            self._apply_holding()
+        a_gear, b_gear = self.gear, ALL_GEARS[to_gear]
+        controlled = np.zeros(N_ELEMENTS, dtype=np.int64)
+        decay = np.zeros(N_ELEMENTS)
+        ramp, end = 0.0, math.nan
+        self._law = law = None
+        if a_gear in GEARS and b_gear in GEARS and self.family.covers(a_gear, b_gear):
+            self._law = law = self.family.start(a_gear, b_gear, power_on)
+            self._law_note = law.note
+            for e in law.controlled:
+                controlled[EIDX[e]] = 1
+                decay[EIDX[e]] = law.lockup_decay(e)
+            ramp = law.lockup_ramp       # inf: the law commands through lock-up
+            end = math.nan if law.end is None else law.end
+        tcu_start(a.tp, a.tq, a.ts, a.ti, a.ev, t, to_gear, power_on, source, law is not None, controlled, ramp,
+                  end, decay)
+
+    def _update_shift(self, t: float, m: Measurements, speeds: np.ndarray):
+        a = self.arrays
+        todo = tcu_update(a.tp, a.tq, a.ts, a.ti, a.ev, t, speeds)
+        if todo == STEP_FINISHED:
+            self._law = None
+            if self.tracker is not None:
+                self.tracker.reset()
             return
-        src, dst = self.gear_elements[a_gear], self.gear_elements[b_gear]
-        act.power_on = power_on
-        act.law = law = self.family.start(a_gear, b_gear, power_on)
-        act.law_note = law.note
-        act.controlled = tuple(law.controlled)
-        act.ramp = ramp = law.lockup_ramp      # inf: the law commands through lock-up
-        act.hold = tuple(e for e in src if e in dst and e not in act.controlled)
-        act.aux_release = tuple(e for e in src if e not in dst and e not in act.controlled)
-        act.aux_apply = tuple(e for e in dst if e not in src and e not in act.controlled)
-        act.release_elems = tuple(e for e in act.controlled if e not in dst)
-        act.lock_values = {}
-        act.t_lock = math.nan
-        act.rel_start = {e: self._cmd[EIDX[e]] for e in act.release_elems}
-        oncoming = [e for e in GEAR_ELEMENTS[b_gear] if e not in GEAR_ELEMENTS[a_gear]][0]
-        downshift = int(b_gear) < int(a_gear)
-        freewheel = (not power_on) and downshift and self.kin.is_sprag(oncoming)
-        self.sequencer.begin(t, a_gear, b_gear, oncoming, freewheel, ramp)
-        self._event(t, TORQUE, ("power-on" if power_on else "power-off") + (", free-wheel" if freewheel else ""))
-        for e in act.aux_release:
-            self._cmd[EIDX[e]] = 0.0
-        for e in ELEMENTS:
-            if e not in src and e not in dst:
-                self._cmd[EIDX[e]] = 0.0
-
-    def _finish(self, t: float, note: str):
-        act = self._active
-        act.record.t_complete = t
-        if note:
-            act.record.add_note(note)
-        self._gear = act.record.to_gear
-        self._active = None
-        self.sequencer.finish()
-        self._apply_holding()
-        if self.tracker is not None:
-            self.tracker.reset()
-
-    def _shift_commands(self, t: float, m: Measurements):
-        act = self._active
-        seq = self.sequencer
-        tau = t - act.t_cmd
-        phase = seq.phase
-        cmd = self._cmd
-        law = act.law
-        if phase in (TORQUE, INERTIA):
-            out = law.pressures(tau, m, self.output_speed, seq.progress)
-            if law.note != act.law_note:         # the law changed itself (a fallback): say so
-                act.law_note = law.note
-                rec = act.record
+        out = self._law_out
+        out[:] = math.nan
+        if todo == STEP_LAW:
+            law = self._law
+            tau = t - float(a.ts[TS_T_CMD])
+            pressures = law.pressures(tau, m, float(a.ts[TS_OUTPUT_SPEED]), float(a.ts[TS_PROGRESS]))
+            phase = self.phase
+            if law.note != self._law_note and phase in (TORQUE, INERTIA):
+                # the law changed itself (a fallback): say so, after what the step logged
+                self.drain()
+                self._law_note = law.note
+                rec = self.shifts[-1]
                 rec.add_note(law.note)
-                self._event(t, phase, law.note)
+                self.events.append(ShiftEvent(t, rec.from_gear, rec.to_gear, phase, law.note))
+                a.ti[TI_REFUSED_FROM] = a.ti[TI_REFUSED_TO] = -1
                 self.warnings.append(f"{rec.from_gear}-{rec.to_gear} shift at t = {t:.3f} s: {law.note}")
-            if not act.power_on:
-                # power-off: released elements ramp to zero, nothing to hold back
-                for e in act.release_elems:
-                    p0 = act.rel_start[e]
-                    out[e] = p0 * max(0.0, 1.0 - tau / self.release_ramp) if self.release_ramp > 0 else 0.0
-            for e, p in out.items():
-                cmd[EIDX[e]] = p
-        elif phase == LOCKUP:
-            if not act.lock_values:
-                act.lock_values = {e: cmd[EIDX[e]] for e in act.controlled}
-                act.t_lock = t
-            if math.isinf(act.ramp):
-                for e, p in law.pressures(tau, m, self.output_speed, seq.progress).items():
-                    cmd[EIDX[e]] = p
-            else:
-                for e, p0 in act.lock_values.items():
-                    # oncoming up to holding, off-going down to zero, both over the ramp (the
-                    # law's shape: linear unless it says otherwise)
-                    target = 0.0 if e in act.release_elems else self.holding[e]
-                    cmd[EIDX[e]] = p0 + (target - p0) * law.lockup_fraction(e, t - act.t_lock)
-            for e in act.aux_apply:
-                cmd[EIDX[e]] = self.holding[e]
-        for e in act.hold:
-            cmd[EIDX[e]] = self.holding[e]
-
-    def _update_shift(self, t: float, m: Measurements):
-        act = self._active
-        speeds = m.speeds
-        seq = self.sequencer
-        released = all(self._cmd[EIDX[e]] <= 0.0 for e in act.release_elems)
-        if seq.update(t, speeds, self.turbine_speed, self.output_speed, released):
-            self._event(t, seq.phase, seq.note)
-            rec = act.record
-            if seq.phase == INERTIA:
-                rec.t_inertia = t
-            elif seq.phase == LOCKUP:
-                rec.t_lockup = t
-                if math.isnan(rec.t_inertia):
-                    rec.t_inertia = t
-            if seq.note:
-                rec.add_note(f"{seq.phase}: {seq.note}")
-        end = act.law.end
-        if end is not None and seq.phase in (TORQUE, INERTIA, LOCKUP):
-            # a law with an end (a profile): complete when it has ended and the oncoming element holds
-            tau = t - act.t_cmd
-            if tau >= end and (seq.phase == LOCKUP or tau >= end + seq.settings.inertia_timeout):
-                seq.complete(t, "" if seq.phase == LOCKUP else "timeout")
-                self._event(t, COMPLETE, seq.note)
-        if seq.phase == COMPLETE:
-            if seq.note == "free-wheel":
-                if math.isnan(act.record.t_lockup):
-                    act.record.t_lockup = t
-            self._finish(t, seq.note)
-            return
-        self._shift_commands(t, m)
+            for e, p in pressures.items():
+                out[EIDX[e]] = p
+        tcu_commands(a.tp, a.ts, a.ti, t, out)
 
     # ---------------------------------------------------------------- the control step
     def step(self, m: Measurements) -> np.ndarray:
@@ -354,38 +373,228 @@ class TransmissionControlUnit(Controller):
             throttle = float(m.driver[0])
         except (TypeError, ValueError, IndexError):
             self.bad_inputs += 1
-            return np.array(self._cmd)
+            return self.command
         if len(sp) != N_SPEEDS or not all(map(math.isfinite, sp)) or not math.isfinite(throttle) \
                 or not math.isfinite(t):
             self.bad_inputs += 1
-            return np.array(self._cmd)
-        kin = self.kin
-        w_out = sp[I_OUTPUT]
-        if self.output_speed is None or self.output_filter <= 0.0:
-            self.output_speed, self.turbine_speed = w_out, sp[I_TURBINE]
-        else:
-            a = self.dt / (self.output_filter + self.dt)
-            self.output_speed += (w_out - self.output_speed) * a
-            self.turbine_speed += (sp[I_TURBINE] - self.turbine_speed) * a
-        self.vehicle_speed = self.output_speed / kin.final_drive_ratio * kin.wheel_radius
-        if self._active is None:
-            queue = self._queue
-            while queue and t >= queue[0].t - 1e-12:
-                s = queue.pop(0)
-                if s.from_gear == self._gear and s.to_gear != self._gear:
-                    if not self._refused(t, s.to_gear):
-                        self._start(t, s.to_gear, sp, throttle, "commanded")
-                    break
-                self.events.append(ShiftEvent(t, s.from_gear, s.to_gear, IDLE,
-                                              f"skipped: in gear {self._gear}"))
-            if self._active is None and self.tracker is not None and self._gear in GEARS:
-                want = self.tracker.update(t, self._gear, throttle, self.vehicle_speed)
-                if want is not None:
-                    if self._refused(t, want):
+            return self.command
+        a = self.arrays
+        speeds = self._speeds
+        speeds[:] = sp
+        tcu_filter(a.tp, a.ts, a.ti, speeds)
+        if not a.ti[TI_ACTIVE]:
+            want = tcu_queue(a.tp, a.ts, a.ti, a.ev, a.queue, t)
+            if want >= 0:
+                self._start(t, want, speeds, throttle, SOURCE_COMMANDED)
+            if not a.ti[TI_ACTIVE] and self.tracker is not None and self.gear in GEARS:
+                wanted = self.tracker.update(t, self.gear, throttle, self.vehicle_speed)
+                if wanted is not None:
+                    if tcu_refused(a.tp, a.ts, a.ti, a.ev, t, GEAR_INDEX[wanted]):
                         self.tracker.reset()
                     else:
-                        self._start(t, want, sp, throttle, "schedule")
-        if self._active is not None:
+                        self._start(t, GEAR_INDEX[wanted], speeds, throttle, SOURCE_SCHEDULE)
+        if a.ti[TI_ACTIVE]:
             # the law reads plain floats, as checked above
-            self._update_shift(t, Measurements(t, sp, m.driver, m.torque_estimate, m.torque_truth))
-        return np.array(self._cmd)
+            self._update_shift(t, Measurements(t, sp, m.driver, m.torque_estimate, m.torque_truth), speeds)
+        self.drain()
+        return self.command
+
+
+# --------------------------------------------------------------------------- the compiled step
+# (layout.py: tp settings, tq tables, ts/ti state, ev the event log)
+
+@njit
+def tcu_log(ti, ev, kind, t, from_gear, to_gear, phase, note, value):
+    """One row of the event log (counted in TI_LOST_EVENTS when it is full)."""
+    n = ti[TI_N_EVENTS]
+    if n >= ev.shape[0]:
+        ti[TI_LOST_EVENTS] += 1
+        return
+    ev[n, EV_KIND], ev[n, EV_T], ev[n, EV_FROM], ev[n, EV_TO] = kind, t, from_gear, to_gear
+    ev[n, EV_PHASE], ev[n, EV_NOTE], ev[n, EV_VALUE] = phase, note, value
+    ti[TI_N_EVENTS] = n + 1
+    if kind == K_EVENT or kind == K_PHASE:
+        # the last event is a refusal only until another event follows (tcu_refused)
+        ti[TI_REFUSED_FROM] = from_gear if note == NOTE_REFUSED else -1
+        ti[TI_REFUSED_TO] = to_gear if note == NOTE_REFUSED else -1
+
+
+@njit
+def tcu_apply_holding(tp, tq, ts, ti):
+    """The present gear's apply set at holding pressure, every other element at 0."""
+    g = ti[TI_GEAR]
+    for e in range(N_ELEMENTS):
+        ts[TS_CMD + e] = tp[TP_HOLDING + e] if tq[TQ_APPLY + g, e] else 0.0
+
+
+@njit
+def tcu_filter(tp, ts, ti, speeds):
+    """The output and turbine speeds through the first-order low-pass; the vehicle speed."""
+    w_out = speeds[I_OUTPUT]
+    if ti[TI_FILTERED] == 0 or tp[TP_OUTPUT_FILTER] <= 0.0:
+        ts[TS_OUTPUT_SPEED], ts[TS_TURBINE_SPEED] = w_out, speeds[I_TURBINE]
+        ti[TI_FILTERED] = 1
+    else:
+        dt = tp[TP_DT]
+        a = dt / (tp[TP_OUTPUT_FILTER] + dt)
+        ts[TS_OUTPUT_SPEED] += (w_out - ts[TS_OUTPUT_SPEED]) * a
+        ts[TS_TURBINE_SPEED] += (speeds[I_TURBINE] - ts[TS_TURBINE_SPEED]) * a
+    ts[TS_VEHICLE_SPEED] = ts[TS_OUTPUT_SPEED] / tp[TP_FINAL_DRIVE_RATIO] * tp[TP_WHEEL_RADIUS]
+
+
+@njit
+def _forward(g):
+    return FIRST_FORWARD <= g <= LAST_FORWARD
+
+
+@njit
+def tcu_refused(tp, ts, ti, ev, t, to_gear):
+    """A downshift that would turn the turbine past the engine's limit is not made (an IDLE
+    event says why, once per request)."""
+    gear = ti[TI_GEAR]
+    if not _forward(to_gear) or not _forward(gear) or to_gear >= gear:
+        return False
+    turbine = tp[TP_RATIO + to_gear] * ts[TS_OUTPUT_SPEED]
+    if turbine <= tp[TP_MAX_TURBINE_AFTER_DOWNSHIFT]:
+        return False
+    if not (ti[TI_REFUSED_FROM] == gear and ti[TI_REFUSED_TO] == to_gear):
+        tcu_log(ti, ev, K_EVENT, t, gear, to_gear, PH_IDLE, NOTE_REFUSED, turbine)
+    ti[TI_REFUSED] += 1
+    return True
+
+
+@njit
+def tcu_queue(tp, ts, ti, ev, queue, t):
+    """The commanded shift due at ``t`` in the present gear (its to-gear; -1: none). One
+    that finds another gear is skipped with an event."""
+    while ti[TI_QUEUE_NEXT] < queue.shape[0] and t >= queue[ti[TI_QUEUE_NEXT], 0] - 1e-12:
+        j = ti[TI_QUEUE_NEXT]
+        ti[TI_QUEUE_NEXT] = j + 1
+        a, b = int(queue[j, 1]), int(queue[j, 2])
+        if a == ti[TI_GEAR] and b != ti[TI_GEAR]:
+            return -1 if tcu_refused(tp, ts, ti, ev, t, b) else b
+        tcu_log(ti, ev, K_EVENT, t, a, b, PH_IDLE, NOTE_SKIPPED, ti[TI_GEAR])
+    return -1
+
+
+@njit
+def tcu_power_on(tp, speeds, throttle):
+    """Power-on: the throttle at least power_on_throttle and the converter driving."""
+    return throttle >= tp[TP_POWER_ON_THROTTLE] and speeds[I_ENGINE] >= speeds[I_TURBINE]
+
+
+@njit
+def tcu_start(tp, tq, ts, ti, ev, t, to_gear, power_on, source, covered, controlled, lockup_ramp, law_end,
+              lock_decay):
+    """Start the shift to ``to_gear``: a garage shift (not ``covered`` by a law) engages at
+    once; else the element sets (module docstring) from the law's ``controlled`` elements,
+    and the sequencer; ``law_end`` (NaN: none), ``lock_decay`` the law's (ramp_fraction)."""
+    a, b = ti[TI_GEAR], to_gear
+    tcu_log(ti, ev, K_RECORD, t, a, b, PH_IDLE, 1 if power_on else 0, source)
+    ts[TS_T_CMD] = t
+    ti[TI_ACTIVE], ti[TI_FROM_GEAR], ti[TI_TARGET] = 1, a, b
+    if not covered:
+        # garage shift (N -> 1 etc.): the target gear's elements at once
+        tcu_log(ti, ev, K_EVENT, t, a, b, PH_COMPLETE, NOTE_ENGAGE, 0.0)
+        tcu_log(ti, ev, K_ENGAGE, t, a, b, PH_COMPLETE, NOTE_NONE, 0.0)
+        ti[TI_GEAR], ti[TI_ACTIVE] = b, 0
+        tcu_apply_holding(tp, tq, ts, ti)
+        return
+    ti[TI_POWER_ON] = 1 if power_on else 0
+    for e in range(N_ELEMENTS):
+        c, src, dst = controlled[e] != 0, tq[TQ_APPLY + a, e] != 0, tq[TQ_APPLY + b, e] != 0
+        ti[TI_CONTROLLED + e] = c
+        ti[TI_HOLD + e] = src and dst and not c
+        ti[TI_AUX_RELEASE + e] = src and not dst and not c
+        ti[TI_AUX_APPLY + e] = dst and not src and not c
+        ti[TI_RELEASE_ELEMS + e] = c and not dst
+        ts[TS_LOCK_DECAY + e] = lock_decay[e]
+        if c and not dst:
+            ts[TS_REL_START + e] = ts[TS_CMD + e]
+    ti[TI_LOCK_SET] = 0
+    ts[TS_T_LOCK] = math.nan
+    ts[TS_LAW_END] = law_end
+    oncoming = tq[TQ_ONCOMING + a, b]
+    freewheel = (not power_on) and b < a and tq[TQ_SPRAG, oncoming] != 0
+    sequencer_begin(ts, ti, t, tp[TP_RATIO + a], tp[TP_RATIO + b], tq[TQ_SLIP_A, oncoming], tq[TQ_SLIP_B, oncoming],
+                    1 if freewheel else 0, lockup_ramp)
+    tcu_log(ti, ev, K_EVENT, t, a, b, PH_TORQUE,
+            NOTE_POWER_ON if power_on else (NOTE_POWER_OFF_FREEWHEEL if freewheel else NOTE_POWER_OFF), 0.0)
+    for e in range(N_ELEMENTS):
+        if ti[TI_AUX_RELEASE + e] or (tq[TQ_APPLY + a, e] == 0 and tq[TQ_APPLY + b, e] == 0):
+            ts[TS_CMD + e] = 0.0
+
+
+@njit
+def tcu_update(tp, tq, ts, ti, ev, t, speeds):
+    """The sequencer's step and a law's end; the shift's end (then STEP_FINISHED). Else
+    STEP_LAW: the law's pressures are wanted (tcu_commands), or STEP_RAMP: the lock-up ramp."""
+    released = True
+    for e in range(N_ELEMENTS):
+        if ti[TI_RELEASE_ELEMS + e] and ts[TS_CMD + e] > 0.0:
+            released = False
+    a, b = ti[TI_FROM_GEAR], ti[TI_TARGET]
+    if sequencer_update(tp, ts, ti, t, speeds, ts[TS_TURBINE_SPEED], ts[TS_OUTPUT_SPEED], released):
+        tcu_log(ti, ev, K_PHASE, t, a, b, ti[TI_PHASE], ti[TI_SEQ_NOTE], 0.0)
+    end = ts[TS_LAW_END]
+    phase = ti[TI_PHASE]
+    if not math.isnan(end) and (phase == PH_TORQUE or phase == PH_INERTIA or phase == PH_LOCKUP):
+        # a law with an end (a profile): complete when it has ended and the oncoming element holds
+        tau = t - ts[TS_T_CMD]
+        if tau >= end and (phase == PH_LOCKUP or tau >= end + tp[TP_INERTIA_TIMEOUT]):
+            sequencer_enter(ts, ti, PH_COMPLETE, t, NOTE_NONE if phase == PH_LOCKUP else NOTE_TIMEOUT)
+            tcu_log(ti, ev, K_EVENT, t, a, b, PH_COMPLETE, ti[TI_SEQ_NOTE], 0.0)
+    if ti[TI_PHASE] == PH_COMPLETE:
+        tcu_log(ti, ev, K_FINISH, t, a, b, PH_COMPLETE, ti[TI_SEQ_NOTE], 0.0)
+        ti[TI_GEAR], ti[TI_ACTIVE], ti[TI_PHASE] = b, 0, PH_IDLE
+        tcu_apply_holding(tp, tq, ts, ti)
+        return STEP_FINISHED
+    phase = ti[TI_PHASE]
+    if phase == PH_TORQUE or phase == PH_INERTIA or (phase == PH_LOCKUP and math.isinf(ts[TS_LOCKUP_RAMP])):
+        return STEP_LAW
+    return STEP_RAMP
+
+
+@njit
+def tcu_commands(tp, ts, ti, t, law_out):
+    """The shift's commands from the law's ``law_out`` (element order, NaN: not commanded):
+    a power-off shift ramps its released elements to zero; after lock-up the controlled
+    elements ramp to holding (oncoming) or zero (off-going) unless the law commands through
+    lock-up; the elements both gears apply hold."""
+    tau = t - ts[TS_T_CMD]
+    phase = ti[TI_PHASE]
+    if phase == PH_TORQUE or phase == PH_INERTIA:
+        if not ti[TI_POWER_ON]:
+            # power-off: released elements ramp to zero, nothing to hold back
+            ramp = tp[TP_RELEASE_RAMP]
+            for e in range(N_ELEMENTS):
+                if ti[TI_RELEASE_ELEMS + e]:
+                    law_out[e] = ts[TS_REL_START + e] * max(0.0, 1.0 - tau / ramp) if ramp > 0 else 0.0
+        for e in range(N_ELEMENTS):
+            if not math.isnan(law_out[e]):
+                ts[TS_CMD + e] = law_out[e]
+    elif phase == PH_LOCKUP:
+        if not ti[TI_LOCK_SET]:
+            for e in range(N_ELEMENTS):
+                if ti[TI_CONTROLLED + e]:
+                    ts[TS_LOCK_VALUES + e] = ts[TS_CMD + e]
+            ts[TS_T_LOCK] = t
+            ti[TI_LOCK_SET] = 1
+        ramp = ts[TS_LOCKUP_RAMP]
+        if math.isinf(ramp):
+            for e in range(N_ELEMENTS):
+                if not math.isnan(law_out[e]):
+                    ts[TS_CMD + e] = law_out[e]
+        else:
+            for e in range(N_ELEMENTS):
+                if ti[TI_CONTROLLED + e]:
+                    # oncoming up to holding, off-going down to zero, both over the ramp
+                    p0 = ts[TS_LOCK_VALUES + e]
+                    target = 0.0 if ti[TI_RELEASE_ELEMS + e] else tp[TP_HOLDING + e]
+                    ts[TS_CMD + e] = p0 + (target - p0) * ramp_fraction(ts[TS_LOCK_DECAY + e], ramp, t - ts[TS_T_LOCK])
+        for e in range(N_ELEMENTS):
+            if ti[TI_AUX_APPLY + e]:
+                ts[TS_CMD + e] = tp[TP_HOLDING + e]
+    for e in range(N_ELEMENTS):
+        if ti[TI_HOLD + e]:
+            ts[TS_CMD + e] = tp[TP_HOLDING + e]

@@ -10,7 +10,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from hm440_sim.config import ParamTree
+from hm440_sim.jit import njit
 
 from ..params import I_OUTPUT, I_WHEEL, tcu_section
 
@@ -34,26 +37,37 @@ class ShiftControlSettings:
                    sec.sub("sequencer").number("sync_progress", minimum=0.0, maximum=1.0))
 
 
+SHAFT_PREVIOUS, SHAFT_RATE, SHAFT_STARTED = range(3)     # ShaftDamping.state
+
+
 class ShaftDamping:
     """D (twist rate + tau d(twist rate)/dt) on the output coordinate, N*m; the derivative
-    through a first-order low-pass of ``rate_filter`` s."""
+    through a first-order low-pass of ``rate_filter`` s. Settings in ``settings`` (damping,
+    lead, rate filter, dt, final drive ratio), state in ``state`` (SHAFT_*): the arrays the
+    compiled laws read (shaft_damping_torque)."""
 
-    __slots__ = ("damping", "lead", "rate_filter", "dt", "final_drive_ratio", "_prev", "_rate")
+    __slots__ = ("settings", "state")
 
     def __init__(self, damping: float, lead: float, rate_filter: float, dt: float, final_drive_ratio: float):
-        self.damping, self.lead, self.rate_filter = damping, lead, rate_filter
-        self.dt, self.final_drive_ratio = dt, final_drive_ratio
-        self._prev = None
-        self._rate = 0.0
+        self.settings = np.array([damping, lead, rate_filter, dt, final_drive_ratio], dtype=float)
+        self.state = np.zeros(3)
 
     def output_torque(self, speeds) -> float:
         """Update with the state's measured speeds; the damping torque on the output
         coordinate (an element with slip beta w_out per unit output speed carries it as
         this over beta)."""
-        osc = speeds[I_OUTPUT] - self.final_drive_ratio * speeds[I_WHEEL]
-        if self._prev is None:
-            self._prev = osc
-        raw_rate = (osc - self._prev) / self.dt
-        self._prev = osc
-        self._rate += (raw_rate - self._rate) * (self.dt / (self.rate_filter + self.dt))
-        return self.damping * (osc + self.lead * self._rate)
+        return shaft_damping_torque(self.settings, self.state, np.asarray(speeds, dtype=float))
+
+
+@njit
+def shaft_damping_torque(settings, state, speeds):
+    """ShaftDamping.output_torque on its arrays."""
+    damping, lead, rate_filter, dt, final_drive_ratio = settings[0], settings[1], settings[2], settings[3], settings[4]
+    osc = speeds[I_OUTPUT] - final_drive_ratio * speeds[I_WHEEL]
+    if state[SHAFT_STARTED] == 0.0:
+        state[SHAFT_PREVIOUS] = osc
+        state[SHAFT_STARTED] = 1.0
+    raw_rate = (osc - state[SHAFT_PREVIOUS]) / dt
+    state[SHAFT_PREVIOUS] = osc
+    state[SHAFT_RATE] += (raw_rate - state[SHAFT_RATE]) * (dt / (rate_filter + dt))
+    return damping * (osc + lead * state[SHAFT_RATE])

@@ -10,17 +10,28 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from hm440_sim.config import ConfigError, ParamTree
 from hm440_sim.friction import ELEMENTS, MEMBERS
 from hm440_sim.kinematics import Kinematics, ShiftModel
 
-from ..model import ElementModel, TurbineTorqueEstimator
-from ..params import I_ENGINE, I_TURBINE, SHIFT_KEYS, ElementSlip, line_pressure, shift_pair, \
-    tcu_section
+from hm440_sim.converter import converter_torques
+from hm440_sim.jit import njit
+
 from ..interface import Measurements, ShiftLaw, ShiftLawFamily
-from .damping import ShaftDamping, ShiftControlSettings
+from ..model import EIDX, ElementModel, TurbineTorqueEstimator, element_pressure_for, element_torque_per_pressure
+from ..params import I_ENGINE, I_TURBINE, SHIFT_KEYS, ElementSlip, element_slip, line_pressure, shift_pair, \
+    tcu_section
+from .damping import ShaftDamping, ShiftControlSettings, shaft_damping_torque
 
 ROLES = ("apply", "release")
+N_ELEMENTS = len(ELEMENTS)
+
+
+# one PID's row: gains and limits, then its state
+PR_KP, PR_KI, PR_KD, PR_LO, PR_HI, PR_TF, PR_INTEGRAL, PR_PREV, PR_D, PR_OUTPUT = range(10)
+PR_SIZE = 10
 
 
 class PID:
@@ -30,43 +41,69 @@ class PID:
     clamped and e would drive it further; I itself stays within [lo, hi];
     d is de/dt through a first-order low-pass of time constant ``derivative_filter``
     (0: the raw backward difference). :meth:`reset` makes the next output equal
-    ``output`` for an error ``error`` (bumpless start).
+    ``output`` for an error ``error`` (bumpless start). Gains and state live in
+    ``row`` (PR_*), what the compiled law steps (pid_update).
     """
 
-    __slots__ = ("kp", "ki", "kd", "lo", "hi", "tf", "integral", "_prev", "_d", "output")
+    __slots__ = ("row",)
 
     def __init__(self, kp: float, ki: float, kd: float, lo: float, hi: float, derivative_filter: float = 0.0):
         if hi < lo:
             raise ValueError("PID output limits: hi < lo")
-        self.kp, self.ki, self.kd = float(kp), float(ki), float(kd)
-        self.lo, self.hi, self.tf = float(lo), float(hi), float(derivative_filter)
-        self.reset()
+        self.row = np.zeros(PR_SIZE)
+        pid_configure(self.row, float(kp), float(ki), float(kd), float(lo), float(hi), float(derivative_filter))
+
+    integral = property(lambda self: float(self.row[PR_INTEGRAL]))
+    output = property(lambda self: float(self.row[PR_OUTPUT]))
 
     def reset(self, output: float = 0.0, error: float = 0.0):
-        out = min(max(output, self.lo), self.hi)
-        self.integral = min(max(out - self.kp * error, self.lo), self.hi)
-        self._prev = error
-        self._d = 0.0
-        self.output = out
+        pid_reset(self.row, float(output), float(error))
 
     def update(self, error: float, dt: float, feedforward: float = 0.0) -> float:
-        raw = (error - self._prev) / dt
-        self._prev = error
-        if self.tf > 0.0:
-            self._d += (raw - self._d) * (dt / (self.tf + dt))
-        else:
-            self._d = raw
-        base = feedforward + self.kp * error + self.kd * self._d
-        step = self.ki * error * dt
-        trial = base + self.integral + step
-        if not ((trial > self.hi and step > 0.0) or (trial < self.lo and step < 0.0)):
-            self.integral = min(max(self.integral + step, self.lo), self.hi)
-        u = min(max(base + self.integral, self.lo), self.hi)
-        self.output = u
-        return u
+        return pid_update(self.row, float(error), float(dt), float(feedforward))
 
 
-def progress_plan(tau: float, delay: float, duration: float) -> float:
+@njit
+def pid_configure(row, kp, ki, kd, lo, hi, derivative_filter):
+    row[PR_KP], row[PR_KI], row[PR_KD] = kp, ki, kd
+    row[PR_LO], row[PR_HI], row[PR_TF] = lo, hi, derivative_filter
+    pid_reset(row, 0.0, 0.0)
+
+
+@njit
+def pid_reset(row, output, error):
+    """PID.reset: the next output is ``output`` (clamped) for the error ``error``."""
+    lo, hi = row[PR_LO], row[PR_HI]
+    out = min(max(output, lo), hi)
+    row[PR_INTEGRAL] = min(max(out - row[PR_KP] * error, lo), hi)
+    row[PR_PREV] = error
+    row[PR_D] = 0.0
+    row[PR_OUTPUT] = out
+
+
+@njit
+def pid_update(row, error, dt, feedforward):
+    """PID.update: the clamped output for ``error`` over ``dt``, with conditional integration."""
+    raw = (error - row[PR_PREV]) / dt
+    row[PR_PREV] = error
+    tf = row[PR_TF]
+    if tf > 0.0:
+        row[PR_D] += (raw - row[PR_D]) * (dt / (tf + dt))
+    else:
+        row[PR_D] = raw
+    lo, hi = row[PR_LO], row[PR_HI]
+    base = feedforward + row[PR_KP] * error + row[PR_KD] * row[PR_D]
+    step = row[PR_KI] * error * dt
+    trial = base + row[PR_INTEGRAL] + step
+    if not ((trial > hi and step > 0.0) or (trial < lo and step < 0.0)):
+        row[PR_INTEGRAL] = min(max(row[PR_INTEGRAL] + step, lo), hi)
+    u = min(max(base + row[PR_INTEGRAL], lo), hi)
+    row[PR_OUTPUT] = u
+    return u
+
+
+@njit
+def progress_plan(tau, delay, duration):
     """Planned shift progress p_ref in [0, 1]: 0 until ``delay``, half-cosine over ``duration``."""
     x = tau - delay
     if x <= 0.0:
@@ -76,7 +113,8 @@ def progress_plan(tau: float, delay: float, duration: float) -> float:
     return 0.5 - 0.5 * math.cos(math.pi * x / duration)
 
 
-def fill_fraction(tau: float, fill_delay: float, fill_time: float) -> float:
+@njit
+def fill_fraction(tau, fill_delay, fill_time):
     """How much of its torque the oncoming element has taken up in the torque phase, in [0, 1]:
     0 until ``fill_delay``, then linear over ``fill_time`` (0: at once)."""
     x = tau - fill_delay
@@ -166,166 +204,55 @@ class PidSettings:
                    params.section("hydraulics").number("fast_time_constant", positive=True), shared.sync_progress)
 
 
-class _Channel:
-    """One controlled element: its error's kinematics and its slip's, in the shift's
-    two-degree-of-freedom model (s = alpha w_t + beta w_out)."""
-
-    __slots__ = ("element", "sign", "d_from", "d_to", "alpha_s", "beta_s", "measured_slip", "alpha", "beta")
-
-    def __init__(self, c: ChannelSpec, design: PidDesign, kin: Kinematics, model: ShiftModel):
-        self.element = c.element
-        d_from = kin.difference(design.from_gear, c.desired, c.reference, c.desired_factor)
-        d_to = kin.difference(design.to_gear, c.desired, c.reference, c.desired_factor)
-        o = 1.0 if d_from - d_to >= 0.0 else -1.0
-        self.sign = o if c.role == "apply" else -o          # e > 0 = more pressure
-        self.d_from, self.d_to = d_from, d_to
-        self.alpha_s = (d_from - d_to) / (model.r_from - model.r_to)
-        self.beta_s = d_from - self.alpha_s * model.r_from
-        self.measured_slip = ElementSlip(kin, c.element)       # from the speed sensors
-        self.alpha, self.beta = model.alpha[c.element], model.beta[c.element]
-
-    def smooth_slip(self, w_t: float, w_out: float) -> float:
-        """The element's slip from the turbine speed and the low-passed output speed."""
-        return self.alpha * w_t + self.beta * w_out
+# the compiled law's tables, one row per shift (SHIFT_KEYS order) ...
+(D_DELAY, D_DURATION, D_FILL_TIME, D_FILL_DELAY, D_HANDOVER_PROGRESS, D_HOLD_MARGIN, D_LOCKUP_RAMP, D_INERTIA,
+ D_R_FROM, D_R_TO, D_CHANNELS, D_GAIN_SCALE, D_UPSHIFT, D_FIRST_APPLY, D_FIRST_RELEASE) = range(15)
+D_SIZE = 15
+# ... and per channel: element index, apply (1) or release (0), error sign, the error's and the
+# slip's kinematics (s = alpha_s w_t + beta_s w_out; slip = alpha w_t + beta w_out), the
+# measured slip's speed indices, the seed's gains
+(C_ELEMENT, C_APPLY, C_SIGN, C_D_FROM, C_D_TO, C_ALPHA_S, C_BETA_S, C_ALPHA, C_BETA, C_SLIP_A, C_SLIP_B, C_KP, C_KI,
+ C_KD) = range(14)
+C_SIZE = 14
+# settings shared by the shifts
+S_DERIVATIVE_FILTER, S_SYNC_SLIP, S_SHAFT_DAMPING, S_ACTUATOR_LAG, S_SYNC_PROGRESS, S_P_LINE, S_DT = range(7)
+S_SIZE = 7
+# a law's state besides its PIDs: per channel feed-forward and last output, the pressures a
+# take-over starts from (per element), the sync latch, the damping pressure, the carried torque
+L_FF, L_LAST, L_TAKE_OVER_P = 0, N_ELEMENTS, 2 * N_ELEMENTS
+L_SYNCED, L_DAMP, L_CARRIED, L_TAKE_OVER, L_DAMP_K, L_POWER_ON, L_SHIFT = range(3 * N_ELEMENTS, 3 * N_ELEMENTS + 7)
+L_SIZE = 3 * N_ELEMENTS + 7
 
 
 class PidShiftLaw(ShiftLaw):
-    """The Table 6.1 controllers of one shift in progress (docs/model.md)."""
+    """The Table 6.1 controllers of one shift in progress (docs/model.md): the compiled
+    pid_law_pressures on this law's state (``pids``, ``state``) and its family's tables."""
 
-    def __init__(self, design: PidDesign, kinematics: Kinematics, shift_model: ShiftModel,
-                 element_model: ElementModel, torque_estimator: TurbineTorqueEstimator, p_line: float, dt: float,
-                 settings: PidSettings, power_on: bool = True):
-        self.design, self.model = design, shift_model
-        self.elements, self.torque = element_model, torque_estimator
-        self.dt = dt
-        self.controlled = tuple(c.element for c in design.channels)
-        self.lockup_ramp = design.lockup_ramp
-        g = design.gain_scale
-        self.channels = [_Channel(c, design, kinematics, shift_model) for c in design.channels]
-        self.pids = []
-        for c in design.channels:
-            pid = PID(c.kp * g, c.ki * g, c.kd * g, 0.0, p_line, settings.derivative_filter)
-            pid.reset(0.0, 0.0)
-            self.pids.append(pid)
-        self._apply = [k for k, c in enumerate(design.channels) if c.role == "apply"]
-        self._release = [k for k, c in enumerate(design.channels) if c.role == "release"]
-        self.ff = [0.0] * len(self.pids)
-        self._last = [0.0] * len(self.pids)
-        self.sync_slip, self.sync_progress = settings.sync_slip, settings.sync_progress
-        self.synced = False
-        # active damping of the drive-shaft mode through the element that slips in the
-        # inertia phase: the oncoming one in upshifts and power-off shifts, the off-going one
-        # in power-on downshifts
-        upshift = int(design.to_gear) > int(design.from_gear)
-        group = self._apply if (upshift or not power_on) else self._release
-        self._damp_k = group[0] if (group and settings.shaft_damping > 0.0) else -1
-        self._lead = settings.actuator_lag
-        self.shaft = ShaftDamping(settings.shaft_damping, settings.actuator_lag, settings.shaft_damping_filter, dt,
-                                  kinematics.final_drive_ratio)
-        self.damp = 0.0
+    def __init__(self, family: "PidFamily", from_gear: str, to_gear: str, power_on: bool = True):
+        self.family = family
+        self.design = family.designs[(from_gear, to_gear)]
+        self.controlled = tuple(c.element for c in self.design.channels)
+        self.lockup_ramp = self.design.lockup_ramp
         self.power_on = power_on
-        self._carried = 0.0      # what the oncoming element takes, through the actuator's lag
-        self._take_over = None   # pressures to start from at the next step (take_over)
+        self.pids = np.zeros((N_ELEMENTS, PR_SIZE))
+        self.state = np.zeros(L_SIZE)
+        self.shaft = family.new_shaft_damping()
+        pid_law_start(family.design_table, family.channel_table, family.settings_row, family.shift_index[(from_gear, to_gear)],
+                      power_on, self.pids, self.state)
+        self._out = np.zeros(N_ELEMENTS)
+
+    @property
+    def synced(self) -> bool:
+        return bool(self.state[L_SYNCED])
 
     def pressures(self, tau: float, m: Measurements, w_out: float, progress: float) -> dict:
         """The channels' pressures ``tau`` s after the command: feed-forward, shaft damping,
         then each PID about the plan, with the sync latch."""
-        speeds = m.speeds
-        p_ref = progress_plan(tau, self.design.delay, self.design.duration)
-        q = self.required_torque(tau, speeds, w_out)
-        self.feedforward(tau, speeds, w_out, progress, p_ref, q)
-        self.damp = self.shaft_damping(speeds, w_out) if self._damp_k >= 0 else self.damp
-        if self._take_over is not None:
-            self._start_from(self._take_over, speeds[I_TURBINE], w_out, p_ref)
-        return self.feedback(speeds, w_out, p_ref)
-
-    def _start_from(self, current: dict, w_t: float, w_out: float, p_ref: float):
-        """take_over's reset, with this step's feed-forward and damping known."""
-        self._take_over = None
-        for k, pid in enumerate(self.pids):
-            ch = self.channels[k]
-            p = current.get(ch.element, 0.0)
-            err = self._error(ch, w_t, w_out, p_ref)
-            if k in self._release:
-                # a released element follows its feed-forward (what the oncoming one does not yet
-                # carry) as at a normal start; an integral holding its pressure would tie the shift up
-                pid.reset(0.0, err)
-            else:
-                pid.reset(p - self.ff[k] - (self.damp if k == self._damp_k else 0.0), err)
-            self._last[k] = p
-
-    def required_torque(self, tau: float, speeds, w_out: float) -> float:
-        """Q = T_t - J_in dw_t,ref/dt: the turbine-coordinate torque the shifting elements
-        must provide for the planned turbine acceleration (kinematics.ShiftModel)."""
-        d, m = self.design, self.model
-        x = tau - d.delay
-        if d.duration > 0.0 and 0.0 < x < d.duration:
-            p_dot = 0.5 * math.pi / d.duration * math.sin(math.pi * x / d.duration)
-        else:
-            p_dot = 0.0
-        return self.torque(speeds[I_ENGINE], speeds[I_TURBINE]) - m.inertia * (m.r_to - m.r_from) * p_dot * w_out
-
-    def feedforward(self, tau: float, speeds, w_out: float, progress: float, p_ref: float, q: float):
-        """Each channel's feed-forward pressure (self.ff): the oncoming element takes h Q /
-        alpha as h ramps in (torque phase; by progress in a power-on downshift), the
-        off-going one keeps what the oncoming one does not yet carry."""
-        d = self.design
-        h = fill_fraction(tau, d.fill_delay, d.fill_time)
-        by_progress = d.handover_progress > 0.0 and self.power_on
-        if by_progress:
-            # power-on downshift: the oncoming element takes over only as sync approaches
-            h *= min(1.0, max(0.0, (progress - d.handover_progress) / (1.0 - d.handover_progress)))
-        carried = 0.0
-        w_t = speeds[I_TURBINE]
-        for k in self._apply:
-            ch = self.channels[k]
-            if abs(ch.measured_slip(speeds)) < self.sync_slip and progress > self.sync_progress:
-                self.synced = True
-            slip = ch.smooth_slip(w_t, w_out)
-            t_on = h * q / ch.alpha
-            carried += ch.alpha * t_on
-            # upshift: the element can only carry torque along its slip; a downshift's oncoming
-            # element (handover by progress) is made ready to hold at sync, whatever its slip
-            ready = by_progress or t_on * slip >= 0.0
-            self.ff[k] = self.elements.pressure_for(ch.element, t_on, slip) if ready else 0.0
-        # the off-going element hands over what the oncoming one really has: its feedforward
-        # through the actuator's lag (a release ahead of the apply flares the turbine); a law
-        # taking over mid-shift starts the filter at its input
-        if self._take_over is not None:
-            self._carried = carried
-        elif self._lead > 0.0:
-            self._carried += (carried - self._carried) * (self.dt / (self._lead + self.dt))
-        else:
-            self._carried = carried
-        for k in self._release:
-            ch = self.channels[k]
-            slip = ch.smooth_slip(w_t, w_out)
-            t_off = (q - self._carried) / ch.alpha * (1.0 + d.hold_margin * (1.0 - 2.0 * p_ref))
-            # the element only holds in the direction it held in the source gear
-            self.ff[k] = self.elements.pressure_for(ch.element, t_off, slip) \
-                if t_off * slip >= 0.0 or abs(slip) < 1.0 else 0.0
-
-    def shaft_damping(self, speeds, w_out: float) -> float:
-        """Extra pressure on the slipping element for the shaft damping (damping.py); 0
-        once the element has synchronised."""
-        damping = self.shaft.output_torque(speeds)
-        ch = self.channels[self._damp_k]
-        slip = ch.smooth_slip(speeds[I_TURBINE], w_out)
-        if abs(slip) > self.sync_slip and ch.beta != 0.0 and not self.synced:
-            dt_e = damping / ch.beta
-            g = self.elements.torque_per_pressure(ch.element, 1.0 if slip > 0.0 else -1.0, slip)
-            return dt_e * (1.0 if slip > 0.0 else -1.0) / g
-        return 0.0
-
-    @staticmethod
-    def _error(ch: _Channel, w_t: float, w_out: float, p_ref: float) -> float:
-        """A channel's error about the plan, > 0 asking more pressure."""
-        o, d_from, d_to = ch.sign, ch.d_from, ch.d_to
-        s = ch.alpha_s * w_t + ch.beta_s * w_out
-        s_ref = w_out * (d_from + (d_to - d_from) * p_ref)
-        if o * s < 0.0 and o * (d_from - d_to) > 0.0:
-            return -o * s              # oncoming element slipping past sync (flare): hold it
-        return o * (s - s_ref)
+        f = self.family
+        pid_law_pressures(f.design_table, f.channel_table, f.settings_row, f.element_model.geometry, f.element_model.mu,
+                          f.torque_estimator.records, self.pids, self.state, self.shaft.settings, self.shaft.state,
+                          float(tau), np.asarray(m.speeds, dtype=float), float(w_out), float(progress), self._out)
+        return {e: float(self._out[EIDX[e]]) for e in self.controlled}
 
     def take_over(self, current: dict, shaft: ShaftDamping | None = None):
         """Start this law in the middle of its shift from the pressures ``current`` another law
@@ -334,31 +261,154 @@ class PidShiftLaw(ShiftLaw):
         current pressure (within the integral's limits; a released element starts from its
         feed-forward, as at a normal start); ``shaft``, the other law's shaft damping, carries
         its state over."""
-        self._take_over = dict(current)
+        self.state[L_TAKE_OVER] = 1.0
+        for k, e in enumerate(ELEMENTS):
+            self.state[L_TAKE_OVER_P + k] = current.get(e, 0.0)
         if shaft is not None:
             self.shaft = shaft
 
-    def feedback(self, speeds, w_out: float, p_ref: float) -> dict:
-        """Each PID on its error about the plan, over its feed-forward; the sync latch: an
-        oncoming element that has reached sync never loses pressure before lock-up."""
-        out = {}
-        w_t = speeds[I_TURBINE]
-        for k, pid in enumerate(self.pids):
-            ch = self.channels[k]
-            o, d_from, d_to = ch.sign, ch.d_from, ch.d_to
-            err = self._error(ch, w_t, w_out, p_ref)
-            u = pid.update(err, self.dt, self.ff[k] + (self.damp if k == self._damp_k else 0.0))
-            if self.synced and o * (d_from - d_to) > 0.0 and u < self._last[k]:
-                u = self._last[k]      # oncoming element has reached sync: never let go before lock-up
-            self._last[k] = u
-            out[ch.element] = u
-        return out
+
+@njit
+def pid_law_start(design, channels, settings, shift, power_on, pids, law):
+    """A new shift's law state: each channel's PID at rest on its scaled gains, the shaft
+    damping on the element that slips in the inertia phase (the oncoming one in upshifts and
+    power-off shifts, the off-going one in power-on downshifts)."""
+    law[:] = 0.0
+    d = design[shift]
+    g = d[D_GAIN_SCALE]
+    for k in range(int(d[D_CHANNELS])):
+        c = channels[shift, k]
+        pid_configure(pids[k], c[C_KP] * g, c[C_KI] * g, c[C_KD] * g, 0.0, settings[S_P_LINE],
+                      settings[S_DERIVATIVE_FILTER])
+    law[L_SHIFT] = shift
+    law[L_POWER_ON] = 1.0 if power_on else 0.0
+    first = d[D_FIRST_APPLY] if (d[D_UPSHIFT] != 0.0 or not power_on) else d[D_FIRST_RELEASE]
+    law[L_DAMP_K] = first if (first >= 0.0 and settings[S_SHAFT_DAMPING] > 0.0) else -1.0
+
+
+@njit
+def _channel_error(c, w_t, w_out, p_ref):
+    """A channel's error about the plan, > 0 asking more pressure."""
+    o, d_from, d_to = c[C_SIGN], c[C_D_FROM], c[C_D_TO]
+    s = c[C_ALPHA_S] * w_t + c[C_BETA_S] * w_out
+    s_ref = w_out * (d_from + (d_to - d_from) * p_ref)
+    if o * s < 0.0 and o * (d_from - d_to) > 0.0:
+        return -o * s              # oncoming element slipping past sync (flare): hold it
+    return o * (s - s_ref)
+
+
+@njit
+def pid_law_pressures(design, channels, settings, geometry, mu, converter_records, pids, law, shaft_settings,
+                      shaft_state, tau, speeds, w_out, progress, out):
+    """Each channel's pressure ``tau`` s after the command into ``out`` (element order; the
+    others NaN): Q = T_t - J_in dw_t,ref/dt for the planned turbine acceleration
+    (kinematics.ShiftModel); the feed-forward (the oncoming element takes h Q / alpha as h
+    ramps in, by progress in a power-on downshift; the off-going one keeps what the oncoming
+    one carries through the actuator's lag); the shaft damping (damping.py) on the
+    slipping element until sync; each PID on its error about the plan, over its
+    feed-forward; the sync latch (an oncoming element at sync never loses pressure)."""
+    shift = int(law[L_SHIFT])
+    d = design[shift]
+    n = int(d[D_CHANNELS])
+    dt = settings[S_DT]
+    sync_slip = settings[S_SYNC_SLIP]
+    power_on = law[L_POWER_ON] != 0.0
+    w_t = speeds[I_TURBINE]
+    out[:] = math.nan
+    p_ref = progress_plan(tau, d[D_DELAY], d[D_DURATION])
+    # the required torque
+    x = tau - d[D_DELAY]
+    duration = d[D_DURATION]
+    if duration > 0.0 and 0.0 < x < duration:
+        p_dot = 0.5 * math.pi / duration * math.sin(math.pi * x / duration)
+    else:
+        p_dot = 0.0
+    t_turbine = converter_torques(converter_records[0], speeds[I_ENGINE], w_t)[1]
+    q = t_turbine - d[D_INERTIA] * (d[D_R_TO] - d[D_R_FROM]) * p_dot * w_out
+    # the feed-forward
+    h = fill_fraction(tau, d[D_FILL_DELAY], d[D_FILL_TIME])
+    handover = d[D_HANDOVER_PROGRESS]
+    by_progress = handover > 0.0 and power_on
+    if by_progress:
+        h *= min(1.0, max(0.0, (progress - handover) / (1.0 - handover)))
+    carried = 0.0
+    for k in range(n):
+        c = channels[shift, k]
+        if c[C_APPLY] == 0.0:
+            continue
+        if abs(element_slip(speeds, int(c[C_SLIP_A]), int(c[C_SLIP_B]))) < sync_slip and \
+                progress > settings[S_SYNC_PROGRESS]:
+            law[L_SYNCED] = 1.0
+        slip = c[C_ALPHA] * w_t + c[C_BETA] * w_out
+        t_on = h * q / c[C_ALPHA]
+        carried += c[C_ALPHA] * t_on
+        # upshift: the element can only carry torque along its slip; a downshift's oncoming
+        # element (handover by progress) is made ready to hold at sync, whatever its slip
+        ready = by_progress or t_on * slip >= 0.0
+        law[L_FF + k] = element_pressure_for(geometry, mu, int(c[C_ELEMENT]), t_on, slip) if ready else 0.0
+    # the off-going element hands over what the oncoming one really has: its feed-forward
+    # through the actuator's lag (a release ahead of the apply flares the turbine); a law
+    # taking over mid-shift starts the filter at its input
+    lead = settings[S_ACTUATOR_LAG]
+    if law[L_TAKE_OVER] != 0.0:
+        law[L_CARRIED] = carried
+    elif lead > 0.0:
+        law[L_CARRIED] += (carried - law[L_CARRIED]) * (dt / (lead + dt))
+    else:
+        law[L_CARRIED] = carried
+    for k in range(n):
+        c = channels[shift, k]
+        if c[C_APPLY] != 0.0:
+            continue
+        slip = c[C_ALPHA] * w_t + c[C_BETA] * w_out
+        t_off = (q - law[L_CARRIED]) / c[C_ALPHA] * (1.0 + d[D_HOLD_MARGIN] * (1.0 - 2.0 * p_ref))
+        # the element only holds in the direction it held in the source gear
+        law[L_FF + k] = element_pressure_for(geometry, mu, int(c[C_ELEMENT]), t_off, slip) \
+            if t_off * slip >= 0.0 or abs(slip) < 1.0 else 0.0
+    # the shaft damping: extra pressure on the slipping element, 0 once it has synchronised
+    damp_k = int(law[L_DAMP_K])
+    if damp_k >= 0:
+        damping = shaft_damping_torque(shaft_settings, shaft_state, speeds)
+        c = channels[shift, damp_k]
+        slip = c[C_ALPHA] * w_t + c[C_BETA] * w_out
+        law[L_DAMP] = 0.0
+        if abs(slip) > sync_slip and c[C_BETA] != 0.0 and law[L_SYNCED] == 0.0:
+            dt_e = damping / c[C_BETA]
+            g = element_torque_per_pressure(geometry, mu, int(c[C_ELEMENT]), 1.0 if slip > 0.0 else -1.0, slip)
+            law[L_DAMP] = dt_e * (1.0 if slip > 0.0 else -1.0) / g
+    damp = law[L_DAMP]
+    if law[L_TAKE_OVER] != 0.0:
+        # take_over's reset, with this step's feed-forward and damping known
+        law[L_TAKE_OVER] = 0.0
+        for k in range(n):
+            c = channels[shift, k]
+            p = law[L_TAKE_OVER_P + int(c[C_ELEMENT])]
+            err = _channel_error(c, w_t, w_out, p_ref)
+            if c[C_APPLY] == 0.0:
+                # a released element follows its feed-forward (what the oncoming one does not yet
+                # carry) as at a normal start; an integral holding its pressure would tie the shift up
+                pid_reset(pids[k], 0.0, err)
+            else:
+                pid_reset(pids[k], p - law[L_FF + k] - (damp if k == damp_k else 0.0), err)
+            law[L_LAST + k] = p
+    # the feedback
+    for k in range(n):
+        c = channels[shift, k]
+        err = _channel_error(c, w_t, w_out, p_ref)
+        u = pid_update(pids[k], err, dt, law[L_FF + k] + (damp if k == damp_k else 0.0))
+        if law[L_SYNCED] != 0.0 and c[C_SIGN] * (c[C_D_FROM] - c[C_D_TO]) > 0.0 and u < law[L_LAST + k]:
+            u = law[L_LAST + k]      # oncoming element has reached sync: never let go before lock-up
+        law[L_LAST + k] = u
+        out[int(c[C_ELEMENT])] = u
 
 
 class PidFamily(ShiftLawFamily):
-    """The Table 6.1 PID laws of the six shifts, on the TCU's believed models."""
+    """The Table 6.1 PID laws of the six shifts, on the TCU's believed models; their
+    tables (``design_table``, ``channel_table``, ``settings_row``) are what the compiled
+    law reads."""
 
     name = "pid"
+    compiled = True
 
     def __init__(self, params: ParamTree, kinematics: Kinematics, dt: float):
         self.kinematics = kinematics
@@ -369,11 +419,43 @@ class PidFamily(ShiftLawFamily):
         self.torque_estimator = TurbineTorqueEstimator(params)
         self.p_line = line_pressure(params)
         self.dt = dt
+        self.shift_index = {shift_pair(key): s for s, key in enumerate(SHIFT_KEYS)}
+        self.design_table = np.zeros((len(SHIFT_KEYS), D_SIZE))
+        self.channel_table = np.zeros((len(SHIFT_KEYS), N_ELEMENTS, C_SIZE))
+        for pair, design in self.designs.items():
+            self._pack(self.shift_index[pair], design, self.models[pair])
+        st = self.settings
+        self.settings_row = np.array([st.derivative_filter, st.sync_slip, st.shaft_damping, st.actuator_lag,
+                                      st.sync_progress, self.p_line, dt])
+        self._shaft_filter = ShiftControlSettings.from_params(params).shaft_damping_filter
+
+    def _pack(self, s: int, design: PidDesign, model: ShiftModel):
+        kin = self.kinematics
+        roles = [c.role for c in design.channels]
+        self.design_table[s] = (design.delay, design.duration, design.fill_time, design.fill_delay,
+                                design.handover_progress, design.hold_margin, design.lockup_ramp, model.inertia,
+                                model.r_from, model.r_to, len(design.channels), design.gain_scale,
+                                1.0 if int(design.to_gear) > int(design.from_gear) else 0.0,
+                                roles.index("apply") if "apply" in roles else -1,
+                                roles.index("release") if "release" in roles else -1)
+        for k, c in enumerate(design.channels):
+            d_from = kin.difference(design.from_gear, c.desired, c.reference, c.desired_factor)
+            d_to = kin.difference(design.to_gear, c.desired, c.reference, c.desired_factor)
+            o = 1.0 if d_from - d_to >= 0.0 else -1.0
+            alpha_s = (d_from - d_to) / (model.r_from - model.r_to)
+            measured = ElementSlip(kin, c.element)
+            self.channel_table[s, k] = (EIDX[c.element], 1.0 if c.role == "apply" else 0.0,
+                                        o if c.role == "apply" else -o, d_from, d_to, alpha_s,
+                                        d_from - alpha_s * model.r_from, model.alpha[c.element],
+                                        model.beta[c.element], measured.i_a, measured.i_b, c.kp, c.ki, c.kd)
+
+    def new_shaft_damping(self) -> ShaftDamping:
+        st = self.settings
+        return ShaftDamping(st.shaft_damping, st.actuator_lag, self._shaft_filter, self.dt,
+                            self.kinematics.final_drive_ratio)
 
     def covers(self, from_gear: str, to_gear: str) -> bool:
         return (from_gear, to_gear) in self.designs
 
     def start(self, from_gear: str, to_gear: str, power_on: bool) -> PidShiftLaw:
-        key = (from_gear, to_gear)
-        return PidShiftLaw(self.designs[key], self.kinematics, self.models[key], self.element_model,
-                           self.torque_estimator, self.p_line, self.dt, self.settings, power_on)
+        return PidShiftLaw(self, from_gear, to_gear, power_on)

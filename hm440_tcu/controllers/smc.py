@@ -327,14 +327,12 @@ class SmcShiftLaw(ShiftLaw):
         self._commanded = True
         return out
 
-    def lockup_fraction(self, element: str, x: float) -> float:
-        """f = (1 - exp(-sigma x)) / (1 - exp(-sigma L)), L = lockup_ramp, sigma = release_decay: the
-        off-going element of a power-on downshift lets go at a rate decaying as exp(-sigma x), so the
-        drive-shaft ringing its release makes cancels what lock-up left (docs/smc.md); else linear."""
-        sigma, ramp = self.design.release_decay, self.lockup_ramp
-        if element != self.offgoing or not self.power_on or sigma <= 0.0 or ramp <= 0.0:
-            return super().lockup_fraction(element, x)
-        return min(1.0, (1.0 - math.exp(-sigma * x)) / (1.0 - math.exp(-sigma * ramp)))
+    def lockup_decay(self, element: str) -> float:
+        """sigma = release_decay for the off-going element of a power-on downshift: it lets go at
+        a rate decaying as exp(-sigma x), so the drive-shaft ringing its release makes cancels
+        what lock-up left (docs/smc.md); else 0 (linear)."""
+        sigma = self.design.release_decay
+        return sigma if (element == self.offgoing and self.power_on and sigma > 0.0) else 0.0
 
     @staticmethod
     def _at_least(q: float, floor: float) -> float:
