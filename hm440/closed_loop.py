@@ -23,12 +23,14 @@ with the recorded commands as the controller (:class:`RecordedCommands`).
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 
+from hm440.fast_loop import fusable, run_fused
 from hm440_observer.estimator import TorqueEstimator, make_estimator
 from hm440_sim.columns import COLUMNS, ELEMENT_TORQUES
 from hm440_sim.config import ParamTree, load_params
@@ -95,7 +97,8 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
                     belief: ParamTree | None = None, estimator: str | None = None, rate_hz: float | None = None,
                     plant: Powertrain | None = None, tcu: Controller | None = None,
                     speed_filter: Callable | None = None, driver_at: Callable | None = None,
-                    stop_after: int | None = None, torques: str = DEFAULT_TORQUE_FEEDBACK) -> ClosedLoopResult:
+                    stop_after: int | None = None, torques: str = DEFAULT_TORQUE_FEEDBACK,
+                    fused: bool | None = None) -> ClosedLoopResult:
     """Run ``scenario`` in lockstep (module docstring).
 
     params: the plant's truth (default: the packaged file); belief: the controller's and
@@ -106,7 +109,10 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     alters what the controller and the estimator measure (noise, dropped samples), not
     the plant; ``driver_at(t)`` replaces the scenario's driver inputs; ``stop_after``
     ends after that many control steps; ``torques``: where a controller with torque feedback
-    reads them (hm440_tcu.interface.TORQUE_FEEDBACK: the plant's, or the estimator's).
+    reads them (hm440_tcu.interface.TORQUE_FEEDBACK: the plant's, or the estimator's);
+    ``fused``: run the plant and the compiled TCU in one compiled loop (hm440.fast_loop, the
+    same results): None when the run allows it (fast_loop.fusable), True requires it
+    (ValueError saying why not), False never.
     """
     params = params or load_params()
     belief = belief or belief_of(params)
@@ -121,6 +127,9 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     if TORQUE_ESTIMATE in tcu.measures and estimator is None:
         raise ValueError(f"controller {controller!r} measures torque estimates: name an estimator")
     observer: TorqueEstimator | None = make_estimator(estimator, belief, scenario.variants) if estimator else None
+    why_not = fusable(tcu, observer, sensors, faults, speed_filter, driver_at, scenario) if fused is not False else "off"
+    if fused and why_not:
+        raise ValueError(f"the fused loop cannot run this: {why_not}")
     driver_at = driver_at or scenario.driver_at
     state = plant.initial_state(scenario.initial)
     steps = int(round(scenario.duration / period)) if stop_after is None else int(stop_after)
@@ -137,7 +146,13 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     row = plant.observe(state, driver_at(state.t).tolist(), previous)
     oracle = TORQUE_TRUTH in tcu.measures
     wall_plant = wall_tcu = 0.0
-    for k in range(steps):
+    if not why_not:
+        c0 = time.perf_counter()
+        phase = run_fused(plant, state, tcu, scenario, substeps, steps, row, previous, raw, commands, control_t,
+                          control_speeds, gear, target)
+        wall_plant = time.perf_counter() - c0
+        wall_tcu = math.nan        # inside the plant's loop, not timed apart
+    for k in range(steps if why_not else 0):
         t = stamp_time(state.t)
         drv = driver_at(state.t)
         speeds = sensors.measure(state.t, row[SPEED_IN_ROW])
@@ -168,7 +183,8 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
         previous = cmd
     base = make_result(scenario, plant, state, raw, wall_plant)
     stats = dict(base.stats, controller=controller or scenario.tcu.controller,
-                 controller_us_per_step=1e6 * wall_tcu / max(steps, 1), commands_lost=faults.lost)
+                 controller_us_per_step=1e6 * wall_tcu / max(steps, 1), commands_lost=faults.lost,
+                 fused_loop=not why_not)
     return ClosedLoopResult(base.scenario, base.columns, base.data, stats, base.wall_integration_s, base.params_file,
                             base.params_overrides, control_t=control_t, control_speeds=control_speeds, commands=commands, estimates=estimates,
                             gear=gear, target_gear=target, phase=phase, events=list(tcu.events),

@@ -192,9 +192,17 @@ def gear_key(g) -> str | None:
 
 def _gear_events(gear_cmd) -> tuple[list[int], list[str | None]]:
     """Indices where the commanded gear changes and the gear at each (index 0 included)."""
-    keys_all = [gear_key(v) for v in np.asarray(gear_cmd, dtype=object).ravel().tolist()]
+    values = np.asarray(gear_cmd, dtype=object).ravel()
+    # equal neighbours have equal keys: only where a value changes can its key (NaN != NaN
+    # only adds candidates the loop merges)
+    moved = values[1:] != values[:-1]
+    if isinstance(moved, np.ndarray) and moved.dtype == bool:
+        candidates = np.r_[0, np.flatnonzero(moved) + 1].astype(int).tolist() if values.size else []
+    else:
+        candidates = range(values.size)
+    keys_at = [(i, gear_key(values[i])) for i in candidates]
     idx, keys = [], []
-    for i, k in enumerate(keys_all):
+    for i, k in keys_at:
         if not keys or k != keys[-1]:
             idx.append(i)
             keys.append(k)

@@ -12,6 +12,7 @@ import functools
 import json
 import math
 import os
+import pickle
 import re
 from dataclasses import dataclass
 from typing import Any, Iterable, Mapping
@@ -129,13 +130,26 @@ def _load_text(text: str) -> Any:
     return yaml.load(text, Loader=_FastLoader)
 
 
+_PARSED: dict = {}          # file bytes -> the parse, pickled (load_yaml)
+PARSED_CACHE_FILES = 64
+
+
 def load_yaml(path: str) -> Any:
+    """The YAML file's data (a fresh copy each call: the parse of the same bytes is cached,
+    as a study reads one parameter file per run)."""
     try:
         with open(path, "rb") as handle:
             data = handle.read(MAX_YAML_BYTES + 1)      # the one size check: a device or a pipe has no size
         if len(data) > MAX_YAML_BYTES:
             raise ConfigError(path, "", f"larger than {MAX_YAML_BYTES // 1024} kB: not a scenario or parameter file")
-        return _load_text(data.decode("utf-8"))
+        parsed = _PARSED.get(data)
+        if parsed is None:
+            value = _load_text(data.decode("utf-8"))
+            if len(_PARSED) >= PARSED_CACHE_FILES:
+                _PARSED.clear()
+            _PARSED[data] = pickle.dumps(value)
+            return value
+        return pickle.loads(parsed)
     except FileNotFoundError:
         raise ConfigError(path, "", "file not found") from None
     except IsADirectoryError:
@@ -166,10 +180,21 @@ class ParamTree:
         pairs = list(overrides.items() if isinstance(overrides, Mapping) else overrides)
         if not pairs:
             return self
-        raw = copy.deepcopy(dict(self.raw))
+        # copy-on-write: the mappings on the way to each replaced leaf are copied, the rest
+        # is shared with this tree (neither is ever changed in place)
+        raw = dict(self.raw)
+        copied = {id(raw)}
         for name, value in pairs:
-            leaf = _leaf_at(raw, name, source, self.path)
-            leaf["value"] = _same_kind(leaf["value"], value, source, name)
+            _leaf_at(raw, name, source, self.path)          # the path exists and ends in a leaf
+            node = raw
+            for part in name.split("."):
+                child = node[part]
+                if id(child) not in copied:
+                    child = dict(child)
+                    node[part] = child
+                    copied.add(id(child))
+                node = child
+            node["value"] = _same_kind(node["value"], value, source, name)
         return ParamTree(self.path, raw, self.overrides + tuple((n, v) for n, v in pairs))
 
     def value(self, name: str) -> Any:

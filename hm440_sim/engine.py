@@ -193,7 +193,8 @@ def engine_derivatives(ep, mass_air, omega_engine, fuel_flow, throttle_deg, air_
     return d_mass, net / ep.inertia_total, d_fuel, idle_integral_rate(ep, omega_engine, idle_integral)
 
 
-def steady_manifold_mass(ep, omega_engine: float, throttle_deg: float) -> float:
+@njit
+def steady_manifold_mass(ep, omega_engine, throttle_deg):
     """m_a at which (3.1) balances for a fixed speed and throttle (bisection)."""
     lo, hi = 0.0, ep.pressure_atmospheric / ep.pressure_per_mass
     for _ in range(200):

@@ -69,6 +69,11 @@ def null_space(rows: list[np.ndarray]) -> np.ndarray:
     return vt[-1]
 
 
+KINEMATICS_SECTIONS = ("gearset", "friction", "driveline", "converter")    # what Kinematics._build reads
+KINEMATICS_CACHE = 32
+_KINEMATICS: dict = {}
+
+
 @dataclass(frozen=True)
 class Kinematics:
     """Speed relations and the mass matrix of the transmission, from one parameter tree."""
@@ -84,6 +89,22 @@ class Kinematics:
 
     @classmethod
     def from_params(cls, params: ParamTree) -> "Kinematics":
+        """The kinematics of ``params`` (cached on the sections it reads: trees made by
+        with_overrides share every section no override touched, so the plant, the TCU and
+        the scoring of a study's run build it once)."""
+        nodes = tuple(params.raw.get(name) for name in KINEMATICS_SECTIONS)
+        key = tuple(map(id, nodes))
+        hit = _KINEMATICS.get(key)
+        if hit is not None and all(a is b for a, b in zip(hit[0], nodes)):
+            return hit[1]
+        kin = cls._build(params)
+        if len(_KINEMATICS) >= KINEMATICS_CACHE:
+            _KINEMATICS.pop(next(iter(_KINEMATICS)))
+        _KINEMATICS[key] = (nodes, kin)          # the nodes held: their ids stay theirs
+        return kin
+
+    @classmethod
+    def _build(cls, params: ParamTree) -> "Kinematics":
         gear = build_gearset(GearsetParams.from_config(params.section("gearset")))
         elements, connects = elements_from_config(params.section("friction"))
         names = {code: name for name, code in KINDS.items()}

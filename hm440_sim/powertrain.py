@@ -340,7 +340,7 @@ class Powertrain:
         ep = self.ep
         x = np.zeros(NX)
         x[X_OMEGA_ENGINE] = ic.omega_engine
-        x[X_MASS_AIR] = engine.steady_manifold_mass(ep, ic.omega_engine, ic.throttle)
+        x[X_MASS_AIR] = engine.steady_manifold_mass(ep, float(ic.omega_engine), float(ic.throttle))
         flow = engine.air_flow_out(ep, x[X_MASS_AIR], ic.omega_engine)
         x[X_FUEL_FLOW] = flow / ic.air_fuel
         wheel = ic.vehicle_speed / self.dp.wheel_radius

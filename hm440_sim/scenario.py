@@ -90,11 +90,15 @@ class Scenario:
     def inputs_at(self, t: float) -> np.ndarray:
         """Every channel at time ``t`` (driver, then the elements), by the plant's own
         interpolation (hybrid.eval_inputs): the one reading of the profiles."""
+        out = np.zeros(N_DRIVER + len(ELEMENTS))
+        eval_inputs(*self.input_profiles(), t, out)
+        return out
+
+    def input_profiles(self) -> tuple:
+        """Every channel (driver, then the elements) packed for hybrid.eval_inputs (make_profiles)."""
         if self._profiles is None:
             self._profiles = make_profiles(self.channels())
-        out = np.zeros(N_DRIVER + len(ELEMENTS))
-        eval_inputs(*self._profiles, t, out)
-        return out
+        return self._profiles
 
     def driver_at(self, t: float) -> np.ndarray:
         """throttle (deg), A/F (-), spark (deg) at ``t``."""

@@ -19,9 +19,12 @@ whose ``name`` says what each entry is; the header stamp is simulated time.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .columns import COLUMNS, ELEMENT_TORQUES
+from .jit import njit
 
 CLOCK = "/clock"
 SPEEDS = "/hm440/speeds"
@@ -85,4 +88,14 @@ def seconds_of(stamp_ns: int) -> float:
 def stamp_time(t: float) -> float:
     """What a node sees of the time ``t`` after the trip through a stamp: the time a
     controller or an estimator runs on, in the stack and in the ROS-free loop alike."""
-    return seconds_of(stamp_ns_of(t))
+    if not math.isfinite(t):
+        raise ValueError(f"time {t} has no stamp")
+    return float(stamp_seconds(t))
+
+
+@njit
+def stamp_seconds(t):
+    """stamp_time for a finite ``t``, compiled: seconds_of(stamp_ns_of(t)) (round half to even)."""
+    ns = np.int64(np.rint(t * 1e9))
+    sec = ns // NS_PER_S
+    return sec + 1e-9 * (ns - sec * NS_PER_S)
