@@ -106,42 +106,88 @@ def bench_plant(scenario_name: str = "seed-5.3", repeats: int = 3) -> dict:
     }
 
 
-TARGET_CONTROLLER_US = 50.0       # a 1 kHz TCU step, p99: a twentieth of its period
+TARGET_CONTROLLER_US = 50.0
+CLOSED_LOOP_TARGET = 150.0        # issue 11: shift-12 PID, ROS-free       # a 1 kHz TCU step, p99: a twentieth of its period
 
 
-def bench_closed_loop(scenario_name: str = "shift-12", controller: str = "pid", repeats: int = 3) -> dict:
-    """The ROS-free closed loop (plant + controller, hm440.closed_loop) on a single shift:
-    its real-time factor, and the controller's step alone, each step timed when the
-    measurements of a run are replayed into a fresh controller."""
+def bench_closed_loop(scenario_name: str = "shift-12", controller: str = "pid", repeats: int = 5) -> dict:
+    """The ROS-free closed loop (plant + controller, hm440.closed_loop) on a single shift,
+    side by side: the fused loop (hm440.fast_loop: plant and compiled TCU in one compiled
+    loop) and the Python loop, each a whole run_closed_loop (setup included, the best of
+    ``repeats``); the plant alone replaying the run's commands (the fused loop's floor);
+    and the controller's step alone, each step timed when the measurements of a run are
+    replayed into a fresh controller."""
     import numpy as np
 
+    from hm440_sim.columns import COLUMNS
     from hm440_sim.config import load_params
+    from hm440_sim.hybrid import make_profiles
+    from hm440_sim.powertrain import Powertrain
     from hm440_tcu.controllers import make_controller
     from hm440_tcu.interface import Measurements
 
     from .closed_loop import run_closed_loop
     scenario = load_scenario(scenario_name)
     seen = []
-    walls = []
+    run_closed_loop(scenario, controller=controller)             # compiled code loaded before timing
+    walls = {"fused": [], "python": []}
+    loop_s = []
     for k in range(repeats):
+        for kind in walls:
+            start = time.perf_counter()
+            result = run_closed_loop(scenario, controller=controller, fused=None if kind == "fused" else False,
+                                     speed_filter=(lambda t, y: seen.append((t, y.copy())) or y)
+                                     if (k == 0 and kind == "python") else None)
+            walls[kind].append(time.perf_counter() - start)
+            if kind == "fused":
+                loop_s.append(result.wall_integration_s)
+                fused_used = result.stats["fused_loop"]
+    steps = len(result.commands)
+    # the plant alone on the run's own inputs, traced every step as the loop's trace is
+    plant = Powertrain(None, scenario.variants)
+    drv = np.array([scenario.driver_at(x) for x in result.control_t])
+    profiles = make_profiles([(result.control_t, drv[:, i]) for i in range(drv.shape[1])]
+                             + [(result.control_t, result.commands[:, i]) for i in range(result.commands.shape[1])])
+    plant_s = []
+    for _ in range(repeats):
+        state = plant.initial_state(scenario.initial)
+        out = np.zeros((steps + 1, len(COLUMNS)))
         start = time.perf_counter()
-        result = run_closed_loop(scenario, controller=controller,
-                                 speed_filter=(lambda t, y: seen.append((t, y.copy())) or y) if k == 0 else None)
-        walls.append(time.perf_counter() - start)
+        plant.advance(state, steps * (result.data.shape[0] // steps), profiles, out, 1)
+        plant_s.append(time.perf_counter() - start)
     params = load_params()
     fresh = make_controller(controller, params, scenario, float(np.diff(result.control_t[:2])[0]))
-    steps = []
+    step_s = []
     for (t, speeds), driver in zip(seen, [scenario.driver_at(t) for t, _ in seen]):
         m = Measurements(t, speeds, driver)
         start = time.perf_counter()
         fresh.step(m)
-        steps.append(time.perf_counter() - start)
-    us = 1e6 * np.array(steps)
+        step_s.append(time.perf_counter() - start)
+    us = 1e6 * np.array(step_s)
     return {"scenario": scenario.name, "controller": controller, "simulated_s": scenario.duration,
-            "closed_loop_realtime_factor": scenario.duration / min(walls),
+            "closed_loop_realtime_factor": scenario.duration / min(walls["fused"]),
+            "fused": fused_used,
+            "python_loop_realtime_factor": scenario.duration / min(walls["python"]),
+            "fused_over_python": min(walls["python"]) / min(walls["fused"]),
+            "fused_loop_us_per_step": 1e6 * min(loop_s) / steps,
+            "setup_ms": 1e3 * (min(walls["fused"]) - min(loop_s)),
+            "plant_alone_us_per_step": 1e6 * min(plant_s) / steps,
+            "plant_alone_realtime_factor": scenario.duration / min(plant_s),
+            "target_closed_loop_realtime_factor": CLOSED_LOOP_TARGET,
             "controller_step_us_p50": float(np.percentile(us, 50)),
             "controller_step_us_p99": float(np.percentile(us, 99)),
             "target_controller_step_us_p99": TARGET_CONTROLLER_US}
+
+
+def format_closed_loop(c: dict) -> str:
+    return "\n".join([
+        f"hm440 bench: ROS-free closed loop on {c['scenario']} ({c['controller']}): "
+        f"{c['closed_loop_realtime_factor']:.1f}x real time fused (target >= {c['target_closed_loop_realtime_factor']:.0f}x), "
+        f"{c['python_loop_realtime_factor']:.1f}x the Python loop ({c['fused_over_python']:.1f}x faster fused)",
+        f"  fused loop {c['fused_loop_us_per_step']:.2f} us/step + {c['setup_ms']:.1f} ms setup; the plant alone on the "
+        f"same inputs {c['plant_alone_us_per_step']:.2f} us/step ({c['plant_alone_realtime_factor']:.0f}x, the floor)",
+        f"  controller step alone p50/p99 {c['controller_step_us_p50']:.1f} / {c['controller_step_us_p99']:.1f} us "
+        f"(target p99 < {c['target_controller_step_us_p99']:.0f} us)"])
 
 
 ROS_SECONDS = 3.0
@@ -341,11 +387,7 @@ def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = 
         print(json.dumps(report, indent=2))
     else:
         print(format_report(report["plant"]))
-        c = report["closed_loop"]
-        print(f"hm440 bench: ROS-free closed loop on {c['scenario']} ({c['controller']}): "
-              f"{c['closed_loop_realtime_factor']:.1f}x real time; controller step p50/p99 "
-              f"{c['controller_step_us_p50']:.1f} / {c['controller_step_us_p99']:.1f} us "
-              f"(target p99 < {c['target_controller_step_us_p99']:.0f} us)")
+        print(format_closed_loop(report["closed_loop"]))
         if ros:
             from .bench_dds import format_floor, format_realtime_floor
             print(format_ros_report(report["ros"]))

@@ -103,6 +103,22 @@ class LawTables:
             self.open = (family.profile_t, family.profile_v, family.profile_n)
 
 
+_TABLES: dict = {}        # id(family) -> (family, LawTables): a family's tables are made once
+TABLES_CACHE = 8
+
+
+def law_tables(tcu: TransmissionControlUnit) -> LawTables:
+    """LawTables of the TCU's family (cached: a family and its laws' starts never change)."""
+    hit = _TABLES.get(id(tcu.family))
+    if hit is not None and hit[0] is tcu.family:
+        return hit[1]
+    tables = LawTables(tcu)
+    if len(_TABLES) >= TABLES_CACHE:
+        _TABLES.pop(next(iter(_TABLES)))
+    _TABLES[id(tcu.family)] = (tcu.family, tables)
+    return tables
+
+
 GEAR_CODE_OF_INDEX = np.array([GEAR_CODES[g] for g in ALL_GEARS], dtype=np.int64)
 
 
@@ -190,7 +206,7 @@ def run_fused(plant, state, tcu: TransmissionControlUnit, scenario, substeps: in
               control_speeds: np.ndarray, gear: np.ndarray, target: np.ndarray) -> list:
     """hm440.closed_loop's loop through _fused, filling its arrays (and ``state``, ``previous``,
     the TCU) in place; returns the phase of every step."""
-    tables = LawTables(tcu)
+    tables = law_tables(tcu)
     a = tcu.arrays
     scen_t, scen_v, scen_n = scenario.input_profiles()
     held_t, held_v, held_n = np.empty((scen_n.shape[0], 1)), np.empty((scen_n.shape[0], 1)), \

@@ -38,10 +38,20 @@ class Registered:
 def shift_by_shift(family_class, torque_feedback: bool = False) -> Registered:
     """The TCU (schedule, sequencer, holding pressures) running the shift laws of
     ``family_class`` for the scenario's commanded shifts."""
+    families: dict = {}     # (id(params), control period, torques) -> (params, family): made once per tree
+
     def build(params: ParamTree, scenario: Scenario, control_period: float, torques: str) -> Controller:
         kinematics = Kinematics.from_params(params)
-        family = family_class(params, kinematics, control_period, torques) if torque_feedback else \
-            family_class(params, kinematics, control_period)
+        key = (id(params), float(control_period), torques)
+        hit = families.get(key)
+        if hit is not None and hit[0] is params:
+            family = hit[1]             # a family holds no state of a shift (its laws do)
+        else:
+            family = family_class(params, kinematics, control_period, torques) if torque_feedback else \
+                family_class(params, kinematics, control_period)
+            if len(families) >= FAMILY_CACHE:
+                families.pop(next(iter(families)))
+            families[key] = (params, family)      # the tree held: its id stays its own
         return TransmissionControlUnit(params, family, scenario.shifts, scenario.initial.gear, control_period,
                                        schedule=scenario.tcu.schedule, kinematics=kinematics)
     return Registered(build, TransmissionControlUnit.base_measures | family_class.measures, torque_feedback)
@@ -55,6 +65,7 @@ REGISTRY = {
     "smc": shift_by_shift(smc.SmcFamily, torque_feedback=True),
 }
 DEFAULT_TORQUE_FEEDBACK = "truth"
+FAMILY_CACHE = 8             # shift-law families kept per registered controller (a study's belief is one tree)
 
 
 def controller_names() -> tuple:

@@ -1,0 +1,112 @@
+"""The fused closed loop (hm440.fast_loop) against the Python loop it replaces, and the
+per-run setup the studies lean on (parameter trees, kinematics, stamps, gear keys)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hm440.closed_loop import run_closed_loop
+from hm440.fast_loop import EVENT_HEADROOM
+from hm440_metrics.shifts import _gear_events, gear_key
+from hm440_sim.config import load_params
+from hm440_sim.kinematics import Kinematics
+from hm440_sim.scenario import load_scenario
+from hm440_sim.topics import seconds_of, stamp_ns_of, stamp_time
+from hm440_tcu.controllers import make_controller
+from hm440_tcu.layout import EV_WIDTH
+
+ARRAYS = ("data", "commands", "gear", "target_gear", "control_t", "control_speeds")
+
+
+def assert_same_run(a, b):
+    for name in ARRAYS:
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert a.phase == b.phase
+    assert repr(a.events) == repr(b.events)
+    assert repr(a.shifts) == repr(b.shifts)
+    assert (a.tcu.gear, a.tcu.target_gear, a.tcu.phase) == (b.tcu.gear, b.tcu.target_gear, b.tcu.phase)
+
+
+@pytest.mark.parametrize("shift", ["12", "23", "34", "43", "32", "21"])
+@pytest.mark.parametrize("controller", ["pid", "open"])
+def test_fused_loop_is_the_python_loop(shift, controller):
+    """Every trace value, command, phase, event and shift record bit for bit."""
+    scenario = load_scenario(f"shift-{shift}")
+    python = run_closed_loop(scenario, controller=controller, fused=False)
+    fused = run_closed_loop(scenario, controller=controller, fused=True)
+    assert not python.stats["fused_loop"] and fused.stats["fused_loop"]
+    assert fused.shifts and math.isfinite(fused.shifts[0].t_complete)     # a shift ran to its end
+    assert_same_run(python, fused)
+
+
+def test_fused_loop_empties_a_full_event_log():
+    """A log with room for one step's events only: the loop hands back to Python each time
+    it fills, and nothing is lost or reordered."""
+    scenario = load_scenario("shift-43")
+    params = load_params()
+    python = run_closed_loop(scenario, params, "open", fused=False)
+    tcu = make_controller("open", params, scenario, 1e-3)
+    tcu.arrays.ev = np.zeros((EVENT_HEADROOM + 1, EV_WIDTH))
+    fused = run_closed_loop(scenario, params, tcu=tcu, fused=True)
+    assert_same_run(python, fused)
+    assert len(fused.events) > 2
+
+
+def test_fused_loop_runs_only_what_it_can():
+    scenario = load_scenario("shift-12")
+    assert run_closed_loop(scenario, controller="pid", stop_after=5).stats["fused_loop"]
+    with pytest.raises(ValueError, match="not compiled"):
+        run_closed_loop(scenario, controller="smc", stop_after=5, fused=True)
+    with pytest.raises(ValueError, match="speed filter"):
+        run_closed_loop(scenario, controller="pid", stop_after=5, fused=True, speed_filter=lambda t, y: y)
+    assert not run_closed_loop(scenario, controller="pid", stop_after=5, speed_filter=lambda t, y: y).stats["fused_loop"]
+
+
+def test_compiled_stamp_time_is_the_stamp_round_trip():
+    rng = np.random.default_rng(7)
+    times = np.concatenate([rng.uniform(0.0, 1e3, 20000), (np.arange(5000) + 0.5) * 1e-9, np.arange(0.0, 3.0, 1e-3)])
+    for t in times.tolist():
+        assert stamp_time(t) == seconds_of(stamp_ns_of(t))
+    with pytest.raises(ValueError):
+        stamp_time(math.nan)
+
+
+def test_overrides_copy_only_what_they_change():
+    base = load_params()
+    mu_a = base.value("friction.mu_a")
+    tree = base.with_overrides({"friction.mu_a": mu_a + 0.01})
+    assert tree.value("friction.mu_a") == mu_a + 0.01 and base.value("friction.mu_a") == mu_a
+    assert tree.raw["gearset"] is base.raw["gearset"]              # untouched: shared
+    assert tree.raw["friction"] is not base.raw["friction"]
+    again = tree.with_overrides({"friction.mu_b": 0.07, "friction.mu_c": 0.02})
+    assert (again.value("friction.mu_a"), again.value("friction.mu_b")) == (mu_a + 0.01, 0.07)
+    assert tree.value("friction.mu_b") == base.value("friction.mu_b")
+
+
+def test_kinematics_follow_the_sections_they_read():
+    base = load_params()
+    assert Kinematics.from_params(base) is Kinematics.from_params(base)
+    sampled = base.with_overrides({"friction.mu_a": 0.05})        # a new friction section, the same kinematics
+    assert Kinematics.from_params(sampled).per_output == Kinematics.from_params(base).per_output
+    other = base.with_overrides({"driveline.final_drive_ratio": 2.0 * base.value("driveline.final_drive_ratio")})
+    assert Kinematics.from_params(other).final_drive_ratio == 2.0 * Kinematics.from_params(base).final_drive_ratio
+
+
+def test_gear_events_key_every_change():
+    def naive(gears):
+        idx, keys = [], []
+        for i, g in enumerate(np.asarray(gears, dtype=object).ravel().tolist()):
+            k = gear_key(g)
+            if not keys or k != keys[-1]:
+                idx.append(i)
+                keys.append(k)
+        return idx, keys
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        n = int(rng.integers(1, 40))
+        numbers = rng.choice([np.nan, 0.0, 1.0, 2.0, 2.5, -1.0, -0.0], size=n)
+        texts = rng.choice(["1", "2", "2.0", " 3", "", "nan", "R"], size=n)
+        for gears in (numbers, numbers.tolist(), texts, [None] * n):
+            assert _gear_events(gears) == naive(gears)
