@@ -24,7 +24,7 @@ import numpy as np
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.hybrid import eval_inputs
 from hm440_sim.jit import njit
-from hm440_sim.powertrain import _advance_arrays
+from hm440_sim.powertrain import advance_arrays_with
 from hm440_sim.topics import GEAR_CODES, SPEED_IN_ROW, SPEED_LIMIT, stamp_seconds
 from hm440_tcu.controllers.open_loop import open_loop_pressures
 from hm440_tcu.controllers.pid import L_SIZE, PR_SIZE, pid_law_pressures, pid_law_start
@@ -129,7 +129,8 @@ def _fused(sa, mech, x, modes, flags, ws, stats, t_state, dt, substeps, k, steps
            tp, tq, ts, ti, ev, queue, gear_code,
            family, shift_of, start_controlled, start_ramp, start_end, start_decay,
            design, channels, settings, geometry, mu, converter_records, pids, law, shaft_settings, shaft_state,
-           profile_t, profile_v, profile_n, law_out, inputs, speeds, row, active_shift, no_elements, no_decay):
+           profile_t, profile_v, profile_n, law_out, inputs, speeds, row, active_shift, no_elements, no_decay,
+           plant_work):
     """Steps ``k`` .. ``steps`` - 1 of hm440.closed_loop's loop from the trace row ``row`` of
     the present state; returns (next step, plant time) when done or when the TCU's event
     log must be emptied."""
@@ -191,8 +192,8 @@ def _fused(sa, mech, x, modes, flags, ws, stats, t_state, dt, substeps, k, steps
             held_v[c, 0] = inputs[c]
         for c in range(N_DRIVER, n_inputs):
             held_v[c, 0] = previous[c - N_DRIVER]
-        _advance_arrays(sa, mech, x, modes, flags, ws, stats, t_state, dt, substeps, held_t, held_v, held_n,
-                        raw[k * substeps:(k + 1) * substeps], 1, 0)
+        advance_arrays_with(sa, mech, x, modes, flags, ws, stats, t_state, dt, substeps, held_t, held_v, held_n,
+                            raw[k * substeps:(k + 1) * substeps], 1, 0, plant_work)
         t_state = t_state + substeps * dt
         last = (k + 1) * substeps - 1
         for i in range(row.shape[0]):
@@ -215,6 +216,7 @@ def run_fused(plant, state, tcu: TransmissionControlUnit, scenario, substeps: in
     pids, law, shaft_state = np.zeros((N_ELEMENTS, PR_SIZE)), np.zeros(L_SIZE), np.zeros(3)
     work = (np.zeros(N_ELEMENTS), np.zeros(scen_n.shape[0]), np.zeros(len(SPEED_IN_ROW)), row.copy(),
             np.zeros(1, dtype=np.int64), np.zeros(N_ELEMENTS, dtype=np.int64), np.zeros(N_ELEMENTS))
+    plant_work = plant.advance_work(scen_n.shape[0])
     k, t_state = 0, state.t
     while k < steps:
         k, t_state = _fused(plant.system_arrays, plant.mech, state.x, state.modes, state.flags, state.ws, state.stats,
@@ -222,7 +224,7 @@ def run_fused(plant, state, tcu: TransmissionControlUnit, scenario, substeps: in
                             held_n, SPEED_IN_ROW, raw, commands, control_t, control_speeds, gear, target, phase,
                             previous, a.tp, a.tq, a.ts, a.ti, a.ev, a.queue, GEAR_CODE_OF_INDEX, tables.family,
                             tables.shift_of, tables.controlled, tables.ramp, tables.end, tables.decay, *tables.pid,
-                            pids, law, tables.shaft_settings, shaft_state, *tables.open, *work)
+                            pids, law, tables.shaft_settings, shaft_state, *tables.open, *work, plant_work)
         tcu.drain()
     state.t = t_state
     return [PHASES[code] for code in phase]

@@ -220,21 +220,22 @@ class ParamSection:
     node: Mapping[str, Any]
 
     def _leaf(self, name: str) -> Mapping[str, Any]:
-        field = f"{self.prefix}.{name}"
         leaf = self.node.get(name)
+        field = f"{self.prefix}.{name}"
         if leaf is None:
             raise ConfigError(self.path, field, "missing parameter")
-        if not isinstance(leaf, Mapping) or "value" not in leaf:
+        if not (type(leaf) is dict or isinstance(leaf, Mapping)) or "value" not in leaf:
             raise ConfigError(self.path, field, "expected {value, unit, source}")
         for key in ("unit", "source"):
-            if not isinstance(leaf.get(key), str) or not leaf.get(key):
+            text = leaf.get(key)
+            if not isinstance(text, str) or not text:
                 raise ConfigError(self.path, field, f"missing '{key}'")
         return leaf
 
     def number(self, name: str, minimum: float | None = None, maximum: float | None = None,
                positive: bool = False) -> float:
-        field = f"{self.prefix}.{name}"
         value = self._leaf(name)["value"]
+        field = f"{self.prefix}.{name}"
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(self.path, field, f"expected a number, got {value!r}")
         value = float(value)
@@ -359,10 +360,26 @@ def load_params(path: str | None = None, overrides: Mapping[str, Any] | Iterable
                 source: str = "override") -> ParamTree:
     """The parameter file (None or '': the packaged one) with ``overrides`` applied."""
     path = path or DEFAULT_PARAMS
+    return _file_tree(path, _file_bytes(path)).with_overrides(overrides, source)
+
+
+def _file_bytes(path: str) -> bytes:
+    try:
+        with open(path, "rb") as handle:
+            return handle.read(MAX_YAML_BYTES + 1)
+    except OSError:
+        return b""              # load_yaml says what is wrong
+
+
+@functools.lru_cache(maxsize=16)
+def _file_tree(path: str, data: bytes) -> ParamTree:
+    """The tree of ``path`` as it reads now (``data``, its bytes: a changed file is read again);
+    one object per file content, so what is built on a tree (kinematics, shift-law
+    families) is built once. Trees are never changed in place (with_overrides copies)."""
     raw = load_yaml(path)
     if not isinstance(raw, Mapping):
         raise ConfigError(path, "", "expected a mapping of sections at the top level")
-    return ParamTree(path, raw).with_overrides(overrides, source)
+    return ParamTree(path, raw)
 
 
 @functools.lru_cache(maxsize=None)

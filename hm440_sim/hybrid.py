@@ -461,43 +461,52 @@ def _classify(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, flags, modes, sid
     return ns
 
 
+@njit
+def advance_scratch(m, nv, nx, n_inputs):
+    """_advance_with's work arrays for ``m`` rows, ``nv`` velocities, ``nx`` states and
+    ``n_inputs`` input channels (float, then int, then the rows x rows matrix, then states)."""
+    return ((np.zeros(n_inputs), np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(m), np.zeros(m), np.zeros(m),
+             np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m)),
+            (np.zeros(m, dtype=np.int64), np.ones(m, dtype=np.int64), np.zeros(m, dtype=np.int64),
+             np.zeros(m, dtype=np.int64), np.zeros(m, dtype=np.int64)),
+            np.zeros((m, m)),
+            (np.zeros(nx), np.zeros(nx), np.zeros(nx), np.zeros(nx), np.zeros(nx), np.zeros(nx)))
+
+
 def _advance(sysp, mech, x, modes, flags, ws, stats,
-            t0, dt, n_steps, prof_t, prof_v, prof_n, out, out_every, out_first_row):
+             t0, dt, n_steps, prof_t, prof_v, prof_n, out, out_every, out_first_row):
     """Integrate n_steps grid steps of length dt from t0; returns rows written to ``out``.
 
     x, modes, flags, ws and stats are updated in place (the caller keeps them
     between calls). A row is recorded after every ``out_every`` grid steps.
     """
+    work = advance_scratch(mech.J.shape[0], mech.J.shape[1], x.shape[0], prof_n.shape[0])
+    return _advance_with(sysp, mech, x, modes, flags, ws, stats, t0, dt, n_steps, prof_t, prof_v, prof_n, out,
+                         out_every, out_first_row, work)
+
+
+def _advance_with(sysp, mech, x, modes, flags, ws, stats,
+                  t0, dt, n_steps, prof_t, prof_v, prof_n, out, out_every, out_first_row, work):
+    """_advance in the work arrays of advance_scratch (a caller stepping often allocates them
+    once); they start every call as advance_scratch makes them, so the arithmetic is _advance's."""
     m, nv = mech.J.shape
     nx = x.shape[0]
     off = mech.vel_offset
     tol = mech.capture_tolerance
-    u = np.zeros(prof_n.shape[0])
-    f = np.zeros(nv)
-    g = np.zeros(nv)
-    vdot = np.zeros(nv)
-    slip = np.zeros(m)
-    slip0 = np.zeros(m)
-    slip1 = np.zeros(m)
-    lo = np.zeros(m)
-    hi = np.zeros(m)
-    a = np.zeros(m)
-    lam = np.zeros(m)
-    torque = np.zeros(m)
-    state = np.zeros(m, dtype=np.int64)
-    side = np.ones(m, dtype=np.int64)
-    cand = np.zeros(m, dtype=np.int64)
-    sidx = np.zeros(m, dtype=np.int64)
-    event = np.zeros(m, dtype=np.int64)
-    L = np.zeros((m, m))
-    rhs = np.zeros(m)
-    sol = np.zeros(m)
-    k1 = np.zeros(nx)
-    k2 = np.zeros(nx)
-    k3 = np.zeros(nx)
-    k4 = np.zeros(nx)
-    xs = np.zeros(nx)
-    x_start = np.zeros(nx)
+    floats, ints, L, states = work
+    u, f, g, vdot, slip, slip0, slip1, lo, hi, a, lam, torque, rhs, sol = floats
+    state, side, cand, sidx, event = ints
+    k1, k2, k3, k4, xs, x_start = states
+    for arr in floats:
+        arr[:] = 0.0
+    for arr in states:
+        arr[:] = 0.0
+    L[:, :] = 0.0
+    state[:] = 0
+    side[:] = 1
+    cand[:] = 0
+    sidx[:] = 0
+    event[:] = 0
     rows = 0
     t = t0
     for step in range(n_steps):
@@ -695,7 +704,7 @@ def _scratch(m, nv, nx, n_inputs):
 # --------------------------------------------------------------------------- per-system steppers
 
 _SYSTEM_FUNCTIONS = ("forces", "limits", "derivs", "grid_hook", "record")
-_STEPPER_FUNCTIONS = ("_prologue", "_evaluate", "_classify", "_advance", "_observe", "_time_parts")
+_STEPPER_FUNCTIONS = ("_prologue", "_evaluate", "_classify", "_advance_with", "_advance", "_observe", "_time_parts")
 
 
 def make_stepper(forces, limits, derivs, grid_hook, record):
@@ -715,6 +724,12 @@ def make_stepper(forces, limits, derivs, grid_hook, record):
     """
     scope = _system_scope(forces, limits, derivs, grid_hook, record)
     return scope["_advance"], scope["_observe"]
+
+
+def make_advance_with(forces, limits, derivs, grid_hook, record):
+    """The same system's advance in caller-kept work arrays (advance_scratch), for a loop that
+    steps the plant once per control step: advance_with(..., out_first_row, work) -> rows."""
+    return _system_scope(forces, limits, derivs, grid_hook, record)["_advance_with"]
 
 
 def make_part_timer(forces, limits, derivs, grid_hook, record):

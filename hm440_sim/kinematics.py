@@ -69,7 +69,7 @@ def null_space(rows: list[np.ndarray]) -> np.ndarray:
     return vt[-1]
 
 
-KINEMATICS_SECTIONS = ("gearset", "friction", "driveline", "converter")    # what Kinematics._build reads
+KINEMATICS_SECTIONS = ("gearset", "driveline", "converter")    # what Kinematics._build reads, with friction.elements
 KINEMATICS_CACHE = 32
 _KINEMATICS: dict = {}
 
@@ -90,9 +90,11 @@ class Kinematics:
     @classmethod
     def from_params(cls, params: ParamTree) -> "Kinematics":
         """The kinematics of ``params`` (cached on the sections it reads: trees made by
-        with_overrides share every section no override touched, so the plant, the TCU and
-        the scoring of a study's run build it once)."""
-        nodes = tuple(params.raw.get(name) for name in KINEMATICS_SECTIONS)
+        with_overrides share every section no override touched, so a study's runs, which
+        sample friction coefficients but not the elements, build it once)."""
+        friction = params.raw.get("friction")
+        nodes = tuple(params.raw.get(name) for name in KINEMATICS_SECTIONS) + (
+            friction.get("elements") if isinstance(friction, Mapping) else None,)
         key = tuple(map(id, nodes))
         hit = _KINEMATICS.get(key)
         if hit is not None and all(a is b for a, b in zip(hit[0], nodes)):

@@ -29,7 +29,8 @@ from .config import ConfigError, ParamTree, load_params
 from .delay import history_push, history_read, make_history
 from .friction import (ELEMENTS, FRICTION_MODELS, MODEL_WOODS, FrictionLaw, clamp_force_for_capacity,
                        elements_from_config, friction_coefficient, torque_box)
-from .hybrid import N_STATS, PART_NAMES, STAT_RESET_ENERGY, Mechanism, make_mechanism, make_part_timer, make_stepper
+from .hybrid import N_STATS, PART_NAMES, STAT_RESET_ENERGY, Mechanism, advance_scratch, make_advance_with, \
+    make_mechanism, make_part_timer, make_stepper
 from .columns import C_CAPACITY, C_MODE, C_PRESSURE, C_SLIP, C_TORQUE, COL, COLUMNS  # noqa: F401 (re-exported)
 from .jit import make_record, njit
 from .kinematics import N_ROWS, ROW_ROAD, ROW_STIFF_SHAFT, Kinematics
@@ -217,6 +218,7 @@ def _record(sp, t, x, u, ws, slip, torque, vdot, modes, stats, row):
 
 
 _advance, _observe = make_stepper(_forces, _limits, _derivs, _grid_hook, _record)
+_advance_with = make_advance_with(_forces, _limits, _derivs, _grid_hook, _record)
 _time_parts = make_part_timer(_forces, _limits, _derivs, _grid_hook, _record)     # benchmarks only
 
 
@@ -233,6 +235,16 @@ def _advance_arrays(sa, mech, x, modes, flags, ws, stats, t0, dt, n_steps, prof_
     sp = PlantSystem(sa.ep[0], sa.cp[0], sa.hp[0], sa.dp[0], sa.elems, sa.misc[0], sa.rows_sun, sa.mass, sa.wear)
     return _advance(sp, mech, x, modes, flags, ws, stats, t0, dt, n_steps, prof_t, prof_v, prof_n,
                     out, out_every, out_first_row)
+
+
+@njit
+def advance_arrays_with(sa, mech, x, modes, flags, ws, stats, t0, dt, n_steps, prof_t, prof_v, prof_n, out,
+                        out_every, out_first_row, work):
+    """_advance_arrays in caller-kept work arrays (Powertrain.advance_work): a loop that steps the
+    plant once per control step allocates them once."""
+    sp = PlantSystem(sa.ep[0], sa.cp[0], sa.hp[0], sa.dp[0], sa.elems, sa.misc[0], sa.rows_sun, sa.mass, sa.wear)
+    return _advance_with(sp, mech, x, modes, flags, ws, stats, t0, dt, n_steps, prof_t, prof_v, prof_n,
+                         out, out_every, out_first_row, work)
 
 
 @njit
@@ -388,6 +400,11 @@ class Powertrain:
         _observe_arrays(self.system_arrays, self.mech, state.x, state.modes, state.flags, state.ws, state.stats,
                         state.t, *self._hold(state.t, driver, commands), row)
         return row
+
+    def advance_work(self, n_inputs: int = N_INPUTS) -> tuple:
+        """Work arrays for advance_arrays_with (hybrid.advance_scratch)."""
+        m, nv = self.mech.J.shape
+        return advance_scratch(m, nv, NX, n_inputs)
 
     def part_costs(self, state: PlantState, profiles, repeats: int = 200) -> dict:
         """Microseconds per call of each part of a step at ``state`` (hybrid.PART_NAMES:
