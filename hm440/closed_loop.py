@@ -23,7 +23,6 @@ with the recorded commands as the controller (:class:`RecordedCommands`).
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -147,11 +146,8 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     oracle = TORQUE_TRUTH in tcu.measures
     wall_plant = wall_tcu = 0.0
     if not why_not:
-        c0 = time.perf_counter()
-        phase = run_fused(plant, state, tcu, scenario, substeps, steps, row, previous, raw, commands, control_t,
-                          control_speeds, gear, target)
-        wall_plant = time.perf_counter() - c0
-        wall_tcu = math.nan        # inside the plant's loop, not timed apart
+        phase, wall_plant = run_fused(plant, state, tcu, scenario, substeps, steps, row, previous, raw, commands,
+                                      control_t, control_speeds, gear, target)
     for k in range(steps if why_not else 0):
         t = stamp_time(state.t)
         drv = driver_at(state.t)
@@ -183,7 +179,9 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
         previous = cmd
     base = make_result(scenario, plant, state, raw, wall_plant)
     stats = dict(base.stats, controller=controller or scenario.tcu.controller,
-                 controller_us_per_step=1e6 * wall_tcu / max(steps, 1), commands_lost=faults.lost,
+                 # fused: the TCU runs inside the plant's loop, not timed apart
+                 controller_us_per_step=1e6 * wall_tcu / max(steps, 1) if why_not else None,
+                 commands_lost=faults.lost,
                  fused_loop=not why_not)
     return ClosedLoopResult(base.scenario, base.columns, base.data, stats, base.wall_integration_s, base.params_file,
                             base.params_overrides, control_t=control_t, control_speeds=control_speeds, commands=commands, estimates=estimates,

@@ -18,6 +18,7 @@ the end; the events and shift records come out as the Python TCU makes them.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -204,9 +205,10 @@ def _fused(sa, mech, x, modes, flags, ws, stats, t_state, dt, substeps, k, steps
 
 def run_fused(plant, state, tcu: TransmissionControlUnit, scenario, substeps: int, steps: int, row: np.ndarray,
               previous: np.ndarray, raw: np.ndarray, commands: np.ndarray, control_t: np.ndarray,
-              control_speeds: np.ndarray, gear: np.ndarray, target: np.ndarray) -> list:
+              control_speeds: np.ndarray, gear: np.ndarray, target: np.ndarray) -> tuple[list, float]:
     """hm440.closed_loop's loop through _fused, filling its arrays (and ``state``, ``previous``,
-    the TCU) in place; returns the phase of every step."""
+    the TCU) in place; returns the phase of every step and the loop's wall time (s; the
+    loading of the compiled loop, a call of no step first, not counted)."""
     tables = law_tables(tcu)
     a = tcu.arrays
     scen_t, scen_v, scen_n = scenario.input_profiles()
@@ -217,15 +219,22 @@ def run_fused(plant, state, tcu: TransmissionControlUnit, scenario, substeps: in
     work = (np.zeros(N_ELEMENTS), np.zeros(scen_n.shape[0]), np.zeros(len(SPEED_IN_ROW)), row.copy(),
             np.zeros(1, dtype=np.int64), np.zeros(N_ELEMENTS, dtype=np.int64), np.zeros(N_ELEMENTS))
     plant_work = plant.advance_work(scen_n.shape[0])
-    k, t_state = 0, state.t
+
+    def call(k: int, t_state: float):
+        return _fused(plant.system_arrays, plant.mech, state.x, state.modes, state.flags, state.ws, state.stats,
+                      t_state, plant.time_step, substeps, k, steps, scen_t, scen_v, scen_n, held_t, held_v,
+                      held_n, SPEED_IN_ROW, raw, commands, control_t, control_speeds, gear, target, phase,
+                      previous, a.tp, a.tq, a.ts, a.ti, a.ev, a.queue, GEAR_CODE_OF_INDEX, tables.family,
+                      tables.shift_of, tables.controlled, tables.ramp, tables.end, tables.decay, *tables.pid,
+                      pids, law, tables.shaft_settings, shaft_state, *tables.open, *work, plant_work)
+
+    call(steps, state.t)            # no step: numba loads the compiled loop here, not in the timing
+    k, t_state, wall = 0, state.t, 0.0
     while k < steps:
-        k, t_state = _fused(plant.system_arrays, plant.mech, state.x, state.modes, state.flags, state.ws, state.stats,
-                            t_state, plant.time_step, substeps, k, steps, scen_t, scen_v, scen_n, held_t, held_v,
-                            held_n, SPEED_IN_ROW, raw, commands, control_t, control_speeds, gear, target, phase,
-                            previous, a.tp, a.tq, a.ts, a.ti, a.ev, a.queue, GEAR_CODE_OF_INDEX, tables.family,
-                            tables.shift_of, tables.controlled, tables.ramp, tables.end, tables.decay, *tables.pid,
-                            pids, law, tables.shaft_settings, shaft_state, *tables.open, *work, plant_work)
+        start = time.perf_counter()
+        k, t_state = call(k, t_state)
+        wall += time.perf_counter() - start
         tcu.drain()
     state.t = t_state
-    return [PHASES[code] for code in phase]
+    return [PHASES[code] for code in phase], wall
 

@@ -305,6 +305,9 @@ class TransmissionControlUnit(Controller):
             elif kind == K_ENGAGE:
                 rec.t_inertia = rec.t_lockup = rec.t_complete = t
         a.ti[TI_N_EVENTS] = 0
+        if a.ti[TI_LOST_EVENTS]:            # never expected: the log is emptied before it fills
+            self.warnings.append(f"{int(a.ti[TI_LOST_EVENTS])} shift event(s) lost: the TCU's event log was full")
+            a.ti[TI_LOST_EVENTS] = 0
 
     def _note_text(self, note: int, value: float, to_gear: str) -> str:
         if note == NOTE_REFUSED:

@@ -110,3 +110,14 @@ def test_gear_events_key_every_change():
         texts = rng.choice(["1", "2", "2.0", " 3", "", "nan", "R"], size=n)
         for gears in (numbers, numbers.tolist(), texts, [None] * n):
             assert _gear_events(gears) == naive(gears)
+
+
+def test_a_full_event_log_is_counted_and_reported():
+    """A log too small for one step's events loses some: the TCU says how many."""
+    scenario = load_scenario("shift-12")
+    params = load_params()
+    tcu = make_controller("pid", params, scenario, 1e-3)
+    tcu.arrays.ev = np.zeros((1, EV_WIDTH))
+    run_closed_loop(scenario, params, tcu=tcu, fused=False)
+    lost = [w for w in tcu.warnings if "lost" in w]
+    assert lost and "event log was full" in lost[0]
