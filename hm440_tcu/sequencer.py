@@ -104,6 +104,17 @@ def sequencer_begin(ts, ti, t, r_from, r_to, slip_a, slip_b, freewheel, lockup_r
 
 
 @njit
+def _held(ts, since, condition, t, hold):
+    """Whether ``condition`` has held for ``hold`` s at ``t``; ts[since] is when it began (NaN: not)."""
+    if not condition:
+        ts[since] = math.nan
+        return False
+    if math.isnan(ts[since]):
+        ts[since] = t
+    return t - ts[since] >= hold - 1e-9
+
+
+@njit
 def sequencer_update(tp, ts, ti, t, speeds, w_turbine, w_out, released):
     """Advance the phase; True when it changed.
 
@@ -125,23 +136,13 @@ def sequencer_update(tp, ts, ti, t, speeds, w_turbine, w_out, released):
     if phase != PH_TORQUE and phase != PH_INERTIA:
         return False
     # lock of the oncoming element
-    if abs(slip) <= tp[TP_LOCK_SLIP] and progress > tp[TP_SYNC_PROGRESS]:
-        if math.isnan(ts[TS_LOCK_SINCE]):
-            ts[TS_LOCK_SINCE] = t
-        if t - ts[TS_LOCK_SINCE] >= tp[TP_LOCK_HOLD] - 1e-9:
-            sequencer_enter(ts, ti, PH_LOCKUP, t, NOTE_NONE)
-            return True
-    else:
-        ts[TS_LOCK_SINCE] = math.nan
-    if ti[TI_FREEWHEEL]:
-        if released:
-            if math.isnan(ts[TS_RELEASE_SINCE]):
-                ts[TS_RELEASE_SINCE] = t
-            if t - ts[TS_RELEASE_SINCE] >= tp[TP_RELEASE_HOLD] - 1e-9:
-                sequencer_enter(ts, ti, PH_COMPLETE, t, NOTE_FREEWHEEL)
-                return True
-        else:
-            ts[TS_RELEASE_SINCE] = math.nan
+    if _held(ts, TS_LOCK_SINCE, abs(slip) <= tp[TP_LOCK_SLIP] and progress > tp[TP_SYNC_PROGRESS], t,
+             tp[TP_LOCK_HOLD]):
+        sequencer_enter(ts, ti, PH_LOCKUP, t, NOTE_NONE)
+        return True
+    if ti[TI_FREEWHEEL] and _held(ts, TS_RELEASE_SINCE, released, t, tp[TP_RELEASE_HOLD]):
+        sequencer_enter(ts, ti, PH_COMPLETE, t, NOTE_FREEWHEEL)
+        return True
     if phase == PH_TORQUE:
         if abs(progress) >= tp[TP_INERTIA_START_PROGRESS]:
             sequencer_enter(ts, ti, PH_INERTIA, t,
