@@ -22,16 +22,16 @@ import time
 
 import numpy as np
 
-from hm440_sim.friction import ELEMENTS
 from hm440_sim.hybrid import eval_inputs
 from hm440_sim.jit import njit
 from hm440_sim.powertrain import advance_arrays_with
+from hm440_sim.scenario import N_DRIVER
 from hm440_sim.topics import GEAR_CODES, SPEED_IN_ROW, SPEED_LIMIT, stamp_seconds
 from hm440_tcu.controllers.open_loop import open_loop_pressures
 from hm440_tcu.controllers.pid import L_SIZE, PR_SIZE, pid_law_pressures, pid_law_start
 from hm440_tcu.layout import TI_ACTIVE, TI_GEAR, TI_N_EVENTS, TI_PHASE, TI_TARGET, TS_CMD, \
     TS_OUTPUT_SPEED, TS_PROGRESS, TS_T_CMD, N_ELEMENTS, N_GEARS, GEAR_INDEX
-from hm440_tcu.model import TurbineTorqueEstimator
+from hm440_tcu.model import EIDX, TurbineTorqueEstimator
 from hm440_tcu.params import ALL_GEARS, GEARS
 from hm440_tcu.sequencer import PHASES
 from hm440_tcu.tcu import STEP_FINISHED, STEP_LAW, TransmissionControlUnit, tcu_commands, tcu_filter, \
@@ -39,8 +39,6 @@ from hm440_tcu.tcu import STEP_FINISHED, STEP_LAW, TransmissionControlUnit, tcu_
 
 FAMILY_OPEN, FAMILY_PID = 0, 1
 FAMILY_CODES = {"open": FAMILY_OPEN, "pid": FAMILY_PID}
-N_DRIVER = 3
-ELEMENT_INDEX = {e: k for k, e in enumerate(ELEMENTS)}
 # the loop hands back to Python before a step could overflow the TCU's event log
 EVENT_HEADROOM = 16
 
@@ -85,7 +83,7 @@ class LawTables:
             for power_on in (0, 1):
                 law = family.start(a, b, bool(power_on))
                 for e in law.controlled:
-                    k = ELEMENT_INDEX[e]
+                    k = EIDX[e]
                     self.controlled[power_on, s, k] = 1
                     self.decay[power_on, s, k] = law.lockup_decay(e)
                 self.ramp[power_on, s] = law.lockup_ramp

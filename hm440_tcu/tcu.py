@@ -75,6 +75,7 @@ from hm440_sim.kinematics import Kinematics
 from hm440_sim.topics import SPEED_NAMES
 
 from .interface import DRIVER, SPEEDS, Controller, Measurements, ShiftLawFamily, ramp_fraction
+from .model import EIDX
 from .layout import (EV_FROM, EV_KIND, EV_NOTE, EV_PHASE, EV_T, EV_TO, EV_VALUE, EV_WIDTH, EVENT_CAPACITY,
                      FIRST_FORWARD, GEAR_INDEX, K_ENGAGE, K_EVENT, K_FINISH, K_PHASE, K_RECORD, LAST_FORWARD,
                      N_GEARS, NOTE_ENGAGE, NOTE_FREEWHEEL, NOTE_NONE, NOTE_POWER_OFF, NOTE_POWER_OFF_FREEWHEEL,
@@ -96,7 +97,6 @@ from .sequencer import (INERTIA, LOCKUP, PH_COMPLETE, PH_IDLE, PH_INERTIA, PH_LO
 
 N_ELEMENTS = len(ELEMENTS)
 N_SPEEDS = len(SPEED_NAMES)
-EIDX = {e: k for k, e in enumerate(ELEMENTS)}
 # what tcu_update leaves to its caller
 STEP_FINISHED, STEP_RAMP, STEP_LAW = -1, 0, 1
 

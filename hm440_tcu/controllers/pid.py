@@ -3,7 +3,9 @@ lists, each on a planned speed trajectory, over a model feed-forward, with activ
 damping of the drive shaft. Design and reasons: docs/model.md ("The PID shift law in detail").
 
 u = clamp(ff + K_P e + K_I int e dt + K_D de/dt, 0, line pressure) per element, the
-desired pressure for the fast actuator (6.2).
+desired pressure for the fast actuator (6.2). The arithmetic is compiled (numba) on the
+family's packed tables and each law's state arrays, so the TCU's Python step and the
+fused plant-and-TCU loop (hm440.fast_loop) run the same code.
 """
 from __future__ import annotations
 
@@ -13,11 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from hm440_sim.config import ConfigError, ParamTree
-from hm440_sim.friction import ELEMENTS, MEMBERS
-from hm440_sim.kinematics import Kinematics, ShiftModel
-
 from hm440_sim.converter import converter_torques
+from hm440_sim.friction import ELEMENTS, MEMBERS
 from hm440_sim.jit import njit
+from hm440_sim.kinematics import Kinematics, ShiftModel
 
 from ..interface import Measurements, ShiftLaw, ShiftLawFamily
 from ..model import EIDX, ElementModel, TurbineTorqueEstimator, element_pressure_for, element_torque_per_pressure

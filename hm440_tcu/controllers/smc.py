@@ -40,13 +40,12 @@ from hm440_sim.gearset import GEAR_ELEMENTS
 from hm440_sim.kinematics import Kinematics, ShiftModel
 
 from ..interface import TORQUE_FEEDBACK, TORQUE_TRUTH, Measurements, ShiftLaw, ShiftLawFamily
-from ..model import ElementModel, TurbineTorqueEstimator
+from ..model import EIDX, ElementModel, TurbineTorqueEstimator
 from ..params import I_ENGINE, I_TURBINE, SHIFT_KEYS, ElementSlip, element_list, line_pressure, shift_pair, \
     tcu_section
 from .damping import ShaftDamping, ShiftControlSettings
 from .pid import PidFamily, fill_fraction
 
-EIDX = {e: k for k, e in enumerate(ELEMENTS)}
 
 
 @dataclass(frozen=True)
