@@ -38,6 +38,9 @@ TRACE_DIR = "traces"
 TRACE_SIGNALS = ("omega_turbine", "omega_sun1", "omega_carrier1_ring2")     # Fig. 6.45
 TRACE_STEP_S = 0.005            # the overlay's sample spacing
 ATTEMPTS = 2                    # a run that kills its worker this often is recorded as such
+# runs handed out per worker: one queued behind the one running keeps a worker from waiting
+# for this process between runs (a broken pool's suspects are then all of these, each run again alone)
+IN_FLIGHT_PER_WORKER = 2
 OK = "ok"
 
 
@@ -182,8 +185,9 @@ def _die_with_parent() -> None:
 
 
 def local_pool(tasks: list[RunTask], workers: int):
-    """Yield a row per task from a process pool of ``workers``, with at most ``workers`` runs
-    handed out at a time, so the runs a dead worker may have held are known.
+    """Yield a row per task from a process pool of ``workers``, with at most
+    IN_FLIGHT_PER_WORKER x ``workers`` runs handed out at a time, so the runs a dead worker
+    may have held are known.
 
     When the pool breaks (a worker SIGKILLed, out of memory), the runs that had finished
     are kept, and the others run again in a new pool, one at a time if several were in
@@ -201,7 +205,8 @@ def local_pool(tasks: list[RunTask], workers: int):
         broken = False
         try:
             while (queue or alone or in_flight) and not broken:
-                while not broken and (alone and not in_flight or not alone and queue and len(in_flight) < workers):
+                while not broken and (alone and not in_flight or
+                                      not alone and queue and len(in_flight) < IN_FLIGHT_PER_WORKER * workers):
                     source = alone if alone else queue
                     task = source.pop()
                     try:
