@@ -23,6 +23,7 @@ import time
 import numpy as np
 
 from hm440_sim.hybrid import eval_inputs
+from hm440_sim.identity_cache import IdentityCache
 from hm440_sim.jit import njit
 from hm440_sim.powertrain import advance_arrays_with
 from hm440_sim.scenario import N_DRIVER
@@ -31,11 +32,11 @@ from hm440_tcu.controllers.open_loop import open_loop_pressures
 from hm440_tcu.controllers.pid import L_SIZE, PR_SIZE, pid_law_pressures, pid_law_start
 from hm440_tcu.layout import TI_ACTIVE, TI_GEAR, TI_N_EVENTS, TI_PHASE, TI_TARGET, TS_CMD, \
     TS_OUTPUT_SPEED, TS_PROGRESS, TS_T_CMD, N_ELEMENTS, N_GEARS, GEAR_INDEX
-from hm440_tcu.model import EIDX, TurbineTorqueEstimator
+from hm440_tcu.model import TurbineTorqueEstimator
 from hm440_tcu.params import ALL_GEARS, GEARS
 from hm440_tcu.sequencer import PHASES
-from hm440_tcu.tcu import STEP_FINISHED, STEP_LAW, TransmissionControlUnit, tcu_commands, tcu_filter, \
-    tcu_power_on, tcu_queue, tcu_start, tcu_update
+from hm440_tcu.tcu import STEP_FINISHED, STEP_LAW, TransmissionControlUnit, law_start, tcu_commands, \
+    tcu_filter, tcu_power_on, tcu_queue, tcu_start, tcu_update
 
 FAMILY_OPEN, FAMILY_PID = 0, 1
 FAMILY_CODES = {"open": FAMILY_OPEN, "pid": FAMILY_PID}
@@ -81,13 +82,8 @@ class LawTables:
                 continue
             self.shift_of[GEAR_INDEX[a], GEAR_INDEX[b]] = s
             for power_on in (0, 1):
-                law = family.start(a, b, bool(power_on))
-                for e in law.controlled:
-                    k = EIDX[e]
-                    self.controlled[power_on, s, k] = 1
-                    self.decay[power_on, s, k] = law.lockup_decay(e)
-                self.ramp[power_on, s] = law.lockup_ramp
-                self.end[power_on, s] = math.nan if law.end is None else law.end
+                self.controlled[power_on, s], self.decay[power_on, s], self.ramp[power_on, s], \
+                    self.end[power_on, s] = law_start(family.start(a, b, bool(power_on)))
         empty2, empty3 = np.zeros((0, 0)), np.zeros((0, 0, 0))
         if self.family == FAMILY_PID:
             self.pid = (family.design_table, family.channel_table, family.settings_row, family.element_model.geometry,
@@ -102,20 +98,12 @@ class LawTables:
             self.open = (family.profile_t, family.profile_v, family.profile_n)
 
 
-_TABLES: dict = {}        # id(family) -> (family, LawTables): a family's tables are made once
-TABLES_CACHE = 8
+_TABLES = IdentityCache(8)        # a family's tables are made once
 
 
 def law_tables(tcu: TransmissionControlUnit) -> LawTables:
     """LawTables of the TCU's family (cached: a family and its laws' starts never change)."""
-    hit = _TABLES.get(id(tcu.family))
-    if hit is not None and hit[0] is tcu.family:
-        return hit[1]
-    tables = LawTables(tcu)
-    if len(_TABLES) >= TABLES_CACHE:
-        _TABLES.pop(next(iter(_TABLES)))
-    _TABLES[id(tcu.family)] = (tcu.family, tables)
-    return tables
+    return _TABLES.get((tcu.family,), lambda: LawTables(tcu))
 
 
 GEAR_CODE_OF_INDEX = np.array([GEAR_CODES[g] for g in ALL_GEARS], dtype=np.int64)

@@ -12,7 +12,6 @@ import functools
 import json
 import math
 import os
-import pickle
 import re
 from dataclasses import dataclass
 from typing import Any, Iterable, Mapping
@@ -130,30 +129,29 @@ def _load_text(text: str) -> Any:
     return yaml.load(text, Loader=_FastLoader)
 
 
-_PARSED: dict = {}          # file bytes -> the parse, pickled (load_yaml)
-PARSED_CACHE_FILES = 64
-
-
 def load_yaml(path: str) -> Any:
-    """The YAML file's data (a fresh copy each call: the parse of the same bytes is cached,
-    as a study reads one parameter file per run)."""
+    """The YAML file's data."""
+    return parse_yaml(path, read_yaml_bytes(path))
+
+
+def read_yaml_bytes(path: str) -> bytes:
+    """A YAML file's bytes, at most MAX_YAML_BYTES (ConfigError naming the file otherwise)."""
     try:
         with open(path, "rb") as handle:
             data = handle.read(MAX_YAML_BYTES + 1)      # the one size check: a device or a pipe has no size
-        if len(data) > MAX_YAML_BYTES:
-            raise ConfigError(path, "", f"larger than {MAX_YAML_BYTES // 1024} kB: not a scenario or parameter file")
-        parsed = _PARSED.get(data)
-        if parsed is None:
-            value = _load_text(data.decode("utf-8"))
-            if len(_PARSED) >= PARSED_CACHE_FILES:
-                _PARSED.clear()
-            _PARSED[data] = pickle.dumps(value)
-            return value
-        return pickle.loads(parsed)
     except FileNotFoundError:
         raise ConfigError(path, "", "file not found") from None
     except IsADirectoryError:
         raise ConfigError(path, "", "is a directory, expected a YAML file") from None
+    if len(data) > MAX_YAML_BYTES:
+        raise ConfigError(path, "", f"larger than {MAX_YAML_BYTES // 1024} kB: not a scenario or parameter file")
+    return data
+
+
+def parse_yaml(path: str, data: bytes) -> Any:
+    """The data of the YAML text ``data`` read from ``path`` (ConfigError naming the file and line)."""
+    try:
+        return _load_text(data.decode("utf-8"))
     except UnicodeDecodeError:
         raise ConfigError(path, "", "not a text file") from None
     except yaml.YAMLError as exc:
@@ -360,15 +358,7 @@ def load_params(path: str | None = None, overrides: Mapping[str, Any] | Iterable
                 source: str = "override") -> ParamTree:
     """The parameter file (None or '': the packaged one) with ``overrides`` applied."""
     path = path or DEFAULT_PARAMS
-    return _file_tree(path, _file_bytes(path)).with_overrides(overrides, source)
-
-
-def _file_bytes(path: str) -> bytes:
-    try:
-        with open(path, "rb") as handle:
-            return handle.read(MAX_YAML_BYTES + 1)
-    except OSError:
-        return b""              # load_yaml says what is wrong
+    return _file_tree(path, read_yaml_bytes(path)).with_overrides(overrides, source)
 
 
 @functools.lru_cache(maxsize=16)
@@ -376,7 +366,7 @@ def _file_tree(path: str, data: bytes) -> ParamTree:
     """The tree of ``path`` as it reads now (``data``, its bytes: a changed file is read again);
     one object per file content, so what is built on a tree (kinematics, shift-law
     families) is built once. Trees are never changed in place (with_overrides copies)."""
-    raw = load_yaml(path)
+    raw = parse_yaml(path, data)
     if not isinstance(raw, Mapping):
         raise ConfigError(path, "", "expected a mapping of sections at the top level")
     return ParamTree(path, raw)

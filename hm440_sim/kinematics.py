@@ -38,6 +38,7 @@ from . import converter, driveline
 from .config import ConfigError, ParamTree
 from .friction import ELEMENTS, KINDS, MEMBERS, elements_from_config
 from .gearset import GEAR_ELEMENTS, GearsetParams, build_gearset
+from .identity_cache import IdentityCache
 
 # friction rows after the six elements
 ROW_ROAD, ROW_STIFF_SHAFT = 6, 7
@@ -70,8 +71,7 @@ def null_space(rows: list[np.ndarray]) -> np.ndarray:
 
 
 KINEMATICS_SECTIONS = ("gearset", "driveline", "converter")    # what Kinematics._build reads, with friction.elements
-KINEMATICS_CACHE = 32
-_KINEMATICS: dict = {}
+_KINEMATICS = IdentityCache(32)
 
 
 @dataclass(frozen=True)
@@ -95,15 +95,7 @@ class Kinematics:
         friction = params.raw.get("friction")
         nodes = tuple(params.raw.get(name) for name in KINEMATICS_SECTIONS) + (
             friction.get("elements") if isinstance(friction, Mapping) else None,)
-        key = tuple(map(id, nodes))
-        hit = _KINEMATICS.get(key)
-        if hit is not None and all(a is b for a, b in zip(hit[0], nodes)):
-            return hit[1]
-        kin = cls._build(params)
-        if len(_KINEMATICS) >= KINEMATICS_CACHE:
-            _KINEMATICS.pop(next(iter(_KINEMATICS)))
-        _KINEMATICS[key] = (nodes, kin)          # the nodes held: their ids stay theirs
-        return kin
+        return _KINEMATICS.get(nodes, lambda: cls._build(params))
 
     @classmethod
     def _build(cls, params: ParamTree) -> "Kinematics":

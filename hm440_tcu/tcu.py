@@ -74,11 +74,11 @@ from hm440_sim.jit import njit
 from hm440_sim.kinematics import Kinematics
 from hm440_sim.topics import SPEED_NAMES
 
-from .interface import DRIVER, SPEEDS, Controller, Measurements, ShiftLawFamily, ramp_fraction
+from .interface import DRIVER, SPEEDS, Controller, Measurements, ShiftLaw, ShiftLawFamily, ramp_fraction
 from .model import EIDX
 from .layout import (EV_FROM, EV_KIND, EV_NOTE, EV_PHASE, EV_T, EV_TO, EV_VALUE, EV_WIDTH, EVENT_CAPACITY,
                      FIRST_FORWARD, GEAR_INDEX, K_ENGAGE, K_EVENT, K_FINISH, K_PHASE, K_RECORD, LAST_FORWARD,
-                     N_GEARS, NOTE_ENGAGE, NOTE_FREEWHEEL, NOTE_NONE, NOTE_POWER_OFF, NOTE_POWER_OFF_FREEWHEEL,
+                     N_ELEMENTS, N_GEARS, NOTE_ENGAGE, NOTE_FREEWHEEL, NOTE_NONE, NOTE_POWER_OFF, NOTE_POWER_OFF_FREEWHEEL,
                      NOTE_POWER_ON, NOTE_REFUSED, NOTE_SKIPPED, NOTE_TEXT, NOTE_TIMEOUT, SOURCE_COMMANDED,
                      SOURCE_SCHEDULE, SOURCES, TI_ACTIVE, TI_AUX_APPLY, TI_AUX_RELEASE, TI_CONTROLLED,
                      TI_FILTERED, TI_FROM_GEAR, TI_GEAR, TI_HOLD, TI_LOCK_SET, TI_LOST_EVENTS, TI_N_EVENTS,
@@ -95,7 +95,6 @@ from .schedule import ScheduleTracker, ShiftSchedule
 from .sequencer import (INERTIA, LOCKUP, PH_COMPLETE, PH_IDLE, PH_INERTIA, PH_LOCKUP, PH_TORQUE,
                         PHASES, TORQUE, SequencerSettings, sequencer_begin, sequencer_enter, sequencer_update)
 
-N_ELEMENTS = len(ELEMENTS)
 N_SPEEDS = len(SPEED_NAMES)
 # what tcu_update leaves to its caller
 STEP_FINISHED, STEP_RAMP, STEP_LAW = -1, 0, 1
@@ -324,18 +323,11 @@ class TransmissionControlUnit(Controller):
         if self.tracker is not None:
             self.tracker.reset()
         a_gear, b_gear = self.gear, ALL_GEARS[to_gear]
-        controlled = np.zeros(N_ELEMENTS, dtype=np.int64)
-        decay = np.zeros(N_ELEMENTS)
-        ramp, end = 0.0, math.nan
         self._law = law = None
         if a_gear in GEARS and b_gear in GEARS and self.family.covers(a_gear, b_gear):
             self._law = law = self.family.start(a_gear, b_gear, power_on)
             self._law_note = law.note
-            for e in law.controlled:
-                controlled[EIDX[e]] = 1
-                decay[EIDX[e]] = law.lockup_decay(e)
-            ramp = law.lockup_ramp       # inf: the law commands through lock-up
-            end = math.nan if law.end is None else law.end
+        controlled, decay, ramp, end = law_start(law)
         tcu_start(a.tp, a.tq, a.ts, a.ti, a.ev, t, to_gear, power_on, source, law is not None, controlled, ramp,
                   end, decay)
 
@@ -401,6 +393,21 @@ class TransmissionControlUnit(Controller):
             self._update_shift(t, Measurements(t, sp, m.driver, m.torque_estimate, m.torque_truth), speeds)
         self.drain()
         return self.command
+
+
+def law_start(law: ShiftLaw | None) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """What tcu_start takes of a shift's law (None: a garage shift, engaged at once): each
+    element's controlled flag (0/1) and lock-up decay (ShiftLaw.lockup_decay), the lock-up
+    ramp (s; inf: the law commands through lock-up) and the law's end (s after the command;
+    NaN: at lock-up)."""
+    controlled = np.zeros(N_ELEMENTS, dtype=np.int64)
+    decay = np.zeros(N_ELEMENTS)
+    if law is None:
+        return controlled, decay, 0.0, math.nan
+    for e in law.controlled:
+        controlled[EIDX[e]] = 1
+        decay[EIDX[e]] = law.lockup_decay(e)
+    return controlled, decay, law.lockup_ramp, math.nan if law.end is None else law.end
 
 
 # --------------------------------------------------------------------------- the compiled step

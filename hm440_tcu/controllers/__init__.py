@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from hm440_sim.config import ConfigError, ParamTree
+from hm440_sim.identity_cache import IdentityCache
 from hm440_sim.kinematics import Kinematics
 from hm440_sim.scenario import Scenario
 
@@ -21,6 +22,9 @@ from .profile import ProfileReplay
 __all__ = ["REGISTRY", "make_controller", "controller_names", "check_controller", "controller_measures", "Controller", "Measurements",
            "ShiftLaw", "ShiftLawFamily", "INPUTS", "TORQUE_FEEDBACK",
            "check_torque_feedback", "uses_torques", "DEFAULT_TORQUE_FEEDBACK"]
+
+
+FAMILY_CACHE = 8             # shift-law families kept per registered controller (a study's belief is one tree)
 
 
 @dataclass(frozen=True)
@@ -38,20 +42,13 @@ class Registered:
 def shift_by_shift(family_class, torque_feedback: bool = False) -> Registered:
     """The TCU (schedule, sequencer, holding pressures) running the shift laws of
     ``family_class`` for the scenario's commanded shifts."""
-    families: dict = {}     # (id(params), control period, torques) -> (params, family): made once per tree
+    families = IdentityCache(FAMILY_CACHE)    # made once per tree: a family holds no state of a shift (its laws do)
 
     def build(params: ParamTree, scenario: Scenario, control_period: float, torques: str) -> Controller:
         kinematics = Kinematics.from_params(params)
-        key = (id(params), float(control_period), torques)
-        hit = families.get(key)
-        if hit is not None and hit[0] is params:
-            family = hit[1]             # a family holds no state of a shift (its laws do)
-        else:
-            family = family_class(params, kinematics, control_period, torques) if torque_feedback else \
-                family_class(params, kinematics, control_period)
-            if len(families) >= FAMILY_CACHE:
-                families.pop(next(iter(families)))
-            families[key] = (params, family)      # the tree held: its id stays its own
+        family = families.get((params,), lambda: family_class(params, kinematics, control_period, torques)
+                              if torque_feedback else family_class(params, kinematics, control_period),
+                              extra=(float(control_period), torques))
         return TransmissionControlUnit(params, family, scenario.shifts, scenario.initial.gear, control_period,
                                        schedule=scenario.tcu.schedule, kinematics=kinematics)
     return Registered(build, TransmissionControlUnit.base_measures | family_class.measures, torque_feedback)
@@ -65,7 +62,6 @@ REGISTRY = {
     "smc": shift_by_shift(smc.SmcFamily, torque_feedback=True),
 }
 DEFAULT_TORQUE_FEEDBACK = "truth"
-FAMILY_CACHE = 8             # shift-law families kept per registered controller (a study's belief is one tree)
 
 
 def controller_names() -> tuple:

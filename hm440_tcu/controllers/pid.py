@@ -21,13 +21,13 @@ from hm440_sim.jit import njit
 from hm440_sim.kinematics import Kinematics, ShiftModel
 
 from ..interface import Measurements, ShiftLaw, ShiftLawFamily
+from ..layout import N_ELEMENTS
 from ..model import EIDX, ElementModel, TurbineTorqueEstimator, element_pressure_for, element_torque_per_pressure
 from ..params import I_ENGINE, I_TURBINE, SHIFT_KEYS, ElementSlip, element_slip, line_pressure, shift_pair, \
     tcu_section
 from .damping import ShaftDamping, ShiftControlSettings, shaft_damping_torque
 
 ROLES = ("apply", "release")
-N_ELEMENTS = len(ELEMENTS)
 
 
 # one PID's row: gains and limits, then its state
