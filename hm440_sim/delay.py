@@ -27,13 +27,19 @@ def make_history(n_channels: int, capacity: int, t0: float, initial: list[float]
 
 
 @njit
-def history_push(ws, capacity, t, values):
+def history_advance(ws, capacity, t):
+    """Open the sample at grid time ``t`` (the oldest falls out when full); returns its slot,
+    which history_store fills channel by channel."""
     head = (int(ws[0]) + 1) % capacity
     ws[0] = head
     ws[1] = t
     ws[2] = min(ws[2] + 1.0, float(capacity))
-    for c in range(values.shape[0]):
-        ws[HEADER + c * capacity + head] = values[c]
+    return head
+
+
+@njit
+def history_store(ws, capacity, channel, head, value):
+    ws[HEADER + channel * capacity + head] = value
 
 
 @njit

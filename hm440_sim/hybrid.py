@@ -41,7 +41,7 @@ leave capture through the complementarity test.
 A system plugs in five compiled functions through ``make_stepper``:
 forces(sysp, t, x, u, ws, f), limits(sysp, t, x, u, ws, slip, lo, hi),
 derivs(sysp, t, x, u, ws, slip, torque, vdot, dx), grid_hook(sysp, t, x, u, ws),
-record(sysp, t, x, u, ws, slip, torque, vdot, modes, stats, row).
+record(sysp, t, x, u, ws, slip, lo, hi, torque, vdot, modes, stats, row).
 """
 from __future__ import annotations
 
@@ -125,7 +125,7 @@ def _cholesky(W, idx, n, eps, L):
                 L[i, j] = s / L[j, j]
 
 
-@njit
+@njit(inline='always')
 def cholesky_solve(L, n, b, out):
     """Solve L L^T out = b for the leading n x n of a lower-triangular L (forward, then back)."""
     for i in range(n):
@@ -240,7 +240,7 @@ def solve_box_lcp(W, a, cand, nc, lo, hi, eps, state, lam, sidx, L, rhs, sol):
 # system by make_stepper (these placeholders are never called).
 forces = limits = derivs = grid_hook = record = None
 
-@njit
+@njit(inline='always')
 def _matvec(A, v, out):
     n, k = A.shape
     for i in range(n):
@@ -250,7 +250,7 @@ def _matvec(A, v, out):
         out[i] = s
 
 
-@njit
+@njit(inline='always')
 def _row_dot(A, i, v):
     s = 0.0
     for j in range(A.shape[1]):
@@ -268,7 +268,7 @@ def _prologue(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, f, g, slip, lo, h
         g[j] = f[j]
 
 
-@njit
+@njit(inline='always')
 def _slips(J, x, off, slip):
     m, nv = J.shape
     for k in range(m):
@@ -278,7 +278,7 @@ def _slips(J, x, off, slip):
         slip[k] = s
 
 
-@njit
+@njit(inline='always')
 def _kinetic_energy(M, x, off):
     nv = M.shape[0]
     e = 0.0
@@ -307,7 +307,15 @@ def _reported_modes(modes, torque, lo, hi, slip, tol, out):
 
 
 @njit
-def _break_away(mech, sidx, ns, lo, hi, rhs, sol):
+def breakaway_scratch(m):
+    """_break_away's work arrays for ``m`` rows: fixed and free row indices, the free rows'
+    Cholesky factor, right-hand side and solution."""
+    return (np.zeros(m, dtype=np.int64), np.zeros(m, dtype=np.int64), np.zeros((m, m)), np.zeros(m),
+            np.zeros(m))
+
+
+@njit
+def _break_away(mech, sidx, ns, lo, hi, rhs, sol, spare):
     """Captured rows whose torque reaches its box inside a step: hold them at the bound.
 
     The modes are settled at step starts; between them a captured row's
@@ -316,14 +324,13 @@ def _break_away(mech, sidx, ns, lo, hi, rhs, sol):
     again, so no torque ever leaves its box and a sprag never pulls the wrong
     way. The next mode decision then finds the row captured-accelerating.
     ``rhs`` holds the captured rows' free accelerations J a_free; ``sol`` holds
-    the unconstrained solution on entry and the result on exit.
+    the unconstrained solution on entry and the result on exit. ``spare`` is
+    breakaway_scratch's (nothing here allocates: see make_stepper).
     """
     W = mech.W
-    fixed = np.zeros(ns, dtype=np.int64)
-    free_idx = np.empty(ns, dtype=np.int64)
-    L2 = np.empty((ns, ns))
-    rhs2 = np.empty(ns)
-    sol2 = np.empty(ns)
+    fixed, free_idx, L2, rhs2, sol2 = spare
+    for i in range(ns):
+        fixed[i] = 0
     for _ in range(ns):
         worst, worst_excess = -1, 0.0
         for i in range(ns):
@@ -364,7 +371,7 @@ def _break_away(mech, sidx, ns, lo, hi, rhs, sol):
 
 
 def _evaluate(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n,
-              modes, side, sidx, ns, L, f, g, slip, lo, hi, torque, vdot, rhs, sol, dx):
+              modes, side, sidx, ns, L, f, g, slip, lo, hi, torque, vdot, rhs, sol, spare, dx):
     """Derivative dx at (t, x) with the modes frozen; also leaves slip, torque, vdot."""
     J, Minv = mech.J, mech.Minv
     m, nv = J.shape
@@ -390,7 +397,7 @@ def _evaluate(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n,
             if sol[i] > hi[sidx[i]] or sol[i] < lo[sidx[i]]:
                 clipped = True
         if clipped:
-            _break_away(mech, sidx, ns, lo, hi, rhs, sol)
+            _break_away(mech, sidx, ns, lo, hi, rhs, sol, spare)
         for i in range(ns):
             k = sidx[i]
             torque[k] = sol[i]
@@ -464,13 +471,15 @@ def _classify(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, flags, modes, sid
 @njit
 def advance_scratch(m, nv, nx, n_inputs):
     """_advance_with's work arrays for ``m`` rows, ``nv`` velocities, ``nx`` states and
-    ``n_inputs`` input channels (float, then int, then the rows x rows matrix, then states)."""
+    ``n_inputs`` input channels (float, then int, then the rows x rows matrix, then states,
+    then breakaway_scratch's)."""
     return ((np.zeros(n_inputs), np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(m), np.zeros(m), np.zeros(m),
              np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m)),
             (np.zeros(m, dtype=np.int64), np.ones(m, dtype=np.int64), np.zeros(m, dtype=np.int64),
              np.zeros(m, dtype=np.int64), np.zeros(m, dtype=np.int64)),
             np.zeros((m, m)),
-            (np.zeros(nx), np.zeros(nx), np.zeros(nx), np.zeros(nx), np.zeros(nx), np.zeros(nx)))
+            (np.zeros(nx), np.zeros(nx), np.zeros(nx), np.zeros(nx), np.zeros(nx), np.zeros(nx)),
+            breakaway_scratch(m))
 
 
 def _advance(sysp, mech, x, modes, flags, ws, stats,
@@ -488,12 +497,13 @@ def _advance(sysp, mech, x, modes, flags, ws, stats,
 def _advance_with(sysp, mech, x, modes, flags, ws, stats,
                   t0, dt, n_steps, prof_t, prof_v, prof_n, out, out_every, out_first_row, work):
     """_advance in the work arrays of advance_scratch (a caller stepping often allocates them
-    once); they start every call as advance_scratch makes them, so the arithmetic is _advance's."""
+    once); they start every call as advance_scratch makes them (break-away's spare arrays are
+    written before they are read), so the arithmetic is _advance's."""
     m, nv = mech.J.shape
     nx = x.shape[0]
     off = mech.vel_offset
     tol = mech.capture_tolerance
-    floats, ints, L, states = work
+    floats, ints, L, states, spare = work
     u, f, g, vdot, slip, slip0, slip1, lo, hi, a, lam, torque, rhs, sol = floats
     state, side, cand, sidx, event = ints
     k1, k2, k3, k4, xs, x_start = states
@@ -525,22 +535,22 @@ def _advance_with(sysp, mech, x, modes, flags, ws, stats,
                 hh = h * frac
                 _evaluate(sysp, mech, t, x_start, u, ws, prof_t, prof_v,
                           prof_n, modes, side, sidx, ns, L, f, g, slip, lo, hi, torque, vdot, rhs,
-                          sol, k1)
+                          sol, spare, k1)
                 for i in range(nx):
                     xs[i] = x_start[i] + 0.5 * hh * k1[i]
                 _evaluate(sysp, mech, t + 0.5 * hh, xs, u, ws, prof_t,
                           prof_v, prof_n, modes, side, sidx, ns, L, f, g, slip, lo, hi, torque,
-                          vdot, rhs, sol, k2)
+                          vdot, rhs, sol, spare, k2)
                 for i in range(nx):
                     xs[i] = x_start[i] + 0.5 * hh * k2[i]
                 _evaluate(sysp, mech, t + 0.5 * hh, xs, u, ws, prof_t,
                           prof_v, prof_n, modes, side, sidx, ns, L, f, g, slip, lo, hi, torque,
-                          vdot, rhs, sol, k3)
+                          vdot, rhs, sol, spare, k3)
                 for i in range(nx):
                     xs[i] = x_start[i] + hh * k3[i]
                 _evaluate(sysp, mech, t + hh, xs, u, ws, prof_t, prof_v,
                           prof_n, modes, side, sidx, ns, L, f, g, slip, lo, hi, torque, vdot, rhs,
-                          sol, k4)
+                          sol, spare, k4)
                 for i in range(nx):
                     x[i] = x_start[i] + hh / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
                 if attempt == 1:
@@ -592,23 +602,23 @@ def _advance_with(sysp, mech, x, modes, flags, ws, stats,
             # the step's modes still hold at its end (new events are classified next step);
             # the reported modes say what each row is doing there
             _evaluate(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n,
-                      modes, side, sidx, ns, L, f, g, slip, lo, hi, torque, vdot, rhs, sol, k1)
+                      modes, side, sidx, ns, L, f, g, slip, lo, hi, torque, vdot, rhs, sol, spare, k1)
             _reported_modes(modes, torque, lo, hi, slip, tol, state)
-            record(sysp, t, x, u, ws, slip, torque, vdot, state, stats, out[out_first_row + rows])
+            record(sysp, t, x, u, ws, slip, lo, hi, torque, vdot, state, stats, out[out_first_row + rows])
             rows += 1
     return rows
 
 
 def _observe(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, row):
     """Settle the modes at (t, x) and record one output row there, without stepping."""
-    u, f, g, vdot, slip, lo, hi, a, lam, torque, rhs, sol, state, side, cand, sidx, L, dx = \
+    u, f, g, vdot, slip, lo, hi, a, lam, torque, rhs, sol, state, side, cand, sidx, L, dx, spare = \
         _scratch(mech.J.shape[0], mech.J.shape[1], x.shape[0], prof_n.shape[0])
     ns = _classify(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, flags, modes, side, sidx, L, f, g,
                    slip, lo, hi, a, cand, state, lam, rhs, sol, stats)
     _evaluate(sysp, mech, t, x, u, ws, prof_t, prof_v, prof_n, modes, side, sidx, ns, L, f, g, slip, lo,
-              hi, torque, vdot, rhs, sol, dx)
+              hi, torque, vdot, rhs, sol, spare, dx)
     _reported_modes(modes, torque, lo, hi, slip, mech.capture_tolerance, state)
-    record(sysp, t, x, u, ws, slip, torque, vdot, state, stats, row)
+    record(sysp, t, x, u, ws, slip, lo, hi, torque, vdot, state, stats, row)
 
 
 PART_NAMES = ("inputs", "forces", "limits", "mode_decision", "derivative", "derivs", "record", "grid_hook")
@@ -622,12 +632,12 @@ def _time_parts(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_
     (_evaluate: a prologue, the captured rows' solve and derivs), derivs alone, a trace
     row, the grid hook. Works on copies: the state is left as it was."""
     xc, modes_c, flags_c, ws_c, stats_c = x.copy(), modes.copy(), flags.copy(), ws.copy(), stats.copy()
-    u, f, g, vdot, slip, lo, hi, a, lam, torque, rhs, sol, state, side, cand, sidx, L, dx = \
+    u, f, g, vdot, slip, lo, hi, a, lam, torque, rhs, sol, state, side, cand, sidx, L, dx, spare = \
         _scratch(mech.J.shape[0], mech.J.shape[1], x.shape[0], prof_n.shape[0])
     ns = _classify(sysp, mech, t, xc, u, ws_c, prof_t, prof_v, prof_n, flags_c, modes_c, side, sidx, L, f, g,
                    slip, lo, hi, a, cand, state, lam, rhs, sol, stats_c)
     _evaluate(sysp, mech, t, xc, u, ws_c, prof_t, prof_v, prof_n, modes_c, side, sidx, ns, L, f, g, slip, lo,
-              hi, torque, vdot, rhs, sol, dx)
+              hi, torque, vdot, rhs, sol, spare, dx)
     # every call sees a slightly different state (TIMING_PERTURBATION apart), so the compiler cannot
     # hoist a call with loop-invariant inputs out of its loop; what the perturbation
     # itself costs is measured alone and taken off
@@ -663,7 +673,7 @@ def _time_parts(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_
     for i in range(repeats):
         _perturb(xc, xb, i)
         _evaluate(sysp, mech, t, xc, u, ws_c, prof_t, prof_v, prof_n, modes_c, side, sidx, ns, L, f, g, slip, lo,
-                  hi, torque, vdot, rhs, sol, dx)
+                  hi, torque, vdot, rhs, sol, spare, dx)
     seconds[4] = wall_seconds() - start
     start = wall_seconds()
     for i in range(repeats):
@@ -673,7 +683,7 @@ def _time_parts(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_
     start = wall_seconds()
     for i in range(repeats):
         _perturb(xc, xb, i)
-        record(sysp, t, xc, u, ws_c, slip, torque, vdot, state, stats_c, row)
+        record(sysp, t, xc, u, ws_c, slip, lo, hi, torque, vdot, state, stats_c, row)
     seconds[6] = wall_seconds() - start
     start = wall_seconds()
     for i in range(repeats):
@@ -694,20 +704,25 @@ def _perturb(x, base, i):
 def _scratch(m, nv, nx, n_inputs):
     """Work arrays of one mode decision and derivative (_observe, _time_parts): inputs u;
     f, g, vdot (velocities); slip, lo, hi, a, lam, torque, rhs, sol (rows); state, side,
-    cand, sidx (row indices; side starts at 1); L (rows x rows); dx (state)."""
+    cand, sidx (row indices; side starts at 1); L (rows x rows); dx (state); break-away's spare."""
     return (np.zeros(n_inputs), np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(m), np.zeros(m),
             np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m),
             np.zeros(m, dtype=np.int64), np.ones(m, dtype=np.int64), np.zeros(m, dtype=np.int64),
-            np.zeros(m, dtype=np.int64), np.zeros((m, m)), np.zeros(nx))
+            np.zeros(m, dtype=np.int64), np.zeros((m, m)), np.zeros(nx), breakaway_scratch(m))
 
 
 # --------------------------------------------------------------------------- per-system steppers
 
 _SYSTEM_FUNCTIONS = ("forces", "limits", "derivs", "grid_hook", "record")
 _STEPPER_FUNCTIONS = ("_prologue", "_evaluate", "_classify", "_advance_with", "_advance", "_observe", "_time_parts")
+# inlined into its callers at numba's IR level (a call boundary costs each array argument
+# a reference count increment and decrement, and stops the compiler seeing through)
+_INLINED = ("_prologue",)
+# compiled without reference counting when the system is allocation-free (make_stepper)
+_UNCOUNTED = ("_advance_with", "_evaluate", "_classify")
 
 
-def make_stepper(forces, limits, derivs, grid_hook, record):
+def make_stepper(forces, limits, derivs, grid_hook, record, allocation_free: bool = False):
     """Compile ``advance`` and ``observe`` for one system's five functions.
 
     The stepper's code is shared, but each system gets its own compiled copy in
@@ -716,45 +731,58 @@ def make_stepper(forces, limits, derivs, grid_hook, record):
     on-disk cache by the dispatchers' identity: nothing would ever be reused and
     the index would break ("underlying object has vanished"). Systems differ in
     their parameter types, so their cache entries never collide.
+
+    ``allocation_free``: the five functions (and all they call) create no arrays, so the
+    stepping loop, the mode decision and the derivative compile with numba's reference
+    counting off (the ``_nrt`` target option; its callees inherit it). Otherwise every
+    array argument of every call is counted up and down, an atomic operation: ~25 arrays
+    a derivative, six derivatives a step, about a quarter of the powertrain's step
+    (docs/performance.md). The arithmetic is the same instructions either way.
     Returns (advance, observe):
     advance(sysp, mech, x, modes, flags, ws, stats, t0, dt, n_steps, prof_t, prof_v, prof_n,
     out, out_every, out_first_row) -> rows written;
     observe(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, row) records the
     present state into ``row``.
     """
-    scope = _system_scope(forces, limits, derivs, grid_hook, record)
+    scope = _system_scope(forces, limits, derivs, grid_hook, record, allocation_free)
     return scope["_advance"], scope["_observe"]
 
 
-def make_advance_with(forces, limits, derivs, grid_hook, record):
+def make_advance_with(forces, limits, derivs, grid_hook, record, allocation_free: bool = False):
     """The same system's advance in caller-kept work arrays (advance_scratch), for a loop that
     steps the plant once per control step: advance_with(..., out_first_row, work) -> rows."""
-    return _system_scope(forces, limits, derivs, grid_hook, record)["_advance_with"]
+    return _system_scope(forces, limits, derivs, grid_hook, record, allocation_free)["_advance_with"]
 
 
-def make_part_timer(forces, limits, derivs, grid_hook, record):
+def make_part_timer(forces, limits, derivs, grid_hook, record, allocation_free: bool = False):
     """_time_parts compiled for one system's five functions (as make_stepper), for benchmarks:
     time_parts(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, repeats, row,
     seconds) (compiled at its first call only)."""
-    return _system_scope(forces, limits, derivs, grid_hook, record)["_time_parts"]
+    return _system_scope(forces, limits, derivs, grid_hook, record, allocation_free)["_time_parts"]
 
 
 _SCOPES: dict = {}
 
 
-def _system_scope(forces, limits, derivs, grid_hook, record) -> dict:
+def _system_scope(forces, limits, derivs, grid_hook, record, allocation_free) -> dict:
     """The stepper's functions, each compiled (lazily) with the system's five as globals;
     one scope per system, so the part timer calls the stepper's own compiled functions."""
-    key = (forces, limits, derivs, grid_hook, record)
+    key = (forces, limits, derivs, grid_hook, record, bool(allocation_free))
     if key not in _SCOPES:
         _SCOPES[key] = _new_scope(*key)
     return _SCOPES[key]
 
 
-def _new_scope(forces, limits, derivs, grid_hook, record) -> dict:
+def _new_scope(forces, limits, derivs, grid_hook, record, allocation_free) -> dict:
     scope = dict(globals())
     scope.update(zip(_SYSTEM_FUNCTIONS, (forces, limits, derivs, grid_hook, record)))
     for name in _STEPPER_FUNCTIONS:
         py = globals()[name]
-        scope[name] = njit(types.FunctionType(py.__code__, scope, name, py.__defaults__, py.__closure__))
+        fn = types.FunctionType(py.__code__, scope, name, py.__defaults__, py.__closure__)
+        if name in _INLINED:
+            scope[name] = njit(inline="always")(fn)
+        elif allocation_free and name in _UNCOUNTED:
+            scope[name] = njit(_nrt=False)(fn)
+        else:
+            scope[name] = njit(fn)
     return scope

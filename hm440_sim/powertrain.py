@@ -26,7 +26,7 @@ import numpy as np
 
 from . import converter, driveline, engine, hydraulics
 from .config import ConfigError, ParamTree, load_params
-from .delay import history_push, history_read, make_history
+from .delay import history_advance, history_read, history_store, make_history
 from .friction import (ELEMENTS, FRICTION_MODELS, MODEL_WOODS, FrictionLaw, clamp_force_for_capacity,
                        elements_from_config, friction_coefficient, torque_box)
 from .hybrid import N_STATS, PART_NAMES, STAT_RESET_ENERGY, Mechanism, advance_scratch, make_advance_with, \
@@ -157,15 +157,16 @@ def _derivs(sp, t, x, u, ws, slip, torque, vdot, dx):
 
 @njit
 def _grid_hook(sp, t, x, u, ws):
-    values = np.empty(2)
-    values[H_INTAKE] = engine.torque_production_terms(sp.ep, x[X_MASS_AIR], x[X_OMEGA_ENGINE],
-                                                      x[X_FUEL_FLOW], u[U_AIR_FUEL])
-    values[H_SPARK] = engine.spark_influence(sp.ep, u[U_SPARK])
-    history_push(ws, int(sp.misc.history_capacity), t, values)
+    capacity = int(sp.misc.history_capacity)
+    head = history_advance(ws, capacity, t)
+    history_store(ws, capacity, H_INTAKE, head,
+                  engine.torque_production_terms(sp.ep, x[X_MASS_AIR], x[X_OMEGA_ENGINE], x[X_FUEL_FLOW],
+                                                 u[U_AIR_FUEL]))
+    history_store(ws, capacity, H_SPARK, head, engine.spark_influence(sp.ep, u[U_SPARK]))
 
 
 @njit
-def _record(sp, t, x, u, ws, slip, torque, vdot, modes, stats, row):
+def _record(sp, t, x, u, ws, slip, lo, hi, torque, vdot, modes, stats, row):
     dp = sp.dp
     w_e = x[X_OMEGA_ENGINE]
     t_pump, t_turb = converter.converter_torques(sp.cp, w_e, x[X_OMEGA_TURBINE])
@@ -189,9 +190,6 @@ def _record(sp, t, x, u, ws, slip, torque, vdot, modes, stats, row):
     row[14] = _indicated_torque(sp, t, x, ws)
     row[15] = u[U_THROTTLE]
     row[16] = engine.manifold_pressure(sp.ep, x[X_MASS_AIR])
-    lo = np.empty(N_ROWS)
-    hi = np.empty(N_ROWS)
-    _limits(sp, t, x, u, ws, slip, lo, hi)
     actuator = int(sp.misc.actuator)
     for k in range(N_ELEMENTS):
         row[C_PRESSURE + k] = hydraulics.actuator_pressure(sp.hp, actuator, x[X_ACTUATOR + k])
@@ -217,9 +215,11 @@ def _record(sp, t, x, u, ws, slip, torque, vdot, modes, stats, row):
     row[base + 7] = ke
 
 
-_advance, _observe = make_stepper(_forces, _limits, _derivs, _grid_hook, _record)
-_advance_with = make_advance_with(_forces, _limits, _derivs, _grid_hook, _record)
-_time_parts = make_part_timer(_forces, _limits, _derivs, _grid_hook, _record)     # benchmarks only
+# the five create no arrays: the stepper compiles without reference counting (hybrid.make_stepper)
+_SYSTEM = (_forces, _limits, _derivs, _grid_hook, _record)
+_advance, _observe = make_stepper(*_SYSTEM, allocation_free=True)
+_advance_with = make_advance_with(*_SYSTEM, allocation_free=True)
+_time_parts = make_part_timer(*_SYSTEM, allocation_free=True)     # benchmarks only
 
 
 def plant_arrays(system: PlantSystem) -> PlantArrays:
@@ -237,11 +237,12 @@ def _advance_arrays(sa, mech, x, modes, flags, ws, stats, t0, dt, n_steps, prof_
                     out, out_every, out_first_row)
 
 
-@njit
+@njit(_nrt=False)
 def advance_arrays_with(sa, mech, x, modes, flags, ws, stats, t0, dt, n_steps, prof_t, prof_v, prof_n, out,
                         out_every, out_first_row, work):
     """_advance_arrays in caller-kept work arrays (Powertrain.advance_work): a loop that steps the
-    plant once per control step allocates them once."""
+    plant once per control step allocates them once, and this call counts no references
+    (hybrid.make_stepper's allocation_free)."""
     sp = PlantSystem(sa.ep[0], sa.cp[0], sa.hp[0], sa.dp[0], sa.elems, sa.misc[0], sa.rows_sun, sa.mass, sa.wear)
     return _advance_with(sp, mech, x, modes, flags, ws, stats, t0, dt, n_steps, prof_t, prof_v, prof_n,
                          out, out_every, out_first_row, work)

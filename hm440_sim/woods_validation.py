@@ -252,7 +252,7 @@ def _gauss_solve(A, b):
 
 
 @njit
-def _chain_record(sp, t, x, u, ws, slip, torque, vdot, modes, stats, row):
+def _chain_record(sp, t, x, u, ws, slip, lo, hi, torque, vdot, modes, stats, row):
     n = sp.inertia.shape[0]
     m = n - 1
     f = np.empty(n)
