@@ -42,6 +42,9 @@ A system plugs in five compiled functions through ``make_stepper``:
 forces(sysp, t, x, u, ws, f), limits(sysp, t, x, u, ws, slip, lo, hi),
 derivs(sysp, t, x, u, ws, slip, torque, vdot, dx), grid_hook(sysp, t, x, u, ws),
 record(sysp, t, x, u, ws, slip, lo, hi, torque, vdot, modes, stats, row).
+A system whose five create no arrays says so (``allocation_free``) and gets a
+stepper that counts no references: the powertrain's step takes ~40 % less time
+(docs/performance.md).
 """
 from __future__ import annotations
 
@@ -736,7 +739,7 @@ def make_stepper(forces, limits, derivs, grid_hook, record, allocation_free: boo
     stepping loop, the mode decision and the derivative compile with numba's reference
     counting off (the ``_nrt`` target option; its callees inherit it). Otherwise every
     array argument of every call is counted up and down, an atomic operation: ~25 arrays
-    a derivative, six derivatives a step, about a quarter of the powertrain's step
+    a derivative, six derivatives a step, ~40 % of the powertrain's step
     (docs/performance.md). The arithmetic is the same instructions either way.
     Returns (advance, observe):
     advance(sysp, mech, x, modes, flags, ws, stats, t0, dt, n_steps, prof_t, prof_v, prof_n,
