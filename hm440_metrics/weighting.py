@@ -18,6 +18,7 @@ weighted signal does not depend on when the record began.
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -82,6 +83,16 @@ def weight_wd(t, accel) -> np.ndarray:
     dt = np.diff(t)
     if np.max(np.abs(dt - dt.mean())) > 1e-6 * dt.mean():
         raise ValueError("W_d weighting needs uniformly sampled acceleration")
-    sos = np.array([[b0, b1, b2, 1.0, a1, a2] for b0, b1, b2, a1, a2 in digital_sections(1.0 / dt.mean())])
-    y, _ = sosfilt(sos, x, zi=sosfilt_zi(sos) * x[0])
+    sos, zi = _wd_filter(1.0 / dt.mean())
+    y, _ = sosfilt(sos.copy(), x, zi=zi * x[0])       # scipy's kernel wants a writable buffer
     return y
+
+
+@functools.lru_cache(maxsize=8)
+def _wd_filter(fs_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """W_d's second-order sections at ``fs_hz`` and their unit-step steady state (sosfilt_zi),
+    made once per sample rate (a study scores a thousand runs at one rate); read-only."""
+    sos = np.array([[b0, b1, b2, 1.0, a1, a2] for b0, b1, b2, a1, a2 in digital_sections(fs_hz)])
+    zi = sosfilt_zi(sos)
+    sos.flags.writeable = zi.flags.writeable = False
+    return sos, zi

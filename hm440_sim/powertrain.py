@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from collections import namedtuple
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,6 +33,7 @@ from .friction import (ELEMENTS, FRICTION_MODELS, MODEL_WOODS, FrictionLaw, clam
 from .hybrid import N_STATS, PART_NAMES, STAT_RESET_ENERGY, Mechanism, advance_scratch, make_advance_with, \
     make_mechanism, make_part_timer, make_stepper
 from .columns import C_CAPACITY, C_MODE, C_PRESSURE, C_SLIP, C_TORQUE, COL, COLUMNS  # noqa: F401 (re-exported)
+from .identity_cache import IdentityCache
 from .jit import make_record, njit
 from .kinematics import N_ROWS, ROW_ROAD, ROW_STIFF_SHAFT, Kinematics
 
@@ -290,6 +292,19 @@ class InitialConditions:
     prefilled: tuple = ()               # valve actuators stroked to the touch point at t0
 
 
+_RECORDS = IdentityCache(64)
+
+
+def _section_record(params: ParamTree, path: tuple, build, extra: tuple = ()):
+    """``build()``'s record for the parameter section at ``path``, made once per section:
+    trees made by with_overrides share every section no override touched, so a study's runs,
+    which sample a few values, read the rest once (the records are read-only)."""
+    node = params.raw
+    for name in path:
+        node = node.get(name) if isinstance(node, Mapping) else None
+    return _RECORDS.get((node,), build, path + tuple(extra))
+
+
 class Powertrain:
     """The composed plant for one set of parameters and model variants."""
 
@@ -298,16 +313,20 @@ class Powertrain:
         params = params or load_params()
         variants.check()
         self.params, self.variants = params, variants
-        self.ep = engine.params_from_config(params.section("engine"))
-        self.cp = converter.params_from_config(params.section("converter"))
+        self.ep = _section_record(params, ("engine",), lambda: engine.params_from_config(params.section("engine")))
+        self.cp = _section_record(params, ("converter",),
+                                  lambda: converter.params_from_config(params.section("converter")))
         fric = params.section("friction")
-        self.elems, _ = elements_from_config(fric)
+        self.elems, _ = _section_record(params, ("friction", "elements"), lambda: elements_from_config(fric))
         areas = set(float(a) for a in self.elems["area"])
         if len(areas) != 1:
             raise ConfigError(params.path, "friction.elements.*.area",
                               "all elements share one actuator model (Table 4.3): use one area")
-        self.hp = hydraulics.params_from_config(params.section("hydraulics"), areas.pop())
-        self.dp = driveline.params_from_config(params.section("driveline"))
+        area = areas.pop()
+        self.hp = _section_record(params, ("hydraulics",),
+                                  lambda: hydraulics.params_from_config(params.section("hydraulics"), area), (area,))
+        self.dp = _section_record(params, ("driveline",),
+                                  lambda: driveline.params_from_config(params.section("driveline")))
         self.kinematics = Kinematics.from_params(params)
         solver = params.section("solver")
         self.time_step = solver.number("time_step", positive=True, maximum=0.01)
