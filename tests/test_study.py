@@ -197,8 +197,13 @@ def _workers(pid: int) -> list[int]:
     return [c for c in children if _cmdline(c) == _cmdline(pid)]
 
 
+# a run takes ~15 ms, so a study this long is still running well after its first rows are
+# seen (polled every 50 ms): the kills land mid-study, not after the last run
+KILLED_STUDY_RUNS = 200
+
+
 def test_killing_a_worker_loses_no_finished_run_and_the_study_completes(tmp_path):
-    path = study_file(tmp_path, runs=6)
+    path = study_file(tmp_path, runs=KILLED_STUDY_RUNS)
     out = str(tmp_path / "k")
     proc = _start(path, out, workers=2)
     try:
@@ -214,13 +219,49 @@ def test_killing_a_worker_loses_no_finished_run_and_the_study_completes(tmp_path
             proc.wait()
     rows = read_rows(os.path.join(out, RUNS_FILE))
     runs = [r["run"] for r in rows]
-    assert sorted(runs) == list(range(6)) and len(set(runs)) == len(runs)     # each once
-    assert all(r["status"] == "ok" for r in rows)                               # the killed run ran again
+    assert sorted(runs) == list(range(KILLED_STUDY_RUNS)) and len(set(runs)) == len(runs)     # each once
     assert all(before[k] == next(r for r in rows if r["run"] == k) for k in before)
+    # the killed runs ran again: the table is an uninterrupted study's (no worker_died row)
+    run_study(load_study(path), str(tmp_path / "whole"), workers=2, progress=False, plots=False)
+    assert table(out) == table(tmp_path / "whole")
+
+
+ENDED_POOL_SCRIPT = """
+import multiprocessing, os, sys, time
+from concurrent.futures import ProcessPoolExecutor
+from hm440.study.runner import _die_with_parent, end_pool
+
+def stuck(flag):
+    open(flag, "w").close()
+    time.sleep(3600)
+
+folder = sys.argv[1]
+pool = ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context("fork"),
+                           initializer=_die_with_parent)
+flags = [os.path.join(folder, f"running{i}") for i in range(2)]
+for flag in flags:
+    pool.submit(stuck, flag)
+while not all(os.path.exists(f) for f in flags):
+    time.sleep(0.01)
+end_pool(pool)
+"""
+
+
+def test_ending_the_pool_never_waits_on_its_workers(tmp_path):
+    # workers that will never read a shutdown sentinel (here: each stuck in a run, as one is
+    # when the other dies holding the call queue's lock) must not keep the study's process
+    # from exiting: CPython's exit handler would join them forever
+    proc = subprocess.Popen([sys.executable, "-c", ENDED_POOL_SCRIPT, str(tmp_path)], start_new_session=True)
+    try:
+        assert proc.wait(timeout=60) == 0
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
 
 
 def test_resume_after_killing_the_study_gives_the_table_of_an_uninterrupted_one(tmp_path):
-    path = study_file(tmp_path, runs=6)
+    path = study_file(tmp_path, runs=KILLED_STUDY_RUNS)
     study = load_study(path)
     run_study(study, str(tmp_path / "whole"), workers=1, progress=False, plots=False)
     out = str(tmp_path / "killed")
@@ -234,13 +275,13 @@ def test_resume_after_killing_the_study_gives_the_table_of_an_uninterrupted_one(
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     done = len(read_rows(os.path.join(out, RUNS_FILE)))
-    assert 2 <= done < 6
+    assert 2 <= done < KILLED_STUDY_RUNS
     with pytest.raises(ConfigError, match="--resume"):
         run_study(study, out, workers=1, progress=False, plots=False)
     summary = run_study(study, out, workers=2, resume=True, progress=False, plots=False)
-    assert summary["timing"]["runs_run"] == 6 - done and summary["timing"]["runs_resumed"] == done
+    assert summary["timing"]["runs_run"] == KILLED_STUDY_RUNS - done and summary["timing"]["runs_resumed"] == done
     assert table(out) == table(tmp_path / "whole")
-    other = load_study(study_file(tmp_path, runs=6, name="other", seed=6))
+    other = load_study(study_file(tmp_path, runs=KILLED_STUDY_RUNS, name="other", seed=6))
     with pytest.raises(ConfigError, match="another study"):
         run_study(other, out, resume=True, progress=False, plots=False)
 

@@ -242,7 +242,20 @@ def local_pool(tasks: list[RunTask], workers: int):
             else:                                   # not known which: each again, alone
                 alone.extend(reversed(victims))
         finally:
-            pool.shutdown(wait=False, cancel_futures=True)
+            end_pool(pool)
+
+
+def end_pool(pool: ProcessPoolExecutor) -> None:
+    """Shut ``pool`` down without waiting on its workers, and end them: when it is called every
+    run they held is accounted for (yielded, or queued again). CPython's own shutdown sends
+    each live worker a sentinel on the call queue and joins it, also in the exit handler
+    even after shutdown(wait=False); a worker SIGKILLed then, holding the queue's lock, leaves
+    the other blocked on that lock, never reading its sentinel, and the study's process
+    never exits (3.11; 3.14 has ProcessPoolExecutor.terminate_workers for this)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())     # shutdown forgets them
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.terminate()
 
 
 def dask_cluster(tasks: list[RunTask], scheduler: str, fingerprint: str):
