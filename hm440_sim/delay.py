@@ -39,6 +39,7 @@ def history_advance(ws, capacity, t):
 
 @njit
 def history_store(ws, capacity, channel, head, value):
+    """``channel``'s value in the sample history_advance opened at slot ``head``."""
     ws[HEADER + channel * capacity + head] = value
 
 
