@@ -12,6 +12,7 @@ from hm440.fast_loop import EVENT_HEADROOM
 from hm440_metrics.shifts import _gear_events, gear_key
 from hm440_sim.config import load_params
 from hm440_sim.kinematics import Kinematics
+from hm440_sim.powertrain import Powertrain
 from hm440_sim.scenario import load_scenario
 from hm440_sim.topics import seconds_of, stamp_ns_of, stamp_time
 from hm440_tcu.controllers import make_controller
@@ -92,6 +93,20 @@ def test_kinematics_follow_the_sections_they_read():
     assert Kinematics.from_params(sampled).per_output == Kinematics.from_params(base).per_output
     other = base.with_overrides({"driveline.final_drive_ratio": 2.0 * base.value("driveline.final_drive_ratio")})
     assert Kinematics.from_params(other).final_drive_ratio == 2.0 * Kinematics.from_params(base).final_drive_ratio
+
+
+def test_plant_records_follow_the_sections_they_read():
+    base = load_params()
+    nominal = Powertrain(base)
+    mass = base.value("driveline.mass_vehicle")
+    heavier = Powertrain(base.with_overrides({"driveline.mass_vehicle": 1.2 * mass,
+                                              "hydraulics.line_pressure": 0.9e6}))
+    assert heavier.dp.mass_vehicle == 1.2 * mass and nominal.dp.mass_vehicle == mass
+    assert heavier.hp.line_pressure == 0.9e6 and nominal.hp.line_pressure == base.value("hydraulics.line_pressure")
+    assert heavier.dp.inertia_vehicle > nominal.dp.inertia_vehicle                 # derived fields too
+    assert heavier.ep is nominal.ep and heavier.cp is nominal.cp                    # untouched sections: shared
+    sampled = Powertrain(base.with_overrides({"friction.mu_a": 0.05}))             # a new friction section
+    assert sampled.elems is nominal.elems and sampled.friction_law.mu_a == 0.05
 
 
 def test_gear_events_key_every_change():
