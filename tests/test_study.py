@@ -24,7 +24,8 @@ def study_file(tmp_path, runs=4, name="small", **extra) -> str:
     body = {
         "name": name, "scenarios": "shift-12", "controllers": "pid", "runs": runs, "seed": 5,
         "overlay_runs": 0,
-        # narrow enough that the nominal-belief PID completes every shift
+        # narrow enough that the nominal-belief PID completes every shift of the first few
+        # dozen runs (of 200, run 102 does not lock)
         "parameters": {"friction.mu_a": {"distribution": "normal", "mean": 0.0631, "sd": 0.003},
                        "friction.mu_c": {"distribution": "uniform", "low": 0.03, "high": 0.036}},
     }
