@@ -106,8 +106,8 @@ def bench_plant(scenario_name: str = "seed-5.3", repeats: int = 3) -> dict:
     }
 
 
-TARGET_CONTROLLER_US = 50.0
-CLOSED_LOOP_TARGET = 150.0        # issue 11: shift-12 PID, ROS-free       # a 1 kHz TCU step, p99: a twentieth of its period
+TARGET_CONTROLLER_US = 50.0       # a 1 kHz TCU step, p99: a twentieth of its period
+CLOSED_LOOP_TARGET = 150.0        # issue 11: shift-12 PID, ROS-free
 
 
 def bench_closed_loop(scenario_name: str = "shift-12", controller: str = "pid", repeats: int = 5) -> dict:

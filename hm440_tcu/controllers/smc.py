@@ -47,7 +47,6 @@ from .damping import ShaftDamping, ShiftControlSettings
 from .pid import PidFamily, fill_fraction
 
 
-
 @dataclass(frozen=True)
 class SmcDesign:
     """``tcu.smc.<shift>``: the surfaces' gains and the shift's plan (units and reasons in hm440.yaml)."""
