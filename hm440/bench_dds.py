@@ -154,8 +154,9 @@ def run_role(layout: str, role: str, steps: int, folder: str, rate_hz: float = 0
 
     import numpy as np
     import rclpy
-    from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
+
+    from hm440_ros.executor import make_executor
 
     from hm440_ros.common import LATEST_ONLY_QOS, STREAM_QOS, stamp_from_ns, stamp_ns, steady_clock
     takes, publishes = LAYOUTS[layout][role]
@@ -165,7 +166,7 @@ def run_role(layout: str, role: str, steps: int, folder: str, rate_hz: float = 0
     rclpy.init(context=context)
     signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))      # ours, over rclpy's
     node = Node(f"hm440_bench_dds_{role}", context=context)
-    executor = EventsExecutor(context=context)
+    executor = make_executor(context)         # $HM440_EXECUTOR: the bench compares them
     executor.add_node(node)
     pubs = {key: node.create_publisher(_topic(key)[1], _topic(key)[0], STREAM_QOS) for key in publishes}
     state = {"k": 0, "seen": 0, "answered": 0, "t0": None, "cpu0": None, "t1": None, "cpu1": None}

@@ -8,9 +8,11 @@ import os
 import sys
 import time
 
+from hm440_ros.exit_codes import BAD_INPUT as EXIT_BAD_INPUT
+from hm440_ros.exit_codes import FAILED as EXIT_FAILED
+from hm440_ros.exit_codes import INTERRUPTED as EXIT_INTERRUPTED
+from hm440_ros.exit_codes import OK as EXIT_OK
 from hm440_sim.config import ConfigError, load_params, parse_assignments
-
-EXIT_BAD_INPUT = 2
 
 
 def _cmd_ratios(args) -> int:
@@ -40,6 +42,12 @@ def _trees(args, truth_file: str | None):
     return truth, belief
 
 
+def _warm(groups=None) -> None:
+    """Compile the kernels the cache lacks before anything runs (hm440.warmup)."""
+    from hm440.warmup import GROUPS, ensure_warm
+    ensure_warm(groups or GROUPS)
+
+
 def _faults(args) -> tuple:
     from hm440_sim.faults import parse_fault
     return tuple(parse_fault(text, "--fault", f"--fault[{i}]") for i, text in enumerate(args.fault or []))
@@ -47,7 +55,7 @@ def _faults(args) -> tuple:
 
 def _sim_plant_only(args) -> int:
     from hm440_sim.scenario import load_scenario
-    from hm440_sim.simulate import run, write_outputs
+    from hm440_sim.simulate import NonFiniteRun, run, write_outputs
     from hm440_tcu.controllers import check_controller
     scenario = load_scenario(args.scenario)
     scenario.faults += _faults(args)
@@ -55,13 +63,21 @@ def _sim_plant_only(args) -> int:
     from hm440.torques import torque_label, torque_source
     controller = check_controller(args.controller or scenario.tcu.controller, scenario.path, "tcu.controller")
     feedback, estimator = torque_source(args.torques, args.estimator, controller)
-    if controller == "profile" and not estimator and not scenario.faults:
-        result = run(scenario, truth)       # the plant's own interpolation of the profiles
-    else:   # the controller in the loop, without ROS (hm440.closed_loop)
-        from hm440.closed_loop import run_closed_loop
-        result = run_closed_loop(scenario, truth, controller=controller, belief=belief, estimator=estimator,
-                                 torques=feedback)
-        result.stats["controller"] = torque_label(controller, args.torques)
+    _warm()
+    try:
+        if controller == "profile" and not estimator and not scenario.faults:
+            result = run(scenario, truth)       # the plant's own interpolation of the profiles
+        else:   # the controller in the loop, without ROS (hm440.closed_loop)
+            from hm440.closed_loop import run_closed_loop
+            result = run_closed_loop(scenario, truth, controller=controller, belief=belief, estimator=estimator,
+                                     torques=feedback)
+            result.stats["controller"] = torque_label(controller, args.torques)
+    except NonFiniteRun as exc:             # keep the rows before, and say what happened last
+        if len(exc.partial.data):
+            write_outputs(exc.partial, args.out)
+        print(_wrote(args.out, ("trace.csv", "summary.json")) + " (the rows before it went non-finite)")
+        print(f"hm440 sim: FAILED: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     extra = {}
     if getattr(result, "tcu", None) is not None:      # the TCU decided when to shift
         from hm440.report import gear_commands
@@ -78,8 +94,7 @@ def _sim_plant_only(args) -> int:
           f"{summ['final']['vehicle_speed'] * 3.6:.1f} km/h")
     if "18" in speed:
         print(f"vehicle speed at 18 s: {speed['18']:.1f} km/h")
-    print(f"wrote {os.path.join(args.out, 'trace.csv')}, summary.json"
-          + (f" and {len(figures)} figures" if figures else ""))
+    print(_wrote(args.out, ("trace.csv", "summary.json"), figures))
     return 0
 
 
@@ -98,7 +113,7 @@ def _default_dir(root: str, scenario: str) -> str:
 
 def _run_stack(args, in_process: bool) -> int:
     from hm440_sim.scenario import load_scenario
-    from hm440.stack import LaunchError, StackOptions, launch, run_in_process, shift_table
+    from hm440.stack import LaunchError, StackOptions, launch, run_in_process, run_problems, shift_table
     from hm440_tcu.controllers import check_controller
     scenario = load_scenario(args.scenario)          # fail early, with exit code 2
     controller = check_controller(args.controller or scenario.tcu.controller, scenario.path, "tcu.controller")
@@ -116,21 +131,16 @@ def _run_stack(args, in_process: bool) -> int:
                            faults=tuple(args.fault or ()), rate_hz=args.rate,
                            realtime_factor=args.rtf,
                            compression=args.compression)
-    if in_process:
-        try:
+    command = "hm440 sim" if in_process else "hm440 launch"
+    try:
+        if in_process:
             run_in_process(options)
-        except LaunchError as exc:
-            print(f"hm440 sim: {exc}", file=sys.stderr)
-            return exc.code
-    else:
-        try:
-            code = launch(options)
-        except LaunchError as exc:
-            print(f"hm440 launch: {exc}", file=sys.stderr)
-            return exc.code
-        if code != 0:
-            print("hm440 launch: interrupted; the bag and the trace hold the run up to the stop", file=sys.stderr)
-            return code
+        elif launch(options) != EXIT_OK:
+            print(f"{command}: interrupted; the bag and the trace hold the run up to the stop", file=sys.stderr)
+            return EXIT_INTERRUPTED
+    except LaunchError as exc:
+        print(f"{command}: FAILED: {exc}", file=sys.stderr)
+        return exc.code
     recorded = os.path.isfile(os.path.join(bag_dir, "metadata.yaml"))
     if args.no_plots or not recorded:
         figures = []
@@ -138,13 +148,23 @@ def _run_stack(args, in_process: bool) -> int:
         from hm440.report import load_run
         figures = _figures(load_run(bag_dir), out_dir, scenario)
     print(shift_table(bag_dir))
-    if recorded:
-        from hm440.report import missing_in
-        for topic, n in missing_in(bag_dir).items():
-            print(f"hm440: {n} {topic} messages were sent but are not in the bag {bag_dir}", file=sys.stderr)
-    print(f"wrote {out_dir}/trace.csv, summary.json" + (f", {len(figures)} figures" if figures else "")
-          + f"; bag {bag_dir}")
-    return 0
+    print(_wrote(out_dir, ("trace.csv", "summary.json"), figures) + (f"; bag {bag_dir}" if recorded else ""))
+    problems = run_problems(args.scenario, bag_dir, out_dir)
+    for problem in problems[:-1]:
+        print(f"{command}: {problem}", file=sys.stderr)
+    if problems:
+        print(f"{command}: FAILED: {problems[-1]}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def _wrote(out_dir: str, names, figures=()) -> str:
+    """'wrote ...' naming only the files that exist."""
+    there = [n for n in names if os.path.isfile(os.path.join(out_dir, n))]
+    if not there and not figures:
+        return f"wrote nothing in {out_dir}"
+    return (f"wrote {os.path.join(out_dir, there[0])}" + "".join(f", {n}" for n in there[1:]) if there
+            else f"wrote in {out_dir}:") + (f", {len(figures)} figures" if figures else "")
 
 
 def _cmd_launch(args) -> int:
@@ -154,6 +174,7 @@ def _cmd_launch(args) -> int:
 
 
 def _cmd_bench(args) -> int:
+    _warm()
     from hm440.bench import main
     return main(as_json=args.json, scenario=args.scenario, ros_scenario=args.ros_scenario, ros=not args.plant_only,
                 study=args.study, study_runs=args.study_runs)
@@ -171,6 +192,8 @@ def _cmd_bag(args) -> int:
             info = bag_info(args.path)
             print(json.dumps(info, indent=2) if args.json else format_info(info))
         elif args.bag_command == "resim":
+            from hm440.warmup import STACK
+            _warm(STACK)
             from hm440.replay import resimulate
             replay = resimulate(args.path, args.scenario, rate_hz=args.rate)
             print(f"re-simulated {len(replay.t)} states of {args.path} from its pressure commands: "
@@ -212,16 +235,16 @@ def _bag_record(args) -> int:
 
 def _bag_play(args) -> int:
     import rclpy
-    from rclpy.experimental import EventsExecutor
 
     from hm440_metrics.bag import BagError
     from hm440_metrics.ros.recorder import BagPlayer
+    from hm440_ros.executor import make_executor
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
         player = BagPlayer(args.path, rate=args.rate, loop=args.loop, topics=args.topics or None,
                            start_offset=args.start_offset, clock_hz=args.clock, context=context)
-        executor = EventsExecutor(context=context)
+        executor = make_executor(context)
         executor.add_node(player)
         pump = lambda: executor.spin_once(timeout_sec=0.0)   # noqa: E731
         player.wait_for_subscribers(args.wait_subscribers, pump)
@@ -249,6 +272,7 @@ def _cmd_compare(args) -> int:
               file=sys.stderr)
         return EXIT_BAD_INPUT
     out = args.out or _default_dir("out", "compare")
+    _warm()
     compare(out, shifts, noise=args.noise, overrides=parse_assignments(args.set or [], "--set"),
             plots=not args.no_plots, stream=sys.stdout)
     print(f"wrote {os.path.join(out, 'comparison.md')}, comparison.json" + ("" if args.no_plots else " and figures"))
@@ -271,6 +295,7 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_reliability(args) -> int:
+    _warm()
     from hm440 import reliability
     if args.study == "faults":
         return reliability.faults(args.scenario, args.controller, as_json=args.json)
@@ -294,6 +319,7 @@ def _cmd_study(args) -> int:
         raise ConfigError("--workers", "", f"must be >= 1, got {args.workers}")
     from hm440.study.runner import StudyStopped
     out_dir = args.out or os.path.join("out", "study", study.name)
+    _warm()
     try:
         summary = run_study(study, out_dir, args.workers, args.scheduler, args.resume, progress=not args.quiet,
                             plots=not args.no_plots)
@@ -308,6 +334,14 @@ def _cmd_study(args) -> int:
     failed = sum(sum(g["failed"].values()) for g in summary["groups"])
     print(f"{study.name}: {sum(g['runs'] for g in summary['groups'])} runs, {failed} failed "
           f"(by status in summary.json); table, summary, sensitivity and figures in {out_dir}")
+    return 0
+
+
+def _cmd_warmup(args) -> int:
+    from hm440.warmup import GROUPS, ensure_warm, is_warm
+    took = ensure_warm(tuple(args.group or GROUPS), force=args.force)
+    if not took:
+        print(f"hm440 warmup: the kernels are compiled ({', '.join(g for g in GROUPS if is_warm(g))})")
     return 0
 
 
@@ -453,6 +487,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_study)
+    p = sub.add_parser("warmup", help="compile the numba kernels this version of the sources lacks (setup does)")
+    p.add_argument("--group", action="append", choices=("stack", "fused"),
+                   help="only this group (stack: what the nodes run; fused: the studies' compiled loop)")
+    p.add_argument("--force", action="store_true", help="compile again even if the cache has them")
+    p.set_defaults(func=_cmd_warmup)
     p = sub.add_parser("scenarios", help="list the named scenarios")
     p.set_defaults(func=_cmd_scenarios)
     return parser

@@ -36,7 +36,7 @@ from hm440_sim.config import ParamTree, load_params
 from hm440_sim.faults import Faults, wear_scale
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.powertrain import Powertrain
-from hm440_sim.scenario import Scenario
+from hm440_sim.scenario import ACTUATOR_RELEASED, Scenario
 from hm440_sim.sensors import SpeedSensors
 from hm440_sim.simulate import SimResult, make_result
 from hm440_sim.topics import GEAR_CODES, SPEED_IN_ROW, stamp_ns_of, stamp_time, valid_speeds
@@ -119,7 +119,9 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     dt = plant.time_step
     substeps = plant.substeps_for(rate_hz)
     period = substeps * dt
-    faults = Faults(scenario.faults, period, scenario.initial.actuator_states)
+    faults = Faults(scenario.faults, period, scenario.initial.actuator_states,
+                    params.section("link").number("command_timeout", positive=True),
+                    ACTUATOR_RELEASED[scenario.variants.actuator])
     sensors = SpeedSensors.from_params(plant.params, period, faults)      # the plant's own (truth)
     if tcu is None:
         tcu = make_controller(controller or scenario.tcu.controller, belief, scenario, period, torques)

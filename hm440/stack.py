@@ -14,9 +14,12 @@ from collections import deque
 from dataclasses import dataclass
 
 from hm440.torques import torque_source
+from hm440.warmup import STACK, ensure_warm
 from hm440_observer.estimator import DEFAULT_ESTIMATOR
 from hm440_ros.common import OVERRIDES_PARAMETER
-from hm440_ros.process import SENT_LINE, STARTED_LINE
+from hm440_ros import exit_codes
+from hm440_ros.lifetime import (FASTDDS_PROFILES_ENV, GONE_ENV, HEARTBEAT_ENV, PARENT_ENV, SENT_LINE, STARTED_LINE,
+                                fastdds_profile, new_heartbeat_file, note_gone, process_state, read_heartbeat)
 from hm440_sim.config import ConfigError
 from hm440_sim.scenario import load_scenario
 from hm440_tcu.controllers import controller_measures
@@ -26,6 +29,7 @@ NODES = ("metrics", "observer", "tcu", "plant")
 MODULES = {"plant": "hm440_sim.ros.plant_node", "tcu": "hm440_tcu.ros.node", "observer": "hm440_observer.ros.node",
            "metrics": "hm440_metrics.ros.node"}
 STOP_GRACE_S = 10.0
+NO_PROGRESS_S = 10.0            # a node whose loop has not turned for this long is named (and again as often)
 SPEED_READERS = ("tcu", "observer", "metrics")  # the plant starts once all of them hear it
 COMMAND_READERS = ("plant", "observer")          # the TCU answers once they (and the recorder) hear it
 # a launch's own domain: IDs up to 101 are the ones whose DDS ports stay clear of Linux's
@@ -51,7 +55,6 @@ class StackOptions:
     faults: tuple = ()             # KIND:key=value,... specs added to the scenario's (hm440_sim.faults)
     rate_hz: float = 1000.0
     realtime_factor: float = 1.0
-    command_timeout_s: float = 1.0
     compression: str = "none"      # bag chunk compression: none | zstd | lz4
 
 
@@ -67,7 +70,7 @@ def node_parameters(options: StackOptions) -> dict:
     measures = controller_measures(controller, feedback)
     return {
         "plant": {"scenario": options.scenario, **truth, "mode": options.mode, "rate_hz": options.rate_hz,
-                  "realtime_factor": options.realtime_factor, "command_timeout_s": options.command_timeout_s,
+                  "realtime_factor": options.realtime_factor,
                   "wait_for_subscribers": len(SPEED_READERS), "wait_for_recorders": recorders, "trace_out": options.out_dir,
                   "faults": list(options.faults) or [""],
                   "truth_consumers": 1 if TORQUE_TRUTH in measures else 0},
@@ -108,13 +111,15 @@ def params_file_values(path: str, node: str) -> dict:
 def run_in_process(options: StackOptions, timeout_s: float = 3600.0) -> dict:
     """All four nodes on one executor in this process; returns the plant's timing.
 
-    rclpy's EventsExecutor (C++ event queue) runs the lockstep loop ~2x faster than
-    the SingleThreadedExecutor, which rebuilds its wait set for every callback.
+    On hm440_ros.executor's wait-set executor, as each node's own process is.
     """
     import rclpy
-    from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
 
+    from hm440_ros.executor import make_executor
+
+    check_before_start(options)
+    ensure_warm(STACK)
     for key, value in ros_environment().items():     # localhost, a domain of our own, as launch
         os.environ.setdefault(key, value)
 
@@ -139,7 +144,7 @@ def run_in_process(options: StackOptions, timeout_s: float = 3600.0) -> dict:
             overrides.append(Parameter("start_type_description_service", value=False))
             nodes[name] = classes[name](context=context, parameter_overrides=overrides,
                                         start_parameter_services=False, enable_rosout=False)
-        executor = EventsExecutor(context=context)
+        executor = make_executor(context)
         for node in nodes.values():
             executor.add_node(node)
         plant = nodes["plant"]
@@ -203,17 +208,23 @@ def node_command(name: str, params: dict, params_file: str) -> list[str]:
 
 class Child:
     """A node's process: its stderr goes on to ours line by line (a reader thread) and its
-    last lines are kept, so a failure can be reported with what the node said."""
+    last lines are kept, so a failure can be reported with what the node said. It dies with
+    the launcher ($HM440_PARENT_PID: hm440_ros.lifetime) and writes a heartbeat that
+    ``progress`` reads."""
 
     KEEP_LINES = 20
 
-    def __init__(self, name: str, cmd: list[str], env: dict, stream):
+    def __init__(self, name: str, cmd: list[str], env: dict, stream, heartbeat_path: str):
         self.name, self.stream = name, stream
+        self.heartbeat_path = new_heartbeat_file(heartbeat_path)
+        env = {**env, PARENT_ENV: str(os.getpid()), HEARTBEAT_ENV: self.heartbeat_path}
         self.proc = subprocess.Popen(cmd, env=env, start_new_session=True, stderr=subprocess.PIPE, text=True,
                                      errors="replace")
         self.lines: deque = deque(maxlen=self.KEEP_LINES)
         self.sent: dict[str, int] = {}
         self.started = False                  # the plant said it has started stepping
+        self.killed = False                   # it had to be SIGKILLed (it did not stop in STOP_GRACE_S)
+        self.last_beat, self.progress_at, self.said_stalled = None, time.monotonic(), 0
         self.reader = threading.Thread(target=self._pump, daemon=True)
         self.reader.start()
 
@@ -236,6 +247,23 @@ class Child:
 
     def poll(self):
         return self.proc.poll()
+
+    def stalled(self, now: float) -> str:
+        """The watchdog: '' while the node's loop turns; once it has not for NO_PROGRESS_S
+        (and again every NO_PROGRESS_S), what the kernel says of the process."""
+        beat = read_heartbeat(self.heartbeat_path)[1:]
+        if beat != self.last_beat:
+            self.last_beat, self.progress_at, self.said_stalled = beat, now, 0
+            return ""
+        idle = now - self.progress_at
+        if idle < NO_PROGRESS_S * (self.said_stalled + 1) or self.poll() is not None:
+            return ""
+        self.said_stalled += 1
+        state = process_state(self.proc.pid)
+        why = {"T": "stopped (SIGSTOP)", "t": "stopped by a debugger", "D": "waiting on the disk",
+               "Z": "exited"}.get(state, "busy in one callback or its executor wedged" if beat[0] else
+                                  "still starting (importing, building its models)")
+        return f"{self.name} has made no progress for {idle:.0f} s: {why} (pid {self.proc.pid})"
 
     def last_line(self) -> str:
         """The node's last words: the last line that is not log noise."""
@@ -272,8 +300,11 @@ def note_counts(options: StackOptions, sent: dict):
 
 def check_before_start(options: StackOptions):
     """Build, without ROS, every model the nodes will build, from the same files and
-    overrides: a bad value is one ConfigError (file and field) before any process starts,
-    as ``hm440 sim`` gives it when its nodes are built."""
+    overrides, and check the options against the nodes' parameter ranges: a bad value is
+    one ConfigError (file or option, and field) before any node is made or any process
+    starts (hm440 launch and hm440 sim alike)."""
+    if options.params_file and not os.path.isfile(options.params_file):
+        raise ConfigError(options.params_file, "", "no such ROS parameter file")
     from hm440_metrics.quality import ScoringSettings
     from hm440_metrics.shifts import DetectionSettings
     from hm440_observer.estimator import make_estimator
@@ -281,6 +312,11 @@ def check_before_start(options: StackOptions):
     from hm440_sim.kinematics import Kinematics
     from hm440_sim.powertrain import Powertrain
     from hm440_tcu.controllers import make_controller
+    from hm440_sim.topics import RATE_HZ_RANGE, REALTIME_FACTOR_RANGE
+    for option, value, (low, high) in (("--rate", options.rate_hz, RATE_HZ_RANGE),
+                                       ("--rtf", options.realtime_factor, REALTIME_FACTOR_RANGE)):
+        if not low <= value <= high:        # NaN too
+            raise ConfigError(option, "", f"must be within [{low:g}, {high:g}], got {value:g}")
     scenario = load_scenario(options.scenario)
     truth = load_params(options.physics_params or None, parse_assignments(options.truth_overrides, "--set"),
                         source="--set")
@@ -317,18 +353,22 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr, 
     """Start the four nodes as separate processes, wait for the scenario's end, stop them.
 
     The plant is stopped first (Ctrl-C, SIGTERM or its own end: it writes its outputs and
-    waits until the recorders hold its last state), then the TCU and the observer, then the
-    metrics node (it drains and closes the bag), each with SIGINT and a grace period before
-    SIGKILL; each child runs in its own process group so nothing is left behind. Returns
-    0, or raises LaunchError naming the first child that failed and its last line. The
-    observer (AUXILIARY) dying mid-run is said at once, and the run goes on without it
-    (the TCU does without its estimates); the launch still fails at the end. ``cpu_out``, if
-    given, gets each node's CPU seconds while the plant stepped (from its start to the last
-    look before its end, every POLL_S; ``hm440 bench`` divides them by the steps).
+    waits until the recorders hold its last state), then the TCU, the observer and the
+    metrics node together (the recorder already holds every state; it drains and closes the
+    bag), each with SIGINT and a grace period before SIGKILL; each child runs in its own
+    process group, and the kernel kills it if the launcher dies (hm440_ros.lifetime), so
+    nothing is left behind. A watchdog names a node whose loop has stopped turning
+    (NO_PROGRESS_S) without deciding anything: lockstep waits. Returns 0, or 130 when
+    interrupted; raises LaunchError naming the first child that failed and its last line
+    (its code: 2 a bad parameter, 3 an untrusted run, else 1). The observer (AUXILIARY)
+    dying mid-run is said at once and the run goes on without it (the TCU does without its
+    estimates once it has left the graph); the launch still fails at the end. ``cpu_out``,
+    if given, gets each node's CPU seconds while the plant stepped (from its start to the
+    last look before its end, every POLL_S; ``hm440 bench`` divides them by the steps).
     """
-    if options.params_file and not os.path.isfile(options.params_file):
-        raise ConfigError(options.params_file, "", "no such ROS parameter file")
+    import tempfile
     check_before_start(options)
+    ensure_warm(STACK, stream)
     env = ros_environment()
     params = node_parameters(options)
     children: dict[str, Child] = {}
@@ -340,56 +380,75 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr, 
     early = None
     gone_early: list = []           # auxiliary nodes that ended while the plant ran
     cpu_start, cpu_last = {}, {}    # each node's CPU seconds at the plant's start, and lately
-    try:
-        for name in NODES:
-            children[name] = Child(name, node_command(name, params[name], options.params_file), env, stream)
-        deadline = time.monotonic() + timeout_s
-        plant = children["plant"]
-        while plant.poll() is None and interrupted["signal"] is None and time.monotonic() < deadline:
-            if cpu_out is not None and plant.started:
-                for name, child in children.items():
-                    used = process_cpu_s(child.proc.pid)
-                    if used is not None:
-                        cpu_start.setdefault(name, used)
-                        cpu_last[name] = used
-            dead = [n for n, c in children.items() if n != "plant" and c.poll() is not None]
-            for name in [n for n in dead if n in AUXILIARY and n not in gone_early and plant.started]:
-                gone_early.append(name)     # the drive goes on; the launch still fails at the end
-                print(f"hm440 launch: {name} exited with code {children[name].poll()}; the run goes on without "
-                      f"it (a TCU that reads its estimates falls back to the PID)", file=stream, flush=True)
-            dead = [n for n in dead if n not in gone_early]     # before the plant starts, every node counts
-            if dead:
-                early = dead[0]
-                break
-            time.sleep(POLL_S)
-    finally:
-        stop_in_order(children)
-        for s, handler in old.items():
-            signal.signal(s, handler)
+    with tempfile.TemporaryDirectory(prefix="hm440-launch-") as heartbeats:
+        gone_file = os.path.join(heartbeats, "gone")
+        open(gone_file, "w").close()
+        env[GONE_ENV] = gone_file
+        if FASTDDS_PROFILES_ENV not in env:     # a paused node is not gone: the launcher sees deaths
+            env[FASTDDS_PROFILES_ENV] = fastdds_profile(os.path.join(heartbeats, "fastdds.xml"))
+        try:
+            for name in NODES:
+                children[name] = Child(name, node_command(name, params[name], options.params_file), env, stream,
+                                       os.path.join(heartbeats, name))
+            deadline = time.monotonic() + timeout_s
+            plant = children["plant"]
+            while plant.poll() is None and interrupted["signal"] is None and time.monotonic() < deadline:
+                now = time.monotonic()
+                if cpu_out is not None and plant.started:
+                    for name, child in children.items():
+                        used = process_cpu_s(child.proc.pid)
+                        if used is not None:
+                            cpu_start.setdefault(name, used)
+                            cpu_last[name] = used
+                for child in children.values():
+                    stalled = child.stalled(now)
+                    if stalled:
+                        print(f"hm440 launch: {stalled}", file=stream, flush=True)
+                dead = [n for n, c in children.items() if n != "plant" and c.poll() is not None]
+                for name in [n for n in dead if n in AUXILIARY and n not in gone_early and plant.started]:
+                    gone_early.append(name)     # the drive goes on; the launch still fails at the end
+                    note_gone(gone_file, "/" + NODE_NAMES[name])
+                    print(f"hm440 launch: {name} exited with code {children[name].poll()}; the run goes on without "
+                          f"it (a TCU that reads its estimates falls back to the PID)", file=stream, flush=True)
+                dead = [n for n in dead if n not in gone_early]     # before the plant starts, every node counts
+                if dead:
+                    early = dead[0]
+                    break
+                time.sleep(POLL_S)
+        finally:
+            stop_in_order(children)
+            for s, handler in old.items():
+                signal.signal(s, handler)
     if cpu_out is not None:
         cpu_out.update({name: cpu_last[name] - cpu_start[name] for name in cpu_last})
     note_counts(options, {t: n for c in children.values() for t, n in c.sent.items()})
-    failed = [(n, c) for n, c in children.items() if c.poll() not in (0, None)]
+    failed = [(n, c) for n, c in children.items() if c.poll() not in (0, None) and not c.killed]
     if failed:
-        order = sorted(failed, key=lambda item: (item[0] != early, item[1].poll() != 2))
+        order = sorted(failed, key=lambda item: (item[0] != early, item[1].poll() not in
+                                                 (exit_codes.BAD_INPUT, exit_codes.UNTRUSTED)))
         name, child = order[0]
         code = child.poll()
         raise LaunchError(f"{name} exited with code {code}: {child.last_line() or '(nothing on stderr)'}",
-                          2 if code == 2 else 1)
+                          code if code in (exit_codes.BAD_INPUT, exit_codes.UNTRUSTED) else exit_codes.FAILED)
+    killed = [n for n, c in children.items() if c.killed]
+    if killed:
+        raise LaunchError(f"{', '.join(killed)} did not stop within {STOP_GRACE_S:g} s of SIGINT and had to be killed",
+                          exit_codes.FAILED)
     if early is not None or gone_early:
-        raise LaunchError(f"{early or gone_early[0]} exited before the scenario's end", 1)
+        raise LaunchError(f"{early or gone_early[0]} exited before the scenario's end", exit_codes.FAILED)
     if interrupted["signal"] is not None:
-        return 130
-    return 0
+        return exit_codes.INTERRUPTED
+    return exit_codes.OK
 
 
-STOP_ORDER = (("plant",), ("tcu", "observer"), ("metrics",))
+STOP_ORDER = (("plant",), ("tcu", "observer", "metrics"))
 AUXILIARY = ("observer",)       # a node the drive does without: its death is reported, not the run's end
 
 
 def stop_in_order(children: dict):
-    """SIGINT to each group of STOP_ORDER in turn, waiting for it (the plant then writes its
-    outputs and waits for the recorders; the metrics node drains), SIGKILL after the grace."""
+    """SIGINT to each group of STOP_ORDER in turn, waiting for it (the plant writes its
+    outputs and waits until the recorders hold its last state; then the others together:
+    the metrics node drains and closes the bag), SIGKILL after the grace (``killed``)."""
     for group in STOP_ORDER:
         procs = [children[n] for n in group if n in children]
         for child in procs:
@@ -399,11 +458,41 @@ def stop_in_order(children: dict):
             try:
                 child.proc.wait(timeout=max(deadline - time.monotonic(), 0.1))
             except subprocess.TimeoutExpired:
-                pass
+                child.killed = True
     for child in children.values():
         child.signal(signal.SIGKILL)      # the group: anything the node started too
         child.proc.wait()
         child.reader.join(timeout=1.0)
+
+
+def run_problems(scenario_name: str, bag_dir: str, out_dir: str) -> list[str]:
+    """What went wrong in a finished run that every node survived (hm440 launch and sim exit
+    1 naming it): messages sent but missing from the bag, a shift the run commanded that did
+    not complete, a trace that was promised and not written."""
+    problems = []
+    if bag_dir and os.path.isfile(os.path.join(bag_dir, "metadata.yaml")):
+        from hm440.report import missing_in
+        missing = missing_in(bag_dir)
+        if missing:
+            problems.append("the bag misses " + ", ".join(f"{n} {topic}" for topic, n in sorted(missing.items()))
+                            + " messages that were sent")
+        path = os.path.join(bag_dir, "shift_quality.json")
+        rows = json.load(open(path)) if os.path.isfile(path) else []
+        for row in rows:
+            if not row.get("complete"):
+                problems.append(f"the {row['from_gear']}-{row['to_gear']} shift commanded at "
+                                f"{row['t_command']:.3f} s did not complete")
+        scored = {(r["from_gear"], r["to_gear"]) for r in rows}
+        scenario = load_scenario(scenario_name)
+        for shift in scenario.shifts:
+            if shift.t < scenario.duration and (shift.from_gear, shift.to_gear) not in scored:
+                problems.append(f"the {shift.from_gear}-{shift.to_gear} shift the scenario commands at "
+                                f"{shift.t:.3f} s was not made")
+    elif bag_dir:
+        problems.append(f"no bag was written in {bag_dir}")
+    if out_dir and not os.path.isfile(os.path.join(out_dir, "trace.csv")):
+        problems.append(f"no trace was written in {out_dir}")
+    return problems
 
 
 def shift_table(bag_dir: str) -> str:

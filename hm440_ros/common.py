@@ -21,6 +21,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from hm440_sim.config import ParamTree, load_params, parse_assignments
+from hm440_sim.jit import CompileWatch, preload
 from hm440_sim.topics import NS_PER_S, ns_of_stamp, stamp_ns_of
 
 # Reliable and deep enough that a lockstep run never drops a message and a
@@ -147,6 +148,8 @@ class Health:
         self.report_failures = 0           # logs or publications that failed (never fatal)
         self.problems, self.last_problem_s = 0, -float("inf")
         self.sent: dict[str, int] = {}     # messages published per topic (CountedPublisher)
+        self.compiles = None               # CompileWatch of load_kernels
+        self.compiles_said = 0
         self.publisher = publisher(node, DiagnosticArray, "/diagnostics", 10)
         self.timer = node.create_timer(DIAGNOSTICS_PERIOD_S, self.publish, clock=steady_clock())
 
@@ -185,7 +188,26 @@ class Health:
         except Exception:           # noqa: BLE001 -- reporting must not end the node
             self.report_failures += 1
 
+    def load_kernels(self, prefixes: tuple[str, ...]) -> int:
+        """Load the node's compiled kernels from numba's cache now, before it reports ready
+        (hm440_sim.jit.preload), then count every compilation after (``compiled_in_run`` in
+        each status; a WARN names them: the warm-up, hm440 warmup, missed them)."""
+        loaded = preload(prefixes)
+        self.compiles = CompileWatch().start()
+        self.values["compiled_in_run"] = "0"
+        return loaded
+
+    def say_compiles(self):
+        watch = self.compiles
+        if watch is None or watch.count == self.compiles_said:
+            return
+        self.compiles_said = watch.count
+        self.values["compiled_in_run"] = str(watch.count)
+        self.log(WARN, f"compiled {watch.count} kernel(s) during the run ({', '.join(watch.names[-5:])}): the "
+                       "warm-up (hm440 warmup) missed them; lockstep waited, a realtime run lost its pace")
+
     def publish(self):
+        self.say_compiles()
         try:
             values = [KeyValue(key=k, value=v) for k, v in sorted(self.values.items())]
             values += [KeyValue(key=SENT_PREFIX + topic, value=str(n)) for topic, n in sorted(self.sent.items())]

@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections import deque
 
 DEFAULT_CAPACITY = 1000        # states waiting for an input before the oldest is given up
+DEFAULT_PATIENCE = 100         # realtime: states waiting for their command before the oldest goes on without
 
 
 class StampPairing:
@@ -65,6 +66,18 @@ class StampPairing:
             self.first_seen.pop(oldest, None)
             self.dropped += 1
 
+    def lose(self, names) -> None:
+        """Give up waiting for these optional inputs (their publisher is gone): the stamps
+        waiting for them complete without them, until a valid one arrives again."""
+        self.lost |= frozenset(names) & self.optional
+
+    def oldest_waiting(self):
+        """(stamp, missing inputs) of the oldest stamp still waiting, or None."""
+        if not self.pending:
+            return None
+        stamp = min(self.pending)
+        return stamp, self.required - self.pending[stamp].keys()
+
     def complete(self, stamp_ns: int, now: float | None = None) -> bool:
         have = self.pending.get(stamp_ns, {}).keys()
         if self.required <= have:
@@ -106,15 +119,16 @@ class PreviousCommandPairing:
     that answered the previous state (the first state: ``initial``). That is what the
     plant applied, and it keeps an estimate free of the command it may feed.
 
-    Lockstep: a state waits for that command; if ``patience`` later states arrive
-    first (a silent TCU, a lost command), the oldest goes on with the last command
-    (counted in ``held``). Realtime (``hold_latest``): the newest command received.
+    A state waits for that command; if ``patience`` later states arrive first (a lost
+    command), the oldest goes on with the last command (counted in ``held``). The observer
+    node gives lockstep infinite patience: the command comes, however late. Realtime
+    (``hold_latest``): the newest command received.
     """
 
-    def __init__(self, initial, hold_latest: bool = False, patience: int = 100):
+    def __init__(self, initial, hold_latest: bool = False, patience: float = DEFAULT_PATIENCE):
         self.last = initial
         self.hold_latest = hold_latest
-        self.patience = int(patience)
+        self.patience = patience
         self.commands: dict[int, object] = {}
         self.waiting: deque = deque()           # (stamp, speeds)
         self.previous_ns: int | None = None     # the last state paired

@@ -9,17 +9,18 @@ import time
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 
 from hm440_sim.config import ConfigError
+
+from .executor import make_executor
+from .exit_codes import BAD_INPUT, FAILED
+from .lifetime import SENT_LINE, STARTED_LINE, Heartbeat, die_with_parent
 
 SPIN_TIMEOUT_S = 0.1
 # after a stop a recorder keeps taking queued messages until none has come for
 # DRAIN_QUIET_S (a loaded machine may deliver the tail late), at most DRAIN_MAX_S
 DRAIN_QUIET_S = 0.5
 DRAIN_MAX_S = 3.0
-SENT_LINE = "hm440-sent "      # + JSON {topic: count}: the node's last word on stderr, for the launcher
-STARTED_LINE = "hm440-started"  # the plant's word on stderr that it has started stepping, for the launcher
 LINGER_S = 0.5                  # after closing: time for the last messages to be delivered ...
 LINGER_REPEAT_S = 0.1           # ... with the last status repeated this often
 
@@ -36,9 +37,13 @@ def run_node(node_class, argv=None, until_done: bool = False) -> int:
     Told to stop (SIGINT, SIGTERM), a node with ``stop()`` (the plant) ends its run as
     at its normal end -- writes its outputs and spins on until it may exit (its recorders
     hold its last state) -- and a recorder (``drain_on_stop``) takes what is still queued.
-    Exit code: 2 for a bad file, field or ROS parameter; the node's ``exit_code`` (0 unless
-    it says otherwise); 1, with one line, if closing it failed.
+    Exit code (hm440_ros.exit_codes): 2 for a bad file, field or ROS parameter; the node's
+    ``exit_code`` (0 unless it says otherwise); 1, with one line, if closing it failed.
+    Under a launcher ($HM440_PARENT_PID) the process is SIGKILLed by the kernel when the
+    launcher dies, and its loop writes a heartbeat ($HM440_HEARTBEAT) for the launcher's
+    watchdog.
     """
+    die_with_parent()
     argv = sys.argv if argv is None else argv
     context = rclpy.Context()
     rclpy.init(args=argv, context=context)
@@ -53,23 +58,29 @@ def run_node(node_class, argv=None, until_done: bool = False) -> int:
     except (ConfigError, ValueError, ParameterException) as exc:     # bad file, field or ROS parameter
         print(f"{getattr(node_class, '__name__', 'node')}: {exc}", file=sys.stderr)
         rclpy.shutdown(context=context)
-        return 2
+        return BAD_INPUT
     if hasattr(node, "on_start"):       # a node that starts by itself (the plant) says so, for the launcher
         node.on_start = lambda: print(STARTED_LINE, file=sys.stderr, flush=True)
-    executor = EventsExecutor(context=context)
+    executor = make_executor(context)
     executor.add_node(node)
+    heartbeat = Heartbeat.from_env()
+
+    def spin(timeout_s: float):
+        executor.spin_once(timeout_sec=timeout_s)
+        if heartbeat is not None:
+            heartbeat.beat(getattr(executor, "spins", 0), getattr(executor, "callbacks", 0))
     code = 0
     try:
         while context.ok() and not stop["flag"] and not (until_done and node_finished(node)):
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            spin(SPIN_TIMEOUT_S)
         if stop["flag"] and hasattr(node, "stop") and context.ok():
             node.stop()
             while context.ok() and not node_finished(node):
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+                spin(SPIN_TIMEOUT_S)
         if getattr(node, "drain_on_stop", False) and context.ok():
             deadline = time.monotonic() + DRAIN_MAX_S
             while time.monotonic() < deadline and context.ok() and node.recorder.quiet_for() < DRAIN_QUIET_S:
-                executor.spin_once(timeout_sec=0.01)
+                spin(0.01)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -80,7 +91,7 @@ def run_node(node_class, argv=None, until_done: bool = False) -> int:
         except Exception as exc:            # noqa: BLE001 -- one line and a failing exit code
             print(f"{getattr(node_class, '__name__', 'node')}: closing failed: {type(exc).__name__}: {exc}",
                   file=sys.stderr)
-            code = 1
+            code = FAILED
         # a process that leaves at once takes its last messages (the final status: what it
         # sent) with it, DDS repairs lost samples from the writer: stay, and say it again
         start, said = time.monotonic(), 0

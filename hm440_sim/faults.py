@@ -14,8 +14,12 @@ KIND:key=value,...``), the same text either way. What each kind does:
 | wear | element, mu_scale | the element's friction coefficient scaled (the plant's truth) |
 | command_delay | delay (s) | the plant applies each command this much later |
 | command_loss | probability, [seed] | a new command is lost with this probability (the last one holds) |
+| command_outage | t, duration | every command in [t, t + duration) is lost: the TCU falls silent |
 
-t and duration are in s (duration inf: to the end). Sensors are what the TCU and the observer
+t and duration are in s (duration inf: to the end). Without a command through the link for
+``link.command_timeout`` (the truth's parameter file) of simulated time, the link's
+fail-safe releases every element until a command comes through again: a TCU failure
+studied as a fault, the same in the stack (either mode) and the ROS-free loop. Sensors are what the TCU and the observer
 measure (the plant's truth stays exact); valves and the link are on the plant's side. Noise
 and loss draw from a generator seeded by the fault's seed, one draw per control step, so
 a run is the same in one process or four.
@@ -34,7 +38,7 @@ from .topics import SPEED_NAMES
 
 SIGNAL_KINDS = ("sensor_noise", "sensor_stuck", "sensor_dropout")
 ELEMENT_KINDS = ("valve_stuck", "valve_leak", "pressure_offset", "wear")
-LINK_KINDS = ("command_delay", "command_loss")
+LINK_KINDS = ("command_delay", "command_loss", "command_outage")
 KINDS = SIGNAL_KINDS + ELEMENT_KINDS + LINK_KINDS
 KEYS = {
     "sensor_noise": {"signal", "sigma", "seed"},
@@ -46,6 +50,7 @@ KEYS = {
     "wear": {"element", "mu_scale"},
     "command_delay": {"delay"},
     "command_loss": {"probability", "seed"},
+    "command_outage": {"t", "duration"},
 }
 BOUNDS = {"sigma": (0.0, 1e3), "t": (0.0, 1e6), "duration": (0.0, math.inf), "fraction": (0.0, 1.0),
           "offset": (-1e7, 1e7), "mu_scale": (0.0, 10.0), "delay": (0.0, 10.0), "probability": (0.0, 1.0),
@@ -124,9 +129,12 @@ def wear_scale(faults) -> np.ndarray:
 
 
 class Faults:
-    """The faults of one run; ``control_period`` is the plant's control step (s)."""
+    """The faults of one run; ``control_period`` is the plant's control step (s);
+    ``command_timeout`` (s) and ``released`` (the command that releases an element,
+    scenario.ACTUATOR_RELEASED) make the link's fail-safe."""
 
-    def __init__(self, faults=(), control_period: float = 1e-3, initial_command=None):
+    def __init__(self, faults=(), control_period: float = 1e-3, initial_command=None,
+                 command_timeout: float = math.inf, released: float = 0.0):
         self.faults = tuple(faults)
         self.period = float(control_period)
         # each fault its own stream (seed and position in the list): two noise faults left
@@ -141,6 +149,11 @@ class Faults:
         self.line = deque([initial.copy()] * self.delay_steps)
         self.delivered = initial.copy()
         self.lost = 0
+        self.timeout_steps = math.inf if math.isinf(command_timeout) else int(round(command_timeout / self.period))
+        self.released = np.full(len(ELEMENTS), float(released))
+        self.silent_steps = 0                 # control steps since a command last came through
+        self.failsafe = False                 # the link's fail-safe holds every element released
+        self.failsafe_entries = 0
 
     def __bool__(self) -> bool:
         return bool(self.faults)
@@ -179,12 +192,14 @@ class Faults:
                 out[k] = self.stuck_commands.setdefault(i, out[k])
         return out
 
-    def deliver(self, command) -> np.ndarray:
-        """The command the plant holds over the next step, given the one just answered:
-        the link's delay and losses (call once per control step)."""
+    def deliver(self, t: float, command) -> np.ndarray:
+        """The command the plant holds over the step from ``t``, given the one just answered:
+        the link's delay and losses, and its fail-safe (call once per control step)."""
         new = np.array(command, dtype=float)
         for i, f in enumerate(self.faults):
-            if f.kind == "command_loss" and self.rngs[i].random() < f["probability"]:
+            lost = (f.kind == "command_loss" and self.rngs[i].random() < f["probability"]) or \
+                (f.kind == "command_outage" and f.active(t))
+            if lost:
                 new = None
                 self.lost += 1
                 break
@@ -193,11 +208,18 @@ class Faults:
             new = self.line.popleft()
         if new is not None:
             self.delivered = new
-        return self.delivered.copy()
+            self.silent_steps = 0
+            self.failsafe = False
+        else:
+            self.silent_steps += 1
+            if self.silent_steps >= self.timeout_steps and not self.failsafe:
+                self.failsafe = True
+                self.failsafe_entries += 1
+        return (self.released if self.failsafe else self.delivered).copy()
 
     def applied(self, t: float, command) -> np.ndarray:
         """deliver, then actuated: what the plant applies over the step from ``t``
         (``command`` itself when there are no faults)."""
         if not self.faults:
             return command
-        return self.actuated(t, self.deliver(command))
+        return self.actuated(t, self.deliver(t, command))

@@ -86,3 +86,76 @@ def arithmetic_platform() -> str:
     libc = "-".join(platform.libc_ver())
     return (f"{platform.machine()} {model} [{features}]; {libc}; numpy {np.__version__}; "
             f"numba {jit_version}")
+
+
+def cached_dispatchers(prefixes: tuple[str, ...]) -> list:
+    """The numba dispatchers with an on-disk cache that the loaded modules named ``prefixes``
+    define at module level (the functions a factory builds at run time load at their first
+    call: the plant node steps once before it starts)."""
+    if NO_JIT:
+        return []
+    import sys
+
+    from numba.core.caching import FunctionCache
+    from numba.core.dispatcher import Dispatcher
+    found = {}
+    for name, module in list(sys.modules.items()):
+        if module is None or not name.startswith(prefixes):
+            continue
+        for value in list(vars(module).values()):
+            if isinstance(value, Dispatcher) and isinstance(value._cache, FunctionCache):
+                found[id(value)] = value
+    return list(found.values())
+
+
+def preload(prefixes: tuple[str, ...]) -> int:
+    """Load every signature numba's cache holds for the dispatchers of ``prefixes``
+    (cached_dispatchers), so that a node's first shift does not stop to read machine code
+    from the disk; nothing is compiled here (a signature whose source changed is left to
+    be compiled where it is called). Returns the number of signatures loaded. Uses numba's
+    cache index (numba.core.caching): if its layout changes, nothing is preloaded."""
+    loaded = 0
+    for dispatcher in cached_dispatchers(prefixes):
+        try:
+            cache = dispatcher._cache
+            codegen = dispatcher.targetctx.codegen()
+            index = cache._cache_file._load_index()
+            for key in index:
+                sig = key[0]
+                if key != cache._index_key(sig, codegen) or tuple(sig) in dispatcher.overloads:
+                    continue
+                dispatcher.compile(sig)
+                loaded += 1
+        except (AttributeError, TypeError, ValueError, IndexError, OSError):
+            continue
+    return loaded
+
+
+class CompileWatch:
+    """Counts numba compilations (not cache loads: numba announces those apart) from
+    ``start()`` on, e.g. once a node has preloaded its kernels and reports ready: a
+    compilation in the middle of a run is a warm-up that missed something (hm440 warmup).
+    ``names`` lists what was compiled, outermost first."""
+
+    def __init__(self):
+        self.count, self.names, self.depth = 0, [], 0
+        self.active = False
+
+    def start(self) -> "CompileWatch":
+        if NO_JIT or self.active:
+            return self
+        from numba.core import event
+
+        class _Listener(event.Listener):
+            def on_start(inner, ev):
+                if self.depth == 0:
+                    self.count += 1
+                    dispatcher = (ev.data or {}).get("dispatcher")
+                    self.names.append(getattr(getattr(dispatcher, "py_func", None), "__qualname__", "?"))
+                self.depth += 1
+
+            def on_end(inner, ev):
+                self.depth -= 1
+        event.register("numba:compile", _Listener())
+        self.active = True
+        return self

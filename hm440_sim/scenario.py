@@ -47,6 +47,9 @@ INITIAL_DEFAULTS = InitialConditions()
 DRIVER_DEFAULTS = {"throttle": 90.0, "air_fuel": 13.5, "spark": 0.0}
 DRIVER_LIMITS = {"throttle": (0.0, 90.0), "air_fuel": (1.0, 30.0), "spark": (-60.0, 60.0)}
 ACTUATOR_LIMITS = {"valve": (-1.0, 1.0), "fast": (0.0, 5.0e6), "capacity": (0.0, 1.0e5)}
+# the command that releases an element: the valve open to the sump (hydraulics.py: u < 0
+# drains the cavity), no pressure, no capacity -- what a fail-safe commands
+ACTUATOR_RELEASED = {"valve": -1.0, "fast": 0.0, "capacity": 0.0}
 TOP_KEYS = {"name", "description", "duration", "model", "initial", "driver", "actuators", "shifts", "tcu", "faults"}
 CONTROLLER_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 

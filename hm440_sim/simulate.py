@@ -49,8 +49,31 @@ def run(scenario: Scenario, params: ParamTree | None = None, plant: Powertrain |
     return make_result(scenario, plant, state, out[:rows], wall)
 
 
+class NonFiniteRun(FloatingPointError):
+    """A run whose trace went non-finite; ``partial`` is the SimResult of its rows before
+    the first non-finite one (what a command still writes), ``t`` the time of that row."""
+
+    def __init__(self, message: str, partial: "SimResult", t: float):
+        super().__init__(message)
+        self.partial, self.t = partial, t
+
+
+def finite_rows(raw: np.ndarray) -> int:
+    """How many leading rows of a trace are finite throughout."""
+    finite = np.all(np.isfinite(raw), axis=1)
+    return len(raw) if finite.all() else int(np.argmin(finite))
+
+
 def make_result(scenario: Scenario, plant: Powertrain, state, raw: np.ndarray, wall: float) -> SimResult:
-    """Trace rows from Powertrain.advance/step (COLUMNS) -> a SimResult with jerk added."""
+    """Trace rows from Powertrain.advance/step (COLUMNS) -> a SimResult with jerk added;
+    NonFiniteRun (with the rows before) if a row is not finite."""
+    good = finite_rows(raw)
+    if good < len(raw):
+        bad = sorted({COLUMNS[j] for j in np.where(~np.isfinite(raw[good]))[0]})
+        partial = make_result(scenario, plant, state, raw[:good], wall)
+        t_bad = float(raw[good, 0]) if np.isfinite(raw[good, 0]) else float("nan")
+        raise NonFiniteRun(f"scenario {scenario.name}: the plant's state went non-finite at t = {t_bad:.4f} s "
+                           f"({', '.join(bad)})", partial, t_bad)
     rows = raw.shape[0]
     t = raw[:, 0]
     accel = raw[:, COLUMNS.index("vehicle_accel")]
@@ -63,9 +86,6 @@ def make_result(scenario: Scenario, plant: Powertrain, state, raw: np.ndarray, w
         "energy_reset_J": float(state.stats[STAT_RESET_ENERGY]),
         "time_step_s": plant.time_step,
     }
-    if not np.all(np.isfinite(data)):
-        bad = sorted({TRACE_COLUMNS[j] for j in np.where(~np.isfinite(data))[1]})
-        raise FloatingPointError(f"scenario {scenario.name}: non-finite values in {', '.join(bad)}")
     return SimResult(scenario, list(TRACE_COLUMNS), data, stats, wall, params_reference(plant.params.path),
                      plant.params.overrides_json)
 

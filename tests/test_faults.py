@@ -96,13 +96,24 @@ def test_wear_scales_the_elements_friction():
 
 def test_the_link_delays_and_loses_commands_deterministically():
     f = Faults([parse_fault("command_delay:delay=0.003", "x", "f")], 1e-3, [9.0] * 6)
-    out = [f.deliver([float(k)] * 6)[0] for k in range(6)]
+    out = [f.deliver(k * 1e-3, [float(k)] * 6)[0] for k in range(6)]
     assert out == [9.0, 9.0, 9.0, 0.0, 1.0, 2.0]
     a = Faults([parse_fault("command_loss:probability=0.3,seed=7", "x", "f")], 1e-3)
     b = Faults([parse_fault("command_loss:probability=0.3,seed=7", "x", "f")], 1e-3)
-    got = [a.deliver([float(k)] * 6)[0] for k in range(1000)]
-    assert got == [b.deliver([float(k)] * 6)[0] for k in range(1000)]
+    got = [a.deliver(k * 1e-3, [float(k)] * 6)[0] for k in range(1000)]
+    assert got == [b.deliver(k * 1e-3, [float(k)] * 6)[0] for k in range(1000)]
     assert 250 < a.lost < 350 and all(g <= k for k, g in enumerate(got))
+
+
+def test_a_tcu_outage_holds_the_last_command_then_the_link_fail_safe_releases_every_element():
+    """command_outage from 2 ms for 10 ms with a 5 ms link timeout: the command of 1 ms holds
+    for 4 steps, the fail-safe releases (-1: the valve drains) from the 5th silent step until
+    the first command after the outage, in simulated time only."""
+    f = Faults([parse_fault("command_outage:t=0.002,duration=0.010", "x", "f")], 1e-3, [9.0] * 6,
+               command_timeout=0.005, released=-1.0)
+    out = [f.deliver(k * 1e-3, [float(k)] * 6)[0] for k in range(15)]
+    assert out == [0.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0, -1.0, -1.0, -1.0, 12.0, 13.0, 14.0]
+    assert f.lost == 10 and f.failsafe_entries == 1 and not f.failsafe
 
 
 def test_a_delayed_link_shifts_the_pressures_by_the_delay(tmp_path):

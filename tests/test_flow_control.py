@@ -3,7 +3,9 @@
 The plant and the TCU spin on one context in a background thread, a recorder on
 another context in this thread, as if they were separate processes: a recorder
 slower than the lockstep loop must hold the plant back (no message lost from a
-full DDS queue), and a recorder that stops acknowledging must not hang the run.
+full DDS queue); one that stops acknowledging holds it too, however long (lockstep
+never trades a recorder's messages for wall time), saying whom it waits for, until
+it leaves the graph.
 """
 import threading
 import time
@@ -37,8 +39,9 @@ class Loop:
 
     def __init__(self, scenario, **plant_params):
         import rclpy
-        from rclpy.experimental import EventsExecutor
         from rclpy.parameter import Parameter
+
+        from hm440_ros.executor import make_executor
 
         from hm440_sim.ros.plant_node import PlantNode
         from hm440_tcu.ros.node import TcuNode
@@ -50,7 +53,7 @@ class Loop:
         self.plant = PlantNode(context=self.context, parameter_overrides=[Parameter(k, value=v)
                                                                           for k, v in params.items()])
         self.tcu = TcuNode(context=self.context, parameter_overrides=[Parameter("scenario", value=scenario)])
-        self.executor = EventsExecutor(context=self.context)
+        self.executor = make_executor(self.context)
         for node in (self.plant, self.tcu):
             self.executor.add_node(node)
         self.stop = False
@@ -77,11 +80,12 @@ class Recorders:
 
     def __init__(self):
         import rclpy
-        from rclpy.experimental import EventsExecutor
+
+        from hm440_ros.executor import make_executor
         self.rclpy = rclpy
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
-        self.executor = EventsExecutor(context=self.context)
+        self.executor = make_executor(self.context)
         self.nodes, self.recorders = [], []
 
     def add(self, name, bag_dir, listener=None):
@@ -95,6 +99,15 @@ class Recorders:
         self.nodes.append(node)
         self.recorders.append(recorder)
         return recorder
+
+    def remove(self, recorder):
+        """Close one recorder and destroy its node: it leaves the graph."""
+        i = self.recorders.index(recorder)
+        recorder.close()
+        node = self.nodes.pop(i)
+        self.recorders.pop(i)
+        self.executor.remove_node(node)
+        node.destroy_node()
 
     def spin_until(self, done, seconds):
         deadline = time.monotonic() + seconds
@@ -184,37 +197,61 @@ def test_a_slow_recorder_holds_the_lockstep_plant_back_and_loses_nothing(scenari
     assert topics.RECORDED not in counts                  # flow control is not recorded
 
 
-def test_a_silent_recorder_stalls_the_plant_only_for_its_timeout(scenario, tmp_path):
-    """A recorder that never acknowledges: the plant waits at the window for
-    recorder_timeout_s (without mistaking that for a silent TCU), warns, and runs on."""
-    recorder = Recorders()
-    recorder.add("silent_recorder", tmp_path / "bag").acknowledge = lambda again=False: None
-    loop = Loop(scenario, recorder_timeout_s=3.0, command_timeout_s=1.0)
+STALL_S = 1.0                    # the plant has not stepped for this long: it is held
+
+
+def held_at_the_window(loop, recorders, seconds: float) -> int:
+    """Spin the recorders until the plant is held at the window (no step for STALL_S); it
+    must stay there for ``seconds`` more of wall time (lockstep waits, it never times
+    out). Returns the step."""
+    seen = {"k": -1, "since": time.monotonic()}
+
+    def stalled():
+        if loop.plant.k != seen["k"]:
+            seen.update(k=loop.plant.k, since=time.monotonic())
+        return loop.plant.gate.wait_since is not None and time.monotonic() - seen["since"] >= STALL_S
+    recorders.spin_until(stalled, TIMEOUT_S)
+    stalled_at = loop.plant.k
+    recorders.spin_until(lambda: False, seconds)
+    assert loop.plant.k == stalled_at and not loop.plant.done and not loop.plant.failsafe
+    return stalled_at
+
+
+def test_a_silent_recorder_holds_the_plant_saying_so_until_it_leaves_the_graph(scenario, tmp_path):
+    """A recorder that never acknowledges: the plant stops at the window and stays there
+    (3 s here, 6 wait_warn_s: it says whom it waits for each time, and never mistakes that
+    for a silent TCU); once the recorder's node is gone from the graph the plant says so and
+    runs to the end."""
+    recorders = Recorders()
+    silent = recorders.add("silent_recorder", tmp_path / "bag")
+    silent.acknowledge = lambda again=False: None
+    loop = Loop(scenario, wait_warn_s=0.5)
     problems = watch_problems(loop.plant)
     try:
         loop.thread.start()
-        recorder.spin_until(lambda: loop.plant.k >= WINDOW - 1, TIMEOUT_S)
-        stalled_at = loop.plant.k
-        recorder.spin_until(lambda: False, 0.5)
-        assert loop.plant.k == stalled_at == WINDOW - 1            # states 0 .. W-1 out, none held
-        recorder.spin_until(lambda: loop.plant.done, TIMEOUT_S)
+        assert held_at_the_window(loop, recorders, 3.0) == WINDOW - 1     # states 0 .. W-1 out, none held
+        waits = [m for level, m in problems if "waiting" in m and "1 of the 1 recorders" in m]
+        assert len(waits) >= 4
+        recorders.remove(silent)
+        recorders.spin_until(lambda: loop.plant.done, TIMEOUT_S)
     finally:
         loop.close()
-        recorder.close()
+        recorders.close()
     timing = loop.plant.timing()
     assert loop.plant.done and loop.plant.k == STATES - 1
-    assert not loop.plant.failsafe
+    assert not loop.plant.failsafe and loop.plant.recorder_lost
     assert timing["recorder_waits"] == 1 and timing["recorder_wait_s"] >= 3.0
-    assert [m for level, m in problems if "no acknowledgement" in m]
-    assert not [m for level, m in problems if "fail-safe" in m]
+    assert [m for level, m in problems if "left the graph" in m]
+    assert not [m for level, m in problems if "fail-safe" in m or "TCU" in m]
 
 
-def test_the_slowest_recorder_sets_the_pace_until_it_stops_answering(scenario, tmp_path):
+def test_the_slowest_recorder_sets_the_pace_until_it_leaves_the_graph(scenario, tmp_path):
     """Two recorders, the plant told to wait for at least one: every recorder that
     acknowledges is waited for. One (5 ms per state) records to the end; the other goes
     silent at state ``stop_at``, so its stale acknowledgement holds the plant at the
-    window until recorder_timeout_s. Then the plant drops it (one WARN, naming it) and
-    goes on, still held within the window of the live one, which gets every state."""
+    window -- for as long as it is in the graph (2 s here). Once its node is gone the plant
+    drops it (one WARN, naming it) and goes on, still held within the window of the live
+    one, which gets every state."""
     stop_at = 300
     loop = None
     slow = SlowListener()
@@ -227,10 +264,13 @@ def test_the_slowest_recorder_sets_the_pace_until_it_stops_answering(scenario, t
         if max(quitter.stream_stamps.values()) < stop_at * loop.plant.control_period * 1e9:
             answer(again)
     quitter.acknowledge = acknowledge_until_stop
-    loop = slow.loop = Loop(scenario, recorder_timeout_s=1.0)
+    loop = slow.loop = Loop(scenario)
     problems = watch_problems(loop.plant)
     try:
         loop.thread.start()
+        assert held_at_the_window(loop, recorders, 2.0) < stop_at + WINDOW
+        identity = quitter.identity
+        recorders.remove(quitter)
         recorders.spin_until(lambda: loop.plant.done and slow.speeds >= STATES, TIMEOUT_S)
         recorders.spin_until(lambda: False, 0.3)
     finally:
@@ -239,12 +279,12 @@ def test_the_slowest_recorder_sets_the_pace_until_it_stops_answering(scenario, t
     timing = loop.plant.timing()
     assert loop.plant.done and loop.plant.k == STATES - 1 and not loop.plant.failsafe
     assert max(slow.leads) <= WINDOW - 1                     # held to the slow one throughout
-    assert loop.plant.gate.dropped == {quitter.identity}
-    assert quitter.identity.startswith("/quitting_recorder (pid ")
+    assert loop.plant.gate.dropped == {identity}
+    assert identity.startswith("/quitting_recorder (pid ")
     assert loop.plant.gate.enabled                          # the slow one is still waited for
-    warned = [m for level, m in problems if "no acknowledgement" in m]
-    assert len(warned) == 1 and quitter.identity in warned[0]
-    assert timing["recorder_wait_s"] >= 1.0
+    warned = [m for level, m in problems if "left the graph" in m]
+    assert len(warned) == 1 and identity in warned[0]
+    assert timing["recorder_wait_s"] >= 2.0
     assert count(tmp_path / "slow")[topics.SPEEDS] == STATES
 
 
@@ -334,23 +374,29 @@ def test_the_plant_takes_acknowledgements_only_of_states_it_published():
         rclpy.shutdown(context=context)
 
 
-def test_recorders_that_never_acknowledge_are_given_up_and_the_others_still_waited_for(scenario, tmp_path):
-    """wait_for_recorders 2, one of them silent: after the timeout the plant waits only
-    for the one that acknowledges, and holds to its window to the end."""
+def test_recorders_that_never_acknowledge_are_waited_for_until_they_leave_and_the_others_still_are(scenario,
+                                                                                                     tmp_path):
+    """wait_for_recorders 2, one of them mute: the plant waits at the window as long as the
+    mute one is in the graph; once it is gone it waits only for the one that acknowledges,
+    and holds to its window to the end."""
     slow = SlowListener()
     recorders = Recorders()
     recorders.add("slow_recorder", tmp_path / "slow", slow)
-    recorders.add("mute_recorder", tmp_path / "mute").acknowledge = lambda again=False: None
-    loop = slow.loop = Loop(scenario, wait_for_recorders=2, recorder_timeout_s=1.0)
+    mute = recorders.add("mute_recorder", tmp_path / "mute")
+    mute.acknowledge = lambda again=False: None
+    loop = slow.loop = Loop(scenario, wait_for_recorders=2, wait_warn_s=0.5)
     problems = watch_problems(loop.plant)
     try:
         loop.thread.start()
+        held_at_the_window(loop, recorders, 2.0)
+        assert [m for level, m in problems if "1 of the 2 recorders" in m]
+        recorders.remove(mute)
         recorders.spin_until(lambda: loop.plant.done and slow.speeds >= STATES, TIMEOUT_S)
     finally:
         loop.close()
         recorders.close()
     assert loop.plant.done and loop.plant.k == STATES - 1 and not loop.plant.failsafe
     assert loop.plant.gate.enabled and loop.plant.gate.needed == 1
-    assert [m for level, m in problems if "1 of the 2 recorders" in m]
+    assert [m for level, m in problems if "never acknowledged left the graph" in m]
     assert max(slow.leads) <= WINDOW - 1
     assert count(tmp_path / "slow")[topics.SPEEDS] == STATES

@@ -87,7 +87,7 @@ def test_a_failing_child_makes_launch_fail_with_its_last_line(tmp_path):
     _, err = proc.communicate(timeout=120)
     last = err.strip().splitlines()[-1]
     assert proc.returncode == 2, err[-2000:]
-    assert last.startswith("hm440 launch: metrics exited with code 2:") and "compression" in last, last
+    assert last.startswith("hm440 launch: FAILED: metrics exited with code 2:") and "compression" in last, last
 
 
 def test_a_low_rate_run_scores_what_it_can_and_exits_0(tmp_path):

@@ -109,7 +109,10 @@ def test_launch_equals_sim_and_leaves_no_process(short_seed, short_seed_run, tmp
                               "--out", str(tmp_path / "launch_out"), "--no-plots"],
                              capture_output=True, text=True, timeout=ROS_TIMEOUT_S,
                              env=dict(os.environ, HM440_TEST_MARKER=marker))
-        assert out.returncode == 0, out.stderr[-2000:]
+        # the cut ends 0.5 s after the 1-2 command: the launch says so in its exit code and last line
+        assert out.returncode == 1, out.stderr[-2000:]
+        assert out.stderr.strip().splitlines()[-1] == \
+            "hm440 launch: FAILED: the 1-2 shift commanded at 2.500 s did not complete", out.stderr[-2000:]
         time.sleep(0.5)
         assert processes_with(f"HM440_TEST_MARKER={marker}") == []
     finally:
@@ -282,24 +285,29 @@ def test_realtime_starts_its_clock_at_the_tcus_first_answer(short_fast):
         bench.close()
 
 
-def test_a_first_command_late_by_discovery_is_waited_for_and_later_silence_is_not(short_fast):
-    """Lockstep: the first command may come well after command_timeout_s (a TCU answers once
-    it has discovered every listener of its commands; the plant has not stepped): no
-    fail-safe; once commands flow, the usual timeout holds (the CI flake: 'TCU silent for
-    1.03 s' before the first answer). Realtime has no such grace (the silent-TCU test)."""
-    from hm440_ros.common import joint_state, stamp_from_ns
-    bench = PlantBench(short_fast, mode="lockstep", command_timeout_s=0.2, first_command_timeout_s=5.0)
+def test_lockstep_waits_for_a_silent_tcu_saying_so_and_stops_once_it_has_left_the_graph(short_fast):
+    """Lockstep: a TCU that does not answer is waited for however long (1.5 s here: three
+    times wait_warn_s, a WARN each time naming it), never a fail-safe; its answer steps the
+    plant; once the TCU's publisher leaves the graph the plant stops with an error and exit
+    code 1 (a fail-safe in realtime only: the silent-TCU test)."""
+    from hm440_ros.common import ERROR, joint_state, stamp_from_ns
+    bench = PlantBench(short_fast, mode="lockstep", wait_warn_s=0.5, command_timeout_s=0.1)
     plant, probe = bench.plant, bench.probe
     try:
         bench.pump(2000, until=lambda: probe.pub.get_subscription_count() >= 1)
         waited = time.monotonic()
-        bench.pump(60, until=lambda: time.monotonic() - waited > 0.6)        # 3x command_timeout_s
-        assert not plant.failsafe and plant.k == 0                           # waiting, not stepping
+        bench.pump(1000, until=lambda: time.monotonic() - waited > 1.6)
+        assert not plant.failsafe and plant.k == 0 and not plant.done       # waiting, not stepping
+        said = [m for level, m in statuses(probe, "hm440_plant") if "waiting" in m and "TCU's answer" in m]
+        assert len(said) >= 2, said
         probe.pub.publish(joint_state(stamp_from_ns(plant.state_stamp_ns), ELEMENTS, position=[0.0] * 6))
         bench.pump(300, until=lambda: plant.commands_valid >= 1)
         assert plant.commands_valid == 1 and not plant.failsafe and plant.k == 1
-        bench.pump(300, until=lambda: plant.failsafe)
-        assert plant.failsafe                                   # then 0.2 s of silence is enough
+        probe.node.destroy_publisher(probe.pub)                  # the TCU leaves the graph
+        bench.pump(1000, until=lambda: plant.done)
+        assert plant.done and plant.k == 1 and plant.exit_code == 1 and plant.health.level == ERROR
+        assert "the TCU left the graph" in plant.health.message
+        assert plant.timing()["failsafe_entries"] == 0
     finally:
         bench.close()
 

@@ -149,8 +149,9 @@ def test_a_rogue_estimate_publisher_never_reaches_a_command(tmp_path):
 
 @pytest.mark.usefixtures("ros_domain")
 def test_a_killed_observer_does_not_stall_the_tcu_and_the_shift_completes(tmp_path):
-    """SIGKILL the observer early in the run: every later state waits torque_timeout_s at
-    most once, then the TCU answers without estimates; the 1-2 runs on the PID."""
+    """SIGKILL the observer early in the run: the launcher sees it die and says so to the
+    nodes (hm440_ros.lifetime's gone file), the TCU answers without estimates from there,
+    and the 1-2 runs on the PID."""
     from conftest import NodeKiller
     from hm440.stack import LaunchError, StackOptions, launch
     from hm440_metrics.bag import read_metadata
@@ -168,5 +169,5 @@ def test_a_killed_observer_does_not_stall_the_tcu_and_the_shift_completes(tmp_pa
     (q,) = [q for q in _shifts(out) if q["from_gear"] == "1"]
     assert q["complete"] and q["peak_jerk"] < 20.0
     said = _diagnostics(bag, "hm440_tcu")
-    assert any("answering without them" in m for m in said), said
+    assert any("answering without element torques" in m for m in said), said
     assert any("fallback to pid: torque_estimate missing" in m for m in said), said

@@ -27,6 +27,7 @@ from hm440.closed_loop import run_closed_loop
 from hm440.torques import controller_entry
 from hm440.report import Scoring, run_from_result, score
 from hm440_metrics.quality import json_ready
+from hm440_ros.lifetime import die_with_parent
 from hm440_sim.config import ConfigError, load_params
 from hm440_sim.scenario import load_scenario
 
@@ -169,21 +170,6 @@ def died(task: RunTask, why: str) -> dict:
 
 # --------------------------------------------------------------------------- execution
 
-PR_SET_PDEATHSIG = 1            # prctl(2): the signal a process gets when its parent dies
-
-
-def _die_with_parent() -> None:
-    """A pool worker's initializer: SIGKILLed when the study's process dies (kill -9 of the
-    study would otherwise leave its workers waiting on their queue forever)."""
-    try:
-        import ctypes
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-    except (OSError, AttributeError):   # not Linux: the parent's normal exit still ends them
-        return
-    if os.getppid() == 1:               # the parent died before prctl took effect
-        os._exit(1)
-
-
 def local_pool(tasks: list[RunTask], workers: int):
     """Yield a row per task from a process pool of ``workers``, with at most
     IN_FLIGHT_PER_WORKER x ``workers`` runs handed out at a time, so the runs a dead worker
@@ -200,7 +186,8 @@ def local_pool(tasks: list[RunTask], workers: int):
     if tasks:
         warm_up(tasks[0])
     while queue or alone:
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_die_with_parent)
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=die_with_parent,
+                                   initargs=(signal.SIGKILL, os.getpid()))
         in_flight: dict = {}
         broken = False
         try:

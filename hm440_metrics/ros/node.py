@@ -34,7 +34,8 @@ from hm440_sim import topics
 from hm440_sim.config import params_reference
 from hm440_sim.jit import arithmetic_platform
 from hm440_sim.kinematics import Kinematics
-from hm440_ros.common import ERROR, OK, WARN, Health, declare, declare_params_tree, publisher, steady_clock, with_sim_time
+from hm440_ros.common import (ERROR, OK, WARN, Health, declare, declare_params_tree, publisher, stamp_from_ns,
+                              steady_clock, with_sim_time)
 
 from hm440_metrics import weighting  # noqa: F401 -- scipy.signal loaded before the run, not at its first shift
 from hm440_metrics.bag import PARAMS_FILE_KEY, PARAMS_OVERRIDES_KEY, PLATFORM_KEY, BagWriter
@@ -161,11 +162,15 @@ class MetricsNode(Node):
                                   message="complete" if quality.get("complete") else "incomplete",
                                   values=[KeyValue(key=k, value=str(v)) for k, v in quality.items()])
         msg = DiagnosticArray(status=[status])
-        now = self.get_clock().now()
-        msg.header.stamp = now.to_msg()
+        # stamped with the end of its analysis window, not whenever the timer scored it:
+        # the same in every lockstep run of the scenario
+        end = quality.get("window_end")
+        end = end if isinstance(end, float) and math.isfinite(end) and end >= 0 else quality["t_command"]
+        stamp_ns = topics.stamp_ns_of(end)
+        msg.header.stamp = stamp_from_ns(stamp_ns)
         self.pub_quality.publish(msg)
         if self.bag:
-            self.bag.write(topics.SHIFT_QUALITY, msg, now.nanoseconds)
+            self.bag.write(topics.SHIFT_QUALITY, msg, stamp_ns)
         self.published += 1
 
     def close(self):

@@ -4,14 +4,14 @@
 -- all of them, discovered as they appear, or a given list -- and writes every
 message into a :class:`~hm440_metrics.bag.BagWriter` as it arrives. The log
 time is the message's own stamp when its type starts with one (a header, or
-/clock's time), so lockstep bags are identical run after run; otherwise the
-bag's one time base: the latest /clock heard (0 before the first), or with
+/clock's time), or for a shift event the time its JSON carries, so lockstep bags are
+identical run after run; otherwise the bag's one time base: the latest /clock heard (0 before the first), or with
 ``wall_time`` the wall clock. The metrics node and ``hm440 bag record`` both use it.
 
 Flow control: a recorder acknowledges on /hm440/recorded (std_msgs/Header) the
 latest state up to which it has taken every lockstep stream it has heard from
-(topics.LOCKSTEP_STREAMS; a stream whose publisher has left the graph no longer
-holds it back), every ACK_EVERY_MESSAGES of them, and again while its streams
+(topics.LOCKSTEP_STREAMS; a stream whose publisher has left the graph, or whose node
+the launcher saw die, no longer holds it back: hm440_ros.lifetime), every ACK_EVERY_MESSAGES of them, and again while its streams
 are quiet (ACK_IDLE_PERIOD_S, for ACK_IDLE_FOR_S: a plant waiting for it gets
 the last word even if an acknowledgement was lost). A lockstep plant that waits
 for recorders publishes no more than a window of states beyond that stamp, so a
@@ -36,9 +36,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
-from std_msgs.msg import Header
+from std_msgs.msg import Header, String
 
 from hm440_sim import topics as hm440_topics
+from hm440_ros.lifetime import alive_publishers
 from hm440_ros.common import NS_PER_S as NS
 from hm440_ros.common import (OK, SENT_PREFIX, WARN, Health, declare, publisher, stamp_from_ns, steady_clock,
                               subscription)
@@ -62,6 +63,16 @@ MAX_STAMP_NS = 1 << 64          # MCAP log times are uint64 nanoseconds
 def message_class(type_name: str):
     pkg, _, name = type_name.split("/")
     return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+def event_time_ns(data: bytes) -> int | None:
+    """The simulated time a shift event carries in its JSON (its ``t``), None if unreadable:
+    a lockstep bag logs it at that time, not at whatever /clock the recorder last heard."""
+    try:
+        t = json.loads(deserialize_message(data, String).data)["t"]
+        return hm440_topics.stamp_ns_of(float(t))
+    except Exception:           # noqa: BLE001 -- any bad event is logged on the bag's time base
+        return None
 
 
 def leading_stamp_ns(data: bytes) -> int | None:
@@ -169,7 +180,8 @@ class TopicRecorder:
 
     def on_message(self, name: str, type_name: str, data: bytes):
         self.last_message_s = time.monotonic()
-        t_ns = leading_stamp_ns(data) if type_name in STAMPED_FIRST else None
+        t_ns = leading_stamp_ns(data) if type_name in STAMPED_FIRST else \
+            event_time_ns(data) if name == hm440_topics.SHIFT_EVENT else None
         if t_ns is not None and not 0 <= t_ns < MAX_STAMP_NS:
             self.bad_stamps += 1        # before 1970 or beyond MCAP's range: logged on the bag's time base
             self.report(f"{name}: a stamp of {t_ns} ns is outside a bag's time range", bad_stamps=self.bad_stamps)
@@ -204,7 +216,7 @@ class TopicRecorder:
         the newest counts while its topic still has a publisher."""
         newest = max(self.stream_stamps.values())
         return min(stamp for name, stamp in self.stream_stamps.items()
-                   if stamp == newest or self.node.count_publishers(name) > 0)
+                   if stamp == newest or alive_publishers(self.node, name) > 0)
 
     def acknowledge(self, again: bool = False):
         """Publish the latest state held (``again``: even if it was acknowledged already)."""

@@ -11,11 +11,17 @@ for its speed readers, so none of its states goes by unestimated or unheard.
 Pairing (hm440_ros.pairing.PreviousCommandPairing): the estimate of the state at
 t_k uses the command that answered the state t_(k-1) -- the one the plant applied
 over the step into t_k -- found by stamp, in whatever order DDS delivered the two
-(lockstep); in realtime the newest command received. Every message is validated on
+(lockstep: it waits for that command however late it comes, as the plant does; a DDS
+repair of a sample sent before the match can take a while); in realtime the newest
+command received. It listens to the commands first and to the speeds once its command
+reader has matched the TCU's writer, so that the plant, which waits for its speed readers,
+starts only once the observer will hear the answers. Every message is validated on
 arrival; a bad one is a WARN: a bad command stands for the last good one (what the
 plant holds), a state with bad speeds repeats the last estimate.
 """
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from rclpy.node import Node
@@ -31,7 +37,9 @@ from hm440_sim.powertrain import Variants
 from hm440_sim.scenario import ACTUATOR_LIMITS, load_scenario
 
 from ..estimator import DEFAULT_ESTIMATOR, estimator_names, make_estimator
+from hm440_ros.pairing import DEFAULT_PATIENCE
 
+KERNEL_PACKAGES = ("hm440_observer",)   # whose compiled kernels the node loads before it listens
 LISTEN_POLL_S = 0.01            # how often the listeners' match is looked at, until they are all there
 
 
@@ -48,7 +56,8 @@ class ObserverNode(Node):
         variants = scenario.variants if scenario else Variants()
         self.estimator = make_estimator(estimator, belief, variants)
         initial = np.array(scenario.initial.actuator_states if scenario else np.zeros(len(ELEMENTS)), dtype=float)
-        self.pairing = PreviousCommandPairing(initial, hold_latest=realtime)
+        self.pairing = PreviousCommandPairing(initial, hold_latest=realtime,
+                                              patience=DEFAULT_PATIENCE if realtime else math.inf)
         self.last_good = initial
         # a command obeys the bounds the plant checks it against
         self.command_limits = ACTUATOR_LIMITS[variants.actuator]
@@ -57,6 +66,7 @@ class ObserverNode(Node):
                                  "estimates (recorders, a TCU that measures them)", 0, 100)
         self.torques = np.zeros(len(ELEMENTS))
         self.health = Health(self, "hm440_observer")
+        self.health.load_kernels(KERNEL_PACKAGES)     # before it listens: the plant starts once it does
         self.rejected = 0
         self.pub = CountedPublisher(self, self.health, JointState, topics.TORQUE_ESTIMATE)
         self.estimator_name = estimator
@@ -78,9 +88,26 @@ class ObserverNode(Node):
             self.listen()
 
     def listen(self):
-        """Subscribe to the speeds and commands: from here every state gets its estimate."""
+        """Subscribe to the commands, then (listen_to_speeds) to the speeds: from there every
+        state gets its estimate."""
+        self.command_sub = subscription(self, JointState, topics.PRESSURE_COMMAND, self.on_command)
+        if self.commands_matched():
+            self.listen_to_speeds()
+        else:
+            self.listen_timer = self.create_timer(LISTEN_POLL_S, self.listen_when_commands_matched,
+                                                  clock=steady_clock())
+
+    def commands_matched(self) -> bool:
+        """Our command reader has matched a writer (the TCU's)."""
+        return self.command_sub.handle.get_publisher_count() > 0
+
+    def listen_when_commands_matched(self):
+        if self.commands_matched():
+            self.listen_timer.cancel()
+            self.listen_to_speeds()
+
+    def listen_to_speeds(self):
         subscription(self, JointState, topics.SPEEDS, self.on_speeds)
-        subscription(self, JointState, topics.PRESSURE_COMMAND, self.on_command)
         self.health.set(OK, "running", estimator=self.estimator_name)
 
     def reject(self, topic: str, reason: str):

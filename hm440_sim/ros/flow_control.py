@@ -1,13 +1,14 @@
 """Lockstep flow control between the plant and the recorders (no rclpy: the plant node
-feeds it the acknowledgements and asks it whether to step).
+feeds it the acknowledgements and the graph, and asks it whether to step).
 
 A recorder acknowledges on /hm440/recorded the latest state up to which it holds every
 per-step stream (hm440_metrics.ros.recorder). The plant publishes no state more than
 ``window`` steps beyond the latest one *every* acknowledging recorder holds (the
 slowest sets the pace), so a recorder short of CPU slows the run instead of losing
-messages from a full DDS queue. A wait longer than ``timeout_s`` drops the recorders
-that cause it (they are named in a WARN; their bags may miss messages), and the plant
-stays held to the others.
+messages from a full DDS queue. Lockstep never gives up on a recorder for being slow:
+the wait is said (a WARN every ``warn_every_s`` naming whom the plant waits for) and
+lasts until the recorder catches up, or until it has left the graph (``drop_gone``: its
+process ended, or DDS declared it gone), which is a loss the plant reports.
 """
 from __future__ import annotations
 
@@ -15,21 +16,27 @@ from bisect import bisect_right
 from typing import Callable
 
 
+def recorder_node(identity: str) -> str:
+    """The node name a recorder's identity starts with ("/hm440_metrics (pid 12, ab12cd)")."""
+    return identity.split(" (pid", 1)[0]
+
+
 class RecorderGate:
     """The plant's side of the flow control; ``published_stamps`` is the plant's list of
     the stamps it has published, in order (state k at index k)."""
 
-    def __init__(self, published_stamps: list, needed: int, window: int, timeout_s: float, enabled: bool,
+    def __init__(self, published_stamps: list, needed: int, window: int, warn_every_s: float, enabled: bool,
                  clock: Callable[[], float], warn: Callable[..., None]):
         self.published_stamps = published_stamps
-        self.needed = needed                  # recorders waited for (fewer if some never answer)
-        self.window, self.timeout_s = window, timeout_s
+        self.needed = needed                  # recorders waited for (fewer once some have left)
+        self.window, self.warn_every_s = window, warn_every_s
         self.enabled = enabled and needed > 0
-        self.clock, self.warn = clock, warn
+        self.clock, self.warn = clock, warn   # the clock only times the waits; it decides nothing
         self.acks: dict[str, int] = {}        # newest acknowledged stamp per recorder
-        self.dropped: set[str] = set()        # timed out: no longer waited for
+        self.dropped: set[str] = set()        # left the graph: no longer waited for
         self.wait_since = None
-        self.ended_at = None                  # when the last wait ended (the plant takes it)
+        self.warnings = 0                     # said during the wait in progress
+        self.live_max = 0                     # most /hm440/recorded publishers seen (drop_gone)
         self.wait_s, self.waits, self.lead_max = 0.0, 0, 0
 
     def on_ack(self, recorder: str, stamp_ns: int, newest_published_ns: int | None) -> bool:
@@ -52,57 +59,72 @@ class RecorderGate:
         return not self.enabled or k + 1 - self.recorded_step() <= self.window
 
     def waiting(self, k: int) -> bool:
-        """True while the recorders are more than the window behind state k + 1; the wait is
-        timed, and after ``timeout_s`` the stalled recorders are dropped."""
+        """True while the recorders are more than the window behind state k + 1 (timed,
+        and said every ``warn_every_s``)."""
         if self.keeps_up(k):
             self.end_wait()
             return False
         now = self.clock()
         if self.wait_since is None:
-            self.wait_since = now
+            self.wait_since, self.warnings = now, 0
             self.waits += 1
-        elif now - self.wait_since >= self.timeout_s:
-            self.drop_stalled(now - self.wait_since)
-            self.end_wait()
-            return self.waiting(k)
+        elif now - self.wait_since >= self.warn_every_s * (self.warnings + 1):
+            self.warnings += 1
+            self.warn(f"waiting {now - self.wait_since:.0f} s for {self.slowest()} to acknowledge the states "
+                      f"before {k + 1 - self.window} on /hm440/recorded (lockstep waits for every recorder)",
+                      recorder_wait_s=round(now - self.wait_since, 1))
         return True
+
+    def slowest(self) -> str:
+        """Who holds the plant back: the recorders that never acknowledged, or the slowest ones."""
+        if len(self.acks) < self.needed:
+            return f"{self.needed - len(self.acks)} of the {self.needed} recorders (not acknowledged yet)"
+        slowest = min(self.acks.values())
+        return ", ".join(sorted(name for name, stamp in self.acks.items() if stamp == slowest))
 
     def note_step(self, k: int):
         """State k + 1 goes out: keep the largest lead over the recorders."""
         if self.enabled:
             self.lead_max = max(self.lead_max, k + 1 - self.recorded_step())
 
-    def drop_stalled(self, waited: float):
-        """Stop waiting for the recorders that hold the plant back (the slowest ones), or,
-        if some of those waited for never acknowledged, wait only for those that did;
-        with none left, for none."""
-        need, acks = self.needed, self.acks
-        if len(acks) >= need:
-            slowest = min(acks.values())
-            stalled = sorted(name for name, stamp in acks.items() if stamp == slowest)
-            who = ", ".join(stalled)
-            for name in stalled:
-                del acks[name]
-                self.dropped.add(name)
-            self.needed = min(need, len(acks))
-        else:                       # some never acknowledged at all: wait for those that do
-            who = f"{need - len(acks)} of the {need} recorders waited for"
-            self.needed = len(acks)
-        if self.needed == 0:
-            self.enabled = False
-        self.warn(f"no acknowledgement on /hm440/recorded for {waited:.2f} s from {who}: "
-                  "lockstep goes on without waiting for it; its bag may miss messages",
-                  recorders_dropped=", ".join(sorted(self.dropped)) or "none",
+    def drop_gone(self, live: dict[str, int]) -> list[str]:
+        """Stop waiting for recorders that have left the graph. ``live``: the publishers of
+        /hm440/recorded in the graph now, per fully qualified node name (a recorder's identity
+        starts with it; two ``bag record``s share one). Of the recorders of a name with fewer
+        publishers left than acknowledging recorders, the slowest are the ones gone (they
+        stopped acknowledging); once fewer publishers are left than were ever seen, no more
+        recorders are waited for than are left. Returns who was dropped; a WARN says so
+        (their bags miss the states after their last acknowledgement)."""
+        total = sum(live.values())
+        self.live_max = max(self.live_max, total)
+        if not self.enabled or total >= self.live_max:
+            return []
+        gone = []
+        for name in sorted({recorder_node(r) for r in self.acks}):
+            mine = sorted((stamp, r) for r, stamp in self.acks.items() if recorder_node(r) == name)
+            for _, recorder in mine[:max(len(mine) - live.get(name, 0), 0)]:
+                gone.append(recorder)
+                del self.acks[recorder]
+                self.dropped.add(recorder)
+        needed = min(self.needed, max(total, len(self.acks)))
+        if not gone and needed == self.needed:
+            return []
+        if needed < self.needed and not gone:
+            gone.append(f"{self.needed - needed} recorder(s) that never acknowledged")
+        self.needed = needed
+        self.enabled = needed > 0
+        self.live_max = total
+        self.warn(f"{', '.join(gone)} left the graph: lockstep no longer waits for it; its bag misses the states "
+                  "after its last acknowledgement", recorders_dropped=", ".join(sorted(self.dropped)) or "none",
                   recorders=", ".join(sorted(self.acks)) or "none")
+        return gone
 
     def end_wait(self):
-        """End a wait in progress (``ended_at`` says when)."""
+        """End a wait in progress."""
         if self.wait_since is None:
             return
-        now = self.clock()
-        self.wait_s += now - self.wait_since
+        self.wait_s += self.clock() - self.wait_since
         self.wait_since = None
-        self.ended_at = now
 
     def holds_final(self, k: int) -> bool:
         """The recorders waited for hold state k (or nobody is waited for)."""

@@ -7,16 +7,22 @@ Timing modes:
 
 * ``lockstep`` -- the plant publishes the state at t_k and advances to t_k+1
   only with the TCU's command stamped t_k. Deterministic: the same scenario
-  gives the same messages, in one process or many. With ``wait_for_recorders``
+  gives the same messages, in one process or many, however slow any node is --
+  no wall-clock timeout decides anything. With ``wait_for_recorders``
   it also publishes no state more than ``recorder_window_steps`` beyond the
   latest one every acknowledging recorder holds (/hm440/recorded,
   hm440_metrics.ros.recorder; the slowest sets the pace): a recorder short of CPU
-  slows the run instead of losing messages from a full queue. A recorder silent
-  for ``recorder_timeout_s`` while the plant waits is no longer waited for
-  (WARN on /diagnostics: its bag may miss messages). At the end the plant
-  exits (exit_ready) only once the recorders hold the final state, at most
-  ``recorder_timeout_s`` later: DDS repairs lost samples from the writer, so a
-  process that leaves early takes the states still in flight with it.
+  slows the run instead of losing messages from a full queue. At the end the plant
+  exits (exit_ready) only once the recorders hold the final state: DDS repairs lost
+  samples from the writer, so a process that leaves early takes the states still in
+  flight with it. A wait is said (a WARN on /diagnostics and in the log every
+  ``wait_warn_s``, naming whom the plant waits for) and lasts until the answer comes;
+  the plant stops with an error (exit code 1) only when the TCU it waits for has left
+  the graph (its process ended, or DDS declared it gone), and stops waiting for a
+  recorder that has left (a WARN: its bag misses the rest). A TCU failure to study is
+  a fault (``command_outage``, ``command_loss``: hm440_sim.faults), in simulated time:
+  the link's fail-safe then releases every element after ``link.command_timeout`` of
+  simulated time without a command.
 * ``realtime`` -- a steady-clock timer advances one control step per period
   (``realtime_factor`` 1.0 = wall speed, 0 = as fast as possible) with the
   latest valid command held (zero-order hold), as a TCU on a vehicle bus sees it.
@@ -25,12 +31,13 @@ Timing modes:
   its commands must not spend the run's first second under the fail-safe.
 
 Bad commands (NaN/inf, negative, wrong length, other element order) are
-rejected with a WARN on /diagnostics and the last good command is held. If no
-valid command arrives for ``command_timeout_s`` (wall time; for the first command, before
-which the plant does not step, ``first_command_timeout_s``, since a TCU answers only once
-it has discovered its listeners), the plant applies
-its fail-safe -- every element released (neutral: no tie-up is possible, the
-car coasts) -- and reports ERROR on /diagnostics until commands return.
+rejected with a WARN on /diagnostics and the last good command is held. In realtime,
+if no valid command arrives for ``command_timeout_s`` wall seconds (default the truth's
+``link.command_timeout``; for the first command, before which the plant does not step,
+``first_command_timeout_s``, since a TCU answers only once it has discovered its
+listeners), the plant applies its fail-safe -- every element released (neutral: no
+tie-up is possible, the car coasts) -- and reports ERROR on /diagnostics until
+commands return; the run then exits with code 1.
 """
 from __future__ import annotations
 
@@ -40,6 +47,9 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
+from hm440_ros.lifetime import alive_publishers
+from hm440_ros.exit_codes import FAILED as EXIT_FAILED
+from hm440_ros.exit_codes import UNTRUSTED as EXIT_UNTRUSTED
 from hm440_ros.common import (ERROR, OK, WARN, CountedPublisher, Health, declare, declare_params_tree, joint_state,
                               stamp_from_seconds, stamp_ns, steady_clock, subscription, validate_vector, wall_time)
 from hm440_sim import topics
@@ -47,19 +57,19 @@ from hm440_sim.faults import Faults, parse_fault, wear_scale
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.hybrid import STAT_EVENTS
 from hm440_sim.powertrain import COLUMNS, Powertrain
-from hm440_sim.scenario import ACTUATOR_LIMITS, load_scenario
+from hm440_sim.scenario import ACTUATOR_LIMITS, ACTUATOR_RELEASED, load_scenario
 from hm440_sim.sensors import SpeedSensors
-from hm440_sim.simulate import make_result, write_outputs
+from hm440_sim.simulate import finite_rows, make_result, write_outputs
 
 from .flow_control import RecorderGate
 
 MODES = ("lockstep", "realtime")
+KERNEL_PACKAGES = ()            # the plant's kernels are its stepper's, loaded by its warm step below
 START_POLL_S = 0.02
 START_SETTLE_S = 0.5
 START_WAIT_WARN_S = 10.0        # not all matched after this long: say who is missing (and again as often)
 MAX_CATCH_UP_STEPS = 5
 WATCHDOG_PERIOD_S = 0.05
-FAILSAFE_STEPS_PER_TICK = 50
 
 
 class PlantNode(Node):
@@ -68,16 +78,15 @@ class PlantNode(Node):
         p = self.parameters = {
             "scenario": declare(self, "scenario", "seed-5.3", "scenario name or YAML path"),
             "mode": declare(self, "mode", "lockstep", "timing mode", choices=MODES),
-            "rate_hz": declare(self, "rate_hz", 1000.0, "control/publish rate, Hz", 1.0, 5000.0),
+            "rate_hz": declare(self, "rate_hz", 1000.0, "control/publish rate, Hz", *topics.RATE_HZ_RANGE),
             "realtime_factor": declare(self, "realtime_factor", 1.0,
-                                       "realtime mode: simulated s per wall s (0 = as fast as possible)", 0.0, 1000.0),
-            "command_timeout_s": declare(self, "command_timeout_s", 1.0,
-                                         "wall seconds without a valid command before the fail-safe", 0.001, 3600.0),
+                                       "realtime mode: simulated s per wall s (0 = as fast as possible)",
+                                       *topics.REALTIME_FACTOR_RANGE),
             "first_command_timeout_s": declare(self, "first_command_timeout_s", 10.0,
-                                               "the same for the first command (the plant has not stepped "
-                                               "yet; in realtime too, with subscribers to wait for): a TCU "
-                                               "answers once it has discovered every listener of its commands, "
-                                               "which can take seconds on a loaded machine", 0.001, 3600.0),
+                                               "realtime: command_timeout_s for the first command (the plant "
+                                               "has not stepped yet): a TCU answers once it has discovered "
+                                               "every listener of its commands, which can take seconds on a "
+                                               "loaded machine", 0.001, 3600.0),
             "wait_for_subscribers": declare(self, "wait_for_subscribers", 1,
                                             "start once this many nodes subscribe to the speeds", 0, 100),
             "wait_for_recorders": declare(self, "wait_for_recorders", 0,
@@ -91,9 +100,10 @@ class PlantNode(Node):
                                              "recorders acknowledged (well below the 2000-message queues; at "
                                              "least 10: a recorder acknowledges every 20 stream messages, about "
                                              "3 steps)", 10, 1000),
-            "recorder_timeout_s": declare(self, "recorder_timeout_s", 5.0,
-                                          "lockstep: wall seconds waiting for a recorder before going on "
-                                          "without it", 0.001, 3600.0),
+            "wait_warn_s": declare(self, "wait_warn_s", 5.0,
+                                   "lockstep: a wait for the TCU or a recorder longer than this is said (a WARN "
+                                   "naming whom the plant waits for), and again as often; it decides nothing",
+                                   0.001, 3600.0),
             "trace_out": declare(self, "trace_out", "", "folder for trace.csv and summary.json ('' = none)"),
         }
         self.health = Health(self, "hm440_plant", stamp=lambda: stamp_from_seconds(self.state.t if self.state else 0.0))
@@ -103,6 +113,10 @@ class PlantNode(Node):
         faults = self.scenario.faults + tuple(parse_fault(text, "parameter faults", f"faults[{i}]")
                                               for i, text in enumerate(t for t in extra if t))
         truth = declare_params_tree(self, "the plant's truth")
+        link_timeout = truth.section("link").number("command_timeout", positive=True)
+        p["command_timeout_s"] = declare(self, "command_timeout_s", link_timeout,
+                                         "realtime: wall seconds without a valid command before the fail-safe "
+                                         "(default: the truth's link.command_timeout)", 0.001, 3600.0)
         # the final status is a WARN when more of the states than this went unanswered by the
         # TCU: the scoring's own threshold (metrics.scoring.tcu_missed_warn_pct), one owner
         self.unanswered_warn_fraction = truth.section("metrics").sub("scoring").number(
@@ -115,7 +129,8 @@ class PlantNode(Node):
             raise ValueError(f"parameter rate_hz: {exc}") from None
         self.control_period = self.substeps * self.plant.time_step
         self.n_control = int(round(self.scenario.duration / self.control_period))
-        self.faults = Faults(faults, self.control_period, self.scenario.initial.actuator_states)
+        self.faults = Faults(faults, self.control_period, self.scenario.initial.actuator_states, link_timeout,
+                             ACTUATOR_RELEASED[self.scenario.variants.actuator])
         self.sensors = SpeedSensors.from_params(self.plant.params, self.control_period, self.faults)
         self.state = self.plant.initial_state(self.scenario.initial)
         # compile (or load) the plant's code now, not inside the first timed step
@@ -123,6 +138,7 @@ class PlantNode(Node):
         self.plant.observe(warm, self.driver_inputs(warm.t), self.scenario.initial.actuator_states)
         self.plant.step(warm, 1, self.driver_inputs(warm.t), self.scenario.initial.actuator_states,
                         np.zeros((1, len(COLUMNS))))
+        self.health.load_kernels(KERNEL_PACKAGES)      # (a compilation from here on is counted)
         self.trace = np.zeros((self.n_control * self.substeps, len(COLUMNS)))
         self.rows = 0
         self.k = 0                                  # control steps taken
@@ -135,21 +151,26 @@ class PlantNode(Node):
         self.late_commands = 0                      # arrived after the run ended
         self.commands_valid = 0                     # valid commands applied
         self.unanswered = 0                         # published states the TCU never answered
-        self.exit_code = 0                          # run_node's: 3 when the run could not be trusted
+        self.exit_code = 0                          # run_node's (hm440_ros.exit_codes)
+        self.recorder_lost = False                  # lockstep: a recorder waited for left the graph
+        self.final_warnings = 0                     # said while waiting for the recorders at the end
         self.failsafe = False
-        self.failsafe_entries = 0                   # times the fail-safe was entered
+        self.failsafe_entries = 0                   # times the (realtime, wall-clock) fail-safe was entered
+        self.link_failsafe_entries = 0              # times the link's fail-safe of an injected fault was
         self.started = False
         self.on_start = None            # called once the plant starts stepping
         self.done = False
         self.done_wall = None
         self.final_state_unrecorded = False
         self.last_valid_wall = None
+        self.wait_warnings = 0                      # said during the wait for the TCU in progress
+        self.tcu_seen = False                       # lockstep: a TCU's command publisher was in the graph
         self.published_wall: dict[int, float] = {}
         self.published_stamps: list[int] = []       # of every state, in order (k -> stamp)
         self.answered_ns = None                     # lockstep: latest state the TCU answered
         # flow control with the recorders (lockstep only)
         self.gate = RecorderGate(self.published_stamps, p["wait_for_recorders"], p["recorder_window_steps"],
-                                 p["recorder_timeout_s"], p["mode"] == "lockstep", wall_time,
+                                 p["wait_warn_s"], p["mode"] == "lockstep", wall_time,
                                  lambda message, **values: self.health.problem(WARN, message, **values))
         self.latencies: list[float] = []
         self.publish_walls: list[float] = []
@@ -162,7 +183,7 @@ class PlantNode(Node):
         subscription(self, JointState, topics.PRESSURE_COMMAND, self.on_command)
         subscription(self, Header, topics.RECORDED, self.on_recorded)
         self.start_timer = self.create_timer(START_POLL_S, self.try_start, clock=steady_clock())
-        self.watchdog = self.create_timer(WATCHDOG_PERIOD_S, self.check_command_timeout, clock=steady_clock())
+        self.watchdog = self.create_timer(WATCHDOG_PERIOD_S, self.watch, clock=steady_clock())
         self.step_timer = None
         self.awaiting_first_command = False       # realtime: the clock waits for the TCU's first answer
         self.ready_since = None
@@ -219,8 +240,8 @@ class PlantNode(Node):
         if not self.failsafe:
             self.failsafe_entries += 1
         self.failsafe = True
-        self.command = np.zeros(len(ELEMENTS))
-        self.exit_code = 3
+        self.command = self.faults.released.copy()
+        self.exit_code = EXIT_UNTRUSTED
         self.health.problem(ERROR, f"{reason}: fail-safe, all elements released, run stopped", failsafe="neutral")
         self.finish(f"{reason}: run stopped at t = {self.state.t:.3f} s")
 
@@ -248,6 +269,7 @@ class PlantNode(Node):
             return
         self.start_timer.cancel()
         self.started = True
+        self.tcu_seen = self.count_publishers(topics.PRESSURE_COMMAND) > 0
         if self.on_start is not None:
             self.on_start()             # run as a process: the launcher learns it (hm440_ros.process)
         self.wall_start = now
@@ -283,15 +305,28 @@ class PlantNode(Node):
             return
         out = self.trace[self.rows:self.rows + self.substeps]
         applied = self.faults.applied(self.state.t, self.command)
-        self.rows += self.plant.step(self.state, self.substeps, self.driver_now, applied, out)
+        if self.faults.failsafe_entries != self.link_failsafe_entries or \
+                (not self.faults.failsafe and self.link_failsafe_entries and self.health.values.get("link") == "failsafe"):
+            self.say_link_failsafe()
+        written = self.plant.step(self.state, self.substeps, self.driver_now, applied, out)
+        self.rows += written
         self.k += 1
-        if not np.all(np.isfinite(self.state.x)):
-            self.exit_code = 3
+        if not (np.isfinite(self.state.x).all() and np.isfinite(out[:written]).all()):
+            self.exit_code = EXIT_FAILED
             self.finish(f"plant state became non-finite at t = {self.state.t:.3f} s: run stopped", level=ERROR)
             return
         self.publish_state()
         if self.k >= self.n_control:
             self.finish()
+
+    def say_link_failsafe(self):
+        """The link's fail-safe (an injected fault: hm440_sim.faults) engaged or let go."""
+        self.link_failsafe_entries = self.faults.failsafe_entries
+        if self.faults.failsafe:
+            self.health.problem(ERROR, f"no command through the link for {self.faults.silent_steps} control steps "
+                                       f"(injected fault): fail-safe, all elements released", link="failsafe")
+        else:
+            self.health.set(OK, "running (commands come through the link again)", publish_now=True, link="ok")
 
     def publish_state(self):
         """Publish the state at ``state.t``; its driver input (``driver_now``) and stamp
@@ -299,6 +334,7 @@ class PlantNode(Node):
         stamp = stamp_from_seconds(self.state.t)
         self.state_stamp_ns = stamp_ns(stamp)
         self.published_stamps.append(self.state_stamp_ns)
+        self.wait_warnings = 0
         self.driver_now = self.driver_inputs(self.state.t)
         row = self.trace[self.rows - 1] if self.rows else \
             self.plant.observe(self.state, self.driver_now, self.command)
@@ -381,62 +417,82 @@ class PlantNode(Node):
                 and self.answered_ns is not None and self.answered_ns == self.state_stamp_ns and not self.done:
             self.step_when_recorded()
 
-    def waiting_for_recorders(self) -> bool:
-        waiting = self.gate.waiting(self.k)
-        if not waiting:
-            self.end_recorder_wait()
-        return waiting
-
-    def end_recorder_wait(self):
-        self.gate.end_wait()
-        ended, self.gate.ended_at = self.gate.ended_at, None
-        if ended is not None and not self.failsafe:
-            # the TCU had nothing to answer while we waited: its silence counts from now
-            self.last_valid_wall = max(self.last_valid_wall, ended)
-
     def step_when_recorded(self):
         """Advance from the answered state now, or once the recorders have caught up."""
-        if self.waiting_for_recorders():
+        if self.gate.waiting(self.k):
             return
         self.gate.note_step(self.k)
         self.advance()
 
-    def check_command_timeout(self):
+    def drop_gone_recorders(self):
+        """Lockstep waits for every recorder until it has left the graph (RecorderGate.drop_gone)."""
+        live: dict[str, int] = {}
+        for info in self.get_publishers_info_by_topic(topics.RECORDED):
+            name = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+            live[name] = live.get(name, 0) + 1
+        if self.gate.drop_gone(live):
+            self.recorder_lost = True
+
+    # ------------------------------------------------------------------ watchdog
+    def watch(self):
+        """Every WATCHDOG_PERIOD_S: another plant or TCU on the domain stops the run; lockstep
+        says whom it waits for and notices who has left; realtime applies the fail-safe."""
         if not self.started or self.done or self.last_valid_wall is None:
+            if self.done and self.parameters["mode"] == "lockstep":
+                self.drop_gone_recorders()          # exit_ready waits for them
             return
         conflict = self.authority_conflict()
         if conflict:
             self.stop_for(conflict)
             return
-        if self.gate.wait_since is not None:            # waiting on a recorder, not on the TCU
-            if self.waiting_for_recorders():
-                return
-            if self.answered_ns == self.state_stamp_ns:
-                self.step_when_recorded()
-                return
+        if self.parameters["mode"] == "lockstep":
+            self.watch_lockstep()
+        else:
+            self.check_command_timeout()
+
+    def watch_lockstep(self):
+        """Waiting for the recorders (the gate says so itself) or for the TCU's answer: a WARN
+        every wait_warn_s naming whom; a TCU that has left the graph ends the run."""
+        self.drop_gone_recorders()
+        if self.gate.wait_since is not None:
+            self.step_when_recorded()               # a recorder left: maybe no wait any more
+            return
+        if self.answered_ns == self.state_stamp_ns:
+            return                                  # answered: the step is under way
+        tcus = alive_publishers(self, topics.PRESSURE_COMMAND)
+        self.tcu_seen = self.tcu_seen or tcus > 0
+        if self.tcu_seen and tcus == 0:
+            self.exit_code = EXIT_FAILED
+            self.failsafe = True
+            self.command = self.faults.released.copy()
+            self.health.problem(ERROR, f"the TCU left the graph while the plant waited for its answer to the "
+                                       f"state at {self.state.t:.3f} s: run stopped")
+            self.finish(f"the TCU left the graph: run stopped at t = {self.state.t:.3f} s", level=ERROR)
+            return
+        waited = wall_time() - self.published_wall.get(self.state_stamp_ns, wall_time())
+        warn_every = self.parameters["wait_warn_s"]
+        if waited >= warn_every * (self.wait_warnings + 1):
+            self.wait_warnings += 1
+            self.health.problem(WARN, f"waiting {waited:.0f} s for the TCU's answer to the state at "
+                                      f"{self.state.t:.3f} s (lockstep waits; {tcus} publisher(s) of "
+                                      f"{topics.PRESSURE_COMMAND})", waiting_for="tcu", waiting_s=round(waited, 1))
+
+    def check_command_timeout(self):
+        """Realtime: no valid command for command_timeout_s wall seconds engages the fail-safe."""
         silent = wall_time() - self.last_valid_wall
-        # a plant that waits for the first answer without stepping (lockstep; realtime before
-        # its clock starts) may wait longer for it; once stepping, never longer than usual
-        patient = not self.commands_valid and (self.parameters["mode"] == "lockstep" or self.awaiting_first_command)
+        # a plant that waits for the first answer before its clock starts may wait longer
+        patient = not self.commands_valid and self.awaiting_first_command
         timeout = max(self.parameters["command_timeout_s"], self.parameters["first_command_timeout_s"]) \
             if patient else self.parameters["command_timeout_s"]
-        if silent < timeout:
+        if silent < timeout or self.failsafe:
             return
-        if not self.failsafe:
-            self.failsafe = True
-            self.failsafe_entries += 1
-            self.command = np.zeros(len(ELEMENTS))
-            self.health.problem(ERROR, f"TCU silent for {silent:.2f} s: fail-safe, all elements released",
-                                failsafe="neutral")
-            if self.awaiting_first_command:     # realtime: run on under the fail-safe
-                self.start_realtime_clock(wall_time())
-        if self.parameters["mode"] == "lockstep":
-            # nobody answers: run on under the fail-safe (about real time, a watchdog
-            # period's worth of steps per tick) so the scenario still ends
-            for _ in range(FAILSAFE_STEPS_PER_TICK):
-                if self.done or not self.failsafe or self.waiting_for_recorders():
-                    break
-                self.advance()
+        self.failsafe = True
+        self.failsafe_entries += 1
+        self.command = self.faults.released.copy()
+        self.health.problem(ERROR, f"TCU silent for {silent:.2f} s: fail-safe, all elements released",
+                            failsafe="neutral")
+        if self.awaiting_first_command:     # run on under the fail-safe
+            self.start_realtime_clock(wall_time())
 
     # ------------------------------------------------------------------ end
     def timing(self) -> dict:
@@ -463,6 +519,9 @@ class PlantNode(Node):
             # the states never answered (the last one cannot be yet when the run ends)
             "unanswered_states": self.unanswered + max(len(self.published_wall) - 1, 0),
             "failsafe_entries": self.failsafe_entries,
+            "link_failsafe_entries": self.faults.failsafe_entries,
+            "recorder_lost": self.recorder_lost,
+            "compiled_in_run": self.health.compiles.count if self.health.compiles else 0,
             "sent": dict(self.health.sent),
             **self.gate.timing(),
         }
@@ -470,25 +529,25 @@ class PlantNode(Node):
     def exit_ready(self) -> bool:
         """Done, and the recorders waited for hold the final state: a process that left
         before then would take the last states, still unacknowledged in its writers, with
-        it. At most ``recorder_timeout_s`` after the end (then a WARN)."""
+        it. Lockstep waits for them as long as they are in the graph (the watchdog drops one
+        that left), saying so every wait_warn_s."""
         if not self.done:
             return False
-        if self.gate.holds_final(self.k):
+        if not self.started or self.gate.holds_final(self.k):
             return True
         waited = wall_time() - self.done_wall
-        if waited < self.parameters["recorder_timeout_s"]:
-            return False
-        if not self.final_state_unrecorded:
-            self.final_state_unrecorded = True
-            self.health.problem(WARN, f"the recorders hold state {self.gate.recorded_step()} of {self.k} "
-                                      f"{waited:.2f} s after the end: their bags may miss the last states")
-        return True
+        if waited >= self.parameters["wait_warn_s"] * (self.final_warnings + 1):
+            self.final_warnings += 1
+            self.health.problem(WARN, f"waiting {waited:.0f} s for {self.gate.slowest()} to hold the final state "
+                                      f"(they hold state {self.gate.recorded_step()} of {self.k})")
+        return False
 
     def finish(self, message: str | None = None, level=None):
         if self.done:
             return
         self.done = True
         self.done_wall = wall_time()
+        self.start_timer.cancel()
         if self.step_timer is not None:
             self.step_timer.cancel()
         timing = self.timing()
@@ -498,15 +557,21 @@ class PlantNode(Node):
         if level == WARN and message is None:
             message = (f"scenario complete; the TCU did not answer {timing['unanswered_states']} of the "
                        f"{self.k + 1} states ({100 * late:.1f} %)")
+        if self.failsafe_entries and not self.exit_code:
+            # realtime: the wall-clock fail-safe is the machine's doing, not the controller's
+            self.exit_code = EXIT_FAILED
+            level, message = ERROR, (f"the fail-safe engaged {self.failsafe_entries} time(s) without an injected "
+                                     f"fault (the TCU was silent for {self.parameters['command_timeout_s']:g} wall "
+                                     f"seconds): the run does not show the controller")
+        if level == ERROR and message:
+            self.health.log(ERROR, message)     # the node's last words (the launcher quotes them)
         self.health.set(level, message or (
                         "scenario complete" if self.k >= self.n_control else f"stopped at t = {self.state.t:.3f} s"),
                         publish_now=True,
                         **{k: f"{v:.4g}" if isinstance(v, float) else v for k, v in timing.items() if k != "sent"})
         out_dir = self.parameters["trace_out"]
         rows = self.trace[:self.rows]
-        finite = np.all(np.isfinite(rows), axis=1)
-        if not finite.all():            # a run that went non-finite: the rows before it
-            rows = rows[:int(np.argmin(finite))]
+        rows = rows[:finite_rows(rows)]     # a run that went non-finite: the rows before it
         if out_dir and len(rows):
             result = make_result(self.scenario, self.plant, self.state, rows, float(timing["wall_s"]))
             # plus the node's own timing: rates, jitter, latency

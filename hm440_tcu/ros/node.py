@@ -8,15 +8,18 @@ that state's stamp (the state it answers: what makes lockstep exact), /hm440/gea
 (gear, target gear, shift phase code) and, on a change, /hm440/shift_event.
 
 Lockstep: the answer to the state at t waits until every declared input stamped t
-has arrived, in whatever order DDS delivers them (hm440_ros.pairing). Every message
-is validated on arrival: a bad one is a WARN and its slot holds the last good value;
-a state whose inputs can no longer complete (a lost or mismatched message) is given
-up once a newer one completes, so nothing waits for ever. Realtime: every speeds
-message is answered at once with the newest of the other inputs.
+has arrived, in whatever order DDS delivers them (hm440_ros.pairing), however long that
+takes (a WARN every ``wait_warn_s`` names what is missing): element torques are given up
+only once their publisher has left the graph (a dead observer; the controller then goes
+on without them), never for being late. Every message is validated on arrival: a bad
+one is a WARN and its slot holds the last good value; a state whose inputs can no longer
+complete (a lost or mismatched message) is given up once a newer one completes.
+Realtime: every speeds message is answered at once with the newest of the other inputs.
 """
 from __future__ import annotations
 
 import json
+import math
 import time
 
 import numpy as np
@@ -27,6 +30,7 @@ from std_msgs.msg import String
 from hm440_ros.common import (LATEST_ONLY_QOS, OK, STREAM_QOS, WARN, CountedPublisher, Health, declare,
                               declare_params_tree, joint_state, stamp_from_ns, stamp_ns, steady_clock, subscription,
                               validate_vector, with_sim_time)
+from hm440_ros.lifetime import alive_publishers
 from hm440_ros.pairing import StampPairing
 from hm440_sim import topics
 from hm440_sim.friction import ELEMENTS
@@ -38,6 +42,7 @@ from ..interface import DRIVER, SPEEDS, TORQUE_ESTIMATE, TORQUE_TRUTH
 from ..sequencer import PHASE_CODES
 
 ANSWER_POLL_S = 0.05
+KERNEL_PACKAGES = ("hm440_tcu",)        # whose compiled kernels the node loads before it listens
 DRIVER_LOW, DRIVER_HIGH = ([DRIVER_LIMITS[n][i] for n in topics.DRIVER_NAMES] for i in (0, 1))
 STATE_INPUTS = frozenset({SPEEDS, DRIVER})     # every state's own messages: always taken (the plant waits
                                                # for a TCU on both before it starts)
@@ -53,7 +58,7 @@ class TcuNode(Node):
         torques = declare(self, "torques", DEFAULT_TORQUE_FEEDBACK, "where a controller with torque feedback reads "
                           "them: truth (/hm440/truth, an oracle) or estimate (/hm440/torque_estimate)",
                           choices=tuple(TORQUE_FEEDBACK))
-        rate_hz = declare(self, "rate_hz", 1000.0, "control rate, Hz (the plant's publish rate)", 1.0, 5000.0)
+        rate_hz = declare(self, "rate_hz", 1000.0, "control rate, Hz (the plant's publish rate)", *topics.RATE_HZ_RANGE)
         self.realtime = declare(self, "mode", "lockstep", "lockstep: answer with the same-stamp inputs",
                                 choices=("lockstep", "realtime")) == "realtime"
         self.recorders = declare(self, "wait_for_recorders", 0,
@@ -61,19 +66,25 @@ class TcuNode(Node):
         self.command_listeners = declare(self, "wait_for_command_subscribers", 1,
                                          "...and this many nodes the commands (plant, observer, recorders)", 0, 100)
         self.torque_timeout = declare(self, "torque_timeout_s", 0.5,
-                                      "lockstep: how long a state waits for its element torques before the TCU "
-                                      "answers it without them (keep below the plant's command_timeout_s); "
-                                      "realtime: the oldest torques it acts on, s of the state's time", 0.001, 60.0)
+                                      "realtime: the oldest element torques it acts on, s of the state's time",
+                                      0.001, 60.0)
+        self.wait_warn = declare(self, "wait_warn_s", 5.0, "lockstep: a state waiting longer than this for its "
+                                 "inputs is said (a WARN naming them), and again as often; it decides nothing",
+                                 0.001, 3600.0)
         self.scenario = load_scenario(scenario_name)
         name = check_controller(controller or self.scenario.tcu.controller, self.scenario.path, "tcu.controller")
         self.logic = make_controller(name, belief, self.scenario, 1.0 / rate_hz, torques)
         self.measures = frozenset(self.logic.measures) | STATE_INPUTS
         self.health = Health(self, "hm440_tcu")
-        # element torques come from another node: a state that has the rest waits for them only
-        # torque_timeout_s (a dead observer must not stall the plant); the controller then
-        # goes on without them (the sliding-mode law hands the shift to the PID)
-        self.pairing = StampPairing(self.measures, optional=self.measures & TORQUE_INPUTS,
-                                    wait_s=self.torque_timeout)
+        self.health.load_kernels(KERNEL_PACKAGES)     # before it subscribes: the plant starts once it has
+        # element torques come from another node: a state waits for them until their publisher
+        # has left the graph (a dead observer must not stall the plant for ever); the controller
+        # then goes on without them (the sliding-mode law hands the shift to the PID)
+        self.pairing = StampPairing(self.measures, optional=self.measures & TORQUE_INPUTS, wait_s=math.inf)
+        self.topic_of = {SPEEDS: topics.SPEEDS, DRIVER: topics.DRIVER, TORQUE_ESTIMATE: topics.TORQUE_ESTIMATE,
+                         TORQUE_TRUTH: topics.TRUTH}
+        self.publisher_seen: set = set()      # optional inputs whose publisher was in the graph
+        self.waiting_warnings = (None, 0)     # (stamp waited on, WARNs said about it)
         self.torque_stamp = {name: None for name in TORQUE_INPUTS}     # realtime: the newest torques' stamps
         self.said_lost: set = set()           # torque inputs whose loss /diagnostics has been told
         self.newest_state_ns = None           # realtime: the newest state's stamp
@@ -99,7 +110,7 @@ class TcuNode(Node):
             topic, read = readers[input_name]
             subscription(self, JointState, topic,
                          lambda msg, n=input_name, tp=topic, r=read: self.on_input(n, tp, r, msg), qos)
-        self.create_timer(ANSWER_POLL_S, self.answer_pending, clock=steady_clock())
+        self.create_timer(ANSWER_POLL_S, self.watch, clock=steady_clock())
         self.health.set(OK, "running", controller=name, schedule=self.scenario.tcu.schedule,
                         measures=", ".join(sorted(self.measures)), torques=torques)
 
@@ -153,6 +164,36 @@ class TcuNode(Node):
             self.realtime_states = [(stamp, {SPEEDS: values})]
         self.answer_pending()
 
+    def watch(self):
+        """Every ANSWER_POLL_S, lockstep: element torques whose publisher has left the graph are
+        given up; a state waiting for its inputs is said every wait_warn_s. Then answer."""
+        if not self.realtime:
+            gone = set()
+            for name in self.pairing.optional - self.pairing.lost:
+                if alive_publishers(self, self.topic_of[name]) > 0:
+                    self.publisher_seen.add(name)
+                elif name in self.publisher_seen:
+                    gone.add(name)
+                    self.publisher_seen.discard(name)
+            if gone:
+                self.pairing.lose(gone)
+            self.say_waiting()
+        self.answer_pending()
+
+    def say_waiting(self):
+        waiting = self.pairing.oldest_waiting()
+        if waiting is None or not self.listeners_matched:
+            return
+        stamp, missing = waiting
+        first = self.pairing.first_seen.get(stamp)
+        said_for, said = self.waiting_warnings
+        said = said if said_for == stamp else 0
+        waited = time.monotonic() - first if first is not None else 0.0
+        if missing and waited >= self.wait_warn * (said + 1):
+            self.waiting_warnings = (stamp, said + 1)
+            self.say(f"waiting {waited:.0f} s for {', '.join(self.topic_of[n] for n in sorted(missing))} of the "
+                     f"state at {topics.seconds_of(stamp):.3f} s (lockstep waits while its publisher is in the graph)")
+
     def answer_pending(self):
         # a recorder that is not matched yet would miss the first answers; once all are
         # there the gate stays open (one leaving later must not stall the others)
@@ -168,8 +209,8 @@ class TcuNode(Node):
             ready = self.pairing.take(time.monotonic())
             if self.pairing.waited_out > waited and self.pairing.lost != self.said_lost:
                 self.said_lost = set(self.pairing.lost)     # once per loss, never lost in a flood of WARNs
-                self.say(f"no element torques ({', '.join(sorted(self.pairing.lost))}) within "
-                         f"{self.torque_timeout:g} s: answering without them", without_torques=self.pairing.waited_out)
+                self.say(f"the publisher of {', '.join(self.topic_of[n] for n in sorted(self.pairing.lost))} has left "
+                         "the graph: answering without element torques", without_torques=self.pairing.waited_out)
             elif not self.pairing.lost:
                 self.said_lost = set()
             if self.pairing.dropped > before:
