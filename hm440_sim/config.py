@@ -1,8 +1,11 @@
 """Loading and validating the parameter file and scenario files.
 
-Every leaf of the parameter file is ``{value: ..., unit: ..., source: ...}``.
-Errors are :class:`ConfigError` with the file and the dotted field name, so the
-command line can print one line and exit 2.
+Every leaf of the parameter file is ``{value: ..., unit: ..., range: [low, high], source: ...}``;
+every number of a file is checked against its leaf's range when the file is loaded (once
+per file content), and an override against the range of the leaf it replaces. A user's
+leaf without a range takes the packaged file's for the same dotted name. Errors are
+:class:`ConfigError` with the file and the dotted field name, so the command line can
+print one line and exit 2.
 """
 from __future__ import annotations
 
@@ -13,7 +16,7 @@ import json
 import math
 import os
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping
 
 import yaml
@@ -164,20 +167,25 @@ def parse_yaml(path: str, data: bytes) -> Any:
 @dataclass(frozen=True)
 class ParamTree:
     """Read access to a validated parameter file, by dotted path; ``overrides`` are the
-    (dotted name, value) pairs applied over the file's values (with_overrides)."""
+    (dotted name, value) pairs applied over the file's values (with_overrides); ``ranges``
+    the range of every numeric leaf by dotted name (checked_ranges), None for a tree built
+    in code, whose overrides are checked against the packaged file's ranges."""
 
     path: str
     raw: Mapping[str, Any]
     overrides: tuple = ()
+    ranges: Mapping[str, "ParamRange"] | None = field(default=None, compare=False, repr=False)
 
     def with_overrides(self, overrides: Mapping[str, Any] | Iterable[tuple[str, Any]],
                        source: str = "override") -> "ParamTree":
         """A copy with leaves replaced by dotted name (``friction.mu_a``). The leaf must
-        exist and the value have its kind (a finite number for a number, a list for a
-        list, ...); ranges are checked where the value is read. Errors name ``source``."""
+        exist, the value have its kind (a finite number for a number, a list for a
+        list, ...) and lie in the leaf's range; what a reader asks beyond that (an integer,
+        one value below another) is checked where the value is read. Errors name ``source``."""
         pairs = list(overrides.items() if isinstance(overrides, Mapping) else overrides)
         if not pairs:
             return self
+        ranges = self.ranges if self.ranges is not None else _packaged_ranges()
         # copy-on-write: the mappings on the way to each replaced leaf are copied, the rest
         # is shared with this tree (neither is ever changed in place)
         raw = dict(self.raw)
@@ -193,11 +201,17 @@ class ParamTree:
                     copied.add(id(child))
                 node = child
             node["value"] = _same_kind(node["value"], value, source, name)
-        return ParamTree(self.path, raw, self.overrides + tuple((n, v) for n, v in pairs))
+            if name in ranges:
+                ranges[name].check(node["value"], source, name, self.path)
+        return ParamTree(self.path, raw, self.overrides + tuple((n, v) for n, v in pairs), self.ranges)
 
     def value(self, name: str) -> Any:
         """The value of the leaf at a dotted name."""
         return _leaf_at(self.raw, name, self.path, self.path)["value"]
+
+    def range_of(self, name: str) -> "ParamRange | None":
+        """The range of the numeric leaf at a dotted name (None: not a numeric leaf)."""
+        return (self.ranges if self.ranges is not None else _packaged_ranges()).get(name)
 
     @property
     def overrides_json(self) -> str:
@@ -297,6 +311,161 @@ def _same_kind(old: Any, new: Any, source: str, name: str) -> Any:
     raise ConfigError(source, name, f"cannot override a value of type {type(old).__name__}")
 
 
+RANGE_KEY = "range"
+DIMENSIONLESS = ("1", "-")              # a leaf's unit when it has none
+
+
+def _bound_text(bound: float | None, side: int) -> str:
+    return ("-inf", "inf")[side] if bound is None else _number_text(bound)
+
+
+def _with_unit(text: str, unit: str) -> str:
+    """``text`` and its unit, none for a pure number ("1")."""
+    return text if unit in DIMENSIONLESS else f"{text} {unit}"
+
+
+def _number_text(x: float) -> str:
+    """``x`` short (%g) where that reads back as ``x``, else in full (a value just past a
+    bound must not print as the bound)."""
+    short = f"{x:g}"
+    return short if float(short) == x else repr(float(x))
+
+
+@dataclass(frozen=True)
+class ParamRange:
+    """Where every number of a leaf's value must lie, in the leaf's unit. ``bounds``: one
+    (low, high) for a number or each element of a list of numbers, or with ``per_column``
+    one per column of a list of rows (an open-loop profile [[t, P], ...], unit "[s, Pa]").
+    ``origin``: the file the range was read from."""
+
+    bounds: tuple[tuple[float | None, float | None], ...]      # None (YAML null): unbounded on that side
+    units: tuple[str, ...]
+    per_column: bool
+    origin: str
+
+    def text(self, column: int = 0) -> str:
+        """``[0.005, 2] kg*m^2``: the range of one column (of the only one), with its unit."""
+        low, high = self.bounds[column]
+        return _with_unit(f"[{_bound_text(low, 0)}, {_bound_text(high, 1)}]", self.units[column])
+
+    def check(self, value: Any, source: str, name: str, path: str | None = None) -> None:
+        """ConfigError naming ``source`` and ``name`` (with the element's index) unless every
+        number of ``value`` lies in this range; ``path``: the file being read (the range's
+        origin is named when it is another's)."""
+        if self.per_column:
+            if not isinstance(value, list):
+                raise self._error(source, name, f"expected a list of rows of {len(self.bounds)} numbers, "
+                                                f"got {value!r}", path)
+            for i, row in enumerate(value):
+                if not isinstance(row, list) or len(row) != len(self.bounds):
+                    raise self._error(source, f"{name}[{i}]", f"expected a row of {len(self.bounds)} numbers "
+                                                              f"({', '.join(self.units)}), got {row!r}", path)
+                for j, x in enumerate(row):
+                    self._check_number(x, j, source, f"{name}[{i}][{j}]", path)
+        elif isinstance(value, list):
+            for i, x in enumerate(value):
+                self.check(x, source, f"{name}[{i}]", path)
+        else:
+            self._check_number(value, 0, source, name, path)
+
+    def _check_number(self, x: Any, column: int, source: str, name: str, path: str | None) -> None:
+        if not _is_number(x) or not math.isfinite(x):
+            raise self._error(source, name, f"expected a finite number within its range {self.text(column)}, "
+                                            f"got {x!r}", path)
+        low, high = self.bounds[column]
+        if (low is not None and x < low) or (high is not None and x > high):
+            raise self._error(source, name, f"{_with_unit(_number_text(x), self.units[column])} is outside its "
+                                            f"range {self.text(column)}", path)
+
+    def _error(self, source: str, name: str, message: str, path: str | None) -> ConfigError:
+        if path is not None and os.path.abspath(path) != os.path.abspath(self.origin):
+            message += f" (the range of {self.origin})"
+        return ConfigError(source, name, message)
+
+
+def _parse_bounds(spec: Any, path: str, where: str) -> tuple[float | None, float | None]:
+    if not isinstance(spec, list) or len(spec) != 2 or not all(b is None or _is_number(b) for b in spec):
+        raise ConfigError(path, where, f"expected [low, high] (numbers, or null for unbounded), got {spec!r}")
+    low, high = (None if b is None else float(b) for b in spec)
+    if any(b is not None and not math.isfinite(b) for b in (low, high)):
+        raise ConfigError(path, where, f"a bound must be finite (null: unbounded), got {spec!r}")
+    if low is not None and high is not None and not low < high:
+        raise ConfigError(path, where, f"low must be below high, got {spec!r}")
+    return low, high
+
+
+def _parse_range(spec: Any, unit: str, path: str, where: str) -> ParamRange:
+    """A leaf's ``range``: [low, high], or [[low, high], ...] one per column of a list of rows
+    (the unit then "[u1, u2, ...]", one per column)."""
+    if isinstance(spec, list) and spec and all(isinstance(c, list) for c in spec):
+        bounds = tuple(_parse_bounds(c, path, where) for c in spec)
+        units = _column_units(unit)
+        if len(units) != len(bounds):
+            raise ConfigError(path, where, f"one [low, high] per column needs a unit per column "
+                                           f"(\"[s, Pa]\"), got {unit!r} for {len(bounds)} columns")
+        return ParamRange(bounds, units, True, path)
+    return ParamRange((_parse_bounds(spec, path, where),), (unit,), False, path)
+
+
+def _column_units(unit: str) -> tuple[str, ...]:
+    """"[s, Pa]" -> ("s", "Pa"); any other unit is one column's."""
+    text = unit.strip()
+    if text.startswith("[") and text.endswith("]"):
+        return tuple(u.strip() for u in text[1:-1].split(","))
+    return (unit,)
+
+
+def _is_numeric(value: Any) -> bool:
+    """A number, or a non-empty list (of lists) of numbers: what a range bounds."""
+    return _is_number(value) or isinstance(value, list) and bool(value) and all(_is_numeric(v) for v in value)
+
+
+def _leaves(node: Any, prefix: str = ""):
+    """(dotted name, leaf) for every {value: ...} mapping under ``node``."""
+    if not isinstance(node, Mapping):
+        return
+    for key, child in node.items():
+        name = f"{prefix}{key}"
+        if isinstance(child, Mapping) and "value" in child:
+            yield name, child
+        else:
+            yield from _leaves(child, name + ".")
+
+
+def checked_ranges(raw: Mapping[str, Any], path: str) -> dict[str, ParamRange]:
+    """The range of every numeric leaf of the file ``path`` (its ``raw`` data), each value
+    checked against it. A leaf of the packaged file must give its range; a user's leaf
+    without one takes the packaged file's for its dotted name, if the unit is the same."""
+    packaged = os.path.abspath(path) == os.path.abspath(DEFAULT_PARAMS)
+    out = {}
+    for name, leaf in _leaves(raw):
+        value, unit = leaf["value"], leaf.get("unit")
+        inherited = None if packaged or RANGE_KEY in leaf else _packaged_ranges().get(name)
+        if RANGE_KEY not in leaf and inherited is None:
+            if not _is_numeric(value):
+                continue                # a name, a list of names: no range
+            raise ConfigError(path, name, "no range: every number of the packaged file has range: [low, high]"
+                              if packaged else f"no range, and {DEFAULT_PARAMS} has no number by this name to "
+                                               f"take one from: give it range: [low, high] in its unit")
+        if not isinstance(unit, str) or not unit:
+            raise ConfigError(path, name, "missing 'unit'")
+        if RANGE_KEY in leaf:
+            rng = _parse_range(leaf[RANGE_KEY], unit, path, f"{name}.{RANGE_KEY}")
+        elif inherited.units != (_column_units(unit) if inherited.per_column else (unit,)):
+            raise ConfigError(path, name, f"no range, and the packaged one, {inherited.text()}, is in another unit "
+                                          f"than {unit}: give it range: [low, high] in {unit}")
+        else:
+            rng = inherited
+        rng.check(value, path, name, path)
+        out[name] = rng
+    return out
+
+
+def _packaged_ranges() -> Mapping[str, ParamRange]:
+    """The packaged file's ranges (its tree is cached by content)."""
+    return _file_tree(DEFAULT_PARAMS, read_yaml_bytes(DEFAULT_PARAMS)).ranges
+
+
 def parse_assignments(texts: Iterable[str], source: str) -> list[tuple[str, Any]]:
     """``["friction.mu_a=0.07", ...]`` -> [("friction.mu_a", 0.07), ...]; each value is
     YAML (numbers, lists, strings); empty strings are skipped."""
@@ -365,11 +534,11 @@ def load_params(path: str | None = None, overrides: Mapping[str, Any] | Iterable
 def _file_tree(path: str, data: bytes) -> ParamTree:
     """The tree of ``path`` as it reads now (``data``, its bytes: a changed file is read again);
     one object per file content, so what is built on a tree (kinematics, shift-law
-    families) is built once. Trees are never changed in place (with_overrides copies)."""
+    families) is built once, and every number is checked against its range once. Trees are never changed in place (with_overrides copies)."""
     raw = parse_yaml(path, data)
     if not isinstance(raw, Mapping):
         raise ConfigError(path, "", "expected a mapping of sections at the top level")
-    return ParamTree(path, raw)
+    return ParamTree(path, raw, ranges=checked_ranges(raw, path))
 
 
 @functools.lru_cache(maxsize=None)
