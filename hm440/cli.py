@@ -292,6 +292,8 @@ def _cmd_study(args) -> int:
     study = load_study(args.study, args.params, args.runs)
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", "", f"must be >= 1, got {args.workers}")
+    for note in study.notes:
+        print(f"hm440 study: {note}", file=sys.stderr)
     from hm440.study.runner import StudyStopped
     out_dir = args.out or os.path.join("out", "study", study.name)
     try:

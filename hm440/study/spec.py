@@ -14,7 +14,7 @@ import hashlib
 import json
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Mapping
 
 import numpy as np
@@ -41,6 +41,9 @@ DISTRIBUTIONS = {
 # are n base samples A, n more B, and for each parameter A with that column from B, so
 # n (d + 2) samples in all
 SENSITIVITIES = ("spearman", "sobol")
+# a normal draws beyond +-8 sd with probability 1.2e-15: never, in practice (also a
+# lognormal's log, and a truncated normal on a side it is not cut)
+PRACTICAL_SD = 8.0
 SOBOL_MIN_RUNS = 8
 TEXT_KEYS = ("from_gear", "to_gear", "oncoming", "offgoing", "status")
 # every number a run's table line holds: hm440 report's shift quality, plus the oncoming
@@ -89,6 +92,28 @@ class Parameter:
         """The parameter's value for a draw of the distribution."""
         return float(draw * self.nominal) if self.relative else float(draw)
 
+    def support(self) -> tuple[float, float]:
+        """(lowest, highest) value the parameter takes in practice: a uniform's or a
+        truncation's ends, else a normal's mean (a lognormal's log median) +- PRACTICAL_SD sd."""
+        a = self.args
+        if self.distribution == "uniform":
+            low, high = a["low"], a["high"]
+        elif self.distribution == "lognormal":
+            low, high = (a["median"] * math.exp(k * PRACTICAL_SD * a["sigma_log"]) for k in (-1, 1))
+        else:
+            low, high = a["mean"] - PRACTICAL_SD * a["sd"], a["mean"] + PRACTICAL_SD * a["sd"]
+            cut_low, cut_high = a.get("low", -math.inf), a.get("high", math.inf)
+            low, high = max(cut_low, min(low, cut_high)), min(cut_high, max(high, cut_low))
+        return tuple(sorted((self.value(low), self.value(high))))
+
+    def probability_outside(self, low: float | None, high: float | None) -> float:
+        """The probability that a value falls below ``low`` or above ``high`` (None: no bound)."""
+        ends = [(-math.inf if low is None else low), (math.inf if high is None else high)]
+        if self.relative:
+            ends = sorted(e / self.nominal for e in ends)
+        dist = self.frozen()
+        return float(dist.cdf(ends[0]) + dist.sf(ends[1]))
+
 
 @dataclass(frozen=True)
 class Study:
@@ -107,6 +132,7 @@ class Study:
     overlay_runs: int
     seed_results: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     params_file: str | None = None
+    notes: tuple[str, ...] = ()         # what the user should know before it runs (range_notes)
 
     @property
     def sample_count(self) -> int:
@@ -232,6 +258,27 @@ def _parameter(path, name, spec, params) -> Parameter:
     return Parameter(name, kind, args, target, relative, float(nominal))
 
 
+def range_notes(path: str, parameters: tuple[Parameter, ...], params, samples: int) -> tuple[str, ...]:
+    """A line for each parameter whose distribution can draw outside the parameter's range
+    (hm440.yaml's ``range``), with the probability: the runs drawn outside are recorded
+    invalid (the plant is never given them). A distribution that draws only outside is a
+    ConfigError: not one run would be valid."""
+    notes = []
+    for p in parameters:
+        rng = params.range_of(p.name)            # a sampled parameter is a number (_parameter): it has one
+        (low, high), where = rng.bounds[0], f"parameters.{p.name}"
+        lowest, highest = p.support()
+        if (low is not None and highest < low) or (high is not None and lowest > high):
+            raise ConfigError(path, where, f"the {p.distribution} distribution draws {p.name} only outside its "
+                                           f"range {rng.text()}: no run would be valid")
+        if (low is not None and lowest < low) or (high is not None and highest > high):
+            chance = p.probability_outside(low, high)
+            notes.append(f"{path}: {where}: a {p.distribution} distribution can draw {p.name} outside its range "
+                         f"{rng.text()} (probability {chance:.2g} a sample, about {chance * samples:.2g} of the "
+                         f"{samples}): such runs are recorded invalid")
+    return tuple(notes)
+
+
 def load_study(name_or_path: str, params_file: str | None = None, runs: int | None = None) -> Study:
     """Read and check a study file (a path or a packaged name); ``runs`` overrides its count.
     Errors are ConfigError naming the file and the field."""
@@ -300,6 +347,7 @@ def load_study(name_or_path: str, params_file: str | None = None, runs: int | No
         for key, value in reported.items():
             if key != "source":
                 _number(path, f"seed_results.{metric}.{key}", value)
-    return Study(path, str(raw.get("name", os.path.basename(path)[:-5])), str(raw.get("description", "")),
-                 scenarios, controllers, count, seed, sampling, shift, parameters, metrics, sensitivity, overlay,
-                 seed_results, params_file)
+    study = Study(path, str(raw.get("name", os.path.basename(path)[:-5])), str(raw.get("description", "")),
+                  scenarios, controllers, count, seed, sampling, shift, parameters, metrics, sensitivity, overlay,
+                  seed_results, params_file)
+    return replace(study, notes=range_notes(path, parameters, params, study.sample_count))
