@@ -30,7 +30,7 @@ def test_the_documented_controller_runs_a_shift(tmp_path, monkeypatch):
     ramp = example_module()
     monkeypatch.setitem(controllers.REGISTRY, "ramp", controllers.shift_by_shift(ramp.RampFamily))
     raw = yaml.safe_load(open(DEFAULT_PARAMS))
-    raw["tcu"]["ramp"] = {"time": {"value": 0.4, "unit": "s", "source": "assumed: the example's"}}
+    raw["tcu"]["ramp"] = {"time": {"value": 0.4, "unit": "s", "range": [0.05, 2.0], "source": "assumed: the example's"}}
     path = tmp_path / "params.yaml"
     path.write_text(yaml.safe_dump(raw))
     r = run_closed_loop(load_scenario("shift-12"), load_params(str(path)), controller="ramp")
