@@ -444,7 +444,7 @@ def checked_ranges(raw: Mapping[str, Any], path: str) -> dict[str, ParamRange]:
         if RANGE_KEY not in leaf and inherited is None:
             if not _is_numeric(value):
                 continue                # a name, a list of names: no range
-            raise ConfigError(path, name, "no range: every number of the packaged file has range: [low, high]"
+            raise ConfigError(path, name, "no range: every number of the packaged file must have range: [low, high]"
                               if packaged else f"no range, and {DEFAULT_PARAMS} has no number by this name to "
                                                f"take one from: give it range: [low, high] in its unit")
         if not isinstance(unit, str) or not unit:
@@ -534,7 +534,8 @@ def load_params(path: str | None = None, overrides: Mapping[str, Any] | Iterable
 def _file_tree(path: str, data: bytes) -> ParamTree:
     """The tree of ``path`` as it reads now (``data``, its bytes: a changed file is read again);
     one object per file content, so what is built on a tree (kinematics, shift-law
-    families) is built once, and every number is checked against its range once. Trees are never changed in place (with_overrides copies)."""
+    families) is built once, and every number is checked against its range once. Trees
+    are never changed in place (with_overrides copies)."""
     raw = parse_yaml(path, data)
     if not isinstance(raw, Mapping):
         raise ConfigError(path, "", "expected a mapping of sections at the top level")
