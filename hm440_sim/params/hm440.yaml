@@ -191,7 +191,7 @@ link:
   # The command link from the TCU to the plant's actuators: without a command through it
   # (an injected fault: command_outage, command_loss; hm440_sim/faults.py) the plant's
   # fail-safe releases every element (neutral: no tie-up, the car coasts).
-  command_timeout:  {value: 1.0, unit: s, source: "assumed: simulated time without a command before the fail-safe; a TCU runs its loop every few ms, so 1 s of silence is a dead TCU, not a slow one. The realtime plant's default wall-clock timeout (command_timeout_s) too"}
+  command_timeout:  {value: 1.0, unit: s, range: [0.01, 60],  source: "assumed: simulated time without a command before the fail-safe; a TCU runs its loop every few ms, so 1 s of silence is a dead TCU, not a slow one. The realtime plant's default wall-clock timeout (command_timeout_s) too"}
 
 sensors:
   # The member-speed sensors the TCU and the observer read (hm440_sim/sensors.py); the seed
