@@ -9,6 +9,8 @@
 * one detail figure per commanded shift like Figs. 5.10-5.18 / 5.66-5.73
   (``shift_<from>-<to>.png``): six stacked panels over the shift window.
 
+Every curve is drawn decimated to the pixel columns of its panel (``decimate``: the
+lowest and the highest sample of each column, so every peak stays exactly where it is).
 Every time axis carries a dashed line at each shift command, labelled "1-2"
 etc.; given the shifts' phases (``phases``: objects with ``t_command``,
 ``t_torque_start``, ``t_inertia_start`` and ``t_end``, such as the shifts
@@ -25,14 +27,10 @@ import re
 from dataclasses import dataclass, field
 from typing import Optional
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402  (after the backend choice)
-import numpy as np  # noqa: E402
-
-from hm440_sim.friction import ELEMENTS, MODE_NAMES  # noqa: E402
-from hm440_sim.gearset import GEAR_ELEMENTS  # noqa: E402
+from hm440_sim.friction import ELEMENTS, MODE_NAMES
+from hm440_sim.gearset import GEAR_ELEMENTS
 
 # --------------------------------------------------------------------------- constants
 
@@ -41,6 +39,7 @@ OVERVIEW_SIZE = (10.0, 5.0)          # inches, one-panel overview figure
 PANEL_HEIGHT = 2.6                   # inches per panel in stacked figures
 STACK_WIDTH = 10.0                   # inches, stacked figures
 MODE_PANEL_HEIGHT = 1.25             # inches per element in the friction-mode figure
+MODE_FRAME_HEIGHT = 1.0              # inches of that figure beyond its panels (titles, time axis)
 WINDOW_BEFORE = 0.3                  # s of a shift window before the shift start
 WINDOW_AFTER = 1.7                   # s of a shift window after the shift start
 LOCKUP_MARGIN = 0.3                  # s kept after the last mode change of a shift
@@ -58,14 +57,30 @@ PHASE_SPANS = (  # (label, start attribute, end attribute, colour) of the shaded
 PHASE_ALPHA = 0.13
 LINE_STYLES = ("-", "--", "-.", ":")  # cycled per curve, so coinciding curves stay visible
 LINE_WIDTH = 1.3
+GRID_ALPHA = 0.4
+TITLE_Y = 1.0                        # axes fraction: a panel title just above its frame
+TICK_NAME_MARGIN = 0.3               # y-axis units beyond the outer named ticks (friction modes)
+POINTS_PER_COLUMN = 2                # a curve keeps its lowest and highest sample per pixel column
+DEFAULT_COLUMNS = int(STACK_WIDTH * DPI)  # pixel columns of a panel drawn outside save_stack
+# fixed margins instead of a layout engine (inches; default 10 pt text, 12 pt titles)
+MARGIN_LEFT = 0.75                   # y tick labels ("1000") and the y label
+MARGIN_LEFT_TICK_NAMES = 0.95        # ... the friction modes' named ticks ("capt.-static")
+MARGIN_RIGHT = 0.25
+MARGIN_RIGHT_TWIN = 0.85             # the second y axis' tick labels and label
+MARGIN_TOP = 0.62                    # the figure title and the first panel's title
+TITLE_OFFSET = 0.12                  # the figure title's top below the figure's top
+PANEL_GAP = 0.42                     # between stacked panels: the lower panel's title
+MARGIN_BOTTOM = 0.5                  # time tick labels and the time label
+LEGEND_BAND = 0.25                   # ... and below them the legend of the shaded phases
+PNG_COMPRESS_LEVEL = 1               # zlib level: files ~15 % larger than at 6, ~30 % less time
 
-ELEMENT_LABELS = {"c1": "$C_1$", "c2": "$C_2$", "c3": "$C_3$", "c4": "$C_4$",
-                  "b12": "$B_{12}$", "br": "$B_R$"}
+# plain Unicode subscripts, not mathtext: its parser costs more than all the other text
+ELEMENT_LABELS = {"c1": "C₁", "c2": "C₂", "c3": "C₃", "c4": "C₄", "b12": "B₁₂", "br": "Bᵣ"}
 MODE_TICK_LABELS = {0: "open", 1: "in-motion", 2: "capt.-acc.", 3: "capt.-static"}
 MEMBER_SPEEDS = (("omega_turbine", "turbine"), ("omega_sun1", "sun-1"),
                  ("omega_carrier1_ring2", "carrier-1 / ring-2"),
                  ("omega_sun2", "sun-2"), ("omega_carrier2_ring1", "carrier-2 / ring-1"))
-CONVERTER_TORQUES = (("torque_pump", "pump $T_p$"), ("torque_turbine", "turbine $T_t$"))
+CONVERTER_TORQUES = (("torque_pump", "pump Tₚ"), ("torque_turbine", "turbine Tₜ"))
 ENGINE_SPEEDS = (("omega_engine", "engine"), ("omega_turbine", "turbine"))
 
 assert set(MODE_TICK_LABELS) == set(MODE_NAMES)
@@ -145,7 +160,7 @@ def member_speed_panel(view: _View) -> Panel:
 
 def output_torque_panel(view: _View) -> Panel:
     return Panel("Output torque of final drive (drive shaft)", "torque [N·m]",
-                 _series(view, [("torque_output_shaft", "drive shaft $T_s$")]))
+                 _series(view, [("torque_output_shaft", "drive shaft Tₛ")]))
 
 
 def accel_panel(view: _View) -> Panel:
@@ -162,6 +177,44 @@ def mode_panel(view: _View, element: str) -> Panel:
     return Panel(f"{ELEMENT_LABELS[element]} friction mode", "",
                  _series(view, [(f"mode_{element}", ELEMENT_LABELS[element])], step=True),
                  yticks=MODE_TICK_LABELS)
+
+
+# --------------------------------------------------------------------------- decimation
+
+def decimate(t, y, columns: int) -> np.ndarray:
+    """Indices of the samples of y(t) worth drawing on ``columns`` pixel columns spanning
+    t[0]..t[-1] (t ascending): the first and the last sample and, per column, its lowest
+    and its highest (and its first NaN, which breaks the line), in time order. Every peak
+    stays exactly where it is; no more than POINTS_PER_COLUMN per column are kept, all of
+    them when there are not more samples than that."""
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    n = y.size
+    span = t[-1] - t[0] if n else 0.0
+    if n <= POINTS_PER_COLUMN * columns or not span > 0.0:
+        return np.arange(n)
+    column = np.minimum(((t - t[0]) * (columns / span)).astype(np.intp), columns - 1)
+    new_column = np.r_[True, column[1:] != column[:-1]]
+    starts = np.flatnonzero(new_column)
+    segment = np.cumsum(new_column) - 1          # the column's index among the occupied ones
+    with np.errstate(invalid="ignore"):          # an all-NaN column: its NaN is kept below
+        lowest = np.fmin.reduceat(y, starts)[segment] == y
+        highest = np.fmax.reduceat(y, starts)[segment] == y
+    keep = [np.array([0, n - 1])]
+    for mask in (lowest, highest, np.isnan(y)):
+        hits = np.flatnonzero(mask)
+        keep.append(hits[np.r_[True, segment[hits[1:]] != segment[hits[:-1]]]] if hits.size else hits)
+    return np.unique(np.concatenate(keep))
+
+
+def step_points(t, y, columns: int) -> np.ndarray:
+    """Indices of the samples a post-step curve needs: the first, each change of value, the
+    last (the same drawing exactly); ``decimate``'s when the changes are more than
+    POINTS_PER_COLUMN per column (a chattering mode)."""
+    y = np.asarray(y)
+    changes = np.flatnonzero(y[1:] != y[:-1]) + 1
+    if changes.size > POINTS_PER_COLUMN * columns:
+        return decimate(t, y, columns)
+    return np.unique(np.r_[0, changes, y.size - 1]) if y.size else np.arange(0)
 
 
 # --------------------------------------------------------------------------- drawing
@@ -194,57 +247,83 @@ def _mark_phases(ax, phases) -> list:
     return [shown[label] for label, *_ in PHASE_SPANS if label in shown]
 
 
-def _plot_series(ax, t, series, color=None) -> list:
+def _plot_series(ax, t, series, columns: int, color=None) -> list:
+    """Each series decimated to the axes' pixel columns (``decimate``, ``step_points``)."""
     handles = []
     for i, s in enumerate(series):
-        plot = ax.step if s.step else ax.plot
-        kwargs = {"where": "post"} if s.step else {}
-        handles += plot(t, s.values, label=s.label, color=color, linewidth=LINE_WIDTH,
-                        linestyle=LINE_STYLES[i % len(LINE_STYLES)], **kwargs)
+        rows = (step_points if s.step else decimate)(t, s.values, columns)
+        handles += ax.plot(t[rows], s.values[rows], label=s.label, color=color,
+                           linewidth=LINE_WIDTH, linestyle=LINE_STYLES[i % len(LINE_STYLES)],
+                           drawstyle="steps-post" if s.step else "default")
     return handles
 
 
-def draw_panel(ax, t, panel: Panel, shifts, phases=()) -> list:
-    """One time-series subplot: curves, labels, grid, legend, shift and phase markers.
-    Returns the legend handles of the shaded phases."""
-    handles = _plot_series(ax, t, panel.series)
+def draw_panel(ax, t, panel: Panel, shifts, phases=(), columns: int = DEFAULT_COLUMNS,
+               twin=None) -> list:
+    """One time-series subplot: curves (decimated to ``columns`` pixel columns), labels,
+    grid, legend, shift and phase markers; ``twin``: the axes for ``panel.twin`` (default a
+    new one). Returns the legend handles of the shaded phases."""
+    handles = _plot_series(ax, t, panel.series, columns)
     ax.set_xlim(t[0], t[-1])
-    ax.set_title(panel.title)
+    ax.set_title(panel.title, y=TITLE_Y)        # placed, not fitted above the tick labels
     ax.set_ylabel(panel.ylabel)
-    ax.grid(True, alpha=0.4)
+    ax.grid(True, alpha=GRID_ALPHA)
     if panel.yticks:
         ax.set_yticks(list(panel.yticks), list(panel.yticks.values()))
-        ax.set_ylim(min(panel.yticks) - 0.3, max(panel.yticks) + 0.3)
+        ax.set_ylim(min(panel.yticks) - TICK_NAME_MARGIN, max(panel.yticks) + TICK_NAME_MARGIN)
     if panel.twin is not None:
-        handles += _draw_twin(ax, t, panel.twin)
+        handles += _draw_twin(twin or ax.twinx(), t, panel.twin, columns)
     if len(handles) > 1:
         ax.legend(handles=handles, fontsize=LEGEND_FONT, ncol=LEGEND_COLUMNS, loc="best")
     _mark_shifts(ax, shifts)
     return _mark_phases(ax, phases)
 
 
-def _draw_twin(ax, t, panel: Panel) -> list:
-    twin = ax.twinx()
-    handles = _plot_series(twin, t, panel.series, color=SECOND_AXIS_COLOR)
+def _draw_twin(twin, t, panel: Panel, columns: int) -> list:
+    handles = _plot_series(twin, t, panel.series, columns, color=SECOND_AXIS_COLOR)
     twin.set_ylabel(panel.ylabel, color=SECOND_AXIS_COLOR)
     twin.tick_params(axis="y", colors=SECOND_AXIS_COLOR)
     return handles
 
 
+def _frame(size, panels, legend: bool) -> dict:
+    """Fixed margins (inches, the MARGIN_* constants) as subplots_adjust fractions: no
+    layout engine, so the figure is drawn once, when saved."""
+    width, height = size
+    left = MARGIN_LEFT_TICK_NAMES if any(p.yticks for p in panels) else MARGIN_LEFT
+    right = MARGIN_RIGHT_TWIN if any(p.twin is not None for p in panels) else MARGIN_RIGHT
+    bottom = MARGIN_BOTTOM + (LEGEND_BAND if legend else 0.0)
+    panel_height = (height - MARGIN_TOP - bottom - PANEL_GAP * (len(panels) - 1)) / len(panels)
+    return {"left": left / width, "right": 1.0 - right / width, "top": 1.0 - MARGIN_TOP / height,
+            "bottom": bottom / height, "hspace": PANEL_GAP / panel_height}
+
+
+def _figure(size, dpi: int):
+    """A figure on its own Agg canvas: no pyplot, no global backend, nothing to close;
+    matplotlib is imported here, when a figure is drawn."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=size, dpi=dpi)
+    FigureCanvasAgg(fig)
+    return fig
+
+
 def save_stack(path: str, title: str, t, panels, shifts, size, dpi: int = DPI, phases=()) -> str:
     """Panels stacked vertically on a shared time axis, saved as a PNG."""
-    fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=size, squeeze=False,
-                             layout="constrained")
+    fig = _figure(size, dpi)
+    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+    frame = _frame(size, panels, legend=False)          # the panels' width: no legend changes it
+    columns = int(size[0] * (frame["right"] - frame["left"]) * dpi)
     phase_handles = []
-    for ax, panel in zip(axes[:, 0], panels):
-        phase_handles = draw_panel(ax, t, panel, shifts, phases) or phase_handles
-    axes[-1, 0].set_xlabel("time [s]")
+    for ax, panel in zip(axes, panels):
+        phase_handles = draw_panel(ax, t, panel, shifts, phases, columns) or phase_handles
+    fig.subplots_adjust(**_frame(size, panels, legend=bool(phase_handles)))
+    axes[-1].set_xlabel("time [s]")
     if phase_handles:
-        fig.legend(handles=phase_handles, loc="outside lower center", ncol=len(phase_handles),
+        fig.legend(handles=phase_handles, loc="lower center", ncol=len(phase_handles),
                    fontsize=LEGEND_FONT, frameon=False)
-    fig.suptitle(title)
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
+    fig.suptitle(title, y=1.0 - TITLE_OFFSET / size[1], va="top")
+    fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     return path
 
 
@@ -282,7 +361,7 @@ def write_overview(result, out_dir: str, dpi: int = DPI, phases=()) -> list:
                         OVERVIEW_SIZE, dpi, phases)
              for stem, panel in overview_panels(view, _variant(result, "actuator")).items()]
     modes = [mode_panel(view, e) for e in ELEMENTS]
-    size = (STACK_WIDTH, MODE_PANEL_HEIGHT * len(modes) + 1.0)
+    size = (STACK_WIDTH, MODE_PANEL_HEIGHT * len(modes) + MODE_FRAME_HEIGHT)
     paths.append(save_stack(os.path.join(out_dir, "overview_friction_modes.png"), title, view.t,
                             modes, shifts, size, dpi, phases))
     return paths

@@ -108,3 +108,67 @@ def test_phases_are_shaded_where_they_are_and_named_once(tmp_path):
     plt.close(fig)
     paths = write_figures(fake_result(), str(tmp_path), dpi=DPI, phases=phases)
     check_pngs(paths)
+
+
+def _columns_of(t, columns):
+    """Pixel column of each sample: ``columns`` equal columns spanning t[0]..t[-1]."""
+    return np.minimum(((t - t[0]) / (t[-1] - t[0]) * columns).astype(int), columns - 1)
+
+
+def test_decimation_keeps_every_peak_and_both_ends():
+    """Min/max per pixel column: a one-sample spike and dip in a long series survive
+    exactly, each column spans what the whole series spans there, with at most
+    POINTS_PER_COLUMN points (one more in the end columns), in time order."""
+    from hm440.figures import POINTS_PER_COLUMN, decimate
+    n, columns, spike, dip = 200_000, 900, 123_457, 7_001
+    t = np.linspace(0.0, 20.0, n)
+    y = np.sin(2.0 * np.pi * 1.3 * t) + 1e-3 * np.random.default_rng(1).normal(size=n)
+    y[spike], y[dip] = 40.0, -25.0
+    rows = decimate(t, y, columns)
+    assert rows[0] == 0 and rows[-1] == n - 1
+    assert np.all(np.diff(rows) > 0)
+    assert spike in rows and dip in rows and y[rows].max() == 40.0 and y[rows].min() == -25.0
+    col, kept = _columns_of(t, columns), _columns_of(t, columns)[rows]
+    np.testing.assert_array_equal(np.bincount(kept, minlength=columns) <= POINTS_PER_COLUMN
+                                  + np.isin(np.arange(columns), [0, columns - 1]), True)
+    for c in (col[spike], col[dip], columns // 2):
+        assert y[rows][kept == c].max() == y[col == c].max()
+        assert y[rows][kept == c].min() == y[col == c].min()
+    short = np.arange(2 * columns)
+    np.testing.assert_array_equal(decimate(short, short, columns), short)   # nothing to drop
+
+
+def test_decimation_breaks_the_line_where_samples_are_missing():
+    from hm440.figures import decimate
+    t = np.linspace(0.0, 1.0, 50_000)
+    y = np.cos(t)
+    y[20_000:21_000] = np.nan
+    rows = decimate(t, y, 300)
+    gap = rows[np.isnan(y[rows])]
+    assert gap.size and np.all((gap >= 20_000) & (gap < 21_000))
+
+
+def test_step_points_draw_the_same_steps():
+    """A friction mode (a post-step curve) keeps its changes only; held to the next kept
+    sample, they give back every original sample."""
+    from hm440.figures import step_points
+    t = np.linspace(0.0, 20.0, 20_000)
+    mode = np.floor(t / 3.0) % 4
+    mode[9_000] = 3.0                                  # one sample in another mode
+    rows = step_points(t, mode, 1000)
+    assert rows.size == np.count_nonzero(np.diff(mode)) + 2
+    held = mode[rows][np.searchsorted(rows, np.arange(t.size), side="right") - 1]
+    np.testing.assert_array_equal(held, mode)
+
+
+def test_no_plots_does_not_import_matplotlib(tmp_path):
+    """matplotlib is imported when figures are drawn: neither by the command line with
+    --no-plots nor by importing the figure module."""
+    import subprocess
+    import sys
+    code = ("import sys; from hm440.cli import main; "
+            f"code = main(['sim', 'shift-12', '--plant-only', '--no-plots', '--out', {str(tmp_path)!r}]); "
+            "print(code, 'matplotlib' in sys.modules); import hm440.figures; print('matplotlib' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split()[-3:] == ["0", "False", "False"]
