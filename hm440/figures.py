@@ -248,11 +248,12 @@ def _mark_phases(ax, phases) -> list:
 
 
 def _plot_series(ax, t, series, columns: int, color=None) -> list:
-    """Each series decimated to the axes' pixel columns (``decimate``, ``step_points``)."""
+    """Each series decimated to the axes' pixel columns (``decimate``, ``step_points``), in
+    the colour cycle's n-th colour (named, so a reused axes starts the cycle afresh)."""
     handles = []
     for i, s in enumerate(series):
         rows = (step_points if s.step else decimate)(t, s.values, columns)
-        handles += ax.plot(t[rows], s.values[rows], label=s.label, color=color,
+        handles += ax.plot(t[rows], s.values[rows], label=s.label, color=color or f"C{i}",
                            linewidth=LINE_WIDTH, linestyle=LINE_STYLES[i % len(LINE_STYLES)],
                            drawstyle="steps-post" if s.step else "default")
     return handles
@@ -298,32 +299,107 @@ def _frame(size, panels, legend: bool) -> dict:
             "bottom": bottom / height, "hspace": PANEL_GAP / panel_height}
 
 
-def _figure(size, dpi: int):
-    """A figure on its own Agg canvas: no pyplot, no global backend, nothing to close;
-    matplotlib is imported here, when a figure is drawn."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    fig = Figure(figsize=size, dpi=dpi)
-    FigureCanvasAgg(fig)
-    return fig
+@dataclass
+class _Stack:
+    """A figure of stacked panels on a shared time axis: its axes and their second y axes."""
+    fig: object
+    axes: list
+    twins: list
+
+    def clear(self) -> None:
+        """Remove what a stack drew (curves, markers, texts, legends); keep the axes and
+        their ticks, whose making costs more than the drawing."""
+        for ax in self.axes + [twin for twin in self.twins if twin is not None]:
+            for artist in [*ax.lines, *ax.patches, *ax.texts]:
+                artist.remove()
+            if ax.get_legend() is not None:
+                ax.get_legend().remove()
+            ax.relim()
+        for legend in list(self.fig.legends):
+            legend.remove()
 
 
-def save_stack(path: str, title: str, t, panels, shifts, size, dpi: int = DPI, phases=()) -> str:
-    """Panels stacked vertically on a shared time axis, saved as a PNG."""
-    fig = _figure(size, dpi)
-    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+class FigureWriter:
+    """Draws stacks on reused figures and writes them as PNG files: one figure per layout
+    (size, dpi, which panels have a second y axis or named ticks), cleared and drawn on
+    again; each PNG encoded on a thread of its own (Pillow lets go of the GIL while it
+    compresses) while the next figure is drawn. ``close`` (or the end of a ``with`` block)
+    waits for every file and raises the first failure. matplotlib is imported here, when
+    figures are drawn: a figure on its own Agg canvas, no pyplot, no global backend."""
+
+    def __init__(self):
+        from concurrent.futures import ThreadPoolExecutor
+        self._stacks = {}
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hm440-png")
+        self._pending = []
+
+    def stack(self, size, dpi: int, panels) -> _Stack:
+        """A cleared figure for ``panels``, made on first use of its layout."""
+        layout = (tuple(size), dpi, tuple((p.twin is not None, bool(p.yticks)) for p in panels))
+        stack = self._stacks.get(layout)
+        if stack is not None:
+            stack.clear()
+            return stack
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+        fig = Figure(figsize=size, dpi=dpi)
+        FigureCanvasAgg(fig)
+        axes = list(fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0])
+        stack = self._stacks[layout] = _Stack(fig, axes, [ax.twinx() if p.twin is not None else None
+                                                          for ax, p in zip(axes, panels)])
+        return stack
+
+    def write(self, fig, path: str) -> None:
+        """Draw ``fig`` now, write it to ``path`` on the writer's thread."""
+        self._pending.append(self._pool.submit(_save_png, _rendered(fig), path, fig.dpi))
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True)
+        for pending in self._pending:
+            pending.result()
+
+    def __enter__(self) -> "FigureWriter":
+        return self
+
+    def __exit__(self, exc_type, *_) -> None:
+        if exc_type is None:
+            self.close()
+        else:                       # the files written so far, and the first error raised
+            self._pool.shutdown(wait=True)
+
+
+def _rendered(fig):
+    """The figure drawn (once) as an RGB image: the figure's background is opaque, so
+    its alpha channel only costs encoding time."""
+    from PIL import Image
+    fig.canvas.draw()
+    return Image.fromarray(np.ascontiguousarray(np.asarray(fig.canvas.buffer_rgba())[..., :3]))
+
+
+def _save_png(image, path: str, dpi: float) -> None:
+    image.save(path, format="png", compress_level=PNG_COMPRESS_LEVEL, dpi=(dpi, dpi))
+
+
+def save_stack(path: str, title: str, t, panels, shifts, size, dpi: int = DPI, phases=(),
+               writer: Optional[FigureWriter] = None) -> str:
+    """Panels stacked vertically on a shared time axis, saved as a PNG (on ``writer``'s
+    figures and thread when given, else on a figure of its own, here and now)."""
+    if writer is None:
+        with FigureWriter() as own:
+            return save_stack(path, title, t, panels, shifts, size, dpi, phases, own)
+    stack = writer.stack(size, dpi, panels)
     frame = _frame(size, panels, legend=False)          # the panels' width: no legend changes it
     columns = int(size[0] * (frame["right"] - frame["left"]) * dpi)
     phase_handles = []
-    for ax, panel in zip(axes, panels):
-        phase_handles = draw_panel(ax, t, panel, shifts, phases, columns) or phase_handles
-    fig.subplots_adjust(**_frame(size, panels, legend=bool(phase_handles)))
-    axes[-1].set_xlabel("time [s]")
+    for ax, twin, panel in zip(stack.axes, stack.twins, panels):
+        phase_handles = draw_panel(ax, t, panel, shifts, phases, columns, twin) or phase_handles
+    stack.fig.subplots_adjust(**_frame(size, panels, legend=bool(phase_handles)))
+    stack.axes[-1].set_xlabel("time [s]")
     if phase_handles:
-        fig.legend(handles=phase_handles, loc="lower center", ncol=len(phase_handles),
-                   fontsize=LEGEND_FONT, frameon=False)
-    fig.suptitle(title, y=1.0 - TITLE_OFFSET / size[1], va="top")
-    fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+        stack.fig.legend(handles=phase_handles, loc="lower center", ncol=len(phase_handles),
+                         fontsize=LEGEND_FONT, frameon=False)
+    stack.fig.suptitle(title, y=1.0 - TITLE_OFFSET / size[1], va="top")
+    writer.write(stack.fig, path)
     return path
 
 
@@ -354,16 +430,16 @@ def overview_panels(view: _View, actuator: str) -> dict:
     }
 
 
-def write_overview(result, out_dir: str, dpi: int = DPI, phases=()) -> list:
+def write_overview(result, out_dir: str, dpi: int = DPI, phases=(), writer=None) -> list:
     view = _View(result)
     title, shifts = _run_title(result), result.scenario.shifts
     paths = [save_stack(os.path.join(out_dir, f"{stem}.png"), title, view.t, [panel], shifts,
-                        OVERVIEW_SIZE, dpi, phases)
+                        OVERVIEW_SIZE, dpi, phases, writer)
              for stem, panel in overview_panels(view, _variant(result, "actuator")).items()]
     modes = [mode_panel(view, e) for e in ELEMENTS]
     size = (STACK_WIDTH, MODE_PANEL_HEIGHT * len(modes) + MODE_FRAME_HEIGHT)
     paths.append(save_stack(os.path.join(out_dir, "overview_friction_modes.png"), title, view.t,
-                            modes, shifts, size, dpi, phases))
+                            modes, shifts, size, dpi, phases, writer))
     return paths
 
 
@@ -406,7 +482,7 @@ def _shift_file(out_dir: str, shift, taken: set) -> str:
     return os.path.join(out_dir, f"{name}.png")
 
 
-def write_shift_figures(result, out_dir: str, dpi: int = DPI, phases=()) -> list:
+def write_shift_figures(result, out_dir: str, dpi: int = DPI, phases=(), writer=None) -> list:
     t = np.asarray(result.column("t"))
     actuator, taken, paths = _variant(result, "actuator"), set(), []
     for index, shift in enumerate(result.scenario.shifts):
@@ -419,7 +495,7 @@ def write_shift_figures(result, out_dir: str, dpi: int = DPI, phases=()) -> list
         title = f"{_run_title(result)}: {shift_label(shift)} shift at {shift.t:g} s"
         size = (STACK_WIDTH, PANEL_HEIGHT * len(panels))
         paths.append(save_stack(_shift_file(out_dir, shift, taken), title, view.t, panels,
-                                result.scenario.shifts, size, dpi, phases))
+                                result.scenario.shifts, size, dpi, phases, writer))
     return paths
 
 
@@ -427,4 +503,6 @@ def write_figures(result, out_dir: str, dpi: int = DPI, phases=()) -> list[str]:
     """Write the overview and per-shift PNGs into out_dir; return their paths.
     ``phases``: the shifts' phases to shade (see the module docstring)."""
     os.makedirs(out_dir, exist_ok=True)
-    return write_overview(result, out_dir, dpi, phases) + write_shift_figures(result, out_dir, dpi, phases)
+    with FigureWriter() as writer:
+        return (write_overview(result, out_dir, dpi, phases, writer)
+                + write_shift_figures(result, out_dir, dpi, phases, writer))

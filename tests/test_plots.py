@@ -161,6 +161,28 @@ def test_step_points_draw_the_same_steps():
     np.testing.assert_array_equal(held, mode)
 
 
+def _pixels(path):
+    from PIL import Image
+    return np.asarray(Image.open(path))
+
+
+def test_a_reused_figure_draws_what_a_new_one_draws(tmp_path):
+    """FigureWriter clears and redraws a figure of the same layout: the second stack on it
+    is pixel for pixel the same as on a figure of its own."""
+    from hm440.figures import OVERVIEW_SIZE, FigureWriter, friction_torque_panel, member_speed_panel, save_stack
+    result = fake_result()
+    view = _View(result)
+    phases = [SimpleNamespace(t_command=1.0, t_torque_start=1.05, t_inertia_start=1.2, t_end=1.6)]
+    first, second = friction_torque_panel(view, ELEMENTS), member_speed_panel(view)
+    with FigureWriter() as writer:
+        for name, panel in (("first", first), ("reused", second)):
+            save_stack(str(tmp_path / f"{name}.png"), "fake", view.t, [panel], SHIFTS, OVERVIEW_SIZE, DPI,
+                       phases, writer)
+    save_stack(str(tmp_path / "own.png"), "fake", view.t, [second], SHIFTS, OVERVIEW_SIZE, DPI, phases)
+    np.testing.assert_array_equal(_pixels(tmp_path / "reused.png"), _pixels(tmp_path / "own.png"))
+    assert not np.array_equal(_pixels(tmp_path / "first.png"), _pixels(tmp_path / "reused.png"))
+
+
 def test_no_plots_does_not_import_matplotlib(tmp_path):
     """matplotlib is imported when figures are drawn: neither by the command line with
     --no-plots nor by importing the figure module."""
