@@ -86,9 +86,9 @@ def _sim_plant_only(args) -> int:
 def _figures(run, out_dir: str, scenario) -> list:
     """Figures of a run of ``scenario`` (hm440.report.Run), with the shifts and
     phases hm440_metrics detects."""
-    from hm440.report import figures, score
+    from hm440.report import detect, figures
     run.name, run.variants = scenario.name, scenario.variants
-    return figures(run, score(run), out_dir)
+    return figures(run, detect(run), out_dir)
 
 
 def _default_dir(root: str, scenario: str) -> str:

@@ -319,14 +319,17 @@ def side_by_side(runs: list[tuple[Run, list[dict]]]) -> str:
     return "\n".join(out)
 
 
-def figures(run: Run, qs: list[dict], out_dir: str) -> list[str]:
+def figures(run: Run, shifts: list, out_dir: str) -> list[str]:
     """The seed's chapter-6 figures per shift (pressures, speeds, torques, output torque,
-    acceleration, jerk), with the commanded shifts marked and their phases shaded."""
+    acceleration, jerk), with the commanded shifts marked and their phases shaded.
+    ``shifts``: the run's shifts as ``detect`` finds them (all the figures need: no
+    scoring) or as ``score`` scores them (dicts with the same times)."""
     from hm440.figures import write_figures
-    shifts = [ScenarioShift(q["t_command"], q["from_gear"], q["to_gear"]) for q in qs]
-    scenario = SimpleNamespace(name=run.name, shifts=shifts, variants=run.variants or {})
+    phases = [SimpleNamespace(**q) if isinstance(q, dict) else q for q in shifts]
+    marked = [ScenarioShift(p.t_command, p.from_gear, p.to_gear) for p in phases]
+    scenario = SimpleNamespace(name=run.name, shifts=marked, variants=run.variants or {})
     result = SimpleNamespace(scenario=scenario, columns=run.columns, data=run.data, column=run.column)
-    return write_figures(result, out_dir, phases=[SimpleNamespace(**q) for q in qs])
+    return write_figures(result, out_dir, phases=phases)
 
 
 def missing_in(path: str) -> dict:

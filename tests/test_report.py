@@ -159,3 +159,20 @@ def test_any_number_of_runs_side_by_side(tmp_path):
     peak_jerk = next(line for line in lines if line.startswith("Peak jerk"))
     expected = [f"{score(load_run(f))[0]['peak_jerk']:.2f}" for f in folders]
     assert peak_jerk.split()[-3:] == expected
+
+
+def test_figures_of_detected_shifts_are_those_of_scored_ones(tmp_path):
+    """The command line draws a run's figures from its detected shifts (no scoring): the
+    same files, pixel for pixel, as from the scored shifts the report draws them from."""
+    import numpy as np
+    from PIL import Image
+
+    from hm440.report import detect, figures, run_from_result, score
+    run = run_from_result(closed_loop("shift-12", "pid"), "pid")
+    drawn = {}
+    for name, shifts in (("detected", detect(run)), ("scored", score(run))):
+        drawn[name] = sorted(os.path.relpath(p, tmp_path / name) for p in figures(run, shifts, str(tmp_path / name)))
+    assert drawn["detected"] == drawn["scored"] and "shift_1-2.png" in drawn["detected"]
+    for png in drawn["detected"]:
+        np.testing.assert_array_equal(np.asarray(Image.open(tmp_path / "detected" / png)),
+                                      np.asarray(Image.open(tmp_path / "scored" / png)))
