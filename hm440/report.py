@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import struct
 from dataclasses import dataclass
 from types import SimpleNamespace
 
@@ -70,31 +71,114 @@ class Run:
         return self.data[:, self.columns.index(name)]
 
 
-def _from_bag(path: str) -> Run:
-    from rclpy.serialization import deserialize_message
-    from sensor_msgs.msg import JointState
+CDR_STAMP = slice(4, 12)     # a CDR message's bytes after its 4-byte encapsulation header:
+                             # a JointState's header stamp (int32 sec, uint32 nanosec) comes first
+CDR_LITTLE_ENDIAN = b"\x00\x01"  # the encapsulation's representation id of CDR, little endian
+CDR_UINT32 = 4               # bytes of a length field, and the alignment of strings
 
+
+class _JointStates:
+    """(header stamp ns, position) of one topic's CDR-encoded sensor_msgs/JointState
+    messages (``positions`` False: the stamp only, an empty position). rclpy decodes the
+    first and any unlike it; where it keeps its stamp and position array is then found in
+    its bytes, and a later message of the same length and the same bytes apart from the
+    stamp up to that array (encoding, frame_id, names, the array's length) has them in the
+    same place and is read there: a 1 kHz bag's 80 000 messages in a fraction of rclpy's
+    time, whatever encoding the recording's rmw wrote."""
+
+    def __init__(self, path: str, positions: bool = True):
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import JointState
+        self._path, self._decode, self._type, self._positions = path, deserialize_message, JointState, positions
+        self._length = self._offset = None
+
+    def __call__(self, m) -> tuple:
+        data = m.data
+        if (len(data) == self._length and data[:CDR_STAMP.start] == self._encoding
+                and data[CDR_STAMP.stop:self._offset] == self._prefix):
+            sec, nanosec = struct.unpack_from("<iI", data, CDR_STAMP.start)
+            return sec * topics.NS_PER_S + nanosec, np.frombuffer(data, "<f8", self._count, self._offset)
+        try:
+            msg = self._decode(data, self._type)
+        except Exception as exc:       # noqa: BLE001 -- rclpy raises its own RMWError for bad CDR
+            raise BagError(f"{self._path}: a {m.topic} message at t = {m.t_ns * 1e-9:.6f} s does not decode as "
+                           f"sensor_msgs/JointState ({type(exc).__name__})") from None
+        position = np.array(msg.position, dtype=float)
+        if self._length is None:
+            self._learn(data, msg, position)
+        return topics.ns_of_stamp(msg.header.stamp), position if self._positions else position[:0]
+
+    def _learn(self, data: bytes, msg, position: np.ndarray) -> None:
+        """Where a message rclpy decoded keeps its stamp (little-endian CDR: bytes CDR_STAMP)
+        and its position array (``_place``): later messages like it are read there."""
+        try:
+            stamp = struct.unpack_from("<iI", data, CDR_STAMP.start)
+        except struct.error:
+            return
+        if data[:len(CDR_LITTLE_ENDIAN)] != CDR_LITTLE_ENDIAN or stamp != (msg.header.stamp.sec,
+                                                                           msg.header.stamp.nanosec):
+            return
+        place = _place(data, position) if self._positions else CDR_STAMP.stop
+        if place is None:
+            return
+        self._length, self._offset, self._count = len(data), place, position.size if self._positions else 0
+        self._encoding, self._prefix = data[:CDR_STAMP.start], data[CDR_STAMP.stop:place]
+
+
+def _place(data: bytes, position: np.ndarray):
+    """Offset of a little-endian JointState's position array, or None: after the frame_id
+    and the names (CDR strings: uint32 length, bytes, padded to CDR_UINT32) comes the
+    array's uint32 length, then its doubles 4 or 8 bytes on (the writer's alignment);
+    the offset when exactly one of the two holds ``position`` (rclpy's decoding)."""
+    if not position.size:
+        return None
+    try:
+        at = _aligned(CDR_STAMP.stop + CDR_UINT32 + struct.unpack_from("<I", data, CDR_STAMP.stop)[0])  # frame_id
+        names, at = struct.unpack_from("<I", data, at)[0], at + CDR_UINT32
+        for _ in range(names):
+            at = _aligned(at + CDR_UINT32 + struct.unpack_from("<I", data, at)[0])
+        count = struct.unpack_from("<I", data, at)[0]
+    except struct.error:
+        return None
+    values = position.astype("<f8").tobytes()
+    places = [at + pad for pad in (CDR_UINT32, 2 * CDR_UINT32) if data[at + pad:at + pad + len(values)] == values]
+    return places[0] if count == position.size and len(places) == 1 else None
+
+
+def _aligned(offset: int) -> int:
+    """The next CDR_UINT32-aligned offset (the same from the buffer's start or the payload's)."""
+    return -(-offset // CDR_UINT32) * CDR_UINT32
+
+
+def _bag_decoders(path: str) -> dict:
+    """Topic -> _JointStates of the topics a bag is scored from: the truth's and the
+    gear's positions, the stamps of the states (speeds) and of the TCU's answers."""
+    return {topics.TRUTH: _JointStates(path), topics.GEAR: _JointStates(path),
+            topics.SPEEDS: _JointStates(path, positions=False),
+            topics.PRESSURE_COMMAND: _JointStates(path, positions=False)}
+
+
+def _from_bag(path: str) -> Run:
     from hm440_metrics.bag import read_bag
     truth, gear, states, answered = {}, {}, set(), set()
-    for m in read_bag(path, topics=[topics.TRUTH, topics.GEAR, topics.SPEEDS, topics.PRESSURE_COMMAND]):
-        try:
-            msg = deserialize_message(m.data, JointState)
-        except Exception as exc:       # noqa: BLE001 -- rclpy raises its own RMWError for bad CDR
-            raise BagError(f"{path}: a {m.topic} message at t = {m.t_ns * 1e-9:.6f} s does not decode as "
-                           f"sensor_msgs/JointState ({type(exc).__name__})") from None
+    decoders = _bag_decoders(path)
+    for m in read_bag(path, topics=list(decoders)):
+        stamp_ns, position = decoders[m.topic](m)
         if m.topic in (topics.TRUTH, topics.GEAR):
-            (truth if m.topic == topics.TRUTH else gear)[m.t_ns] = msg
+            (truth if m.topic == topics.TRUTH else gear)[m.t_ns] = position
         else:       # a state (its speeds) and the TCU's answer to it carry the state's stamp
-            (states if m.topic == topics.SPEEDS else answered).add(topics.ns_of_stamp(msg.header.stamp))
+            (states if m.topic == topics.SPEEDS else answered).add(stamp_ns)
     if not truth:
         raise BagError(f"{path}: no {topics.TRUTH} messages to score")
     stamps = sorted(truth)
-    rows = np.array([[t * 1e-9] + list(truth[t].position) for t in stamps])
-    if rows.shape[1] != len(COLUMNS):
-        raise BagError(f"{path}: {topics.TRUTH} has {rows.shape[1] - 1} values, expected {len(COLUMNS) - 1}")
+    widths = {truth[t].size for t in stamps}
+    if widths != {len(COLUMNS) - 1}:
+        raise BagError(f"{path}: {topics.TRUTH} has {'/'.join(map(str, sorted(widths)))} values, "
+                       f"expected {len(COLUMNS) - 1}")
+    rows = np.column_stack([np.array(stamps) * 1e-9, np.array([truth[t] for t in stamps])])
     gear_stamps = sorted(gear)
     cmd = held_per_sample(stamps, gear_stamps,
-                          [topics.GEAR_BY_CODE.get(int(gear[s].position[1]), "") for s in gear_stamps])
+                          [topics.GEAR_BY_CODE.get(int(gear[s][1]), "") for s in gear_stamps])
     custom = read_metadata(path).get("custom_data") or {}
     run = _run(path, rows, cmd, params_file=str(custom.get(PARAMS_FILE_KEY) or ""),
                params_overrides=str(custom.get(PARAMS_OVERRIDES_KEY) or ""))

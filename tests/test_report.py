@@ -176,3 +176,41 @@ def test_figures_of_detected_shifts_are_those_of_scored_ones(tmp_path):
     for png in drawn["detected"]:
         np.testing.assert_array_equal(np.asarray(Image.open(tmp_path / "detected" / png)),
                                       np.asarray(Image.open(tmp_path / "scored" / png)))
+
+
+def test_bag_messages_read_in_place_are_what_rclpy_decodes():
+    """The report reads a JointState's stamp and positions from its CDR bytes once the
+    first message showed where they are: on every message of the reference bags, and on
+    messages whose frame_id, names or length differ from the first, it gives exactly what
+    rclpy decodes."""
+    from types import SimpleNamespace
+
+    import numpy as np
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+
+    from hm440.report import _bag_decoders, _JointStates
+    from hm440_metrics.bag import read_bag
+    from hm440_sim import topics
+
+    def check(decode, m, positions=True):
+        stamp_ns, position = decode(m)
+        msg = deserialize_message(m.data, JointState)
+        assert stamp_ns == topics.ns_of_stamp(msg.header.stamp)
+        np.testing.assert_array_equal(position, np.array(msg.position) if positions else position[:0])
+    reference = os.path.join(os.path.dirname(BAG), "drive-wot-250hz")
+    for bag in (BAG, reference):
+        decoders = _bag_decoders(bag)
+        for m in read_bag(bag, topics=list(decoders)):
+            check(decoders[m.topic], m, decoders[m.topic]._positions)
+        assert all(d._offset for d in decoders.values())            # every topic read in place
+    decode = _JointStates("synthetic")
+    unlike = [("ab", ["x", "yzw"], [1.0, -2.5], []), ("ab", ["x", "yzw"], [3.0, 4.0], []),
+              ("abcd", ["x", "yzw"], [5.0, 6.0], []), ("ab", ["x"], [7.0], []),
+              ("ab", ["x"], [8.0, 9.0], [1.0]),           # the first's length, its array 8 bytes earlier
+              ("ab", ["x", "yzw"], [np.nan, np.inf], [])]
+    for i, (frame, names, position, velocity) in enumerate(unlike):
+        msg = JointState(name=names, position=position, velocity=velocity)
+        msg.header.frame_id, msg.header.stamp.sec, msg.header.stamp.nanosec = frame, i, 1000 * i + 7
+        check(decode, SimpleNamespace(data=serialize_message(msg), topic="synthetic", t_ns=i))
+    assert decode._offset
