@@ -128,12 +128,15 @@ def test_decimation_keeps_every_peak_and_both_ends():
     assert rows[0] == 0 and rows[-1] == n - 1
     assert np.all(np.diff(rows) > 0)
     assert spike in rows and dip in rows and y[rows].max() == 40.0 and y[rows].min() == -25.0
-    col, kept = _columns_of(t, columns), _columns_of(t, columns)[rows]
+    col = _columns_of(t, columns)
+    kept = col[rows]
     np.testing.assert_array_equal(np.bincount(kept, minlength=columns) <= POINTS_PER_COLUMN
                                   + np.isin(np.arange(columns), [0, columns - 1]), True)
-    for c in (col[spike], col[dip], columns // 2):
-        assert y[rows][kept == c].max() == y[col == c].max()
-        assert y[rows][kept == c].min() == y[col == c].min()
+    for extreme, start in ((np.minimum, np.inf), (np.maximum, -np.inf)):    # each column's range
+        whole, drawn = np.full(columns, start), np.full(columns, start)
+        extreme.at(whole, col, y)
+        extreme.at(drawn, kept, y[rows])
+        np.testing.assert_array_equal(drawn, whole)
     short = np.arange(2 * columns)
     np.testing.assert_array_equal(decimate(short, short, columns), short)   # nothing to drop
 
