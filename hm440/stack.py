@@ -56,6 +56,7 @@ class StackOptions:
     rate_hz: float = 1000.0
     realtime_factor: float = 1.0
     compression: str = "none"      # bag chunk compression: none | zstd | lz4
+    watchdog_s: float = NO_PROGRESS_S   # launch: a node whose loop has not turned for this long is named
 
 
 def node_parameters(options: StackOptions) -> dict:
@@ -214,8 +215,9 @@ class Child:
 
     KEEP_LINES = 20
 
-    def __init__(self, name: str, cmd: list[str], env: dict, stream, heartbeat_path: str):
-        self.name, self.stream = name, stream
+    def __init__(self, name: str, cmd: list[str], env: dict, stream, heartbeat_path: str,
+                 watchdog_s: float = NO_PROGRESS_S):
+        self.name, self.stream, self.watchdog_s = name, stream, watchdog_s
         self.heartbeat_path = new_heartbeat_file(heartbeat_path)
         env = {**env, PARENT_ENV: str(os.getpid()), HEARTBEAT_ENV: self.heartbeat_path}
         self.proc = subprocess.Popen(cmd, env=env, start_new_session=True, stderr=subprocess.PIPE, text=True,
@@ -225,6 +227,8 @@ class Child:
         self.started = False                  # the plant said it has started stepping
         self.killed = False                   # it had to be SIGKILLed (it did not stop in STOP_GRACE_S)
         self.last_beat, self.progress_at, self.said_stalled = None, time.monotonic(), 0
+        self.spawned = time.monotonic()
+        self.ready_s = None                   # from its spawn to its first loop: imports, models, kernels
         self.reader = threading.Thread(target=self._pump, daemon=True)
         self.reader.start()
 
@@ -249,14 +253,16 @@ class Child:
         return self.proc.poll()
 
     def stalled(self, now: float) -> str:
-        """The watchdog: '' while the node's loop turns; once it has not for NO_PROGRESS_S
-        (and again every NO_PROGRESS_S), what the kernel says of the process."""
+        """The watchdog: '' while the node's loop turns; once it has not for ``watchdog_s``
+        (and again as often), what the kernel says of the process."""
         beat = read_heartbeat(self.heartbeat_path)[1:]
         if beat != self.last_beat:
             self.last_beat, self.progress_at, self.said_stalled = beat, now, 0
+            if beat[0] and self.ready_s is None:
+                self.ready_s = now - self.spawned
             return ""
         idle = now - self.progress_at
-        if idle < NO_PROGRESS_S * (self.said_stalled + 1) or self.poll() is not None:
+        if idle < self.watchdog_s * (self.said_stalled + 1) or self.poll() is not None:
             return ""
         self.said_stalled += 1
         state = process_state(self.proc.pid)
@@ -349,7 +355,8 @@ def process_cpu_s(pid: int) -> float | None:
 
 
 
-def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr, cpu_out: dict | None = None) -> int:
+def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr, cpu_out: dict | None = None,
+           times_out: dict | None = None) -> int:
     """Start the four nodes as separate processes, wait for the scenario's end, stop them.
 
     The plant is stopped first (Ctrl-C, SIGTERM or its own end: it writes its outputs and
@@ -364,11 +371,18 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr, 
     dying mid-run is said at once and the run goes on without it (the TCU does without its
     estimates once it has left the graph); the launch still fails at the end. ``cpu_out``,
     if given, gets each node's CPU seconds while the plant stepped (from its start to the
-    last look before its end, every POLL_S; ``hm440 bench`` divides them by the steps).
+    last look before its end, every POLL_S; ``hm440 bench`` divides them by the steps);
+    ``times_out`` the wall seconds of the launch's parts: ``startup_s`` per node (spawn to
+    its first loop: imports, models, kernels), ``check_s`` (the models built and the kernels
+    warm, before any process), ``to_start_s`` (spawn until the plant steps), ``run_s`` (until
+    it ends), ``stop_s`` (the rest).
     """
+    began = time.monotonic()
     import tempfile
     check_before_start(options)
     ensure_warm(STACK, stream)
+    spawned = time.monotonic()
+    started_at = ended_at = None
     env = ros_environment()
     params = node_parameters(options)
     children: dict[str, Child] = {}
@@ -389,11 +403,13 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr, 
         try:
             for name in NODES:
                 children[name] = Child(name, node_command(name, params[name], options.params_file), env, stream,
-                                       os.path.join(heartbeats, name))
+                                       os.path.join(heartbeats, name), options.watchdog_s)
             deadline = time.monotonic() + timeout_s
             plant = children["plant"]
             while plant.poll() is None and interrupted["signal"] is None and time.monotonic() < deadline:
                 now = time.monotonic()
+                if started_at is None and plant.started:
+                    started_at = now
                 if cpu_out is not None and plant.started:
                     for name, child in children.items():
                         used = process_cpu_s(child.proc.pid)
@@ -416,11 +432,17 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr, 
                     break
                 time.sleep(POLL_S)
         finally:
+            ended_at = time.monotonic()
             stop_in_order(children)
             for s, handler in old.items():
                 signal.signal(s, handler)
     if cpu_out is not None:
         cpu_out.update({name: cpu_last[name] - cpu_start[name] for name in cpu_last})
+    if times_out is not None:
+        started_at = started_at or ended_at
+        times_out.update(startup_s={n: c.ready_s for n, c in children.items()}, check_s=spawned - began,
+                         to_start_s=started_at - spawned, run_s=ended_at - started_at,
+                         stop_s=time.monotonic() - ended_at)
     note_counts(options, {t: n for c in children.values() for t, n in c.sent.items()})
     failed = [(n, c) for n, c in children.items() if c.poll() not in (0, None) and not c.killed]
     if failed:
