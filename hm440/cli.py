@@ -149,8 +149,8 @@ def _run_stack(args, in_process: bool) -> int:
         figures = _figures(load_run(bag_dir), out_dir, scenario)
     print(shift_table(bag_dir))
     print(_wrote(out_dir, ("trace.csv", "summary.json"), figures) + (f"; bag {bag_dir}" if recorded else ""))
-    problems = run_problems(args.scenario, bag_dir, out_dir)
-    for problem in problems[:-1]:
+    problems, warnings = run_problems(args.scenario, bag_dir, out_dir, args.mode)
+    for problem in warnings + problems[:-1]:
         print(f"{command}: {problem}", file=sys.stderr)
     if problems:
         print(f"{command}: FAILED: {problems[-1]}", file=sys.stderr)

@@ -68,6 +68,58 @@ def subscription(node: Node, msg_type, topic: str, callback, qos=STREAM_QOS, raw
                                     event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
 
 
+CDR_HEADER = 4                  # bytes of the encapsulation header; alignment counts from after it
+CDR_SIZES = {"boolean": 1, "octet": 1, "char": 1, "uint8": 1, "int8": 1, "uint16": 2, "int16": 2, "uint32": 4,
+             "int32": 4, "uint64": 8, "int64": 8, "float": 4, "double": 8, "long double": 8, "wchar": 2}
+
+
+def serialize_deterministic(msg) -> bytes:
+    """CDR bytes of ``msg`` with its alignment padding, and the bytes past its end, zeroed.
+    rclpy's serialize_message leaves them as the heap had them, so one message serialized
+    twice can differ in bytes no reader looks at (a recorder writing its own messages into
+    a lockstep bag must write the same bytes every run); DDS hands them over zeroed. The
+    result is checked by decoding it: should a layout defeat the walk, rclpy's bytes are kept."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    data = bytearray(serialize_message(msg))
+    try:
+        end = CDR_HEADER + _zero_padding(msg, data, 0)
+        data[end:] = bytes(len(data) - end)
+        if deserialize_message(bytes(data), type(msg)) == msg:
+            return bytes(data)
+    except (AttributeError, IndexError, KeyError, TypeError, ValueError):
+        pass
+    return serialize_message(msg)
+
+
+def _zero_padding(msg, data: bytearray, offset: int) -> int:
+    for name, kind in zip(type(msg).get_fields_and_field_types(), type(msg).SLOT_TYPES):
+        offset = _zero_value(kind, getattr(msg, name), data, offset)
+    return offset
+
+
+def _zero_value(kind, value, data: bytearray, offset: int) -> int:
+    from rosidl_parser.definition import AbstractSequence, AbstractString, Array, BasicType, NamespacedType
+
+    def align(n: int) -> int:
+        pad = (-offset) % n
+        data[CDR_HEADER + offset:CDR_HEADER + offset + pad] = bytes(pad)
+        return offset + pad
+    if isinstance(kind, BasicType):
+        size = CDR_SIZES[kind.typename]
+        return align(size) + size
+    if isinstance(kind, AbstractString):
+        return align(4) + 4 + len(value.encode()) + 1
+    if isinstance(kind, NamespacedType):
+        return _zero_padding(value, data, offset)
+    if isinstance(kind, (AbstractSequence, Array)):
+        if isinstance(kind, AbstractSequence):
+            offset = align(4) + 4
+        for item in value:
+            offset = _zero_value(kind.value_type, item, data, offset)
+        return offset
+    raise TypeError(f"no CDR layout for {kind}")
+
+
 def stamp_from_seconds(t: float) -> Time:
     return stamp_from_ns(stamp_ns_of(t))
 

@@ -133,3 +133,116 @@ class NodeKiller:
 
     def join(self):
         self.thread.join()
+
+
+def processes_with(marker: str) -> list[int]:
+    """Every process (but this one) whose environment holds ``marker`` (NAME=VALUE)."""
+    found = []
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            with open(f"/proc/{pid}/environ", "rb") as handle:
+                if marker.encode() in handle.read():
+                    found.append(int(pid))
+        except OSError:
+            continue
+    return found
+
+
+def node_pid(module: str, timeout_s: float = 120.0) -> int:
+    """The pid of this test's ROS domain's process running ``python -m module`` (a stack's node)."""
+    wanted, domain = module.encode(), f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '')}".encode()
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for pid in filter(str.isdigit, os.listdir("/proc")):
+            try:
+                cmd = open(f"/proc/{pid}/cmdline", "rb").read().split(b"\0")
+                env = open(f"/proc/{pid}/environ", "rb").read().split(b"\0")
+            except OSError:
+                continue
+            if wanted in cmd and domain in env:
+                return int(pid)
+        time.sleep(0.02)
+    raise TimeoutError(f"no process runs {module} in this test's domain")
+
+
+class ClockWatch:
+    """A node of its own (context, executor, thread) that hears /clock: ``t`` is the latest
+    simulated time, ``at(t, action)`` runs ``action()`` in its thread once /clock reaches t."""
+
+    def __init__(self):
+        import threading
+
+        import rclpy
+        from rosgraph_msgs.msg import Clock
+
+        from hm440_ros.common import STREAM_QOS
+        from hm440_ros.executor import make_executor
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("clock_watch", context=self.context)
+        self.t, self.actions, self.done = -1.0, [], []
+        self.node.create_subscription(Clock, "/clock", self.on_clock, STREAM_QOS)
+        self.executor = make_executor(self.context)
+        self.executor.add_node(self.node)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self.spin, daemon=True)
+        self.thread.start()
+
+    def on_clock(self, msg):
+        self.t = msg.clock.sec + 1e-9 * msg.clock.nanosec
+
+    def at(self, t: float, action):
+        self.actions.append((t, action))
+
+    def spin(self):
+        while not self.stop.is_set():
+            self.executor.spin_once(timeout_sec=0.01)
+            for item in [a for a in self.actions if self.t >= a[0]]:
+                self.actions.remove(item)
+                item[1]()
+                self.done.append(item[0])
+
+    def close(self):
+        self.stop.set()
+        self.thread.join(timeout=30)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.context)
+
+
+def pause(pid: int, seconds: float):
+    """SIGSTOP a process for ``seconds`` of wall time, then SIGCONT it."""
+    import signal
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        time.sleep(seconds)
+    finally:
+        os.kill(pid, signal.SIGCONT)
+
+
+def bag_contents(bag: str) -> dict:
+    """{topic: sorted [(log time ns, message bytes)]} of a bag, leaving out what the wall
+    clock stamps or paces (/diagnostics, flow control)."""
+    from hm440_metrics.bag import read_bag
+    out: dict = {}
+    for m in read_bag(bag):
+        if m.topic not in ("/diagnostics", "/rosout", "/parameter_events", "/hm440/recorded"):
+            out.setdefault(m.topic, []).append((m.t_ns, bytes(m.data)))
+    return {topic: sorted(items) for topic, items in out.items()}
+
+
+def node_statuses(bag: str) -> dict:
+    """{node: (level, message, values)} of each node's last /diagnostics status in a bag."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    from hm440_metrics.bag import read_bag
+    last = {}
+    for m in read_bag(bag, topics=["/diagnostics"]):
+        for status in deserialize_message(m.data, DiagnosticArray).status:
+            level = ord(status.level) if isinstance(status.level, bytes) else status.level
+            last[status.name] = (level, status.message, {kv.key: kv.value for kv in status.values})
+    return last

@@ -65,8 +65,9 @@ def test_a_realtime_run_accounts_for_every_message_it_sent(tmp_path):
     for topic in topics.LOCKSTEP_STREAMS:
         recorded = info["topics"].get(topic, {"count": 0})["count"]
         assert recorded + info["missing"].get(topic, 0) == info["sent"][topic], topic
-    for topic, n in info["missing"].items():
-        assert f"{n} {topic} messages were sent but are not in the bag" in done.stderr
+    said = [line for line in done.stderr.splitlines() if line.startswith("hm440 launch: the bag misses")]
+    for topic, n in info["missing"].items():                # realtime: said, and the run still exits 0
+        assert said and f"{n} {topic}" in said[-1]
 
 
 def test_an_external_recorder_keeps_one_time_base(tmp_path):

@@ -19,6 +19,8 @@ import yaml
 from hm440_sim import topics
 from hm440_sim.friction import ELEMENTS
 
+from conftest import processes_with
+
 ROS_TIMEOUT_S = 240
 
 
@@ -353,20 +355,6 @@ def test_health_changes_severity_without_raising():
         if context.ok():
             node.destroy_node()
             rclpy.shutdown(context=context)
-
-
-def processes_with(marker: str) -> list[int]:
-    found = []
-    for pid in os.listdir("/proc"):
-        if not pid.isdigit() or int(pid) == os.getpid():
-            continue
-        try:
-            with open(f"/proc/{pid}/environ", "rb") as handle:
-                if marker.encode() in handle.read():
-                    found.append(int(pid))
-        except OSError:
-            continue
-    return found
 
 
 @pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGTERM])   # ending by itself: test_launch_equals_sim_...

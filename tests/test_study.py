@@ -230,7 +230,9 @@ def test_killing_a_worker_loses_no_finished_run_and_the_study_completes(tmp_path
 ENDED_POOL_SCRIPT = """
 import multiprocessing, os, sys, time
 from concurrent.futures import ProcessPoolExecutor
-from hm440.study.runner import _die_with_parent, end_pool
+import signal
+from hm440.study.runner import end_pool
+from hm440_ros.lifetime import die_with_parent
 
 def stuck(flag):
     open(flag, "w").close()
@@ -238,7 +240,7 @@ def stuck(flag):
 
 folder = sys.argv[1]
 pool = ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context("fork"),
-                           initializer=_die_with_parent)
+                           initializer=die_with_parent, initargs=(signal.SIGKILL, os.getpid()))
 flags = [os.path.join(folder, f"running{i}") for i in range(2)]
 for flag in flags:
     pool.submit(stuck, flag)

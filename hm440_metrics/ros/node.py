@@ -34,8 +34,8 @@ from hm440_sim import topics
 from hm440_sim.config import params_reference
 from hm440_sim.jit import arithmetic_platform
 from hm440_sim.kinematics import Kinematics
-from hm440_ros.common import (ERROR, OK, WARN, Health, declare, declare_params_tree, publisher, stamp_from_ns,
-                              steady_clock, with_sim_time)
+from hm440_ros.common import (ERROR, OK, WARN, Health, declare, declare_params_tree, publisher,
+                              serialize_deterministic, stamp_from_ns, steady_clock, with_sim_time)
 
 from hm440_metrics import weighting  # noqa: F401 -- scipy.signal loaded before the run, not at its first shift
 from hm440_metrics.bag import PARAMS_FILE_KEY, PARAMS_OVERRIDES_KEY, PLATFORM_KEY, BagWriter
@@ -73,7 +73,7 @@ class MetricsNode(Node):
         self.health = Health(self, "hm440_metrics")
         self.kinematics, self.detection = Kinematics.from_params(tree), DetectionSettings.from_params(tree)
         self.scoring = ScoringSettings.from_params(tree)
-        self.bag = BagWriter(self.bag_dir, compression=compression, serialize=serialize_message,
+        self.bag = BagWriter(self.bag_dir, compression=compression, serialize=serialize_deterministic,
                              custom_data={PARAMS_FILE_KEY: params_reference(tree.path),
                                           PARAMS_OVERRIDES_KEY: tree.overrides_json,
                                           PLATFORM_KEY: arithmetic_platform()}) if self.bag_dir else None

@@ -1,0 +1,242 @@
+"""The first run must be right (issue 21): lockstep never depends on wall time -- a node
+compiling its kernels in the run, a TCU or a recorder paused in the middle of a shift,
+give the same messages as an undisturbed run --, a launch that went wrong says so in its
+exit code and last line, and nothing outlives its launcher."""
+from __future__ import annotations
+
+import io
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+import uuid
+
+import pytest
+import yaml
+
+from conftest import ClockWatch, bag_contents, node_pid, node_statuses, pause, processes_with
+
+TIMEOUT_S = 600
+PAUSE_S = 3.0                   # the issue's: a node stopped for 3 s of wall time
+PAUSE_AT_S = 1.05               # shift-12's 1-2 is commanded at 1.0 s: its torque phase
+WATCHDOG_S = 1.0                # the launcher names a node that has not turned for this long
+WAIT_WARN_S = 1.0               # the plant says whom it waits for this often
+NODE_MODULES = ("hm440_sim.ros.plant_node", "hm440_tcu.ros.node", "hm440_observer.ros.node",
+                "hm440_metrics.ros.node")
+
+
+@pytest.fixture(scope="module")
+def ros_params(tmp_path_factory):
+    """A ROS parameter file for every node: the waits said every WAIT_WARN_S."""
+    path = tmp_path_factory.mktemp("params") / "ros.yaml"
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"wait_warn_s": WAIT_WARN_S}}}))
+    return str(path)
+
+
+def launched(tmp_path, tag, ros_params, during=None, **options):
+    """hm440.stack.launch of shift-12 (PID) in this process; ``during(clock_watch)`` sets up
+    what happens in the run. Returns (exit code, bag folder, what the launcher printed)."""
+    from hm440.stack import StackOptions, launch
+    bag, out = str(tmp_path / f"{tag}_bag"), str(tmp_path / f"{tag}_out")
+    stream = io.StringIO()
+    watch = ClockWatch() if during else None
+    try:
+        if during:
+            during(watch)
+        code = launch(StackOptions(scenario="shift-12", out_dir=out, bag_dir=bag, params_file=ros_params,
+                                   watchdog_s=WATCHDOG_S, **options), timeout_s=TIMEOUT_S, stream=stream)
+    finally:
+        if watch:
+            watch.close()
+    return code, bag, stream.getvalue()
+
+
+@pytest.fixture(scope="module")
+def undisturbed(tmp_path_factory, module_ros_domain, ros_params):
+    return launched(tmp_path_factory.mktemp("undisturbed"), "warm", ros_params)
+
+
+def same_messages(bag_a: str, bag_b: str):
+    a, b = bag_contents(bag_a), bag_contents(bag_b)
+    assert sorted(a) == sorted(b)
+    for topic in a:
+        assert len(a[topic]) == len(b[topic]), topic
+        first = next((i for i, (x, y) in enumerate(zip(a[topic], b[topic])) if x != y), None)
+        assert first is None, f"{topic} parts at message {first} (log time {a[topic][first][0]} ns)"
+
+
+def test_the_undisturbed_run_compiles_nothing_in_the_run_and_completes(undisturbed):
+    code, bag, said = undisturbed
+    assert code == 0, said[-3000:]
+    statuses = node_statuses(bag)
+    for node in ("hm440_plant", "hm440_tcu", "hm440_observer"):
+        assert statuses[node][2].get("compiled_in_run") == "0", (node, statuses[node])
+    from hm440.stack import run_problems
+    assert run_problems("shift-12", bag, bag.replace("_bag", "_out")) == ([], [])
+
+
+@pytest.mark.parametrize("module, who", [("hm440_tcu.ros.node", "tcu"), ("hm440_metrics.ros.node", "metrics")])
+def test_a_node_paused_3_s_at_the_first_shift_changes_no_message(module, who, undisturbed, tmp_path, ros_params,
+                                                                 ros_domain):
+    """SIGSTOP for 3 s of wall time in the 1-2's torque phase, then SIGCONT: the TCU (the
+    plant waits for its answer) or the recorder (the plant waits at its window). Every
+    message of the bag -- each state's speeds, truth, commands, gear, estimates, the shift
+    events and the shift's quality -- is the undisturbed run's, with its log time; the
+    plant said whom it waited for and the launcher's watchdog named the stopped node."""
+    paused = []
+
+    def during(watch):
+        watch.at(PAUSE_AT_S, lambda: threading.Thread(
+            target=lambda: paused.append(pause(node_pid(module), PAUSE_S) or time.monotonic())).start())
+    code, bag, said = launched(tmp_path, who, ros_params, during)
+    assert code == 0, said[-3000:]
+    assert paused, "the node was never paused"
+    same_messages(undisturbed[1], bag)
+    assert f"{who} has made no progress" in said and "stopped (SIGSTOP)" in said, said[-3000:]
+    waited_for = "the TCU's answer" if who == "tcu" else "/hm440_metrics (pid"
+    assert "waiting" in said and waited_for in said, said[-3000:]
+    assert "fail-safe" not in said
+
+
+def test_nodes_compiling_in_the_run_change_no_message(undisturbed, tmp_path, ros_params, ros_domain, monkeypatch):
+    """The cold path: an empty numba cache and no warm-up, so every node compiles its
+    kernels in the run (the plant its stepper before it starts, the TCU its shift laws at
+    the first shift, for tens of seconds): the bag is the warm run's, message for message."""
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "empty_numba_cache"))
+    monkeypatch.setenv("HM440_WARMUP", "0")
+    code, bag, said = launched(tmp_path, "cold", ros_params)
+    assert code == 0, said[-3000:]
+    same_messages(undisturbed[1], bag)
+    compiled = int(node_statuses(bag)["hm440_tcu"][2]["compiled_in_run"])
+    assert compiled > 0                     # the TCU did compile during the run: the test means something
+    assert "fail-safe" not in said
+
+
+def test_killing_the_launcher_leaves_no_node_and_a_bag_reindex_recovers(tmp_path, ros_domain):
+    """SIGKILL of ``hm440 launch`` (it cannot stop its children): the kernel kills them
+    (PR_SET_PDEATHSIG); the bag they leave is unclosed, and ``hm440 bag reindex`` makes it a
+    complete bag with every chunk written."""
+    from hm440_metrics.bagtools import bag_info
+    marker = f"HM440_TEST_MARKER={uuid.uuid4().hex}"
+    bag = tmp_path / "bag"
+    proc = subprocess.Popen([sys.executable, "-m", "hm440.cli", "launch", "shift-12", "--bag", str(bag),
+                             "--out", str(tmp_path / "out"), "--no-plots"],
+                            env=dict(os.environ, HM440_TEST_MARKER=marker.split("=", 1)[1]),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + TIMEOUT_S
+        while time.monotonic() < deadline and not (bag / "metadata.yaml").exists():
+            time.sleep(0.05)
+        while time.monotonic() < deadline and bag_info(str(bag))["message_count"] < 3000:
+            time.sleep(0.05)
+        assert len(processes_with(marker)) == 5          # the launcher and its four nodes
+        proc.kill()
+        proc.wait(timeout=10)
+        deadline = time.monotonic() + 10
+        while processes_with(marker) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert processes_with(marker) == []
+    finally:
+        for pid in processes_with(marker):
+            os.kill(pid, signal.SIGKILL)
+        if proc.poll() is None:
+            proc.kill()
+    done = subprocess.run([sys.executable, "-m", "hm440.cli", "bag", "reindex", str(bag)], capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    info = bag_info(str(bag))
+    assert info["complete"] and info["message_count"] >= 1000
+
+
+def test_a_second_command_publisher_makes_the_launch_exit_3(tmp_path, ros_domain):
+    """Another TCU on the domain (a publisher of /hm440/pressure_command the plant cannot
+    tell from its own): the run cannot be trusted, and ``hm440 launch`` exits with the
+    plant's code, 3, naming it last."""
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from hm440_ros.common import STREAM_QOS
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("rogue_tcu", context=context)
+    node.create_publisher(JointState, "/hm440/pressure_command", STREAM_QOS)
+    try:
+        done = subprocess.run([sys.executable, "-m", "hm440.cli", "launch", "shift-12", "--bag", str(tmp_path / "bag"),
+                               "--out", str(tmp_path / "out"), "--no-plots"], capture_output=True, text=True,
+                              timeout=TIMEOUT_S)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    last = done.stderr.strip().splitlines()[-1]
+    assert done.returncode == 3, done.stderr[-2000:]
+    assert last.startswith("hm440 launch: FAILED: plant exited with code 3") and "publishers of" in last, last
+
+
+@pytest.mark.parametrize("option", [["--rtf", "-1"], ["--rate", "0"], ["--rate", "nan"]])
+def test_a_bad_rate_under_launch_is_one_line_and_exit_2_before_any_process_starts(option, tmp_path):
+    start = time.monotonic()
+    done = subprocess.run([sys.executable, "-m", "hm440.cli", "launch", "shift-12", "--bag", str(tmp_path / "bag"),
+                           "--out", str(tmp_path / "out"), "--no-plots", *option], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and option[0] in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr and not (tmp_path / "bag").exists()
+    assert time.monotonic() - start < 30
+
+
+def test_an_injected_tcu_outage_engages_the_link_fail_safe_in_simulated_time(tmp_path, ros_domain):
+    """A TCU failure to study is a fault: commands lost from 1.2 s for 1.3 s, with the link's
+    1 s timeout, release every element from 2.2 s (the fast actuator's pressures fall
+    monotonically, its ~20 ms lag, to nearly 0 by the end of the run at 2.5 s); the stack
+    (one process, lockstep) and the ROS-free loop agree, and the run is not a failure: it
+    was asked for."""
+    import numpy as np
+
+    from hm440.closed_loop import run_closed_loop
+    from hm440.stack import StackOptions, run_in_process
+    from hm440_sim.faults import parse_fault
+    from hm440_sim.scenario import load_scenario
+    spec = "command_outage:t=1.2,duration=1.3"
+    timing = run_in_process(StackOptions(scenario="shift-12", out_dir=str(tmp_path / "out"),
+                                         bag_dir=str(tmp_path / "bag"), faults=(spec,)), timeout_s=TIMEOUT_S)
+    assert timing["link_failsafe_entries"] == 1 and timing["failsafe_entries"] == 0
+    scenario = load_scenario("shift-12")
+    scenario.faults += (parse_fault(spec, "test", "fault"),)
+    loop = run_closed_loop(scenario)
+    t = loop.column("t")
+    released = t >= 2.2 + 1e-9
+    for element in ("c1", "c2", "b12"):
+        pressure = loop.column(f"pressure_{element}")[released]
+        assert np.all(np.diff(pressure) <= 0.0) and pressure[-1] < 1.0e3, element
+    holding = (t > 1.25) & (t < 2.19)
+    assert loop.column("pressure_c2")[holding].max() > 1.0e5      # the last command held until then
+    trace = np.genfromtxt(tmp_path / "out" / "trace.csv", delimiter=",", names=True)
+    for column in ("pressure_c2", "omega_turbine", "vehicle_speed"):          # trace.csv holds 9 digits
+        np.testing.assert_allclose(trace[column], loop.column(column)[:len(trace)], rtol=1e-8, atol=1e-6)
+
+
+def test_a_message_the_recorder_serializes_itself_has_the_same_bytes_whatever_the_heap_held():
+    """rclpy's serialize_message leaves CDR padding and a tail as the heap had them (a shift's
+    quality differed in 8 such bytes between two lockstep runs): serialize_deterministic zeroes
+    exactly those, and the bytes still decode to the message."""
+    import os as _os
+
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+
+    from hm440_ros.common import serialize_deterministic
+    quality = DiagnosticArray(status=[DiagnosticStatus(level=b"\x00", name="shift 1-2 at 1.000 s", message="complete",
+                                                       hardware_id="hm440",
+                                                       values=[KeyValue(key=f"k{i}", value="v" * i) for i in range(9)])])
+    state = JointState(name=["engine", "wheel"], position=[1.0], velocity=[2.0, 3.0])
+    for msg in (quality, state):
+        seen, raw = set(), set()
+        for _ in range(200):
+            garbage = [_os.urandom(len(serialize_message(msg))) for _ in range(20)]    # dirty the heap
+            seen.add(serialize_deterministic(msg))
+            raw.add(serialize_message(msg))
+            del garbage
+        assert len(seen) == 1 and deserialize_message(seen.pop(), type(msg)) == msg
+        assert all(len(r) == len(next(iter(raw))) for r in raw)       # same length: only padding differs
