@@ -158,7 +158,8 @@ def run_role(layout: str, role: str, steps: int, folder: str, rate_hz: float = 0
 
     from hm440_ros.executor import make_executor
 
-    from hm440_ros.common import LATEST_ONLY_QOS, STREAM_QOS, stamp_from_ns, stamp_ns, steady_clock
+    from hm440_ros.common import (LATEST_ONLY_QOS, STREAM_QOS, publisher, stamp_from_ns, stamp_ns, steady_clock,
+                                  subscription)
     takes, publishes = LAYOUTS[layout][role]
     realtime = rate_hz > 0.0
     stop = {"flag": False}
@@ -168,7 +169,8 @@ def run_role(layout: str, role: str, steps: int, folder: str, rate_hz: float = 0
     node = Node(f"hm440_bench_dds_{role}", context=context)
     executor = make_executor(context)         # $HM440_EXECUTOR: the bench compares them
     executor.add_node(node)
-    pubs = {key: node.create_publisher(_topic(key)[1], _topic(key)[0], STREAM_QOS) for key in publishes}
+    # the nodes' own publishers and subscriptions (no QoS-event handlers: hm440_ros.common)
+    pubs = {key: publisher(node, _topic(key)[1], _topic(key)[0], STREAM_QOS) for key in publishes}
     state = {"k": 0, "seen": 0, "answered": 0, "t0": None, "cpu0": None, "t1": None, "cpu1": None}
     pending: dict = {}
     sent_at: list[float] = []               # realtime plant: when state k went out
@@ -247,8 +249,8 @@ def run_role(layout: str, role: str, steps: int, folder: str, rate_hz: float = 0
         name, cls = _topic(key)
         # the realtime TCU reads the newest of each input (the stack's TCU node)
         qos = LATEST_ONLY_QOS if realtime and role == "tcu" else STREAM_QOS
-        subs.setdefault(key, []).append(node.create_subscription(
-            cls, name, lambda data, key=key: on_message(key, data), qos, raw=(role in RECORDERS)))
+        subs.setdefault(key, []).append(subscription(
+            node, cls, name, lambda data, key=key: on_message(key, data), qos, raw=(role in RECORDERS)))
     want_subs, want_pubs = _expected_matches(layout, role)
     others = [r for r in LAYOUTS[layout] if r != role]
     deadline = time.monotonic() + DISCOVERY_TIMEOUT_S

@@ -13,6 +13,8 @@ refused when it is added.
 """
 from __future__ import annotations
 
+import time
+
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import Executor, ExternalShutdownException, ShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -20,6 +22,7 @@ from rclpy.waitable import NumberOfEntities
 
 NS_PER_S = 1_000_000_000
 TAKE_LIMIT = 64          # messages taken from one ready subscription per spin (the rest: next spin)
+SLOW_POLL_S = 0.05       # services, waitables, node guard conditions: in one wait this often
 
 
 def _timeout_ns(timeout_sec) -> int:
@@ -30,12 +33,18 @@ def _timeout_ns(timeout_sec) -> int:
 
 
 class WaitSetExecutor(Executor):
-    """``spin_once(timeout_sec)``: wait once, then run every callback that was ready."""
+    """``spin_once(timeout_sec)``: wait once, then run every callback that was ready.
+
+    Subscriptions and timers are in every wait; services (a node's parameter services),
+    waitables and the nodes' guard conditions, which hm440's nodes rarely or never use, in
+    one wait every SLOW_POLL_S (a parameter request waits that long at most): each entity
+    in a wait costs rmw a listener attached and detached."""
 
     def __init__(self, *, context=None):
         super().__init__(context=context)
         self._stale = True           # the entity lists must be rebuilt before the next wait
         self._wait_set = None
+        self._slow_due = 0.0         # monotonic time the slow entities are waited on again
         self.spins = 0               # waits done (progress, for a watchdog)
         self.callbacks = 0           # callbacks run
 
@@ -67,28 +76,33 @@ class WaitSetExecutor(Executor):
                                   0, len(self._services))
         for waitable in self._waitables:
             counts += waitable.get_num_entities()
-        self._wait_set = _rclpy.WaitSet(counts.num_subscriptions, counts.num_guard_conditions, counts.num_timers,
-                                        counts.num_clients, counts.num_services, counts.num_events,
-                                        self._context.handle)
-        self._handles = ([("s", s.handle) for s in self._subscriptions] + [("t", t.handle) for t in self._timers]
-                         + [("v", s.handle) for s in self._services]
-                         + [("g", g.handle) for g in self._node_guards + own])
+        ws = self._wait_set = _rclpy.WaitSet(counts.num_subscriptions, counts.num_guard_conditions,
+                                             counts.num_timers, counts.num_clients, counts.num_services,
+                                             counts.num_events, self._context.handle)
+        # bound once: the adds every wait makes
+        self._fast = ([(ws.add_subscription, s.handle) for s in self._subscriptions]
+                      + [(ws.add_timer, t.handle) for t in self._timers]
+                      + [(ws.add_guard_condition, g.handle) for g in own])
+        self._slow = ([(ws.add_service, s.handle) for s in self._services]
+                      + [(ws.add_guard_condition, g.handle) for g in self._node_guards])
         self._sub_by_pointer = {s.handle.pointer: s for s in self._subscriptions}
         self._timer_by_pointer = {t.handle.pointer: t for t in self._timers}
         self._service_by_pointer = {s.handle.pointer: s for s in self._services}
         self._guard_by_pointer = {g.handle.pointer: g for g in self._node_guards}
         self._stale = False
+        self._slow_due = 0.0
 
-    def _fill(self) -> bool:
-        """Put every entity into the wait set; False if one was destroyed meanwhile."""
-        ws = self._wait_set
-        ws.clear_entities()
-        add = {"s": ws.add_subscription, "t": ws.add_timer, "v": ws.add_service, "g": ws.add_guard_condition}
+    def _fill(self, slow: bool) -> bool:
+        """Put the entities into the wait set; False if one was destroyed meanwhile."""
+        self._wait_set.clear_entities()
         try:
-            for kind, handle in self._handles:
-                add[kind](handle)
-            for waitable in self._waitables:
-                waitable.add_to_wait_set(ws)
+            for add, handle in self._fast:
+                add(handle)
+            if slow:
+                for add, handle in self._slow:
+                    add(handle)
+                for waitable in self._waitables:
+                    waitable.add_to_wait_set(self._wait_set)
         except InvalidHandle:
             self._stale = True
             return False
@@ -97,13 +111,19 @@ class WaitSetExecutor(Executor):
     def spin_once(self, timeout_sec: float | None = None) -> None:
         if self._is_shutdown:
             raise ShutdownException()
-        if not self._context.ok():
-            raise ExternalShutdownException()
         if self._stale:
             self._rebuild()
-        if not self._fill():
+        now = time.monotonic()
+        slow = now >= self._slow_due and bool(self._slow or self._waitables)
+        if not self._fill(slow):
             return
-        self._wait_set.wait(_timeout_ns(timeout_sec))
+        timeout_ns = _timeout_ns(timeout_sec)
+        if self._slow or self._waitables:       # the slow ones are not waited on for longer than that
+            if slow:
+                self._slow_due = now + SLOW_POLL_S
+            due_ns = int((self._slow_due - now) * NS_PER_S)
+            timeout_ns = due_ns if timeout_ns < 0 else min(timeout_ns, due_ns)
+        self._wait_set.wait(timeout_ns)
         self.spins += 1
         if self._is_shutdown:
             raise ShutdownException()
@@ -112,9 +132,6 @@ class WaitSetExecutor(Executor):
         ws = self._wait_set
         ready_timers = ws.get_ready_entities("timer")
         ready_subs = ws.get_ready_entities("subscription")
-        ready_services = ws.get_ready_entities("service") if self._services else ()
-        ready_guards = ws.get_ready_entities("guard_condition") if self._node_guards else ()
-        ready_waitables = [w for w in self._waitables if w.is_ready(ws)]
         # a callback that creates or destroys an entity makes the lists stale: the rest of
         # this wait's work is seen again at the next (level-triggered) wait
         for pointer in ready_timers:
@@ -144,7 +161,11 @@ class WaitSetExecutor(Executor):
                     break
                 self.callbacks += 1
                 sub.callback(taken[0])
-        for pointer in ready_services:
+        if slow and not self._stale:
+            self._run_slow(ws)
+
+    def _run_slow(self, ws):
+        for pointer in ws.get_ready_entities("service") if self._services else ():
             service = self._service_by_pointer.get(pointer)
             if service is None or self._stale:
                 continue
@@ -156,12 +177,12 @@ class WaitSetExecutor(Executor):
             if header is not None:
                 self.callbacks += 1
                 service.send_response(service.callback(request, service.srv_type.Response()), header)
-        for pointer in ready_guards:
+        for pointer in ws.get_ready_entities("guard_condition") if self._node_guards else ():
             guard = self._guard_by_pointer.get(pointer)
             if guard is not None and guard.callback is not None and not self._stale:
                 self.callbacks += 1
                 guard.callback()
-        for waitable in ready_waitables:
+        for waitable in [w for w in self._waitables if w.is_ready(ws)]:
             if self._stale:
                 break
             coroutine = waitable.execute(waitable.take_data())

@@ -24,7 +24,13 @@ HEARTBEAT_ENV = "HM440_HEARTBEAT"      # set by a launcher: the file a node's lo
 GONE_ENV = "HM440_GONE"                # set by a launcher: the file of the nodes whose processes died
 PR_SET_PDEATHSIG = 1                   # prctl(2): the signal a process gets when its parent dies
 LAUNCH_LEASE_S = 3600                  # DDS participant lease under the launcher (it sees deaths itself)
-LEASE_ANNOUNCEMENT_S = 3               # DDS liveliness announcements (Fast DDS's default)
+LEASE_ANNOUNCEMENT_S = 1               # DDS participant announcements (Fast DDS's default 3 s): one
+                                       # missed at start-up delayed a pair's matching by ~2 s in 1 launch of 11
+INITIAL_ANNOUNCEMENTS = 10             # ... and at start: this many (Fast DDS's 5) ...
+INITIAL_ANNOUNCEMENT_PERIOD_NS = 50_000_000    # ... this far apart (its 100 ms)
+HEARTBEAT_PERIOD_NS = 50_000_000       # a reliable writer's heartbeat: how soon a sample a reader missed
+                                       # (it had not matched the writer yet) is repaired; Fast DDS's 3 s
+                                       # default stalled a lockstep run's first state 2 s in 1 of 3 launches
 FASTDDS_PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"     # Fast DDS's XML profile file (rmw_fastrtps)
 HEARTBEAT = struct.Struct("<qqq")      # monotonic ns of the last loop, loops, callbacks run
 
@@ -121,7 +127,9 @@ def alive_publishers(node, topic: str) -> int:
 
 
 def fastdds_profile(path: str, lease_s: float = LAUNCH_LEASE_S) -> str:
-    """An XML profile making every participant's DDS lease ``lease_s`` (the launcher's)."""
+    """An XML profile for the launcher's nodes: every participant's DDS lease ``lease_s`` and
+    announcements (LEASE_ANNOUNCEMENT_S, INITIAL_ANNOUNCEMENTS), every writer's heartbeat
+    HEARTBEAT_PERIOD_NS: start-up and repairs wait less."""
     with open(path, "w") as handle:
         handle.write(f"""<?xml version="1.0" encoding="UTF-8" ?>
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
@@ -129,8 +137,13 @@ def fastdds_profile(path: str, lease_s: float = LAUNCH_LEASE_S) -> str:
     <rtps><builtin><discovery_config>
       <leaseDuration><sec>{int(lease_s)}</sec></leaseDuration>
       <leaseAnnouncement><sec>{int(LEASE_ANNOUNCEMENT_S)}</sec></leaseAnnouncement>
+      <initialAnnouncements><count>{INITIAL_ANNOUNCEMENTS}</count>
+        <period><sec>0</sec><nanosec>{INITIAL_ANNOUNCEMENT_PERIOD_NS}</nanosec></period></initialAnnouncements>
     </discovery_config></builtin></rtps>
   </participant>
+  <data_writer profile_name="hm440_launch_writer" is_default_profile="true">
+    <times><heartbeatPeriod><sec>0</sec><nanosec>{HEARTBEAT_PERIOD_NS}</nanosec></heartbeatPeriod></times>
+  </data_writer>
 </profiles>
 """)
     return path

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import sys
 import time
@@ -14,15 +15,16 @@ from hm440_sim.config import ConfigError
 
 from .executor import make_executor
 from .exit_codes import BAD_INPUT, FAILED
-from .lifetime import SENT_LINE, STARTED_LINE, Heartbeat, die_with_parent
+from .lifetime import PARENT_ENV, SENT_LINE, STARTED_LINE, Heartbeat, die_with_parent
 
 SPIN_TIMEOUT_S = 0.1
 # after a stop a recorder keeps taking queued messages until none has come for
 # DRAIN_QUIET_S (a loaded machine may deliver the tail late), at most DRAIN_MAX_S
-DRAIN_QUIET_S = 0.5
+DRAIN_QUIET_S = 0.25
 DRAIN_MAX_S = 3.0
 LINGER_S = 0.5                  # after closing: time for the last messages to be delivered ...
 LINGER_REPEAT_S = 0.1           # ... with the last status repeated this often
+LINGER_LAUNCHED_S = 0.1         # ... under a launcher, which has the node's counts from its stderr
 
 
 def node_finished(node) -> bool:
@@ -95,7 +97,8 @@ def run_node(node_class, argv=None, until_done: bool = False) -> int:
         # a process that leaves at once takes its last messages (the final status: what it
         # sent) with it, DDS repairs lost samples from the writer: stay, and say it again
         start, said = time.monotonic(), 0
-        while context.ok() and time.monotonic() < start + LINGER_S:
+        linger = LINGER_LAUNCHED_S if os.environ.get(PARENT_ENV) else LINGER_S
+        while context.ok() and time.monotonic() < start + linger:
             if hasattr(node, "health") and time.monotonic() >= start + said * LINGER_REPEAT_S:
                 said += 1
                 node.health.publish()

@@ -66,7 +66,8 @@ from .flow_control import RecorderGate
 MODES = ("lockstep", "realtime")
 KERNEL_PACKAGES = ()            # the plant's kernels are its stepper's, loaded by its warm step below
 START_POLL_S = 0.02
-START_SETTLE_S = 0.5
+START_SETTLE_S = 0.1            # graph matched: a moment for the readers to match our writers too (a
+                                # sample one missed is repaired within the writers' heartbeat anyway)
 START_WAIT_WARN_S = 10.0        # not all matched after this long: say who is missing (and again as often)
 MAX_CATCH_UP_STEPS = 5
 WATCHDOG_PERIOD_S = 0.05
@@ -506,6 +507,8 @@ class PlantNode(Node):
             jitter = np.abs(np.diff(walls) - np.median(np.diff(walls))) if len(walls) > 2 else np.zeros(1)
         lat = np.array(self.latencies) if self.latencies else np.zeros(1)
         elapsed = (walls[-1] - walls[0]) if len(walls) > 1 else float("nan")
+        gaps = np.diff(walls) if len(walls) > 1 else np.zeros(1)
+        longest = int(np.argmax(gaps))           # the longest wall time between two states, and where
         return {
             "mode": self.parameters["mode"], "rate_hz": self.parameters["rate_hz"],
             "steps": self.k, "wall_s": elapsed,
@@ -514,6 +517,7 @@ class PlantNode(Node):
             "jitter_p99_ms": 1e3 * float(np.percentile(jitter, 99)),
             "latency_p50_ms": 1e3 * float(np.percentile(lat, 50)),
             "latency_p99_ms": 1e3 * float(np.percentile(lat, 99)),
+            "step_wall_max_s": float(gaps[longest]), "step_wall_max_at_s": longest * self.control_period,
             "rejected_commands": self.rejected, "stale_commands": self.stale_commands,
             "commands_lost": self.faults.lost,
             # the states never answered (the last one cannot be yet when the run ends)
