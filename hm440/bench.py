@@ -230,8 +230,8 @@ def bench_ros(scenario_name: str, seconds: float = ROS_SECONDS) -> dict:
 
     def run(folder: str, tag: str, **kw) -> dict:
         out, bag = os.path.join(folder, tag), os.path.join(folder, tag + "_bag")
-        cpu: dict = {}
-        code = launch(StackOptions(scenario=scenario, out_dir=out, bag_dir=bag, **kw), cpu_out=cpu)
+        cpu, times = {}, {}
+        code = launch(StackOptions(scenario=scenario, out_dir=out, bag_dir=bag, **kw), cpu_out=cpu, times_out=times)
         if code != 0:
             raise RuntimeError(f"bench run {tag} failed (plant exit code {code})")
         with open(os.path.join(out, "summary.json")) as handle:
@@ -246,6 +246,7 @@ def bench_ros(scenario_name: str, seconds: float = ROS_SECONDS) -> dict:
         # the states the TCU answered; a run that went into the fail-safe (the TCU silent
         # for command_timeout_s) measured a plant without its TCU: flagged, never quoted as the stack's
         timing["tcu_answered_fraction"] = 1.0 - timing["unanswered_states"] / (timing["steps"] + 1)
+        timing["launch_times"] = times
         return timing
     with tempfile.TemporaryDirectory() as tmp:
         scenario = _short_scenario(scenario_name, seconds, tmp)
@@ -263,7 +264,8 @@ def bench_ros(scenario_name: str, seconds: float = ROS_SECONDS) -> dict:
             "lockstep_steps_per_s": lockstep["achieved_rate_hz"], "lockstep_rate_hz": 1000.0,
             "lockstep_latency_p50_ms": lockstep["latency_p50_ms"], "lockstep_recorder": lockstep["recorder"],
             "lockstep_failsafe_entries": lockstep["failsafe_entries"],
-            "lockstep_cpu_ms_per_step": lockstep["cpu_ms_per_step"], "realtime": realtime}
+            "lockstep_cpu_ms_per_step": lockstep["cpu_ms_per_step"], "realtime": realtime,
+            "startup_s": lockstep["launch_times"]["startup_s"], "launch_times": lockstep["launch_times"]}
 
 
 def format_ros_report(r: dict) -> str:
@@ -280,6 +282,10 @@ def format_ros_report(r: dict) -> str:
                      f"      {100 * x['tcu_answered_fraction']:6.2f} %"
                      + ("   FAIL-SAFE: the TCU fell silent, not a measurement of the stack"
                         if x["failsafe_entries"] else ""))
+    t = r["launch_times"]
+    lines.append("  lockstep launch: start-up per node (spawn to its first loop) "
+                 + "  ".join(f"{name} {s:.2f} s" for name, s in t["startup_s"].items() if s is not None)
+                 + f"; until the plant stepped {t['to_start_s']:.2f} s, run {t['run_s']:.2f} s, stop {t['stop_s']:.2f} s")
     cpu = r["lockstep_cpu_ms_per_step"]
     lines.append("  lockstep CPU ms per step: " + "  ".join(f"{name} {ms:.3f}" for name, ms in cpu.items())
                  + f"  (all {sum(cpu.values()):.3f}; {os.cpu_count()} cores have {os.cpu_count() or 1:.1f} ms of CPU "
@@ -358,8 +364,32 @@ def format_study_report(r: dict) -> str:
     ])
 
 
+def bench_executors(steps: int = 3000) -> dict:
+    """The stack's no-op floor (bench_dds 'stack') on each executor the nodes can spin on
+    (hm440_ros.executor: ours, rclpy's EventsExecutor, its SingleThreadedExecutor): steps/s
+    and CPU per step, side by side."""
+    from hm440_ros.executor import EXECUTOR_ENV, EXECUTORS
+
+    from .bench_dds import measure
+    from .stack import ros_environment
+    out = {}
+    for kind in EXECUTORS:
+        r = measure("stack", steps=steps, env=dict(ros_environment(), **{EXECUTOR_ENV: kind}))
+        cpu = r.get("cpu_ms_per_step") or {}
+        out[kind] = {"steps_per_s": r["steps_per_s"], "cpu_ms_per_step": cpu, "cpu_ms_per_step_all": sum(cpu.values())}
+    return out
+
+
+def format_executors(r: dict) -> str:
+    lines = ["hm440 bench: the stack's no-op floor per executor  steps/s   CPU ms per step (all roles)"]
+    for kind, x in r.items():
+        lines.append(f"  {kind:46} {x['steps_per_s']:8.0f}   {x['cpu_ms_per_step_all']:.3f}")
+    return "\n".join(lines)
+
+
 def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = "shift-12",
-         ros: bool = True, study: bool = False, study_runs: int | None = None) -> int:
+         ros: bool = True, study: bool = False, study_runs: int | None = None, loop_of: tuple = (),
+         loop: bool = True) -> int:
     report = {"plant": bench_plant(scenario), "closed_loop": bench_closed_loop()}
     report["realtime_factor"] = report["plant"]["realtime_factor"]
     report["closed_loop_realtime_factor"] = report["closed_loop"]["closed_loop_realtime_factor"]
@@ -380,6 +410,16 @@ def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = 
             report["dds_floor_realtime"] = bench_dds_realtime_floor()
         except RuntimeError as exc:
             report["dds_floor_realtime"] = {"error": str(exc)}
+        try:
+            report["executors"] = bench_executors()
+        except RuntimeError as exc:
+            report["executors"] = {"error": str(exc)}
+    if ros and loop:
+        from .bench_loop import bench_user_loop
+        report["user_loop"] = [bench_user_loop()] + [bench_user_loop(root) for root in loop_of]
+        mine = report["user_loop"][0]
+        for key in ("setup_s", "figures_s", "sim_plant_only_s", "launch_s", "main_job_s"):
+            report[key] = mine[key]
     if study:
         report["study"] = bench_study(study_runs)
         report["study_1000_s"] = report["study"]["study_1000_s"]
@@ -397,6 +437,11 @@ def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = 
             floor = report["dds_floor_realtime"]
             print(f"hm440 bench: the middleware's realtime floor failed: {floor['error']}" if "error" in floor
                   else format_realtime_floor(floor))
+            ex = report["executors"]
+            print(f"hm440 bench: the executors' floor failed: {ex['error']}" if "error" in ex else format_executors(ex))
+        if "user_loop" in report:
+            from .bench_loop import format_user_loop
+            print(format_user_loop(report["user_loop"]))
         if study:
             print(format_study_report(report["study"]))
     return 0

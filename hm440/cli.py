@@ -177,7 +177,7 @@ def _cmd_bench(args) -> int:
     _warm()
     from hm440.bench import main
     return main(as_json=args.json, scenario=args.scenario, ros_scenario=args.ros_scenario, ros=not args.plant_only,
-                study=args.study, study_runs=args.study_runs)
+                study=args.study, study_runs=args.study_runs, loop_of=tuple(args.loop_of or ()), loop=not args.no_loop)
 
 
 def _cmd_bag(args) -> int:
@@ -411,6 +411,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plant-only", action="store_true", help="skip the ROS stack measurements")
     p.add_argument("--study", action="store_true", help="also time the seed-6.2 study (1000 runs) and Dask")
     p.add_argument("--study-runs", type=int, help="runs of that study (default its 1000; reported per 1000)")
+    p.add_argument("--loop-of", action="append", metavar="DIR",
+                   help="also time the user's loop of the checkout in DIR (with its own .venv), side by side")
+    p.add_argument("--no-loop", action="store_true", help="skip the user's loop (setup, sim, launch, main job)")
     p.set_defaults(func=_cmd_bench)
     p = sub.add_parser("bag", help="inspect and repair rosbag2 MCAP bags")
     bag_sub = p.add_subparsers(dest="bag_command", required=True)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from hm440.torques import torque_source
 from hm440.warmup import STACK, ensure_warm
 from hm440_observer.estimator import DEFAULT_ESTIMATOR
-from hm440_ros.common import OVERRIDES_PARAMETER
+from hm440_ros import OVERRIDES_PARAMETER
 from hm440_ros import exit_codes
 from hm440_ros.lifetime import (FASTDDS_PROFILES_ENV, GONE_ENV, HEARTBEAT_ENV, PARENT_ENV, SENT_LINE, STARTED_LINE,
                                 fastdds_profile, new_heartbeat_file, note_gone, process_state, read_heartbeat)
@@ -512,9 +512,11 @@ def run_problems(scenario_name: str, bag_dir: str, out_dir: str, mode: str = "lo
                 problems.append(f"the {row['from_gear']}-{row['to_gear']} shift commanded at "
                                 f"{row['t_command']:.3f} s did not complete")
         scored = {(r["from_gear"], r["to_gear"]) for r in rows}
+        from hm440_metrics.shifts import FORWARD_GEARS
         scenario = load_scenario(scenario_name)
-        for shift in scenario.shifts:
-            if shift.t < scenario.duration and (shift.from_gear, shift.to_gear) not in scored:
+        for shift in scenario.shifts:           # the ones the metrics score: between forward gears
+            forward = shift.from_gear in FORWARD_GEARS and shift.to_gear in FORWARD_GEARS
+            if forward and shift.t < scenario.duration and (shift.from_gear, shift.to_gear) not in scored:
                 problems.append(f"the {shift.from_gear}-{shift.to_gear} shift the scenario commands at "
                                 f"{shift.t:.3f} s was not made")
     elif bag_dir:

@@ -160,7 +160,7 @@ def declare(node: Node, name: str, default, description: str, lo=None, hi=None, 
     return value
 
 
-OVERRIDES_PARAMETER = "params_overrides"
+from . import OVERRIDES_PARAMETER  # noqa: E402 -- rclpy-free, so the launcher names it without ROS
 
 
 def declare_params_tree(node: Node, whose: str) -> ParamTree:

@@ -240,3 +240,66 @@ def test_a_message_the_recorder_serializes_itself_has_the_same_bytes_whatever_th
             del garbage
         assert len(seen) == 1 and deserialize_message(seen.pop(), type(msg)) == msg
         assert all(len(r) == len(next(iter(raw))) for r in raw)       # same length: only padding differs
+
+
+def test_a_finished_run_is_judged_on_its_bag_its_shifts_and_its_outputs(undisturbed, tmp_path):
+    """run_problems: the undisturbed run is clean; the same bag with one more message sent than
+    it holds fails in lockstep and only warns in realtime; an incomplete shift fails; a promised
+    trace that is not there fails."""
+    import json
+    import shutil
+
+    from hm440.stack import run_problems
+    from hm440_metrics.bag import SENT_KEY, read_metadata
+    from hm440_metrics.bagtools import note_sent
+    bag = tmp_path / "bag"
+    shutil.copytree(undisturbed[1], bag)
+    out = undisturbed[1].replace("_bag", "_out")
+    assert run_problems("shift-12", str(bag), out) == ([], [])
+    sent = json.loads(read_metadata(str(bag))["custom_data"][SENT_KEY])
+    note_sent(str(bag), {"/hm440/speeds": sent["/hm440/speeds"] + 1})
+    failures, warnings = run_problems("shift-12", str(bag), out)
+    assert failures == ["the bag misses 1 /hm440/speeds messages that were sent"] and warnings == []
+    failures, warnings = run_problems("shift-12", str(bag), out, mode="realtime")
+    assert failures == [] and warnings and warnings[0].startswith("the bag misses 1 /hm440/speeds")
+    shutil.rmtree(bag)
+    shutil.copytree(undisturbed[1], bag)
+    rows = json.loads((bag / "shift_quality.json").read_text())
+    rows[0]["complete"] = False
+    (bag / "shift_quality.json").write_text(json.dumps(rows))
+    assert run_problems("shift-12", str(bag), out)[0] == ["the 1-2 shift commanded at 1.000 s did not complete"]
+    (bag / "shift_quality.json").write_text("[]")
+    assert run_problems("shift-12", str(bag), str(tmp_path / "nothing")) == (
+        ["the 1-2 shift the scenario commands at 1.000 s was not made", f"no trace was written in {tmp_path / 'nothing'}"],
+        [])
+
+
+def test_wrote_names_only_files_that_exist(tmp_path):
+    from hm440.cli import _wrote
+    (tmp_path / "trace.csv").write_text("t\n")
+    assert _wrote(str(tmp_path), ("trace.csv", "summary.json")) == f"wrote {tmp_path / 'trace.csv'}"
+    assert _wrote(str(tmp_path / "none"), ("trace.csv",)) == f"wrote nothing in {tmp_path / 'none'}"
+
+
+def test_a_run_that_goes_non_finite_keeps_its_rows_and_exits_1(tmp_path, monkeypatch, capsys):
+    """The plant's state goes NaN at the 1001st row of a run: trace.csv holds the 1000 rows
+    before, the last line says what happened and when, the exit code is 1 (the plant node
+    does the same with its rows: hm440_sim.simulate.finite_rows)."""
+    import numpy as np
+
+    import hm440.closed_loop
+    from hm440 import cli
+    from hm440_sim import simulate
+    real = simulate.make_result
+
+    def poisoned(scenario, plant, state, raw, wall):
+        raw = raw.copy()
+        raw[1000, simulate.COLUMNS.index("omega_turbine")] = np.nan
+        return real(scenario, plant, state, raw, wall)
+    monkeypatch.setattr(hm440.closed_loop, "make_result", poisoned)
+    code = cli.main(["sim", "shift-12", "--plant-only", "--no-plots", "--out", str(tmp_path)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and err[-1].startswith("hm440 sim: FAILED: scenario shift-12: the plant's state went non-finite "
+                                            "at t = 1.0")
+    rows = (tmp_path / "trace.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + 1000 and "omega_turbine" in err[-1]
