@@ -157,12 +157,11 @@ class PlantNode(Node):
         self.final_warnings = 0                     # said while waiting for the recorders at the end
         self.failsafe = False
         self.failsafe_entries = 0                   # times the (realtime, wall-clock) fail-safe was entered
-        self.link_failsafe_entries = 0              # times the link's fail-safe of an injected fault was
+        self.link_failsafe = False                  # the link's fail-safe (an injected fault) said engaged
         self.started = False
         self.on_start = None            # called once the plant starts stepping
         self.done = False
         self.done_wall = None
-        self.final_state_unrecorded = False
         self.last_valid_wall = None
         self.wait_warnings = 0                      # said during the wait for the TCU in progress
         self.tcu_seen = False                       # lockstep: a TCU's command publisher was in the graph
@@ -306,8 +305,7 @@ class PlantNode(Node):
             return
         out = self.trace[self.rows:self.rows + self.substeps]
         applied = self.faults.applied(self.state.t, self.command)
-        if self.faults.failsafe_entries != self.link_failsafe_entries or \
-                (not self.faults.failsafe and self.link_failsafe_entries and self.health.values.get("link") == "failsafe"):
+        if self.faults.failsafe != self.link_failsafe:
             self.say_link_failsafe()
         written = self.plant.step(self.state, self.substeps, self.driver_now, applied, out)
         self.rows += written
@@ -322,7 +320,7 @@ class PlantNode(Node):
 
     def say_link_failsafe(self):
         """The link's fail-safe (an injected fault: hm440_sim.faults) engaged or let go."""
-        self.link_failsafe_entries = self.faults.failsafe_entries
+        self.link_failsafe = self.faults.failsafe
         if self.faults.failsafe:
             self.health.problem(ERROR, f"no command through the link for {self.faults.silent_steps} control steps "
                                        f"(injected fault): fail-safe, all elements released", link="failsafe")
@@ -464,8 +462,6 @@ class PlantNode(Node):
         self.tcu_seen = self.tcu_seen or tcus > 0
         if self.tcu_seen and tcus == 0:
             self.exit_code = EXIT_FAILED
-            self.failsafe = True
-            self.command = self.faults.released.copy()
             self.health.problem(ERROR, f"the TCU left the graph while the plant waited for its answer to the "
                                        f"state at {self.state.t:.3f} s: run stopped")
             self.finish(f"the TCU left the graph: run stopped at t = {self.state.t:.3f} s", level=ERROR)
