@@ -39,6 +39,7 @@ def one_run(config: str, extra: list[str], folder: str) -> dict:
         with open(os.path.join(out, "summary.json")) as handle:
             timing = json.load(handle)["timing"]
         row.update(steps_per_s=timing["achieved_rate_hz"], step_wall_max_s=timing.get("step_wall_max_s"),
+                   step_wall_max_at_s=timing.get("step_wall_max_at_s"),
                    failsafe_entries=timing["failsafe_entries"], plant_compiled_in_run=timing.get("compiled_in_run"))
         with open(os.path.join(bag, "shift_quality.json")) as handle:
             shifts = json.load(handle)

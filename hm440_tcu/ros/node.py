@@ -195,11 +195,13 @@ class TcuNode(Node):
                      f"state at {topics.seconds_of(stamp):.3f} s (lockstep waits while its publisher is in the graph)")
 
     def answer_pending(self):
-        # a recorder that is not matched yet would miss the first answers; once all are
-        # there the gate stays open (one leaving later must not stall the others)
+        # a recorder that is not matched yet would miss the first answers (and the first shift
+        # event, sent with the first answer: one in ~40 launches lost it); once all are there
+        # the gate stays open (one leaving later must not stall the others)
         if not self.listeners_matched:
             if self.pub_command.get_subscription_count() < self.command_listeners or \
-                    self.pub_gear.get_subscription_count() < self.recorders:
+                    self.pub_gear.get_subscription_count() < self.recorders or \
+                    self.pub_event.get_subscription_count() < self.recorders:
                 return
             self.listeners_matched = True
         if self.realtime:
