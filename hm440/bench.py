@@ -285,7 +285,8 @@ def format_ros_report(r: dict) -> str:
     t = r["launch_times"]
     lines.append("  lockstep launch: start-up per node (spawn to its first loop) "
                  + "  ".join(f"{name} {s:.2f} s" for name, s in t["startup_s"].items() if s is not None)
-                 + f"; until the plant stepped {t['to_start_s']:.2f} s, run {t['run_s']:.2f} s, stop {t['stop_s']:.2f} s")
+                 + f"; until the plant stepped {t['to_start_s']:.2f} s, run {t['run_s']:.2f} s, "
+                   f"stop {t['stop_s']:.2f} s")
     cpu = r["lockstep_cpu_ms_per_step"]
     lines.append("  lockstep CPU ms per step: " + "  ".join(f"{name} {ms:.3f}" for name, ms in cpu.items())
                  + f"  (all {sum(cpu.values()):.3f}; {os.cpu_count()} cores have {os.cpu_count() or 1:.1f} ms of CPU "

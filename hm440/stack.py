@@ -8,6 +8,7 @@ import random
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections import deque
@@ -211,7 +212,7 @@ class Child:
     """A node's process: its stderr goes on to ours line by line (a reader thread) and its
     last lines are kept, so a failure can be reported with what the node said. It dies with
     the launcher ($HM440_PARENT_PID: hm440_ros.lifetime) and writes a heartbeat that
-    ``progress`` reads."""
+    ``stalled`` reads."""
 
     KEEP_LINES = 20
 
@@ -368,8 +369,8 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr, 
     (NO_PROGRESS_S) without deciding anything: lockstep waits. Returns 0, or 130 when
     interrupted; raises LaunchError naming the first child that failed and its last line
     (its code: 2 a bad parameter, 3 an untrusted run, else 1). The observer (AUXILIARY)
-    dying mid-run is said at once and the run goes on without it (the TCU does without its
-    estimates once it has left the graph); the launch still fails at the end. ``cpu_out``,
+    dying mid-run is said at once, to the nodes too (the gone file: the TCU does without its
+    estimates from there), and the run goes on without it; the launch still fails at the end. ``cpu_out``,
     if given, gets each node's CPU seconds while the plant stepped (from its start to the
     last look before its end, every POLL_S; ``hm440 bench`` divides them by the steps);
     ``times_out`` the wall seconds of the launch's parts: ``startup_s`` per node (spawn to
@@ -378,7 +379,6 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr, 
     it ends), ``stop_s`` (the rest).
     """
     began = time.monotonic()
-    import tempfile
     check_before_start(options)
     ensure_warm(STACK, stream)
     spawned = time.monotonic()

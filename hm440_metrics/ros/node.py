@@ -19,9 +19,11 @@ and all of them are written to ``bag_dir``/shift_quality.json at shutdown.
 """
 from __future__ import annotations
 
+import importlib
 import json
 import math
 import os
+import threading
 import time
 
 import numpy as np
@@ -37,7 +39,6 @@ from hm440_sim.kinematics import Kinematics
 from hm440_ros.common import (ERROR, OK, WARN, Health, declare, declare_params_tree, publisher,
                               serialize_deterministic, stamp_from_ns, steady_clock, with_sim_time)
 
-from hm440_metrics import weighting  # noqa: F401 -- scipy.signal loaded before the run, not at its first shift
 from hm440_metrics.bag import PARAMS_FILE_KEY, PARAMS_OVERRIDES_KEY, PLATFORM_KEY, BagWriter
 from hm440_metrics.ros.recorder import TopicRecorder
 from hm440_metrics.quality import ScoringSettings, json_ready, shift_quality
@@ -57,6 +58,7 @@ KNOWN_TOPICS = {
 SCORED_TOPICS = (topics.TRUTH, topics.GEAR)     # both sensor_msgs/JointState
 I_SPEEDS = [topics.TRUTH_INDEX[f"omega_{name}"] for name in topics.SPEED_NAMES]
 SCORE_PERIOD_S = 0.5
+WEIGHTING_MODULE = "hm440_metrics.weighting"
 I_ACCEL, I_TORQUE = topics.TRUTH_INDEX["vehicle_accel"], topics.TRUTH_INDEX["torque_output_shaft"]
 
 
@@ -91,6 +93,9 @@ class MetricsNode(Node):
         self.create_timer(SCORE_PERIOD_S, self.score_now, clock=steady_clock())
         self.closed = False
         self.cpu_start, self.wall_start = time.process_time(), time.perf_counter()
+        # scipy.signal (the W_d weighting of the scoring, 0.6 s to import) loads while the node
+        # waits for the stack to start, not on its start-up path nor at the first shift
+        threading.Thread(target=importlib.import_module, args=(WEIGHTING_MODULE,), daemon=True).start()
         self.health.set(OK, "recording" if self.bag else "scoring (no bag)", bag_dir=self.bag_dir)
 
     def on_message(self, name: str, type_name: str, data: bytes, t_ns: int):

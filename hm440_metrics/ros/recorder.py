@@ -4,16 +4,18 @@
 -- all of them, discovered as they appear, or a given list -- and writes every
 message into a :class:`~hm440_metrics.bag.BagWriter` as it arrives. The log
 time is the message's own stamp when its type starts with one (a header, or
-/clock's time), or for a shift event the time its JSON carries, so lockstep bags are
-identical run after run; otherwise the bag's one time base: the latest /clock heard (0 before the first), or with
-``wall_time`` the wall clock. The metrics node and ``hm440 bag record`` both use it.
+/clock's time), or for a shift event the time its JSON carries, so lockstep bags
+are identical run after run; otherwise the bag's one time base: the latest /clock
+heard (0 before the first), or with ``wall_time`` the wall clock. The metrics node
+and ``hm440 bag record`` both use it.
 
 Flow control: a recorder acknowledges on /hm440/recorded (std_msgs/Header) the
 latest state up to which it has taken every lockstep stream it has heard from
-(topics.LOCKSTEP_STREAMS; a stream whose publisher has left the graph, or whose node
-the launcher saw die, no longer holds it back: hm440_ros.lifetime), every ACK_EVERY_MESSAGES of them, and again while its streams
-are quiet (ACK_IDLE_PERIOD_S, for ACK_IDLE_FOR_S: a plant waiting for it gets
-the last word even if an acknowledgement was lost). A lockstep plant that waits
+(topics.LOCKSTEP_STREAMS; a stream whose publisher has left the graph, or whose
+node the launcher saw die, no longer holds it back: hm440_ros.lifetime), every
+ACK_EVERY_MESSAGES of them, and again while its streams are quiet
+(ACK_IDLE_PERIOD_S, for ACK_IDLE_FOR_S: a plant waiting for it gets the last word
+even if an acknowledgement was lost). A lockstep plant that waits
 for recorders publishes no more than a window of states beyond that stamp, so a
 recorder starved of CPU slows the run down instead of losing messages from a
 full DDS queue. When the stamps start again from an earlier

@@ -102,12 +102,11 @@ class TcuNode(Node):
         # lockstep answers every state (deep, reliable queue); realtime controls from the
         # newest state only, like a TCU reading its sensors, so no backlog builds up
         qos = LATEST_ONLY_QOS if self.realtime else STREAM_QOS
-        readers = {SPEEDS: (topics.SPEEDS, self.read_speeds), DRIVER: (topics.DRIVER, self.read_driver),
-                   TORQUE_ESTIMATE: (topics.TORQUE_ESTIMATE, self.read_estimate),
-                   TORQUE_TRUTH: (topics.TRUTH, self.read_truth)}
-        assert set(readers) == set(INPUTS)
+        readers = {SPEEDS: self.read_speeds, DRIVER: self.read_driver, TORQUE_ESTIMATE: self.read_estimate,
+                   TORQUE_TRUTH: self.read_truth}
+        assert set(readers) == set(self.topic_of) == set(INPUTS)
         for input_name in sorted(self.measures):
-            topic, read = readers[input_name]
+            topic, read = self.topic_of[input_name], readers[input_name]
             subscription(self, JointState, topic,
                          lambda msg, n=input_name, tp=topic, r=read: self.on_input(n, tp, r, msg), qos)
         self.create_timer(ANSWER_POLL_S, self.watch, clock=steady_clock())
