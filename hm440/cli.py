@@ -75,7 +75,7 @@ def _sim_plant_only(args) -> int:
     except NonFiniteRun as exc:             # keep the rows before, and say what happened last
         if len(exc.partial.data):
             write_outputs(exc.partial, args.out)
-        print(_wrote(args.out, ("trace.csv", "summary.json")) + " (the rows before it went non-finite)")
+            print(_wrote(args.out, ("trace.csv", "summary.json")) + " (the rows before it went non-finite)")
         print(f"hm440 sim: FAILED: {exc}", file=sys.stderr)
         return EXIT_FAILED
     extra = {}
@@ -133,9 +133,8 @@ def _run_stack(args, in_process: bool) -> int:
                            compression=args.compression)
     command = "hm440 sim" if in_process else "hm440 launch"
     try:
-        if in_process:
-            run_in_process(options)
-        elif launch(options) != EXIT_OK:
+        interrupted = run_in_process(options)["interrupted"] if in_process else launch(options) != EXIT_OK
+        if interrupted:
             print(f"{command}: interrupted; the bag and the trace hold the run up to the stop", file=sys.stderr)
             return EXIT_INTERRUPTED
     except LaunchError as exc:
@@ -149,7 +148,7 @@ def _run_stack(args, in_process: bool) -> int:
         figures = _figures(load_run(bag_dir), out_dir, scenario)
     print(shift_table(bag_dir))
     print(_wrote(out_dir, ("trace.csv", "summary.json"), figures) + (f"; bag {bag_dir}" if recorded else ""))
-    problems, warnings = run_problems(args.scenario, bag_dir, out_dir, args.mode)
+    problems, warnings = run_problems(args.scenario, bag_dir, out_dir, args.mode, tuple(args.fault or ()))
     for problem in warnings + problems[:-1]:
         print(f"{command}: {problem}", file=sys.stderr)
     if problems:
@@ -161,10 +160,10 @@ def _run_stack(args, in_process: bool) -> int:
 def _wrote(out_dir: str, names, figures=()) -> str:
     """'wrote ...' naming only the files that exist."""
     there = [n for n in names if os.path.isfile(os.path.join(out_dir, n))]
-    if not there and not figures:
-        return f"wrote nothing in {out_dir}"
-    return (f"wrote {os.path.join(out_dir, there[0])}" + "".join(f", {n}" for n in there[1:]) if there
-            else f"wrote in {out_dir}:") + (f", {len(figures)} figures" if figures else "")
+    if not there:
+        return f"wrote {len(figures)} figures in {out_dir}" if figures else f"wrote nothing in {out_dir}"
+    return (f"wrote {os.path.join(out_dir, there[0])}" + "".join(f", {n}" for n in there[1:])
+            + (f", {len(figures)} figures" if figures else ""))
 
 
 def _cmd_launch(args) -> int:
@@ -511,9 +510,16 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except FloatingPointError as exc:
         print(f"hm440: {exc}", file=sys.stderr)
-        return 1
+        return EXIT_FAILED
     except KeyboardInterrupt:
-        return 130
+        return EXIT_INTERRUPTED
+    except Exception as exc:     # noqa: BLE001 -- hm440's own failures, one line (WarmupError, LaunchError)
+        from hm440.stack import LaunchError
+        from hm440.warmup import WarmupError
+        if not isinstance(exc, (WarmupError, LaunchError)):
+            raise
+        print(f"hm440: FAILED: {exc}", file=sys.stderr)
+        return getattr(exc, "code", EXIT_FAILED)
 
 
 if __name__ == "__main__":

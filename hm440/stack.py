@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import random
 import signal
@@ -110,8 +111,16 @@ def params_file_values(path: str, node: str) -> dict:
     return values
 
 
-def run_in_process(options: StackOptions, timeout_s: float = 3600.0) -> dict:
-    """All four nodes on one executor in this process; returns the plant's timing.
+def deadline_of(timeout_s: float | None) -> float:
+    """A caller's wall-clock limit on a whole run (tests), as a monotonic deadline; none by
+    default: lockstep waits for its nodes, and a run cut short by a deadline has failed."""
+    return math.inf if timeout_s is None else time.monotonic() + timeout_s
+
+
+def run_in_process(options: StackOptions, timeout_s: float | None = None) -> dict:
+    """All four nodes on one executor in this process; returns the plant's timing, with
+    ``interrupted`` True if Ctrl-C ended the run. A run past ``timeout_s`` (a test's
+    limit; none by default) raises LaunchError.
 
     On hm440_ros.executor's wait-set executor, as each node's own process is.
     """
@@ -150,20 +159,23 @@ def run_in_process(options: StackOptions, timeout_s: float = 3600.0) -> dict:
         for node in nodes.values():
             executor.add_node(node)
         plant = nodes["plant"]
-        deadline = time.monotonic() + timeout_s
+        deadline = deadline_of(timeout_s)
+        interrupted = False
         try:
             while not plant.exit_ready() and time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=POLL_S)
         except KeyboardInterrupt:       # Ctrl-C: end the run here, as hm440 launch does
+            interrupted = True
             plant.stop()
             while not plant.exit_ready():
                 executor.spin_once(timeout_sec=POLL_S)
         # let the last messages reach the recorder and the scorer
         for _ in range(20):
             executor.spin_once(timeout_sec=0.0)
-        if not plant.done:
-            raise TimeoutError(f"scenario {options.scenario} did not finish in {timeout_s:.0f} s")
-        timing = plant.timing()
+        if not plant.exit_ready():
+            raise LaunchError(f"scenario {options.scenario} did not end within the caller's {timeout_s:g} s",
+                              exit_codes.FAILED)
+        timing = dict(plant.timing(), interrupted=interrupted)
         if plant.exit_code:
             failure = LaunchError(f"plant: {plant.health.message}", plant.exit_code)
     finally:
@@ -356,7 +368,7 @@ def process_cpu_s(pid: int) -> float | None:
 
 
 
-def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr, cpu_out: dict | None = None,
+def launch(options: StackOptions, timeout_s: float | None = None, stream=sys.stderr, cpu_out: dict | None = None,
            times_out: dict | None = None) -> int:
     """Start the four nodes as separate processes, wait for the scenario's end, stop them.
 
@@ -404,7 +416,7 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr, 
             for name in NODES:
                 children[name] = Child(name, node_command(name, params[name], options.params_file), env, stream,
                                        os.path.join(heartbeats, name), options.watchdog_s)
-            deadline = time.monotonic() + timeout_s
+            deadline = deadline_of(timeout_s)
             plant = children["plant"]
             while plant.poll() is None and interrupted["signal"] is None and time.monotonic() < deadline:
                 now = time.monotonic()
@@ -429,8 +441,11 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr, 
                 dead = [n for n in dead if n not in gone_early]     # before the plant starts, every node counts
                 if dead:
                     early = dead[0]
+                    for name in dead:            # the others stop waiting for it (its endpoints linger)
+                        note_gone(gone_file, "/" + NODE_NAMES[name])
                     break
                 time.sleep(POLL_S)
+            timed_out = plant.poll() is None and interrupted["signal"] is None and early is None
         finally:
             ended_at = time.monotonic()
             stop_in_order(children)
@@ -444,22 +459,26 @@ def launch(options: StackOptions, timeout_s: float = 3600.0, stream=sys.stderr, 
                          to_start_s=started_at - spawned, run_s=ended_at - started_at,
                          stop_s=time.monotonic() - ended_at)
     note_counts(options, {t: n for c in children.values() for t, n in c.sent.items()})
+    if interrupted["signal"] is not None:       # Ctrl-C: what the stop did to the children is ours
+        return exit_codes.INTERRUPTED
+    killed = [n for n, c in children.items() if c.killed]
+    said_killed = f" ({', '.join(killed)} did not stop within {STOP_GRACE_S:g} s and had to be killed)" \
+        if killed else ""
     failed = [(n, c) for n, c in children.items() if c.poll() not in (0, None) and not c.killed]
     if failed:
         order = sorted(failed, key=lambda item: (item[0] != early, item[1].poll() not in
                                                  (exit_codes.BAD_INPUT, exit_codes.UNTRUSTED)))
         name, child = order[0]
         code = child.poll()
-        raise LaunchError(f"{name} exited with code {code}: {child.last_line() or '(nothing on stderr)'}",
+        raise LaunchError(f"{name} exited with code {code}: {child.last_line() or '(nothing on stderr)'}"
+                          + said_killed,
                           code if code in (exit_codes.BAD_INPUT, exit_codes.UNTRUSTED) else exit_codes.FAILED)
-    killed = [n for n, c in children.items() if c.killed]
     if killed:
-        raise LaunchError(f"{', '.join(killed)} did not stop within {STOP_GRACE_S:g} s of SIGINT and had to be killed",
-                          exit_codes.FAILED)
+        raise LaunchError(said_killed.strip(" ()"), exit_codes.FAILED)
     if early is not None or gone_early:
         raise LaunchError(f"{early or gone_early[0]} exited before the scenario's end", exit_codes.FAILED)
-    if interrupted["signal"] is not None:
-        return exit_codes.INTERRUPTED
+    if timed_out:
+        raise LaunchError(f"the run did not end within the caller's {timeout_s:g} s: stopped", exit_codes.FAILED)
     return exit_codes.OK
 
 
@@ -470,11 +489,12 @@ AUXILIARY = ("observer",)       # a node the drive does without: its death is re
 def stop_in_order(children: dict):
     """SIGINT to each group of STOP_ORDER in turn, waiting for it (the plant writes its
     outputs and waits until the recorders hold its last state; then the others together:
-    the metrics node drains and closes the bag), SIGKILL after the grace (``killed``)."""
+    the metrics node drains and closes the bag), SIGKILL after the grace (``killed``). A
+    child still importing (no loop yet) gets SIGTERM, which ends it without a traceback."""
     for group in STOP_ORDER:
         procs = [children[n] for n in group if n in children]
         for child in procs:
-            child.signal(signal.SIGINT)
+            child.signal(signal.SIGINT if child.ready_s is not None else signal.SIGTERM)
         deadline = time.monotonic() + STOP_GRACE_S
         for child in procs:
             try:
@@ -487,38 +507,46 @@ def stop_in_order(children: dict):
         child.reader.join(timeout=1.0)
 
 
-def run_problems(scenario_name: str, bag_dir: str, out_dir: str, mode: str = "lockstep") -> tuple[list, list]:
+def run_problems(scenario_name: str, bag_dir: str, out_dir: str, mode: str = "lockstep",
+                 faults: tuple = ()) -> tuple[list, list]:
     """(failures, warnings) of a finished run that every node survived: hm440 launch and sim
     exit 1 naming the failures. Lockstep promises every message, so a bag missing some that
     were sent fails, as do a shift the run commanded that did not complete and a trace that
     was promised and not written. A realtime recorder that could not keep up loses messages
-    by design: that is a warning, and the shifts are then scored on what it holds."""
+    by design: that is a warning, and the shifts are scored on what it holds. A run with
+    injected faults (``faults``, or the scenario's) may fail to shift: that is its result,
+    said as a warning."""
     problems, warnings = [], []
+    scenario = load_scenario(scenario_name)
+    faulted = bool(faults or scenario.faults)
+    shifts_say = warnings if faulted else problems
     if bag_dir and os.path.isfile(os.path.join(bag_dir, "metadata.yaml")):
         from hm440.report import missing_in
+        from hm440_metrics.shifts import FORWARD_GEARS
         missing = missing_in(bag_dir)
         if missing:
             lost = ("the bag misses " + ", ".join(f"{n} {topic}" for topic, n in sorted(missing.items()))
                     + " messages that were sent")
-            if mode != "lockstep":
+            if mode == "lockstep":
+                problems.append(lost)
+            else:
                 warnings.append(lost + " (realtime: the recorder did not keep up; the shifts are scored on what "
                                 "it holds)")
-                return problems, warnings
-            problems.append(lost)
         path = os.path.join(bag_dir, "shift_quality.json")
-        rows = json.load(open(path)) if os.path.isfile(path) else []
+        rows = []
+        if os.path.isfile(path):
+            with open(path) as handle:
+                rows = json.load(handle)
         for row in rows:
             if not row.get("complete"):
-                problems.append(f"the {row['from_gear']}-{row['to_gear']} shift commanded at "
-                                f"{row['t_command']:.3f} s did not complete")
+                shifts_say.append(f"the {row['from_gear']}-{row['to_gear']} shift commanded at "
+                                  f"{row['t_command']:.3f} s did not complete")
         scored = {(r["from_gear"], r["to_gear"]) for r in rows}
-        from hm440_metrics.shifts import FORWARD_GEARS
-        scenario = load_scenario(scenario_name)
         for shift in scenario.shifts:           # the ones the metrics score: between forward gears
             forward = shift.from_gear in FORWARD_GEARS and shift.to_gear in FORWARD_GEARS
             if forward and shift.t < scenario.duration and (shift.from_gear, shift.to_gear) not in scored:
-                problems.append(f"the {shift.from_gear}-{shift.to_gear} shift the scenario commands at "
-                                f"{shift.t:.3f} s was not made")
+                shifts_say.append(f"the {shift.from_gear}-{shift.to_gear} shift the scenario commands at "
+                                  f"{shift.t:.3f} s was not made")
     elif bag_dir:
         problems.append(f"no bag was written in {bag_dir}")
     if out_dir and not os.path.isfile(os.path.join(out_dir, "trace.csv")):

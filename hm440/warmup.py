@@ -10,9 +10,12 @@ the cache lacks them -- once, before anything starts, saying so.
 
 The work comes in groups, each a set of short runs through the code the nodes, the
 closed loop and the studies use (the same calls with the same types, so the same
-signatures), compiled in parallel processes (numba compiles on one core). A group that
-finished leaves a marker in the cache folder naming the platform it compiled for
-(jit.arithmetic_platform); ``is_warm`` reads the markers. Each node then loads its
+signatures), compiled in parallel processes (numba compiles on one core). numba updates
+a function's cache index by read, change and write, unlocked, so two processes adding
+signatures of one function at once can lose one: a last process runs every group's work
+again, alone (loads only, a few seconds, unless something was lost, which it compiles
+then), and leaves a marker per group in the cache folder naming the platform it compiled
+for (jit.arithmetic_platform); ``is_warm`` reads the markers. Each node then loads its
 kernels from the cache before it reports ready (hm440_sim.jit.preload), and counts any
 compilation after that (CompileWatch): a count above zero means a group here misses a
 kernel.
@@ -24,6 +27,8 @@ import os
 import subprocess
 import sys
 import time
+
+from hm440_ros.lifetime import PARENT_ENV
 
 # the plant's first seconds (every variant of the named scenarios; the shift scenarios shift
 # at 1 s, drive-wot at 2.5 s): long enough for every phase of a shift, short enough to be quick
@@ -98,20 +103,36 @@ def is_warm(group: str) -> bool:
 
 
 def compile_group(group: str) -> float:
-    """Run the group's work in this process and leave its marker; the seconds it took."""
+    """Run the group's work in this process (compiling what the cache lacks); the seconds."""
     start = time.perf_counter()
     WORK[group]()
-    took = time.perf_counter() - start
+    return time.perf_counter() - start
+
+
+def verify_groups(groups) -> int:
+    """Run each group's work again, alone in this process, and leave its marker: what two
+    processes' index writes lost is compiled here. Returns how many kernels were."""
+    from hm440_sim.jit import CompileWatch
+    watch = CompileWatch().start()
     os.makedirs(cache_dir(), exist_ok=True)
-    path = os.path.join(cache_dir(), MARKER.format(group=group))
-    with open(path + ".tmp", "w") as handle:
-        json.dump({"stamp": _stamp(), "seconds": round(took, 1)}, handle)
-    os.replace(path + ".tmp", path)
-    return took
+    for group in groups:
+        took = compile_group(group)
+        path = os.path.join(cache_dir(), MARKER.format(group=group))
+        with open(path + ".tmp", "w") as handle:
+            json.dump({"stamp": _stamp(), "verified_s": round(took, 1), "compiled": watch.count}, handle)
+        os.replace(path + ".tmp", path)
+    return watch.count
 
 
 class WarmupError(RuntimeError):
     pass
+
+
+def _finished(name: str, proc) -> str:
+    """Wait for a warm-up process; '' or why it failed."""
+    _, err = proc.communicate()
+    return "" if proc.returncode == 0 else f"{name} (exit {proc.returncode}): " \
+        f"{(err.strip().splitlines() or ['?'])[-1]}"
 
 
 def ensure_warm(groups=GROUPS, stream=sys.stderr, force: bool = False) -> float:
@@ -133,14 +154,15 @@ def ensure_warm(groups=GROUPS, stream=sys.stderr, force: bool = False) -> float:
         if missing:
             print(f"hm440: compiling the numba kernels once for this version of the sources "
                   f"({', '.join(missing)}; about a minute on 2 cores) into {cache_dir()}", file=stream, flush=True)
-            procs = {g: subprocess.Popen([sys.executable, "-m", "hm440.warmup", "--group", g],
+            env = dict(os.environ, **{PARENT_ENV: str(os.getpid())})     # they die with us
+            procs = {g: subprocess.Popen([sys.executable, "-m", "hm440.warmup", "--group", g], env=env,
                                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
                      for g in missing}
-            failed = []
-            for group, proc in procs.items():
-                _, err = proc.communicate()
-                if proc.returncode != 0:
-                    failed.append(f"{group} (exit {proc.returncode}): {(err.strip().splitlines() or ['?'])[-1]}")
+            failed = [why for why in [_finished(g, p) for g, p in procs.items()] if why]
+            if not failed:              # then, alone: what the parallel index writes lost, and the markers
+                failed = [why for why in [_finished("verify", subprocess.Popen(
+                    [sys.executable, "-m", "hm440.warmup", "--verify", *missing], env=env,
+                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))] if why]
             if failed:
                 raise WarmupError("compiling the kernels failed: " + "; ".join(failed))
             print(f"hm440: kernels compiled in {time.perf_counter() - start:.0f} s", file=stream, flush=True)
@@ -149,10 +171,18 @@ def ensure_warm(groups=GROUPS, stream=sys.stderr, force: bool = False) -> float:
 
 def main(argv=None) -> int:
     import argparse
+    from hm440_ros.lifetime import die_with_parent
+    die_with_parent()
     parser = argparse.ArgumentParser(prog="python -m hm440.warmup")
-    parser.add_argument("--group", choices=GROUPS, required=True)
+    parser.add_argument("--group", choices=GROUPS)
+    parser.add_argument("--verify", nargs="+", choices=GROUPS)
     args = parser.parse_args(argv)
-    compile_group(args.group)
+    if args.group:
+        compile_group(args.group)
+    if args.verify:
+        lost = verify_groups(args.verify)
+        if lost:
+            print(f"hm440 warmup: {lost} kernel(s) lost to concurrent cache writes compiled again", file=sys.stderr)
     return 0
 
 

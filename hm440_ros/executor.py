@@ -7,9 +7,9 @@ a node creates or destroys an entity (rclpy calls ``wake()`` then), waits on rcl
 level-triggered wait set -- a message that is there is seen at the next wait, whatever
 happened before -- and calls each ready callback directly.
 
-Callbacks run in the calling thread, one at a time; coroutine callbacks, clients and
-callback groups are not supported (no hm440 node has them): a node that has a client is
-refused when it is added.
+Callbacks run in the calling thread, one at a time; coroutine callbacks, clients, callback
+groups, message-info callbacks and the re-triggering of a node guard condition whose wait
+was cut short are not supported (no hm440 node uses them): a node with a client is refused.
 """
 from __future__ import annotations
 
@@ -19,6 +19,8 @@ from rclpy.exceptions import InvalidHandle
 from rclpy.executors import Executor, ExternalShutdownException, ShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.waitable import NumberOfEntities
+
+GONE = (InvalidHandle, _rclpy.RCLError)   # an entity destroyed since the lists were built
 
 NS_PER_S = 1_000_000_000
 TAKE_LIMIT = 64          # messages taken from one ready subscription per spin (the rest: next spin)
@@ -66,6 +68,9 @@ class WaitSetExecutor(Executor):
 
     def _rebuild(self):
         nodes = self.get_nodes()
+        for node in nodes:
+            if list(node.clients):
+                raise ValueError(f"{node.get_name()}: WaitSetExecutor runs no service clients")
         self._subscriptions = [s for n in nodes for s in n.subscriptions]
         self._timers = [t for n in nodes for t in n.timers]
         self._services = [s for n in nodes for s in n.services]
@@ -103,7 +108,7 @@ class WaitSetExecutor(Executor):
                     add(handle)
                 for waitable in self._waitables:
                     waitable.add_to_wait_set(self._wait_set)
-        except InvalidHandle:
+        except GONE:
             self._stale = True
             return False
         return True
@@ -142,7 +147,7 @@ class WaitSetExecutor(Executor):
                 if not timer.handle.is_timer_ready():     # cancelled since (rcl reports it ready)
                     continue
                 timer.handle.call_timer()
-            except InvalidHandle:
+            except GONE:
                 self._stale = True
                 continue
             self.callbacks += 1
@@ -154,7 +159,7 @@ class WaitSetExecutor(Executor):
                     break
                 try:
                     taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                except InvalidHandle:
+                except GONE:
                     self._stale = True
                     break
                 if taken is None:
@@ -171,7 +176,7 @@ class WaitSetExecutor(Executor):
                 continue
             try:
                 request, header = service.handle.service_take_request(service.srv_type.Request)
-            except InvalidHandle:
+            except GONE:
                 self._stale = True
                 continue
             if header is not None:

@@ -92,22 +92,27 @@ def read_heartbeat(path: str) -> tuple[int, int, int]:
         return 0, 0, 0
 
 
-_gone_cache: dict = {"path": None, "mtime": None, "names": frozenset()}
+_gone_cache: dict = {"key": None, "names": frozenset()}
 
 
 def gone_nodes() -> frozenset:
-    """Fully qualified names of the nodes the launcher saw die ($HM440_GONE; none without)."""
+    """Fully qualified names of the nodes the launcher saw die ($HM440_GONE; none without).
+    Read again whenever the file's size changes (it only grows, a line a death; its mtime
+    alone can be set before an append's bytes are there)."""
     path = os.environ.get(GONE_ENV)
     if not path:
         return frozenset()
     try:
-        mtime = os.stat(path).st_mtime_ns
+        st = os.stat(path)
+        key = (path, st.st_ino, st.st_size, st.st_mtime_ns)
+        if _gone_cache["key"] != key:
+            with open(path) as handle:
+                text = handle.read()
+            names = frozenset(line.strip() for line in text.splitlines() if line.strip())
+            # cached under the size read, so a line still being written is read again
+            _gone_cache.update(key=(path, st.st_ino, len(text.encode()), st.st_mtime_ns), names=names)
     except OSError:
-        return frozenset()
-    if _gone_cache["path"] != path or _gone_cache["mtime"] != mtime:
-        with open(path) as handle:
-            names = frozenset(line.strip() for line in handle if line.strip())
-        _gone_cache.update(path=path, mtime=mtime, names=names)
+        pass                            # the last names known stand
     return _gone_cache["names"]
 
 

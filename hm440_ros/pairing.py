@@ -41,7 +41,8 @@ class StampPairing:
         self.optional = frozenset(optional) & self.required
         self.wait_s = float(wait_s)
         self.pending: dict[int, dict] = {}
-        self.first_seen: dict[int, float] = {}
+        self.first_seen: dict[int, float] = {}     # when a stamp had all but its optional inputs
+        self.arrived: dict[int, float] = {}        # when a stamp's first input came
         self.lost: set = set()
         self.dropped = 0
         self.late = 0
@@ -55,6 +56,7 @@ class StampPairing:
             self.late += 1                      # a state already acted on (or given up)
             return
         inputs = self.pending.setdefault(stamp_ns, {})
+        self.arrived.setdefault(stamp_ns, now)
         if name in self.optional and name in inputs and inputs[name] is None:
             return                              # invalid once, invalid for this stamp
         inputs[name] = value
@@ -64,6 +66,7 @@ class StampPairing:
             oldest = min(self.pending)
             del self.pending[oldest]
             self.first_seen.pop(oldest, None)
+            self.arrived.pop(oldest, None)
             self.dropped += 1
 
     def lose(self, names) -> None:
@@ -104,6 +107,7 @@ class StampPairing:
                 break
             inputs = self.pending.pop(stamp)
             self.first_seen.pop(stamp, None)
+            self.arrived.pop(stamp, None)
             if stamp in done:
                 out.append((stamp, inputs))
                 if not self.required <= inputs.keys():

@@ -66,11 +66,13 @@ def run_node(node_class, argv=None, until_done: bool = False) -> int:
     executor = make_executor(context)
     executor.add_node(node)
     heartbeat = Heartbeat.from_env()
+    loops = [0]                     # counted here: rclpy's executors (HM440_EXECUTOR) count nothing
 
     def spin(timeout_s: float):
         executor.spin_once(timeout_sec=timeout_s)
+        loops[0] += 1
         if heartbeat is not None:
-            heartbeat.beat(getattr(executor, "spins", 0), getattr(executor, "callbacks", 0))
+            heartbeat.beat(loops[0], getattr(executor, "callbacks", 0))
     code = 0
     try:
         while context.ok() and not stop["flag"] and not (until_done and node_finished(node)):

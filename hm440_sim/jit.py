@@ -111,9 +111,11 @@ def cached_dispatchers(prefixes: tuple[str, ...]) -> list:
 def preload(prefixes: tuple[str, ...]) -> int:
     """Load every signature numba's cache holds for the dispatchers of ``prefixes``
     (cached_dispatchers), so that a node's first shift does not stop to read machine code
-    from the disk; nothing is compiled here (a signature whose source changed is left to
-    be compiled where it is called). Returns the number of signatures loaded. Uses numba's
-    cache index (numba.core.caching): if its layout changes, nothing is preloaded."""
+    from the disk. Only signatures whose cache entry matches the source are asked for (a
+    changed source is left to be compiled where it is called); one whose entry cannot be
+    read is compiled here, before the node is ready, rather than in the run. Returns the
+    number of signatures loaded. Uses numba's cache index (numba.core.caching): if its
+    layout changes, nothing is preloaded."""
     loaded = 0
     for dispatcher in cached_dispatchers(prefixes):
         try:
@@ -126,7 +128,7 @@ def preload(prefixes: tuple[str, ...]) -> int:
                     continue
                 dispatcher.compile(sig)
                 loaded += 1
-        except (AttributeError, TypeError, ValueError, IndexError, OSError):
+        except Exception:       # noqa: BLE001 -- a preload that fails leaves the first call to load it
             continue
     return loaded
 

@@ -77,27 +77,51 @@ def test_the_undisturbed_run_compiles_nothing_in_the_run_and_completes(undisturb
     assert run_problems("shift-12", bag, bag.replace("_bag", "_out")) == ([], [])
 
 
-@pytest.mark.parametrize("module, who", [("hm440_tcu.ros.node", "tcu"), ("hm440_metrics.ros.node", "metrics")])
-def test_a_node_paused_3_s_at_the_first_shift_changes_no_message(module, who, undisturbed, tmp_path, ros_params,
-                                                                 ros_domain):
-    """SIGSTOP for 3 s of wall time in the 1-2's torque phase, then SIGCONT: the TCU (the
-    plant waits for its answer) or the recorder (the plant waits at its window). Every
-    message of the bag -- each state's speeds, truth, commands, gear, estimates, the shift
-    events and the shift's quality -- is the undisturbed run's, with its log time; the
-    plant said whom it waited for and the launcher's watchdog named the stopped node."""
+END_S = 2.5                     # shift-12's last state
+
+
+@pytest.mark.parametrize("module, who, at_s, waited_for", [
+    ("hm440_tcu.ros.node", "tcu", PAUSE_AT_S, "the TCU's answer"),
+    ("hm440_metrics.ros.node", "metrics", PAUSE_AT_S, "/hm440_metrics (pid"),
+    ("hm440_metrics.ros.node", "metrics", END_S, "to hold the final state")])
+def test_a_node_paused_3_s_changes_no_message(module, who, at_s, waited_for, undisturbed, tmp_path, ros_params,
+                                              ros_domain):
+    """SIGSTOP for 3 s of wall time, then SIGCONT: the TCU in the 1-2's torque phase (the
+    plant waits for its answer), the recorder there (the plant waits at its window), or the
+    recorder at the run's last state (the plant waits to exit until it holds it: a recorder
+    that has been quiet for long must still say so). Every message of the bag -- each
+    state's speeds, truth, commands, gear, estimates, the shift events and the shift's
+    quality -- is the undisturbed run's, with its log time; the plant said whom it waited
+    for and the launcher's watchdog named the stopped node."""
     paused = []
 
     def during(watch):
-        watch.at(PAUSE_AT_S, lambda: threading.Thread(
+        watch.at(at_s - 1e-6, lambda: threading.Thread(
             target=lambda: paused.append(pause(node_pid(module), PAUSE_S) or time.monotonic())).start())
     code, bag, said = launched(tmp_path, who, ros_params, during)
     assert code == 0, said[-3000:]
     assert paused, "the node was never paused"
     same_messages(undisturbed[1], bag)
     assert f"{who} has made no progress" in said and "stopped (SIGSTOP)" in said, said[-3000:]
-    waited_for = "the TCU's answer" if who == "tcu" else "/hm440_metrics (pid"
     assert "waiting" in said and waited_for in said, said[-3000:]
     assert "fail-safe" not in said
+
+
+def test_a_tcu_killed_mid_run_ends_the_launch_with_its_name_and_no_node_is_killed_for_waiting(tmp_path, ros_params,
+                                                                                              ros_domain):
+    """SIGKILL of the TCU at 1.2 s: the launcher sees it at once and tells the nodes (the gone
+    file; with the launcher's one-hour DDS lease its endpoints stay in the graph): the plant
+    and the recorder stop waiting for it, every other node stops on SIGINT, none has to be
+    killed; the launch fails naming the TCU."""
+    from hm440.stack import LaunchError
+
+    def during(watch):
+        watch.at(1.2, lambda: os.kill(node_pid("hm440_tcu.ros.node"), signal.SIGKILL))
+    start = time.monotonic()
+    with pytest.raises(LaunchError, match=r"^tcu exited with code -9") as failure:
+        launched(tmp_path, "killed", ros_params, during)
+    assert "had to be killed" not in str(failure.value), str(failure.value)
+    assert failure.value.code == 1 and time.monotonic() - start < 60
 
 
 def test_nodes_compiling_in_the_run_change_no_message(undisturbed, tmp_path, ros_params, ros_domain, monkeypatch):

@@ -15,7 +15,7 @@ latest state up to which it has taken every lockstep stream it has heard from
 node the launcher saw die, no longer holds it back: hm440_ros.lifetime), every
 ACK_EVERY_MESSAGES of them, and again while its streams are quiet
 (ACK_IDLE_PERIOD_S, for ACK_IDLE_FOR_S: a plant waiting for it gets the last word
-even if an acknowledgement was lost). A lockstep plant that waits
+even if an acknowledgement was lost; and later whenever it holds more than it said). A lockstep plant that waits
 for recorders publishes no more than a window of states beyond that stamp, so a
 recorder starved of CPU slows the run down instead of losing messages from a
 full DDS queue. When the stamps start again from an earlier
@@ -231,13 +231,18 @@ class TopicRecorder:
             self.pub_recorded.publish(Header(stamp=stamp_from_ns(held_ns), frame_id=self.identity))
 
     def acknowledge_when_idle(self):
-        """Say the last word again while the streams are quiet (other topics, such as our
-        own /diagnostics, do not count), for ACK_IDLE_FOR_S after their last message."""
+        """While the streams are quiet (other topics, such as our own /diagnostics, do not
+        count): say the last word again for ACK_IDLE_FOR_S after their last message, and
+        after that still acknowledge what is held and not yet said, however long it has been
+        quiet (a recorder paused after the run's last state would otherwise never say it,
+        and the lockstep plant waits for it)."""
         if self.last_stream_message_s is None:
             return
         quiet = time.monotonic() - self.last_stream_message_s
         if ACK_IDLE_PERIOD_S <= quiet <= ACK_IDLE_FOR_S:
             self.acknowledge(again=True)
+        elif quiet > ACK_IDLE_FOR_S and self.stream_stamps and self.held_ns() > self.acknowledged_ns:
+            self.acknowledge()
 
     def take_queued_statuses(self):
         """Record the /diagnostics statuses still queued, ahead of any data backlog: the

@@ -47,7 +47,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
-from hm440_ros.lifetime import alive_publishers
+from hm440_ros.lifetime import alive_publishers, gone_nodes
 from hm440_ros.exit_codes import FAILED as EXIT_FAILED
 from hm440_ros.exit_codes import UNTRUSTED as EXIT_UNTRUSTED
 from hm440_ros.common import (ERROR, OK, WARN, CountedPublisher, Health, declare, declare_params_tree, joint_state,
@@ -424,11 +424,14 @@ class PlantNode(Node):
         self.advance()
 
     def drop_gone_recorders(self):
-        """Lockstep waits for every recorder until it has left the graph (RecorderGate.drop_gone)."""
+        """Lockstep waits for every recorder until it has left the graph, or the launcher saw
+        its process die (RecorderGate.drop_gone)."""
         live: dict[str, int] = {}
+        dead = gone_nodes()
         for info in self.get_publishers_info_by_topic(topics.RECORDED):
             name = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
-            live[name] = live.get(name, 0) + 1
+            if name not in dead:
+                live[name] = live.get(name, 0) + 1
         if self.gate.drop_gone(live):
             self.recorder_lost = True
 

@@ -135,6 +135,8 @@ class TcuNode(Node):
         the same stamp: two publishers disagree)."""
         values, reason = read(msg)
         torques = name in TORQUE_INPUTS
+        if torques and values is not None:
+            self.publisher_seen.add(name)         # it has a publisher, whatever the graph said yet
         if values is None:
             self.rejected += 1
             self.health.problem(WARN, f"bad {topic}: {reason}; " + (
@@ -184,7 +186,7 @@ class TcuNode(Node):
         if waiting is None or not self.listeners_matched:
             return
         stamp, missing = waiting
-        first = self.pairing.first_seen.get(stamp)
+        first = self.pairing.arrived.get(stamp)
         said_for, said = self.waiting_warnings
         said = said if said_for == stamp else 0
         waited = time.monotonic() - first if first is not None else 0.0
