@@ -103,7 +103,10 @@ def test_a_node_paused_3_s_changes_no_message(module, who, at_s, waited_for, und
     assert paused, "the node was never paused"
     same_messages(undisturbed[1], bag)
     assert f"{who} has made no progress" in said and "stopped (SIGSTOP)" in said, said[-3000:]
-    assert "waiting" in said and waited_for in said, said[-3000:]
+    # the plant says whom it waits for -- unless, with the recorder stopped, a DDS write to it
+    # blocks the plant inside a publish, where the launcher's watchdog names it instead
+    assert ("waiting" in said and waited_for in said) or \
+        (who == "metrics" and "plant has made no progress" in said), said[-3000:]
     assert "fail-safe" not in said
 
 
