@@ -280,7 +280,8 @@ class Child:
         self.said_stalled += 1
         state = process_state(self.proc.pid)
         why = {"T": "stopped (SIGSTOP)", "t": "stopped by a debugger", "D": "waiting on the disk",
-               "Z": "exited"}.get(state, "busy in one callback or its executor wedged" if beat[0] else
+               "Z": "exited"}.get(state, "busy in one callback (a DDS write to a stopped reader blocks) or its "
+                                         "executor wedged" if beat[0] else
                                   "still starting (importing, building its models)")
         return f"{self.name} has made no progress for {idle:.0f} s: {why} (pid {self.proc.pid})"
 

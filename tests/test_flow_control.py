@@ -246,8 +246,9 @@ def test_a_silent_recorder_holds_the_plant_saying_so_until_it_leaves_the_graph(s
 
 
 def test_the_slowest_recorder_sets_the_pace_until_it_leaves_the_graph(scenario, tmp_path):
-    """Two recorders, the plant told to wait for at least one: every recorder that
-    acknowledges is waited for. One (5 ms per state) records to the end; the other goes
+    """Two recorders, the plant told to wait for both (as the launcher does: told to wait for
+    one, the plant paces to whichever acknowledges first until the other's first word lands,
+    seen once in CI as a lead of 53 at the start). One (5 ms per state) records to the end; the other goes
     silent at state ``stop_at``, so its stale acknowledgement holds the plant at the
     window -- for as long as it is in the graph (2 s here). Once its node is gone the plant
     drops it (one WARN, naming it) and goes on, still held within the window of the live
@@ -264,7 +265,7 @@ def test_the_slowest_recorder_sets_the_pace_until_it_leaves_the_graph(scenario, 
         if max(quitter.stream_stamps.values()) < stop_at * loop.plant.control_period * 1e9:
             answer(again)
     quitter.acknowledge = acknowledge_until_stop
-    loop = slow.loop = Loop(scenario)
+    loop = slow.loop = Loop(scenario, wait_for_recorders=2)
     problems = watch_problems(loop.plant)
     try:
         loop.thread.start()
@@ -281,7 +282,7 @@ def test_the_slowest_recorder_sets_the_pace_until_it_leaves_the_graph(scenario, 
     assert max(slow.leads) <= WINDOW - 1                     # held to the slow one throughout
     assert loop.plant.gate.dropped == {identity}
     assert identity.startswith("/quitting_recorder (pid ")
-    assert loop.plant.gate.enabled                          # the slow one is still waited for
+    assert loop.plant.gate.enabled and loop.plant.gate.needed == 1   # the slow one is still waited for
     warned = [m for level, m in problems if "left the graph" in m]
     assert len(warned) == 1 and identity in warned[0]
     assert timing["recorder_wait_s"] >= 2.0
