@@ -338,6 +338,47 @@ def _cmd_study(args) -> int:
     return 0
 
 
+def _cmd_tune(args) -> int:
+    from hm440.tune import load_tune, run_tune, tune_names
+    if args.list:
+        for name in tune_names():
+            tune = load_tune(name)
+            print(f"{name:12} {tune.trials:5d} trials x {tune.samples.runs + tune.nominal_sample:4d} samples  "
+                  f"{tune.controller:6} {', '.join(tune.scenarios)[:40]:40} {tune.description.strip()[:60]}")
+        return 0
+    if not args.tune:
+        print("hm440 tune: name a tune file or a packaged tune (--list)", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    tune = load_tune(args.tune, args.params, args.trials, args.runs)
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("--workers", "", f"must be >= 1, got {args.workers}")
+    for note in tune.samples.notes:
+        print(f"hm440 tune: {note}", file=sys.stderr)
+    from hm440.study.runner import StudyStopped
+    from hm440.tune.report import write_outputs
+    out_dir = os.path.abspath(args.out or os.path.join("out", "tune", tune.name))
+    workers = args.workers or os.cpu_count() or 1
+    _warm(("fused",))
+    try:
+        result = run_tune(tune, out_dir, workers, args.scheduler, args.resume, progress=not args.quiet)
+        summary = write_outputs(tune, result, out_dir, workers, args.scheduler, held_out=not args.no_holdout,
+                                plots=not args.no_plots)
+    except StudyStopped as exc:
+        print(f"hm440 tune: {exc}", file=sys.stderr)
+        return 1
+    if os.path.isfile(os.path.join(out_dir, "holdout.md")):
+        with open(os.path.join(out_dir, "holdout.md"), encoding="utf-8") as handle:
+            print(handle.read())
+    best, hand = summary["best"], summary["hand_set"]
+    for name, value in best["gains"].items():
+        print(f"  {name:44} {hand['gains'][name]:12.6g} -> {value:.6g}")
+    timing = summary["timing"]
+    print(f"{tune.name}: best trial {best['trial']} objective {best['objective']:.6g} (hand-set {hand['objective']:.6g}); "
+          f"{timing['trials_run']} trials run in {timing['wall_s']:.0f} s ({timing['runs_per_s']:.0f} runs/s); "
+          f"belief {summary['belief_file']} (--belief); trials, summary and figures in {out_dir}")
+    return 0
+
+
 def _cmd_warmup(args) -> int:
     from hm440.warmup import GROUPS, ensure_warm, is_warm
     took = ensure_warm(tuple(args.group or GROUPS), force=args.force)
@@ -491,6 +532,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_study)
+    p = sub.add_parser("tune", help="tune a controller's gains by optimisation on shift quality (docs/tuning.md)")
+    p.add_argument("tune", nargs="?", help="a tune YAML, or a packaged tune's name (pid-1-2, pid-all)")
+    p.add_argument("--list", action="store_true", help="list the packaged tunes")
+    p.add_argument("--out", help="output folder (default out/tune/NAME)")
+    p.add_argument("--trials", type=int, help="override the tune's number of trials")
+    p.add_argument("--runs", type=int, help="override the samples per trial")
+    p.add_argument("--workers", type=int, help="local worker processes (default: every core)")
+    p.add_argument("--scheduler", help="run the samples on the Dask distributed scheduler at this address")
+    p.add_argument("--resume", action="store_true", help="continue a killed tune in --out from its finished trials")
+    p.add_argument("--params", help="the parameter YAML whose belief is tuned (default: the packaged one)")
+    p.add_argument("--no-holdout", action="store_true", help="skip the held-out scoring")
+    p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_tune)
     p = sub.add_parser("warmup", help="compile the numba kernels this version of the sources lacks (setup does)")
     p.add_argument("--group", action="append", choices=("stack", "fused"),
                    help="only this group (stack: what the nodes run; fused: the studies' compiled loop)")

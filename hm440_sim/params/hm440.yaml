@@ -307,9 +307,13 @@ tcu:
     # takes under 1.5 s); desired_factor a ratio of member speeds (+-4 in this gear set).
     derivative_filter: {value: 0.005, unit: s, range: [0, 0.5], source: "assumed: first-order filter on de/dt; the seed gives none"}
     "1-2":
-      gain_scale:  {value: 0.005, unit: "1", range: [1.0e-7, 10], source: "assumed: K_D dT/dP / I_eff = 1.9 (I_eff 0.0121 kg m^2 for the C2 slip with B12 held, dT/dP = 4.5e-4 N m/Pa at mu(0))"}
+      gain_scale:  {value: 0.00776, unit: "1", range: [1.0e-7, 10], source: "tuned: hm440 tune pid-1-2 (seed 7, best of 200 trials on 64 seed-6.2 samples + the nominal; docs/tuning.md); K_D dT/dP / I_eff = 2.9 (I_eff 0.0121 kg m^2 for the C2 slip with B12 held, dT/dP = 4.5e-4 N m/Pa at mu(0)); hand-set 0.005"}
+      proportional_authority: {value: 46.6, unit: "1", range: [0, 1000], source: "tuned: hm440 tune pid-1-2 (docs/tuning.md): K_P = 100 kPa/(rad/s) x gain_scale x 46.6 = 36 kPa/(rad/s); hand-set 1 (Table 6.1's ratio to K_D)"}
+      integral_authority: {value: 130.0, unit: "1", range: [0, 1000], source: "tuned: hm440 tune pid-1-2 (docs/tuning.md): K_I = 400 kPa/rad x gain_scale x 130 = 404 kPa/(rad s), so a 5 rad/s lag adds 2 MPa/s; hand-set 1 (20 kPa/s per 10 rad/s: too slow for a 40 % low mu, docs/robustness.md)"}
+      plan_slow_error: {value: 4.25, unit: rad/s, range: [0, 500], source: "tuned: hm440 tune pid-1-2 (docs/tuning.md): the plan slows once C2 lags it by more (too little capacity: low mu)"}
+      plan_hold_error: {value: 7.66, unit: rad/s, range: [0, 500], source: "tuned: hm440 tune pid-1-2 (docs/tuning.md): ... and waits for C2 at this lag, so a late C2 follows the plan's smooth end instead of catching up"}
       delay:       {value: 0.15, unit: s, range: [0, 5], source: "assumed: progress plan starts once C2 has taken the torque (fill_time)"}
-      duration:    {value: 0.5, unit: s, range: [0, 5], source: "assumed: plan length; with the delay and lock-up ~0.6 s, Monte Carlo 1-2 shifts take 0.68 s (section 6.2)"}
+      duration:    {value: 0.478, unit: s, range: [0, 5], source: "tuned: hm440 tune pid-1-2 (docs/tuning.md): plan length; hand-set 0.5 (with the delay and lock-up ~0.6 s, Monte Carlo 1-2 shifts take 0.68 s, section 6.2)"}
       fill_time:   {value: 0.15, unit: s, range: [0, 5], source: "assumed: torque phase; C2's feedforward ramps to the turbine torque over this time (about two periods of the ~12 Hz shaft mode, so the torque-phase drop excites it little)"}
       fill_delay:  {value: 0.0, unit: s, range: [0, 5], source: "the oncoming feedforward starts at the command"}
       handover_progress: {value: 0.0, unit: "1", range: [0, 1], source: "upshift: feedforward by time, not by progress"}
@@ -325,6 +329,10 @@ tcu:
         kd: {value: 1.0e4, unit: Pa/(rad/s^2), range: [0, 1.0e+6], source: "Table 6.1 K_D 10 kPa/(rad/s^2)"}
     "2-3":
       gain_scale:  {value: 0.003, unit: "1", range: [1.0e-7, 10], source: "assumed: K_D dT/dP / I_eff = 1.8 for C3 (I_eff 0.0077 kg m^2), 2.0 for B12"}
+      proportional_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_P = Table 6.1 K_P x gain_scale x this (1: the table's ratio to K_D)"}
+      integral_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_I = Table 6.1 K_I x gain_scale x this (1: the table's ratio to K_D)"}
+      plan_slow_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "the plan runs by time alone (plan_hold_error 0)"}
+      plan_hold_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "0: the plan never waits"}
       delay:       {value: 0.13, unit: s, range: [0, 5], source: "assumed: = fill_delay + fill_time"}
       duration:    {value: 0.5, unit: s, range: [0, 5], source: "assumed"}
       fill_time:   {value: 0.08, unit: s, range: [0, 5], source: "assumed: torque phase, C3 takes the torque from B12"}
@@ -350,6 +358,10 @@ tcu:
         kd: {value: 1.0e4, unit: Pa/(rad/s^2), range: [0, 1.0e+6], source: "Table 6.1 K_D 10 kPa/(rad/s^2)"}
     "3-4":
       gain_scale:  {value: 0.03, unit: "1", range: [1.0e-7, 10], source: "assumed: K_D dT/dP / I_eff = 2.3 (I_eff 0.0060 kg m^2 for the C4 slip with C2 held)"}
+      proportional_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_P = Table 6.1 K_P x gain_scale x this (1: the table's ratio to K_D)"}
+      integral_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_I = Table 6.1 K_I x gain_scale x this (1: the table's ratio to K_D)"}
+      plan_slow_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "the plan runs by time alone (plan_hold_error 0)"}
+      plan_hold_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "0: the plan never waits"}
       delay:       {value: 0.08, unit: s, range: [0, 5], source: "assumed: = fill_time"}
       duration:    {value: 0.5, unit: s, range: [0, 5], source: "assumed"}
       fill_time:   {value: 0.08, unit: s, range: [0, 5], source: "assumed: torque phase"}
@@ -367,6 +379,10 @@ tcu:
         kd: {value: 1.0e3, unit: Pa/(rad/s^2), range: [0, 1.0e+5], source: "Table 6.1 K_D 1 kPa/(rad/s^2)"}
     "4-3":
       gain_scale:  {value: 0.003, unit: "1", range: [1.0e-7, 10], source: "assumed: K_D dT/dP / I_eff = 2.3"}
+      proportional_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_P = Table 6.1 K_P x gain_scale x this (1: the table's ratio to K_D)"}
+      integral_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_I = Table 6.1 K_I x gain_scale x this (1: the table's ratio to K_D)"}
+      plan_slow_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "the plan runs by time alone (plan_hold_error 0)"}
+      plan_hold_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "0: the plan never waits"}
       delay:       {value: 0.05, unit: s, range: [0, 5], source: "assumed: C4 settles at its release feedforward first"}
       duration:    {value: 0.4, unit: s, range: [0, 5], source: "assumed"}
       fill_time:   {value: 0.0, unit: s, range: [0, 5], source: "no controlled oncoming element (C3's sprag)"}
@@ -384,6 +400,10 @@ tcu:
         kd: {value: 1.0e4, unit: Pa/(rad/s^2), range: [0, 1.0e+6], source: "Table 6.1 K_D 10 kPa/(rad/s^2)"}
     "3-2":
       gain_scale:  {value: 1.0, unit: "1", range: [1.0e-7, 10], source: "Table 6.1 as printed: K_D dT/dP / I_eff = 6.8 (B12), 5.9 (C3)"}
+      proportional_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_P = Table 6.1 K_P x gain_scale x this (1: the table's ratio to K_D)"}
+      integral_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_I = Table 6.1 K_I x gain_scale x this (1: the table's ratio to K_D)"}
+      plan_slow_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "the plan runs by time alone (plan_hold_error 0)"}
+      plan_hold_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "0: the plan never waits"}
       delay:       {value: 0.05, unit: s, range: [0, 5], source: "assumed"}
       duration:    {value: 0.4, unit: s, range: [0, 5], source: "assumed"}
       fill_time:   {value: 0.0, unit: s, range: [0, 5], source: "-"}
@@ -409,6 +429,10 @@ tcu:
         kd: {value: 100.0, unit: Pa/(rad/s^2), range: [0, 10000], source: "Table 6.1 K_D 0.1 kPa/(rad/s^2)"}
     "2-1":
       gain_scale:  {value: 1.5e-5, unit: "1", range: [1.0e-7, 10], source: "assumed: K_P dT/dP / I_eff = K_D dT/dP / I_eff = 5.6 /s (Table 6.1's K_P = K_D here: the K_D-based scale of the other shifts would leave K_P at 2 /s, too weak to pull the turbine to the sprag's sync)"}
+      proportional_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_P = Table 6.1 K_P x gain_scale x this (1: the table's ratio to K_D)"}
+      integral_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_I = Table 6.1 K_I x gain_scale x this (1: the table's ratio to K_D)"}
+      plan_slow_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "the plan runs by time alone (plan_hold_error 0)"}
+      plan_hold_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "0: the plan never waits"}
       delay:       {value: 0.05, unit: s, range: [0, 5], source: "assumed"}
       duration:    {value: 0.4, unit: s, range: [0, 5], source: "assumed"}
       fill_time:   {value: 0.0, unit: s, range: [0, 5], source: "no controlled oncoming element (C1's sprag)"}

@@ -115,6 +115,17 @@ def progress_plan(tau, delay, duration):
 
 
 @njit
+def plan_rate(lag, slow_error, hold_error):
+    """How fast the progress plan's clock runs, in [0, 1], for an applied element ``lag`` rad/s
+    behind the plan: 1 up to ``slow_error``, falling linearly to 0 at ``hold_error`` (0: always 1).
+    A plan that waits keeps its smooth end (zero slip rate at sync) instead of asking a late
+    element to catch up."""
+    if hold_error <= 0.0 or lag <= slow_error:
+        return 1.0
+    return max(0.0, 1.0 - (lag - slow_error) / (hold_error - slow_error))
+
+
+@njit
 def fill_fraction(tau, fill_delay, fill_time):
     """How much of its torque the oncoming element has taken up in the torque phase, in [0, 1]:
     0 until ``fill_delay``, then linear over ``fill_time`` (0: at once)."""
@@ -144,6 +155,10 @@ class PidDesign:
     to_gear: str
     channels: tuple
     gain_scale: float         # applied to every gain of the shift (keeps Table 6.1's ratios)
+    proportional_authority: float   # K_P's further factor (1: Table 6.1's ratio to K_D)
+    integral_authority: float       # K_I's further factor (1: Table 6.1's ratio to K_D)
+    plan_slow_error: float    # rad/s, an apply element's lag behind the plan where the plan starts to wait
+    plan_hold_error: float    # rad/s, ... where it stops (0: the plan runs by time alone)
     delay: float              # s, plan start after the command
     duration: float           # s, plan length
     fill_time: float          # s, oncoming feedforward ramps in over this time (torque phase)
@@ -174,9 +189,15 @@ def load_pid_designs(params: ParamTree) -> dict:
                 kp=c.number("kp", minimum=0.0), ki=c.number("ki", minimum=0.0), kd=c.number("kd", minimum=0.0)))
         if not chans:
             raise ConfigError(s.path, s.prefix, "no controller (expected one sub-section per element)")
+        if 0.0 < s.number("plan_hold_error") <= s.number("plan_slow_error"):
+            raise ConfigError(s.path, s.prefix + ".plan_hold_error", "must exceed plan_slow_error (or be 0: no wait)")
         a, b = shift_pair(key)
         designs[(a, b)] = PidDesign(
             a, b, tuple(chans), gain_scale=s.number("gain_scale", positive=True),
+            proportional_authority=s.number("proportional_authority", minimum=0.0),
+            integral_authority=s.number("integral_authority", minimum=0.0),
+            plan_slow_error=s.number("plan_slow_error", minimum=0.0),
+            plan_hold_error=s.number("plan_hold_error", minimum=0.0),
             delay=s.number("delay", minimum=0.0), duration=s.number("duration", minimum=0.0),
             fill_time=s.number("fill_time", minimum=0.0), fill_delay=s.number("fill_delay", minimum=0.0),
             handover_progress=s.number("handover_progress", minimum=0.0, maximum=0.99),
@@ -207,8 +228,9 @@ class PidSettings:
 
 # the compiled law's tables, one row per shift (SHIFT_KEYS order) ...
 (D_DELAY, D_DURATION, D_FILL_TIME, D_FILL_DELAY, D_HANDOVER_PROGRESS, D_HOLD_MARGIN, D_LOCKUP_RAMP, D_INERTIA,
- D_R_FROM, D_R_TO, D_CHANNELS, D_GAIN_SCALE, D_UPSHIFT, D_FIRST_APPLY, D_FIRST_RELEASE) = range(15)
-D_SIZE = 15
+ D_R_FROM, D_R_TO, D_CHANNELS, D_GAIN_SCALE, D_UPSHIFT, D_FIRST_APPLY, D_FIRST_RELEASE, D_KP_AUTHORITY,
+ D_KI_AUTHORITY, D_PLAN_SLOW, D_PLAN_HOLD) = range(19)
+D_SIZE = 19
 # ... and per channel: element index, apply (1) or release (0), error sign, the error's and the
 # slip's kinematics (s = alpha_s w_t + beta_s w_out; slip = alpha w_t + beta w_out), the
 # measured slip's speed indices, the seed's gains
@@ -219,10 +241,13 @@ C_SIZE = 14
 S_DERIVATIVE_FILTER, S_SYNC_SLIP, S_SHAFT_DAMPING, S_ACTUATOR_LAG, S_SYNC_PROGRESS, S_P_LINE, S_DT = range(7)
 S_SIZE = 7
 # a law's state besides its PIDs: per channel feed-forward and last output, the pressures a
-# take-over starts from (per element), the sync latch, the damping pressure, the carried torque
+# take-over starts from (per element), the sync latch, the damping pressure, the carried torque,
+# how far the plan's clock has fallen behind the command's (it waits for a lagging element) and
+# its rate now
 L_FF, L_LAST, L_TAKE_OVER_P = 0, N_ELEMENTS, 2 * N_ELEMENTS
-L_SYNCED, L_DAMP, L_CARRIED, L_TAKE_OVER, L_DAMP_K, L_POWER_ON, L_SHIFT = range(3 * N_ELEMENTS, 3 * N_ELEMENTS + 7)
-L_SIZE = 3 * N_ELEMENTS + 7
+(L_SYNCED, L_DAMP, L_CARRIED, L_TAKE_OVER, L_DAMP_K, L_POWER_ON, L_SHIFT, L_PLAN_LAG,
+ L_PLAN_RATE) = range(3 * N_ELEMENTS, 3 * N_ELEMENTS + 9)
+L_SIZE = 3 * N_ELEMENTS + 9
 
 
 class PidShiftLaw(ShiftLaw):
@@ -279,9 +304,10 @@ def pid_law_start(design, channels, settings, shift, power_on, pids, law):
     g = d[D_GAIN_SCALE]
     for k in range(int(d[D_CHANNELS])):
         c = channels[shift, k]
-        pid_configure(pids[k], c[C_KP] * g, c[C_KI] * g, c[C_KD] * g, 0.0, settings[S_P_LINE],
-                      settings[S_DERIVATIVE_FILTER])
+        pid_configure(pids[k], c[C_KP] * g * d[D_KP_AUTHORITY], c[C_KI] * g * d[D_KI_AUTHORITY], c[C_KD] * g, 0.0,
+                      settings[S_P_LINE], settings[S_DERIVATIVE_FILTER])
     law[L_SHIFT] = shift
+    law[L_PLAN_RATE] = 1.0
     law[L_POWER_ON] = 1.0 if power_on else 0.0
     first = d[D_FIRST_APPLY] if (d[D_UPSHIFT] != 0.0 or not power_on) else d[D_FIRST_RELEASE]
     law[L_DAMP_K] = first if (first >= 0.0 and settings[S_SHAFT_DAMPING] > 0.0) else -1.0
@@ -316,12 +342,13 @@ def pid_law_pressures(design, channels, settings, geometry, mu, converter_record
     power_on = law[L_POWER_ON] != 0.0
     w_t = speeds[I_TURBINE]
     out[:] = math.nan
-    p_ref = progress_plan(tau, d[D_DELAY], d[D_DURATION])
-    # the required torque
-    x = tau - d[D_DELAY]
+    tau_plan = tau - law[L_PLAN_LAG]          # the plan's clock: behind tau by what it has waited
+    p_ref = progress_plan(tau_plan, d[D_DELAY], d[D_DURATION])
+    # the required torque, for the plan's progress rate now
+    x = tau_plan - d[D_DELAY]
     duration = d[D_DURATION]
     if duration > 0.0 and 0.0 < x < duration:
-        p_dot = 0.5 * math.pi / duration * math.sin(math.pi * x / duration)
+        p_dot = 0.5 * math.pi / duration * math.sin(math.pi * x / duration) * law[L_PLAN_RATE]
     else:
         p_dot = 0.0
     t_turbine = converter_torques(converter_records[0], speeds[I_ENGINE], w_t)[1]
@@ -393,14 +420,20 @@ def pid_law_pressures(design, channels, settings, geometry, mu, converter_record
                 pid_reset(pids[k], p - law[L_FF + k] - (damp if k == damp_k else 0.0), err)
             law[L_LAST + k] = p
     # the feedback
+    lag = 0.0
     for k in range(n):
         c = channels[shift, k]
         err = _channel_error(c, w_t, w_out, p_ref)
+        if c[C_APPLY] != 0.0:
+            lag = max(lag, err)
         u = pid_update(pids[k], err, dt, law[L_FF + k] + (damp if k == damp_k else 0.0))
         if law[L_SYNCED] != 0.0 and c[C_SIGN] * (c[C_D_FROM] - c[C_D_TO]) > 0.0 and u < law[L_LAST + k]:
             u = law[L_LAST + k]      # oncoming element has reached sync: never let go before lock-up
         law[L_LAST + k] = u
         out[int(c[C_ELEMENT])] = u
+    # the plan waits for an applied element that lags it (too little capacity: low friction)
+    law[L_PLAN_RATE] = plan_rate(lag, d[D_PLAN_SLOW], d[D_PLAN_HOLD])
+    law[L_PLAN_LAG] += dt * (1.0 - law[L_PLAN_RATE])
 
 
 class PidFamily(ShiftLawFamily):
@@ -438,7 +471,9 @@ class PidFamily(ShiftLawFamily):
                                 model.r_from, model.r_to, len(design.channels), design.gain_scale,
                                 1.0 if int(design.to_gear) > int(design.from_gear) else 0.0,
                                 roles.index("apply") if "apply" in roles else -1,
-                                roles.index("release") if "release" in roles else -1)
+                                roles.index("release") if "release" in roles else -1,
+                                design.proportional_authority, design.integral_authority,
+                                design.plan_slow_error, design.plan_hold_error)
         for k, c in enumerate(design.channels):
             d_from = kin.difference(design.from_gear, c.desired, c.reference, c.desired_factor)
             d_to = kin.difference(design.to_gear, c.desired, c.reference, c.desired_factor)
