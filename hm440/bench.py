@@ -365,6 +365,36 @@ def format_study_report(r: dict) -> str:
     ])
 
 
+TUNE_TARGET_S = 600.0           # issue goal: hm440 tune pid-1-2's 200 trials x 64 samples on 2 cores
+
+
+def bench_tune(trials: int | None = None) -> dict:
+    """hm440 tune pid-1-2 (its trials, or ``trials``) on every local core, without the
+    held-out scoring and figures: wall seconds, runs/s and the 200 trials' projection, beside
+    seed-6.2's runs/s through the same runner in the same sitting."""
+    from hm440.study import load_study
+    from hm440.study.runner import execute
+    from hm440.tune import load_tune, run_tune
+    tune = load_tune("pid-1-2", trials=trials)
+    with tempfile.TemporaryDirectory() as tmp:
+        result = run_tune(tune, os.path.join(tmp, "tune"), progress=False)
+        _, study_timing = execute(load_study("seed-6.2", runs=500), os.path.join(tmp, "study"), progress=False)
+    timing = result["timing"]
+    return {"tune": tune.name, "trials": tune.trials, "runs_per_trial": timing["runs"] // max(timing["trials_run"], 1),
+            "tune_s": timing["wall_s"], "tune_runs_per_s": timing["runs_per_s"],
+            "tune_200_trials_s": timing["wall_s"] * 200 / tune.trials, "target_tune_200_s": TUNE_TARGET_S,
+            "best_objective": result["study"].best_value, "hand_set_objective": result["hand_set"]["objective"],
+            "study_runs_per_s": study_timing["runs_per_s"]}
+
+
+def format_tune_report(r: dict) -> str:
+    return (f"hm440 bench: tune {r['tune']} ({r['trials']} trials x {r['runs_per_trial']} runs): {r['tune_s']:.0f} s, "
+            f"{r['tune_runs_per_s']:.1f} runs/s ({r['tune_runs_per_s'] / r['study_runs_per_s']:.2f}x a study's "
+            f"{r['study_runs_per_s']:.1f}); 200 trials: {r['tune_200_trials_s']:.0f} s (target <= "
+            f"{r['target_tune_200_s']:.0f} s); best objective {r['best_objective']:.4g} (hand-set "
+            f"{r['hand_set_objective']:.4g})")
+
+
 def bench_executors(steps: int = 3000) -> dict:
     """The stack's no-op floor (bench_dds 'stack') on each executor the nodes can spin on
     (hm440_ros.executor: ours, rclpy's EventsExecutor, its SingleThreadedExecutor): steps/s
@@ -390,7 +420,7 @@ def format_executors(r: dict) -> str:
 
 def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = "shift-12",
          ros: bool = True, study: bool = False, study_runs: int | None = None, loop_of: tuple = (),
-         loop: bool = True) -> int:
+         loop: bool = True, tune: bool = False, tune_trials: int | None = None) -> int:
     report = {"plant": bench_plant(scenario), "closed_loop": bench_closed_loop()}
     report["realtime_factor"] = report["plant"]["realtime_factor"]
     report["closed_loop_realtime_factor"] = report["closed_loop"]["closed_loop_realtime_factor"]
@@ -424,6 +454,9 @@ def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = 
     if study:
         report["study"] = bench_study(study_runs)
         report["study_1000_s"] = report["study"]["study_1000_s"]
+    if tune:
+        report["tune"] = bench_tune(tune_trials)
+        report["tune_200_trials_s"] = report["tune"]["tune_200_trials_s"]
     if as_json:
         print(json.dumps(report, indent=2))
     else:
@@ -445,4 +478,6 @@ def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = 
             print(format_user_loop(report["user_loop"]))
         if study:
             print(format_study_report(report["study"]))
+        if tune:
+            print(format_tune_report(report["tune"]))
     return 0

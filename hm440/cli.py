@@ -176,7 +176,8 @@ def _cmd_bench(args) -> int:
     _warm()
     from hm440.bench import main
     return main(as_json=args.json, scenario=args.scenario, ros_scenario=args.ros_scenario, ros=not args.plant_only,
-                study=args.study, study_runs=args.study_runs, loop_of=tuple(args.loop_of or ()), loop=not args.no_loop)
+                study=args.study, study_runs=args.study_runs, loop_of=tuple(args.loop_of or ()), loop=not args.no_loop,
+                tune=args.tune, tune_trials=args.tune_trials)
 
 
 def _cmd_bag(args) -> int:
@@ -451,6 +452,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plant-only", action="store_true", help="skip the ROS stack measurements")
     p.add_argument("--study", action="store_true", help="also time the seed-6.2 study (1000 runs) and Dask")
     p.add_argument("--study-runs", type=int, help="runs of that study (default its 1000; reported per 1000)")
+    p.add_argument("--tune", action="store_true", help="also time hm440 tune pid-1-2 (200 trials x 65 runs)")
+    p.add_argument("--tune-trials", type=int, help="trials of that tune (default its 200; reported per 200)")
     p.add_argument("--loop-of", action="append", metavar="DIR",
                    help="also time the user's loop of the checkout in DIR (with its own .venv), side by side")
     p.add_argument("--no-loop", action="store_true", help="skip the user's loop (setup, sim, launch, main job)")

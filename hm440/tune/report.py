@@ -136,12 +136,19 @@ def figures(study, tune: Tune, hand_set: dict, scored: dict | None, out_dir: str
         for scenario in tune.scenarios:
             fig, axes = plt.subplots(1, len(metrics), figsize=(4 * len(metrics), 3.6), squeeze=False)
             for ax, metric in zip(axes[0], metrics):
-                for label, color in (("hand-set", "C0"), ("tuned", "C3")):
-                    x = [r[metric] for r in scored[label]["rows"] if r["scenario"] == scenario
-                         and r["status"] == "ok" and isinstance(r.get(metric), float) and math.isfinite(r[metric])]
-                    ok = sum(1 for r in scored[label]["rows"] if r["scenario"] == scenario and r["status"] == "ok")
-                    if x:
-                        ax.hist(x, bins=40, alpha=0.55, color=color, label=f"{label} ({ok} ok)")
+                series = {label: np.array([r[metric] for r in scored[label]["rows"] if r["scenario"] == scenario
+                                           and r["status"] == "ok" and isinstance(r.get(metric), float)
+                                           and math.isfinite(r[metric])]) for label in ("hand-set", "tuned")}
+                both = np.concatenate(list(series.values()))
+                if not both.size:
+                    continue
+                # the bulk, not the few outliers: the bins span to the 99th percentile of both
+                edges = np.linspace(both.min(), max(np.percentile(both, 99), both.min() + 1e-12), 41)
+                for (label, x), color in zip(series.items(), ("C0", "C3")):
+                    beyond = int(np.sum(x > edges[-1]))
+                    if x.size:
+                        ax.hist(x[x <= edges[-1]], bins=edges, alpha=0.55, color=color,
+                                label=f"{label} ({x.size} ok{f', {beyond} beyond the axis' if beyond else ''})")
                 ax.set(xlabel=metric, ylabel="runs")
                 ax.legend(fontsize=8)
             fig.suptitle(f"{scenario}: held-out samples, hand-set against tuned gains")
