@@ -328,13 +328,13 @@ tcu:
         ki: {value: 4.0e5, unit: Pa/rad, range: [0, 4.0e+7], source: "Table 6.1 K_I 400 kPa/rad"}
         kd: {value: 1.0e4, unit: Pa/(rad/s^2), range: [0, 1.0e+6], source: "Table 6.1 K_D 10 kPa/(rad/s^2)"}
     "2-3":
-      gain_scale:  {value: 0.003, unit: "1", range: [1.0e-7, 10], source: "assumed: K_D dT/dP / I_eff = 1.8 for C3 (I_eff 0.0077 kg m^2), 2.0 for B12"}
-      proportional_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_P = Table 6.1 K_P x gain_scale x this (1: the table's ratio to K_D)"}
-      integral_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_I = Table 6.1 K_I x gain_scale x this (1: the table's ratio to K_D)"}
-      plan_slow_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "the plan runs by time alone (plan_hold_error 0)"}
-      plan_hold_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "0: the plan never waits"}
+      gain_scale:  {value: 0.00753, unit: "1", range: [1.0e-7, 10], source: "tuned: hm440 tune pid-2-3 (seed 7, trial 97; docs/tuning.md); hand-set 0.003 (assumed: K_D dT/dP / I_eff = 1.8 for C3 (I_eff 0.0077 kg m^2), 2.0 for B12)"}
+      proportional_authority: {value: 6.74, unit: "1", range: [0, 1000], source: "tuned: hm440 tune pid-2-3 (seed 7, trial 97; docs/tuning.md); hand-set 1.0 (K_P = Table 6.1 K_P x gain_scale x this (1: the table's ratio to K_D))"}
+      integral_authority: {value: 231.0, unit: "1", range: [0, 1000], source: "tuned: hm440 tune pid-2-3 (seed 7, trial 97; docs/tuning.md); hand-set 1.0 (K_I = Table 6.1 K_I x gain_scale x this (1: the table's ratio to K_D))"}
+      plan_slow_error: {value: 4.79, unit: rad/s, range: [0, 500], source: "tuned: hm440 tune pid-2-3 (seed 7, trial 97; docs/tuning.md); hand-set 0.0 (the plan runs by time alone (plan_hold_error 0))"}
+      plan_hold_error: {value: 36.3, unit: rad/s, range: [0, 500], source: "tuned: hm440 tune pid-2-3 (seed 7, trial 97; docs/tuning.md); hand-set 0.0 (0: the plan never waits)"}
       delay:       {value: 0.13, unit: s, range: [0, 5], source: "assumed: = fill_delay + fill_time"}
-      duration:    {value: 0.5, unit: s, range: [0, 5], source: "assumed"}
+      duration:    {value: 0.517, unit: s, range: [0, 5], source: "tuned: hm440 tune pid-2-3 (seed 7, trial 97; docs/tuning.md); hand-set 0.5 (assumed)"}
       fill_time:   {value: 0.08, unit: s, range: [0, 5], source: "assumed: torque phase, C3 takes the torque from B12"}
       fill_delay:  {value: 0.05, unit: s, range: [0, 5], source: "assumed: B12 first comes down from holding to its feedforward (2.5 actuator time constants), then C3 takes over; without it B12 still holds while C3 fills, the output torque dips below 3rd gear's and the turbine flares ~4 rad/s"}
       handover_progress: {value: 0.0, unit: "1", range: [0, 1], source: "upshift"}
@@ -357,13 +357,13 @@ tcu:
         ki: {value: 1.0e4, unit: Pa/rad, range: [0, 1.0e+6], source: "Table 6.1 K_I 10 kPa/rad"}
         kd: {value: 1.0e4, unit: Pa/(rad/s^2), range: [0, 1.0e+6], source: "Table 6.1 K_D 10 kPa/(rad/s^2)"}
     "3-4":
-      gain_scale:  {value: 0.03, unit: "1", range: [1.0e-7, 10], source: "assumed: K_D dT/dP / I_eff = 2.3 (I_eff 0.0060 kg m^2 for the C4 slip with C2 held)"}
-      proportional_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_P = Table 6.1 K_P x gain_scale x this (1: the table's ratio to K_D)"}
-      integral_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_I = Table 6.1 K_I x gain_scale x this (1: the table's ratio to K_D)"}
-      plan_slow_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "the plan runs by time alone (plan_hold_error 0)"}
-      plan_hold_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "0: the plan never waits"}
+      gain_scale:  {value: 0.0895, unit: "1", range: [1.0e-7, 10], source: "tuned: hm440 tune pid-3-4 (seed 7, trial 97; docs/tuning.md); hand-set 0.03 (assumed: K_D dT/dP / I_eff = 2.3 (I_eff 0.0060 kg m^2 for the C4 slip with C2 held))"}
+      proportional_authority: {value: 72.4, unit: "1", range: [0, 1000], source: "tuned: hm440 tune pid-3-4 (seed 7, trial 97; docs/tuning.md); hand-set 1.0 (K_P = Table 6.1 K_P x gain_scale x this (1: the table's ratio to K_D))"}
+      integral_authority: {value: 48.0, unit: "1", range: [0, 1000], source: "tuned: hm440 tune pid-3-4 (seed 7, trial 97; docs/tuning.md); hand-set 1.0 (K_I = Table 6.1 K_I x gain_scale x this (1: the table's ratio to K_D))"}
+      plan_slow_error: {value: 3.0, unit: rad/s, range: [0, 500], source: "tuned: hm440 tune pid-3-4 (seed 7, trial 97; docs/tuning.md); hand-set 0.0 (the plan runs by time alone (plan_hold_error 0))"}
+      plan_hold_error: {value: 34.0, unit: rad/s, range: [0, 500], source: "tuned: hm440 tune pid-3-4 (seed 7, trial 97; docs/tuning.md); hand-set 0.0 (0: the plan never waits)"}
       delay:       {value: 0.08, unit: s, range: [0, 5], source: "assumed: = fill_time"}
-      duration:    {value: 0.5, unit: s, range: [0, 5], source: "assumed"}
+      duration:    {value: 0.37, unit: s, range: [0, 5], source: "tuned: hm440 tune pid-3-4 (seed 7, trial 97; docs/tuning.md); hand-set 0.5 (assumed)"}
       fill_time:   {value: 0.08, unit: s, range: [0, 5], source: "assumed: torque phase"}
       fill_delay:  {value: 0.0, unit: s, range: [0, 5], source: "the oncoming feedforward starts at the command"}
       handover_progress: {value: 0.0, unit: "1", range: [0, 1], source: "upshift"}
@@ -378,17 +378,17 @@ tcu:
         ki: {value: 1.0e3, unit: Pa/rad, range: [0, 1.0e+5], source: "Table 6.1 K_I 1 kPa/rad"}
         kd: {value: 1.0e3, unit: Pa/(rad/s^2), range: [0, 1.0e+5], source: "Table 6.1 K_D 1 kPa/(rad/s^2)"}
     "4-3":
-      gain_scale:  {value: 0.003, unit: "1", range: [1.0e-7, 10], source: "assumed: K_D dT/dP / I_eff = 2.3"}
-      proportional_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_P = Table 6.1 K_P x gain_scale x this (1: the table's ratio to K_D)"}
-      integral_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_I = Table 6.1 K_I x gain_scale x this (1: the table's ratio to K_D)"}
-      plan_slow_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "the plan runs by time alone (plan_hold_error 0)"}
-      plan_hold_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "0: the plan never waits"}
+      gain_scale:  {value: 0.00658, unit: "1", range: [1.0e-7, 10], source: "tuned: hm440 tune pid-4-3 (seed 7, trial 73; docs/tuning.md); hand-set 0.003 (assumed: K_D dT/dP / I_eff = 2.3)"}
+      proportional_authority: {value: 4.67, unit: "1", range: [0, 1000], source: "tuned: hm440 tune pid-4-3 (seed 7, trial 73; docs/tuning.md); hand-set 1.0 (K_P = Table 6.1 K_P x gain_scale x this (1: the table's ratio to K_D))"}
+      integral_authority: {value: 244.0, unit: "1", range: [0, 1000], source: "tuned: hm440 tune pid-4-3 (seed 7, trial 73; docs/tuning.md); hand-set 1.0 (K_I = Table 6.1 K_I x gain_scale x this (1: the table's ratio to K_D))"}
+      plan_slow_error: {value: 3.28, unit: rad/s, range: [0, 500], source: "tuned: hm440 tune pid-4-3 (seed 7, trial 73; docs/tuning.md); hand-set 0.0 (the plan runs by time alone (plan_hold_error 0))"}
+      plan_hold_error: {value: 23.9, unit: rad/s, range: [0, 500], source: "tuned: hm440 tune pid-4-3 (seed 7, trial 73; docs/tuning.md); hand-set 0.0 (0: the plan never waits)"}
       delay:       {value: 0.05, unit: s, range: [0, 5], source: "assumed: C4 settles at its release feedforward first"}
-      duration:    {value: 0.4, unit: s, range: [0, 5], source: "assumed"}
+      duration:    {value: 0.445, unit: s, range: [0, 5], source: "tuned: hm440 tune pid-4-3 (seed 7, trial 73; docs/tuning.md); hand-set 0.4 (assumed)"}
       fill_time:   {value: 0.0, unit: s, range: [0, 5], source: "no controlled oncoming element (C3's sprag)"}
       fill_delay:  {value: 0.0, unit: s, range: [0, 5], source: "the oncoming feedforward starts at the command"}
       handover_progress: {value: 0.0, unit: "1", range: [0, 1], source: "-"}
-      hold_margin: {value: 0.1, unit: "1", range: [0, 1], source: "assumed: C4's feedforward goes from 110 % of what holds 4th (less the planned turbine acceleration) at the command to 90 % at the plan's end, so the sprag's sync is always reached (Fig. 6.23: ~300 kPa, then ~40 kPa)"}
+      hold_margin: {value: 0.251, unit: "1", range: [0, 1], source: "tuned: hm440 tune pid-4-3 (seed 7, trial 73; docs/tuning.md); hand-set 0.1 (assumed: C4's feedforward goes from 110 % of what holds 4th (less the planned turbine acceleration) at the command to 90 % at the plan's end, so the sprag's sync is always reached (Fig. 6.23: ~300 kPa, then ~40 kPa))"}
       lockup_ramp: {value: 0.1, unit: s, range: [0, 5], source: "assumed: once C3's sprag holds, C4 ramps to zero over this time (the downshift's torque phase, after the inertia phase)"}
       c4:
         role:      {value: release, unit: "-", source: "6.1.4: C4 disengages, C3's sprag engages by itself"}
@@ -399,17 +399,17 @@ tcu:
         ki: {value: 1.0e4, unit: Pa/rad, range: [0, 1.0e+6], source: "Table 6.1 K_I 10 kPa/rad"}
         kd: {value: 1.0e4, unit: Pa/(rad/s^2), range: [0, 1.0e+6], source: "Table 6.1 K_D 10 kPa/(rad/s^2)"}
     "3-2":
-      gain_scale:  {value: 1.0, unit: "1", range: [1.0e-7, 10], source: "Table 6.1 as printed: K_D dT/dP / I_eff = 6.8 (B12), 5.9 (C3)"}
-      proportional_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_P = Table 6.1 K_P x gain_scale x this (1: the table's ratio to K_D)"}
-      integral_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_I = Table 6.1 K_I x gain_scale x this (1: the table's ratio to K_D)"}
-      plan_slow_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "the plan runs by time alone (plan_hold_error 0)"}
-      plan_hold_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "0: the plan never waits"}
+      gain_scale:  {value: 1.55, unit: "1", range: [1.0e-7, 10], source: "tuned: hm440 tune pid-3-2 (seed 7, trial 83; docs/tuning.md); hand-set 1.0 (Table 6.1 as printed: K_D dT/dP / I_eff = 6.8 (B12), 5.9 (C3))"}
+      proportional_authority: {value: 9.19, unit: "1", range: [0, 1000], source: "tuned: hm440 tune pid-3-2 (seed 7, trial 83; docs/tuning.md); hand-set 1.0 (K_P = Table 6.1 K_P x gain_scale x this (1: the table's ratio to K_D))"}
+      integral_authority: {value: 6.83, unit: "1", range: [0, 1000], source: "tuned: hm440 tune pid-3-2 (seed 7, trial 83; docs/tuning.md); hand-set 1.0 (K_I = Table 6.1 K_I x gain_scale x this (1: the table's ratio to K_D))"}
+      plan_slow_error: {value: 3.97, unit: rad/s, range: [0, 500], source: "tuned: hm440 tune pid-3-2 (seed 7, trial 83; docs/tuning.md); hand-set 0.0 (the plan runs by time alone (plan_hold_error 0))"}
+      plan_hold_error: {value: 21.4, unit: rad/s, range: [0, 500], source: "tuned: hm440 tune pid-3-2 (seed 7, trial 83; docs/tuning.md); hand-set 0.0 (0: the plan never waits)"}
       delay:       {value: 0.05, unit: s, range: [0, 5], source: "assumed"}
-      duration:    {value: 0.4, unit: s, range: [0, 5], source: "assumed"}
+      duration:    {value: 0.518, unit: s, range: [0, 5], source: "tuned: hm440 tune pid-3-2 (seed 7, trial 83; docs/tuning.md); hand-set 0.4 (assumed)"}
       fill_time:   {value: 0.0, unit: s, range: [0, 5], source: "-"}
       fill_delay:  {value: 0.0, unit: s, range: [0, 5], source: "the oncoming feedforward starts at the command"}
       handover_progress: {value: 0.8, unit: "1", range: [0, 1], source: "assumed: B12's feedforward builds from 80 % progress, so it holds at the 2nd-gear sync point"}
-      hold_margin: {value: 0.1, unit: "1", range: [0, 1], source: "assumed: C3's feedforward from 110 % to 90 % of what holds 3rd (less the planned acceleration and what B12 takes)"}
+      hold_margin: {value: 0.193, unit: "1", range: [0, 1], source: "tuned: hm440 tune pid-3-2 (seed 7, trial 83; docs/tuning.md); hand-set 0.1 (assumed: C3's feedforward from 110 % to 90 % of what holds 3rd (less the planned acceleration and what B12 takes))"}
       lockup_ramp: {value: 0.15, unit: s, range: [0, 5], source: "assumed: B12 to holding and C3 to zero over this time once sun-2 has stopped"}
       b12:
         role:      {value: apply, unit: "-", source: "6.1.5: B12 engages"}
@@ -428,17 +428,17 @@ tcu:
         ki: {value: 1.0e3, unit: Pa/rad, range: [0, 1.0e+5], source: "Table 6.1 K_I 1 kPa/rad"}
         kd: {value: 100.0, unit: Pa/(rad/s^2), range: [0, 10000], source: "Table 6.1 K_D 0.1 kPa/(rad/s^2)"}
     "2-1":
-      gain_scale:  {value: 1.5e-5, unit: "1", range: [1.0e-7, 10], source: "assumed: K_P dT/dP / I_eff = K_D dT/dP / I_eff = 5.6 /s (Table 6.1's K_P = K_D here: the K_D-based scale of the other shifts would leave K_P at 2 /s, too weak to pull the turbine to the sprag's sync)"}
-      proportional_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_P = Table 6.1 K_P x gain_scale x this (1: the table's ratio to K_D)"}
-      integral_authority: {value: 1.0, unit: "1", range: [0, 1000], source: "K_I = Table 6.1 K_I x gain_scale x this (1: the table's ratio to K_D)"}
-      plan_slow_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "the plan runs by time alone (plan_hold_error 0)"}
-      plan_hold_error: {value: 0.0, unit: rad/s, range: [0, 500], source: "0: the plan never waits"}
+      gain_scale:  {value: 1.12e-05, unit: "1", range: [1.0e-7, 10], source: "tuned: hm440 tune pid-2-1 (seed 7, trial 89; docs/tuning.md); hand-set 1.5e-5 (assumed: K_P dT/dP / I_eff = K_D dT/dP / I_eff = 5.6 /s (Table 6.1's K_P = K_D here: the K_D-based scale of the other shifts would leave K_P at 2 /s, too weak to pull the turbine to the sprag's sync))"}
+      proportional_authority: {value: 31.1, unit: "1", range: [0, 1000], source: "tuned: hm440 tune pid-2-1 (seed 7, trial 89; docs/tuning.md); hand-set 1.0 (K_P = Table 6.1 K_P x gain_scale x this (1: the table's ratio to K_D))"}
+      integral_authority: {value: 0.611, unit: "1", range: [0, 1000], source: "tuned: hm440 tune pid-2-1 (seed 7, trial 89; docs/tuning.md); hand-set 1.0 (K_I = Table 6.1 K_I x gain_scale x this (1: the table's ratio to K_D))"}
+      plan_slow_error: {value: 4.74, unit: rad/s, range: [0, 500], source: "tuned: hm440 tune pid-2-1 (seed 7, trial 89; docs/tuning.md); hand-set 0.0 (the plan runs by time alone (plan_hold_error 0))"}
+      plan_hold_error: {value: 37.4, unit: rad/s, range: [0, 500], source: "tuned: hm440 tune pid-2-1 (seed 7, trial 89; docs/tuning.md); hand-set 0.0 (0: the plan never waits)"}
       delay:       {value: 0.05, unit: s, range: [0, 5], source: "assumed"}
-      duration:    {value: 0.4, unit: s, range: [0, 5], source: "assumed"}
+      duration:    {value: 0.553, unit: s, range: [0, 5], source: "tuned: hm440 tune pid-2-1 (seed 7, trial 89; docs/tuning.md); hand-set 0.4 (assumed)"}
       fill_time:   {value: 0.0, unit: s, range: [0, 5], source: "no controlled oncoming element (C1's sprag)"}
       fill_delay:  {value: 0.0, unit: s, range: [0, 5], source: "the oncoming feedforward starts at the command"}
       handover_progress: {value: 0.0, unit: "1", range: [0, 1], source: "-"}
-      hold_margin: {value: 0.1, unit: "1", range: [0, 1], source: "assumed: C2's feedforward from 110 % to 90 % of what holds 2nd (Fig. 6.35: from ~1000 to ~200 kPa)"}
+      hold_margin: {value: 0.235, unit: "1", range: [0, 1], source: "tuned: hm440 tune pid-2-1 (seed 7, trial 89; docs/tuning.md); hand-set 0.1 (assumed: C2's feedforward from 110 % to 90 % of what holds 2nd (Fig. 6.35: from ~1000 to ~200 kPa))"}
       lockup_ramp: {value: 0.1, unit: s, range: [0, 5], source: "assumed: once C1's sprag holds, C2 ramps to zero over this time (the downshift's torque phase)"}
       c2:
         role:      {value: release, unit: "-", source: "6.1.6: C2 disengages, C1's sprag engages by itself"}
