@@ -27,12 +27,12 @@ def recorded(bag: str) -> dict:
 
 
 @pytest.mark.parametrize("scenario, controller, torques, rate_hz", [
-    ("shift-12", "", "", 1000.0), ("drive-wot", "", "", 500.0), ("shift-32", "smc", "truth", 1000.0),
+    ("shift-12", "", "", 1000.0), ("drive-wot", "", "", 250.0), ("shift-32", "smc", "truth", 1000.0),
     ("shift-23", "smc", "kalman", 1000.0)])
 def test_the_closed_loop_equals_the_four_process_stack(scenario, controller, torques, rate_hz, tmp_path, capsys):
     """... also for the sliding-mode TCU on the plant's true torques (/hm440/truth in the
     stack) and on the kalman estimator's (/hm440/torque_estimate, the observer's); the
-    whole drive, its schedule's three upshifts, at 500 Hz (10000 states: half the CI time
+    whole drive, its schedule's three upshifts, at 250 Hz (5000 states: a quarter of the CI time
     of 1 kHz, which the single shifts cover)."""
     from hm440.closed_loop import run_closed_loop
     from hm440.stack import NODES, StackOptions, launch

@@ -228,15 +228,18 @@ def test_bad_commands_are_rejected_and_the_last_good_one_held(bad, short_fast):
         bench.pump(2000, until=lambda: probe.pub.get_subscription_count() >= 1)
         good = np.array([1.0e6, 2.0e5, 0.0, 0.0, 1.0e6, 0.0])
         probe.pub.publish(joint_state(0.0, ELEMENTS, position=good))
-        bench.pump(100)
+        bench.pump(100, until=lambda: np.array_equal(plant.command, good))
         np.testing.assert_array_equal(plant.command, good)
         probe.pub.publish(joint_state(0.0, bad.get("names", ELEMENTS), position=bad["position"]))
-        bench.pump(150)
+
+        def warned():
+            return [m for level, m in statuses(probe, "hm440_plant") if level == 1 and "rejected" in m]
+        bench.pump(150, until=lambda: plant.rejected >= 1 and warned())
+        bench.pump(10)                                          # a second rejection would show by now
         assert plant.rejected == 1
         np.testing.assert_array_equal(plant.command, good)     # the last good command is held
         assert not plant.done and np.all(np.isfinite(plant.state.x))
-        warned = [m for level, m in statuses(probe, "hm440_plant") if level == 1]
-        assert any("rejected" in m for m in warned), statuses(probe, "hm440_plant")
+        assert warned(), statuses(probe, "hm440_plant")
     finally:
         bench.close()
 

@@ -184,7 +184,7 @@ def test_pid_designs_keep_table_6_1(params):
     assert elems[("4", "3")] == {"c4": "release"} and elems[("2", "1")] == {"c2": "release"}
     c3 = [c for c in d[("3", "2")].channels if c.element == "c3"][0]
     assert c3.desired_factor == pytest.approx(1.863)
-    assert d[("3", "2")].gain_scale == 1.0
+    assert all(design.gain_scale > 0.0 and design.integral_authority > 0.0 for design in d.values())
 
 
 def test_kinematics_from_design(kin):

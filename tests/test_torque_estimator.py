@@ -222,18 +222,29 @@ def test_nan_speeds_inside_the_closed_loop_never_make_a_nan_estimate():
 
 
 def test_the_estimate_is_aligned_with_the_state_it_estimates():
-    """The estimate made at control_t[k] is of the trace row at that time: shifting it one
-    row either way makes it worse (the scorer's alignment is the right one)."""
+    """The estimate made at control_t[k] is scored against the trace row at that time: an
+    "estimator" that reports the true torques at the times it is called lines up with the
+    truth exactly, and one that reports them a control step late does not. (The kalman
+    estimate itself lags the truth by a fraction of a step where the torque moves fast, so
+    its own error is no test of the alignment.)"""
+    from types import SimpleNamespace
     r = run("shift-12")
-    t, true, est = aligned_closed_loop(r)
+    t_row = r.column("t")
+    columns = [r.column(f"torque_{e}") for e in ELEMENTS]
+
+    def reporting(delay):
+        return np.column_stack([np.interp(np.asarray(r.control_t) - delay, t_row, c) for c in columns])
+    exact = SimpleNamespace(column=r.column, control_t=r.control_t, estimates=reporting(0.0))
+    t, true, est = aligned_closed_loop(exact)
+    assert len(t) >= len(r.control_t) - 1                        # every step but the first
+    assert np.max(np.abs(est - true)) < 1e-6                     # N m
+    dt = r.control_t[1] - r.control_t[0]
+    late = SimpleNamespace(column=r.column, control_t=r.control_t, estimates=reporting(dt))
+    _, true, est = aligned_closed_loop(late)
     start, end = shift_window(r.shifts[0])
     w = (t >= start) & (t <= end)
     k = ELEMENTS.index("c2")
-
-    def rms(lag):
-        e = np.roll(est[:, k], lag)[w] - true[w, k]
-        return float(np.sqrt(np.mean(e * e)))
-    assert rms(0) < rms(1) and rms(0) < rms(-1)
+    assert np.max(np.abs(est[w, k] - true[w, k])) > 1.0          # N m: a step late shows in the shift
 
 
 def test_thau_observer_misses_the_c2_torque_of_the_1_2_as_the_seed_found():

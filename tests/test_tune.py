@@ -21,8 +21,8 @@ from hm440.tune import load_tune, run_tune
 from hm440.tune.report import BELIEF_FILE, write_outputs
 from hm440_sim.config import ConfigError
 
-GAINS = {"tcu.pid.1-2.proportional_authority": {"low": 0.5, "high": 50, "log": True},
-         "tcu.pid.1-2.integral_authority": {"low": 0.5, "high": 100, "log": True},
+GAINS = {"tcu.pid.1-2.proportional_authority": {"low": 0.5, "high": 100, "log": True},
+         "tcu.pid.1-2.integral_authority": {"low": 0.5, "high": 300, "log": True},
          "tcu.pid.1-2.plan_hold_error": {"low": 0.0, "high": 30.0}}      # the hand-set gains lie within
 
 

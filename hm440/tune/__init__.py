@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from hm440_sim.config import ConfigError
-from hm440.study.runner import RunTask, StudyStopped, dask_cluster, local_pool
+from hm440.study.runner import RunTask, dask_cluster, local_pool
 
 from .spec import Tune, load_tune, objective_value, tune_names
 
@@ -122,7 +122,9 @@ def run_tune(tune: Tune, out_dir: str, workers: int | None = None, scheduler: st
     for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         storage.set_trial_state_values(trial._trial_id, TrialState.FAIL)    # killed mid-trial: run again
     distributions = _distributions(tune)
-    complete = lambda: [t for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))]  # noqa: E731
+
+    def complete():
+        return study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
     workers = workers or os.cpu_count() or 1
     hand_set = _hand_set(tune, out_dir, workers, scheduler)
     inside = all(g.low <= g.nominal <= g.high for g in tune.gains)
@@ -142,8 +144,6 @@ def run_tune(tune: Tune, out_dir: str, workers: int | None = None, scheduler: st
             study.tell(trial, value)
             ran += 1
             bar.update(study.best_value)
-    except StudyStopped:
-        raise
     finally:
         bar.close()
     wall = time.perf_counter() - started

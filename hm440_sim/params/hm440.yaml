@@ -302,10 +302,15 @@ tcu:
     # actuator (6.2) is stable only below 2 tau / T - 1 = 39 and rings (limit cycle
     # 0 <-> line pressure at ~25 Hz) above. The scale keeps Table 6.1's gain ratios and
     # puts K_D dT/dP / I_eff near 2 (3-2's gains are already there: scale 1).
+    # proportional_authority and integral_authority multiply K_P and K_I further, so their
+    # authority is not tied to the derivative loop's stability; plan_slow_error and
+    # plan_hold_error let the plan wait for a lagging applied element (docs/model.md, "Robust
+    # over the friction spread"). The values are hm440 tune's (docs/tuning.md), each source says which.
     # Ranges: no physical bound on a gain: K_P, K_I, K_D from 0 (the term off) to 100x
     # Table 6.1's; gain_scale 1e-7 to 10 (1: the table as printed). Times 0 to 5 s (a shift
     # takes under 1.5 s); desired_factor a ratio of member speeds (+-4 in this gear set).
     derivative_filter: {value: 0.005, unit: s, range: [0, 0.5], source: "assumed: first-order filter on de/dt; the seed gives none"}
+    takeover_bleed: {value: 0.05, unit: s, range: [0, 1], source: "assumed: a released element whose law takes over mid-shift (the sliding-mode law's fallback) starts from the pressure it had and reaches its own feed-forward with this time constant, so the hand-over is bumpless (2.5 actuator time constants); 0: at once"}
     "1-2":
       gain_scale:  {value: 0.00776, unit: "1", range: [1.0e-7, 10], source: "tuned: hm440 tune pid-1-2 (seed 7, best of 200 trials on 64 seed-6.2 samples + the nominal; docs/tuning.md); K_D dT/dP / I_eff = 2.9 (I_eff 0.0121 kg m^2 for the C2 slip with B12 held, dT/dP = 4.5e-4 N m/Pa at mu(0)); hand-set 0.005"}
       proportional_authority: {value: 46.6, unit: "1", range: [0, 1000], source: "tuned: hm440 tune pid-1-2 (docs/tuning.md): K_P = 100 kPa/(rad/s) x gain_scale x 46.6 = 36 kPa/(rad/s); hand-set 1 (Table 6.1's ratio to K_D)"}

@@ -3,7 +3,8 @@ lists, each on a planned speed trajectory, over a model feed-forward, with activ
 damping of the drive shaft. Design and reasons: docs/model.md ("The PID shift law in detail").
 
 u = clamp(ff + K_P e + K_I int e dt + K_D de/dt, 0, line pressure) per element, the
-desired pressure for the fast actuator (6.2). The arithmetic is compiled (numba) on the
+desired pressure for the fast actuator (6.2); the plan's clock waits while an applied
+element lags it (plan_rate), so a clutch short of capacity is never asked to catch up. The arithmetic is compiled (numba) on the
 family's packed tables and each law's state arrays, so the TCU's Python step and the
 fused plant-and-TCU loop (hm440.fast_loop) run the same code.
 """
@@ -154,7 +155,7 @@ class PidDesign:
     from_gear: str
     to_gear: str
     channels: tuple
-    gain_scale: float         # applied to every gain of the shift (keeps Table 6.1's ratios)
+    gain_scale: float         # K_D's scale (the derivative loop's stability), and K_P's and K_I's with their authorities
     proportional_authority: float   # K_P's further factor (1: Table 6.1's ratio to K_D)
     integral_authority: float       # K_I's further factor (1: Table 6.1's ratio to K_D)
     plan_slow_error: float    # rad/s, an apply element's lag behind the plan where the plan starts to wait
@@ -217,13 +218,16 @@ class PidSettings:
     actuator_lag: float             # s, the fast actuator's tau (6.2), from hydraulics
 
     sync_progress: float            # 1
+    takeover_bleed: float           # s
 
     @classmethod
     def from_params(cls, params: ParamTree) -> "PidSettings":
         shared = ShiftControlSettings.from_params(params)
-        return cls(tcu_section(params).sub("pid").number("derivative_filter", minimum=0.0), shared.sync_slip,
+        sec = tcu_section(params).sub("pid")
+        return cls(sec.number("derivative_filter", minimum=0.0), shared.sync_slip,
                    shared.shaft_damping, shared.shaft_damping_filter,
-                   params.section("hydraulics").number("fast_time_constant", positive=True), shared.sync_progress)
+                   params.section("hydraulics").number("fast_time_constant", positive=True), shared.sync_progress,
+                   sec.number("takeover_bleed", minimum=0.0))
 
 
 # the compiled law's tables, one row per shift (SHIFT_KEYS order) ...
@@ -238,16 +242,17 @@ D_SIZE = 19
  C_KD) = range(14)
 C_SIZE = 14
 # settings shared by the shifts
-S_DERIVATIVE_FILTER, S_SYNC_SLIP, S_SHAFT_DAMPING, S_ACTUATOR_LAG, S_SYNC_PROGRESS, S_P_LINE, S_DT = range(7)
-S_SIZE = 7
+(S_DERIVATIVE_FILTER, S_SYNC_SLIP, S_SHAFT_DAMPING, S_ACTUATOR_LAG, S_SYNC_PROGRESS, S_P_LINE, S_DT,
+ S_TAKEOVER_BLEED) = range(8)
+S_SIZE = 8
 # a law's state besides its PIDs: per channel feed-forward and last output, the pressures a
 # take-over starts from (per element), the sync latch, the damping pressure, the carried torque,
 # how far the plan's clock has fallen behind the command's (it waits for a lagging element) and
-# its rate now
-L_FF, L_LAST, L_TAKE_OVER_P = 0, N_ELEMENTS, 2 * N_ELEMENTS
+# its rate now; per channel, the offset a released element taken over starts from (it bleeds off)
+L_FF, L_LAST, L_TAKE_OVER_P, L_OFFSET = 0, N_ELEMENTS, 2 * N_ELEMENTS, 3 * N_ELEMENTS
 (L_SYNCED, L_DAMP, L_CARRIED, L_TAKE_OVER, L_DAMP_K, L_POWER_ON, L_SHIFT, L_PLAN_LAG,
- L_PLAN_RATE) = range(3 * N_ELEMENTS, 3 * N_ELEMENTS + 9)
-L_SIZE = 3 * N_ELEMENTS + 9
+ L_PLAN_RATE) = range(4 * N_ELEMENTS, 4 * N_ELEMENTS + 9)
+L_SIZE = 4 * N_ELEMENTS + 9
 
 
 class PidShiftLaw(ShiftLaw):
@@ -413,20 +418,27 @@ def pid_law_pressures(design, channels, settings, geometry, mu, converter_record
             p = law[L_TAKE_OVER_P + int(c[C_ELEMENT])]
             err = _channel_error(c, w_t, w_out, p_ref)
             if c[C_APPLY] == 0.0:
-                # a released element follows its feed-forward (what the oncoming one does not yet
-                # carry) as at a normal start; an integral holding its pressure would tie the shift up
+                # a released element goes to its feed-forward (what the oncoming one does not yet
+                # carry) as at a normal start, from the pressure it had: the offset bleeds off over
+                # takeover_bleed (an integral holding the pressure would tie the shift up)
                 pid_reset(pids[k], 0.0, err)
+                law[L_OFFSET + k] = p - law[L_FF + k] - (damp if k == damp_k else 0.0) \
+                    if settings[S_TAKEOVER_BLEED] > 0.0 else 0.0
             else:
                 pid_reset(pids[k], p - law[L_FF + k] - (damp if k == damp_k else 0.0), err)
             law[L_LAST + k] = p
     # the feedback
     lag = 0.0
+    bleed = settings[S_TAKEOVER_BLEED]
     for k in range(n):
         c = channels[shift, k]
         err = _channel_error(c, w_t, w_out, p_ref)
         if c[C_APPLY] != 0.0:
             lag = max(lag, err)
-        u = pid_update(pids[k], err, dt, law[L_FF + k] + (damp if k == damp_k else 0.0))
+        offset = law[L_OFFSET + k]
+        if offset != 0.0:
+            law[L_OFFSET + k] = offset * (bleed / (bleed + dt)) if bleed > 0.0 else 0.0
+        u = pid_update(pids[k], err, dt, law[L_FF + k] + offset + (damp if k == damp_k else 0.0))
         if law[L_SYNCED] != 0.0 and c[C_SIGN] * (c[C_D_FROM] - c[C_D_TO]) > 0.0 and u < law[L_LAST + k]:
             u = law[L_LAST + k]      # oncoming element has reached sync: never let go before lock-up
         law[L_LAST + k] = u
@@ -460,7 +472,7 @@ class PidFamily(ShiftLawFamily):
             self._pack(self.shift_index[pair], design, self.models[pair])
         st = self.settings
         self.settings_row = np.array([st.derivative_filter, st.sync_slip, st.shaft_damping, st.actuator_lag,
-                                      st.sync_progress, self.p_line, dt])
+                                      st.sync_progress, self.p_line, dt, st.takeover_bleed])
         self._shaft_filter = ShiftControlSettings.from_params(params).shaft_damping_filter
 
     def _pack(self, s: int, design: PidDesign, model: ShiftModel):
