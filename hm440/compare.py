@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hm440.closed_loop import run_closed_loop
+from hm440.figures import save_figure
 from hm440.report import format_value, run_from_result, score
 from hm440_metrics.estimation import score_shift
 from hm440_metrics.quality import json_ready
@@ -204,8 +205,4 @@ def write_figures(shift: str, runs: dict, out_dir: str) -> list:
 
 
 def _save(fig, out_dir: str, name: str) -> str:
-    import matplotlib.pyplot as plt
-    path = os.path.join(out_dir, name)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out_dir, name, dpi=100)

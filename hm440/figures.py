@@ -506,3 +506,12 @@ def write_figures(result, out_dir: str, dpi: int = DPI, phases=()) -> list[str]:
     with FigureWriter() as writer:
         return (write_overview(result, out_dir, dpi, phases, writer)
                 + write_shift_figures(result, out_dir, dpi, phases, writer))
+
+
+def save_figure(fig, folder: str, name: str, dpi: int) -> str:
+    """Write ``fig`` as ``folder/name`` (PNG) and close it; returns the path."""
+    import matplotlib.pyplot as plt
+    path = os.path.join(folder, name)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path

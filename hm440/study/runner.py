@@ -302,6 +302,16 @@ def _end_with_newline(path: str) -> None:
             handle.truncate(data.rfind(b"\n") + 1)
 
 
+def read_stamp(path: str) -> dict:
+    """A folder's stamp (what wrote it); {} for one torn or not a mapping."""
+    try:
+        with open(path, encoding="utf-8") as handle:
+            theirs = json.load(handle)
+    except ValueError:
+        return {}
+    return theirs if isinstance(theirs, dict) else {}
+
+
 def execute(study: Study, out_dir: str, workers: int | None = None, scheduler: str | None = None,
             resume: bool = False, progress: bool = True) -> tuple[list[dict], dict]:
     """Run every run of ``study`` not yet in ``out_dir``; returns all rows (by run id) and
@@ -313,13 +323,7 @@ def execute(study: Study, out_dir: str, workers: int | None = None, scheduler: s
     runs_path = os.path.join(out_dir, RUNS_FILE)
     mine = {"fingerprint": study.fingerprint(), "study": study.canonical()}
     if os.path.isfile(stamp_path):
-        try:
-            with open(stamp_path, encoding="utf-8") as handle:
-                theirs = json.load(handle)
-        except ValueError:
-            theirs = {}
-        if not isinstance(theirs, dict):
-            theirs = {}
+        theirs = read_stamp(stamp_path)
         if not resume:
             raise ConfigError(out_dir, "", "already holds a study: --resume to continue it, or another --out")
         if theirs.get("fingerprint") != mine["fingerprint"]:

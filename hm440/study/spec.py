@@ -247,15 +247,21 @@ def _parameter(path, name, spec, params) -> Parameter:
     relative = spec.get("relative", False)
     if not isinstance(relative, bool):
         raise ConfigError(path, f"{where}.relative", f"expected true or false, got {relative!r}")
+    nominal = nominal_number(path, where, name, params)
+    if relative and nominal == 0:
+        raise ConfigError(path, f"{where}.relative", f"{name} is 0 in {params.path}: a factor on it is always 0")
+    return Parameter(name, kind, args, target, relative, nominal)
+
+
+def nominal_number(path: str, where: str, name: str, params) -> float:
+    """The parameter file's value of ``name``, a number, or a ConfigError naming ``path`` and ``where``."""
     try:
         nominal = params.value(name)
     except ConfigError:
         raise ConfigError(path, where, f"no parameter {name!r} in {params.path}") from None
     if isinstance(nominal, bool) or not isinstance(nominal, (int, float)):
         raise ConfigError(path, where, f"{name} is not a number in {params.path} ({nominal!r})")
-    if relative and nominal == 0:
-        raise ConfigError(path, f"{where}.relative", f"{name} is 0 in {params.path}: a factor on it is always 0")
-    return Parameter(name, kind, args, target, relative, float(nominal))
+    return float(nominal)
 
 
 def range_notes(path: str, parameters: tuple[Parameter, ...], params, samples: int) -> tuple[str, ...]:

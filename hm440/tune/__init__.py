@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from hm440_sim.config import ConfigError
-from hm440.study.runner import RunTask, dask_cluster, local_pool
+from hm440.study.runner import RunTask, dask_cluster, local_pool, read_stamp
 
 from .spec import Tune, load_tune, objective_value, tune_names
 
@@ -70,12 +70,8 @@ def _stamp(tune: Tune, out_dir: str, resume: bool) -> None:
     stamp_path, journal = os.path.join(out_dir, STAMP), os.path.join(out_dir, JOURNAL)
     mine = {"fingerprint": tune.fingerprint(), "tune": tune.name, "file": tune.path}
     if os.path.isfile(stamp_path):
-        try:
-            with open(stamp_path, encoding="utf-8") as handle:
-                theirs = json.load(handle)
-        except ValueError:
-            theirs = {}
-        if resume and (not isinstance(theirs, dict) or theirs.get("fingerprint") != mine["fingerprint"]):
+        theirs = read_stamp(stamp_path)
+        if resume and theirs.get("fingerprint") != mine["fingerprint"]:
             raise ConfigError(out_dir, STAMP, "holds another tune (its file, samples, objective or seed differ): "
                                               "cannot resume it with this one")
         if not resume:

@@ -12,6 +12,7 @@ import yaml
 
 from hm440_sim.config import DEFAULT_PARAMS, load_params, load_yaml
 from hm440_metrics.quality import json_ready
+from hm440.figures import save_figure
 
 from . import best_gains, evaluate_gains, statistics_by_scenario
 from .spec import Tune, objective_value
@@ -158,11 +159,7 @@ def figures(study, tune: Tune, hand_set: dict, scored: dict | None, out_dir: str
 
 
 def _save(fig, folder: str, name: str) -> str:
-    import matplotlib.pyplot as plt
-    path = os.path.join(folder, name)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save_figure(fig, folder, name, dpi=90)
 
 
 def write_outputs(tune: Tune, result: dict, out_dir: str, workers: int, scheduler: str | None, held_out: bool,

@@ -28,7 +28,7 @@ from typing import Any, Mapping
 
 from hm440_sim.config import DEFAULT_PARAMS, ConfigError, load_params, load_yaml, named_files, resolve_named
 from hm440_tcu.controllers import controller_names
-from hm440.study.spec import METRIC_KEYS, Study, _names, _number, _sha256, load_study, range_notes
+from hm440.study.spec import METRIC_KEYS, Study, _names, _number, _sha256, load_study, nominal_number, range_notes
 
 TUNE_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tunes")
 TUNE_KEYS = {"name", "description", "controller", "scenarios", "shift", "gains", "samples", "objective", "trials",
@@ -119,12 +119,7 @@ def _gain(path, name, spec, params) -> Gain:
         raise ConfigError(path, f"{where}.log", f"expected true or false, got {log!r}")
     if log and low <= 0:
         raise ConfigError(path, f"{where}.low", f"must be > 0 on a log scale, got {low!r}")
-    try:
-        nominal = params.value(name)
-    except ConfigError:
-        raise ConfigError(path, where, f"no parameter {name!r} in {params.path}") from None
-    if isinstance(nominal, bool) or not isinstance(nominal, (int, float)):
-        raise ConfigError(path, where, f"{name} is not a number in {params.path} ({nominal!r})")
+    nominal = nominal_number(path, where, name, params)
     if not name.startswith("tcu."):
         raise ConfigError(path, where, f"{name} is not the controller's (a belief gain lives under tcu.)")
     rng = params.range_of(name)
@@ -132,7 +127,7 @@ def _gain(path, name, spec, params) -> Gain:
     for bound, value in (("low", low), ("high", high)):
         if (low_ok is not None and value < low_ok) or (high_ok is not None and value > high_ok):
             raise ConfigError(path, f"{where}.{bound}", f"{value!r} is outside {name}'s range {rng.text()}")
-    return Gain(name, low, high, log, float(nominal))
+    return Gain(name, low, high, log, nominal)
 
 
 def _term(path, i, spec) -> Term:
