@@ -378,12 +378,13 @@ def bench_tune(trials: int | None = None) -> dict:
     tune = load_tune("pid-1-2", trials=trials)
     with tempfile.TemporaryDirectory() as tmp:
         result = run_tune(tune, os.path.join(tmp, "tune"), progress=False)
+        best = result["study"].best_value           # read while its journal exists
         _, study_timing = execute(load_study("seed-6.2", runs=500), os.path.join(tmp, "study"), progress=False)
     timing = result["timing"]
     return {"tune": tune.name, "trials": tune.trials, "runs_per_trial": timing["runs"] // max(timing["trials_run"], 1),
             "tune_s": timing["wall_s"], "tune_runs_per_s": timing["runs_per_s"],
             "tune_200_trials_s": timing["wall_s"] * 200 / tune.trials, "target_tune_200_s": TUNE_TARGET_S,
-            "best_objective": result["study"].best_value, "hand_set_objective": result["hand_set"]["objective"],
+            "best_objective": best, "hand_set_objective": result["hand_set"]["objective"],
             "study_runs_per_s": study_timing["runs_per_s"]}
 
 

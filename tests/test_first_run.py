@@ -128,10 +128,18 @@ def test_a_tcu_killed_mid_run_ends_the_launch_with_its_name_and_no_node_is_kille
 
 
 def test_nodes_compiling_in_the_run_change_no_message(undisturbed, tmp_path, ros_params, ros_domain, monkeypatch):
-    """The cold path: an empty numba cache and no warm-up, so every node compiles its
-    kernels in the run (the plant its stepper before it starts, the TCU its shift laws at
-    the first shift, for tens of seconds): the bag is the warm run's, message for message."""
-    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "empty_numba_cache"))
+    """The cold path: a numba cache without the TCU's and the observer's kernels and no
+    warm-up, so the TCU compiles its shift laws in the run (at the first shift, for tens of
+    seconds while the lockstep plant waits for its answer) and the observer its estimator:
+    the bag is the warm run's, message for message. (The plant loads its stepper; compiling
+    it too would only make the test slower: the plant compiles before it starts, which no
+    message can see.)"""
+    import shutil
+    warm = os.environ["NUMBA_CACHE_DIR"]                 # set by hm440_sim from the sources' hash
+    cold = tmp_path / "numba_cache_without_the_tcu_and_observer"
+    shutil.copytree(warm, cold, ignore=shutil.ignore_patterns("hm440_tcu_*", "controllers_*", "hm440_observer_*",
+                                                              "*.lock"))
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(cold))
     monkeypatch.setenv("HM440_WARMUP", "0")
     code, bag, said = launched(tmp_path, "cold", ros_params)
     assert code == 0, said[-3000:]
