@@ -195,7 +195,8 @@ def load_tune(name_or_path: str, params_file: str | None = None, trials: int | N
                                                 "must be others")
     holdout = replace(samples, runs=_number(path, "holdout.runs", holdout_raw.get("runs", 1000), positive=True,
                                             integer=True), seed=holdout_seed)
-    seed_results = raw.get("seed_results", study.seed_results) or {}
+    # the sample study's reported numbers are the seed's for its own scenarios only
+    seed_results = raw.get("seed_results", study.seed_results if scenarios == study.scenarios else {}) or {}
     return Tune(path, str(raw.get("name", os.path.basename(path)[:-5])), str(raw.get("description", "")), controller,
                 scenarios, shift, gains, samples, nominal, terms, penalty, trial_count, seed, holdout, seed_results,
                 params_file)
