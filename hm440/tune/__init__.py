@@ -14,12 +14,10 @@ import os
 import sys
 import time
 
-import numpy as np
-
 from hm440_sim.config import ConfigError
 from hm440.study.runner import RunTask, dask_cluster, local_pool, read_stamp
 
-from .spec import Tune, load_tune, objective_value, tune_names
+from .spec import Tune, load_tune, objective_value, statistics_by_scenario, tune_names
 
 __all__ = ["Tune", "load_tune", "run_tune", "tune_names", "evaluate_gains"]
 
@@ -171,20 +169,3 @@ def _hand_set(tune: Tune, out_dir: str, workers: int, scheduler: str | None) -> 
 def best_gains(study) -> dict:
     """The best trial's gains; ties go to the earlier trial (optuna's rule)."""
     return {k: float(v) for k, v in study.best_trial.params.items()}
-
-
-def statistics_by_scenario(tune: Tune, rows: list[dict]) -> dict:
-    """Per scenario: runs, completed, and each objective metric's statistics over the completed."""
-    from hm440.study.results import statistics
-    out = {}
-    for scenario in tune.scenarios:
-        mine = [r for r in rows if r["scenario"] == scenario]
-        ok = [r for r in mine if r["status"] == "ok"]
-        metrics = {}
-        for metric in dict.fromkeys(t.metric for t in tune.terms):
-            x = np.array([r[metric] for r in ok if isinstance(r.get(metric), float) and math.isfinite(r[metric])])
-            metrics[metric] = statistics(x)
-        out[scenario] = {"runs": len(mine), "ok": len(ok), "metrics": metrics,
-                         "failed": {s: sum(1 for r in mine if r["status"] == s)
-                                    for s in sorted({r["status"] for r in mine}) if s != "ok"}}
-    return out

@@ -14,8 +14,8 @@ from hm440_sim.config import DEFAULT_PARAMS, load_params, load_yaml
 from hm440_metrics.quality import json_ready
 from hm440.figures import save_figure
 
-from . import best_gains, evaluate_gains, statistics_by_scenario
-from .spec import Tune, objective_value
+from . import best_gains, evaluate_gains
+from .spec import Tune, objective_value, statistics_by_scenario
 
 BELIEF_FILE = "best_belief.yaml"
 

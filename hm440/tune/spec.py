@@ -202,24 +202,37 @@ def load_tune(name_or_path: str, params_file: str | None = None, trials: int | N
                 params_file)
 
 
+def statistics_by_scenario(tune: Tune, rows: list[dict]) -> dict:
+    """Per scenario: runs, completed, the failures by status, and each objective metric's
+    statistics (hm440.study.results.statistics) over the completed runs' finite values."""
+    import numpy as np
+
+    from hm440.study.results import statistics
+    out = {}
+    for scenario in tune.scenarios:
+        mine = [r for r in rows if r["scenario"] == scenario]
+        ok = [r for r in mine if r["status"] == "ok"]
+        metrics = {}
+        for metric in dict.fromkeys(t.metric for t in tune.terms):
+            x = np.array([r[metric] for r in ok if isinstance(r.get(metric), float) and math.isfinite(r[metric])])
+            metrics[metric] = statistics(x)
+        out[scenario] = {"runs": len(mine), "ok": len(ok), "metrics": metrics,
+                         "failed": {s: sum(1 for r in mine if r["status"] == s)
+                                    for s in sorted({r["status"] for r in mine}) if s != "ok"}}
+    return out
+
+
 def objective_value(tune: Tune, rows: list[dict]) -> tuple[float, dict]:
     """The tune's objective over one trial's rows (every sample x scenario): per scenario
     the weighted statistics of its completed shifts, averaged over the scenarios, plus the
     penalty for every run that is not ``ok``. Returns (value, the parts)."""
-    import numpy as np
-
-    from hm440.study.results import statistics
     parts: dict[str, float] = {}
     value = 0.0
     failed = 0
-    for scenario in tune.scenarios:
-        mine = [r for r in rows if r["scenario"] == scenario]
-        ok = [r for r in mine if r["status"] == "ok"]
-        failed += len(mine) - len(ok)
+    for scenario, stats in statistics_by_scenario(tune, rows).items():
+        failed += stats["runs"] - stats["ok"]
         for term in tune.terms:
-            x = np.array([r[term.metric] for r in ok if isinstance(r.get(term.metric), float)
-                          and math.isfinite(r[term.metric])])
-            stat = statistics(x)
+            stat = stats["metrics"][term.metric]
             key = "p50" if term.statistic == "median" else term.statistic
             number = stat.get(key, math.nan) if stat["n"] else math.nan
             parts[f"{scenario}.{term.statistic}_{term.metric}"] = number
