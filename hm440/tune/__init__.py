@@ -126,12 +126,13 @@ def run_tune(tune: Tune, out_dir: str, workers: int | None = None, scheduler: st
         study.enqueue_trial({g.name: g.nominal for g in tune.gains})     # the search starts from the hand-set gains
     done = len(complete())
     bar = _Bar(tune.trials, min(done, tune.trials), progress)
-    ran = 0
+    ran = runs = 0
     try:
         while len(complete()) < tune.trials:
             trial = study.ask(distributions)
             gains = {name: float(trial.params[name]) for name in distributions}
             rows = evaluate_gains(tune, tune.samples, gains, workers, scheduler)
+            runs += len(rows)
             value, parts = objective_value(tune, rows)
             for key, number in parts.items():
                 trial.set_user_attr(key, number if math.isfinite(number) else None)
@@ -141,7 +142,6 @@ def run_tune(tune: Tune, out_dir: str, workers: int | None = None, scheduler: st
     finally:
         bar.close()
     wall = time.perf_counter() - started
-    runs = ran * len(sample_tasks(tune, tune.samples, {}))
     return {"study": study, "hand_set": hand_set, "timing": {"trials_run": ran, "trials_resumed": done, "wall_s": wall, "runs": runs,
                                        "runs_per_s": runs / wall if wall > 0 else 0.0,
                                        "workers": "dask " + scheduler if scheduler else workers}}

@@ -436,8 +436,8 @@ def pid_law_pressures(design, channels, settings, geometry, mu, converter_record
         if c[C_APPLY] != 0.0:
             lag = max(lag, err)
         offset = law[L_OFFSET + k]
-        if offset != 0.0:
-            law[L_OFFSET + k] = offset * (bleed / (bleed + dt)) if bleed > 0.0 else 0.0
+        if offset != 0.0:                # only set with a bleed time (take-over)
+            law[L_OFFSET + k] = offset * (bleed / (bleed + dt))
         u = pid_update(pids[k], err, dt, law[L_FF + k] + offset + (damp if k == damp_k else 0.0))
         if law[L_SYNCED] != 0.0 and c[C_SIGN] * (c[C_D_FROM] - c[C_D_TO]) > 0.0 and u < law[L_LAST + k]:
             u = law[L_LAST + k]      # oncoming element has reached sync: never let go before lock-up
