@@ -249,7 +249,11 @@ def _bag_play(args) -> int:
         pump = lambda: executor.spin_once(timeout_sec=0.0)   # noqa: E731
         player.wait_for_subscribers(args.wait_subscribers, pump)
         player.play(spin_once=pump)
+        unacknowledged = player.wait_until_delivered(args.wait_acknowledged)
         print(f"played {player.published} messages from {args.path}")
+        if unacknowledged:
+            print(f"hm440 bag play: {', '.join(unacknowledged)}: not acknowledged by every subscriber "
+                  f"within {args.wait_acknowledged:g} s", file=sys.stderr)
         if player.damage:
             print(f"hm440 bag play: {args.path}: {player.damage}: the bag is not the whole recording",
                   file=sys.stderr)
@@ -480,6 +484,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--clock", type=float, default=0.0, help="publish /clock from the bag's time at HZ")
     q.add_argument("--wait-subscribers", type=float, default=0.0,
                    help="first wait up to S seconds for every topic to have a subscriber")
+    q.add_argument("--wait-acknowledged", type=float, default=5.0,
+                   help="at the end, wait up to S seconds for every subscriber to acknowledge every message")
     q.set_defaults(func=_cmd_bag)
     q = bag_sub.add_parser("resim", help="drive the plant from a bag's recorded commands, compare the speeds")
     q.add_argument("path")

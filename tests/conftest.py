@@ -79,9 +79,44 @@ def seed53_cli_run(tmp_path_factory):
 ROS_DOMAIN_BASE, ROS_DOMAIN_SPAN = 100, 130     # ids 100..229 (Fast DDS allows up to 232)
 
 
+ROS_FIXTURES = {"ros_domain", "module_ros_domain"}
+NO_DOMAIN_ID = "233"      # Fast DDS computes no port for it: a participant made there fails at once
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every test with a ROS domain of its own is marked ``ros`` (``pytest -m "not ros"``
+    runs the rest) and put in one xdist group, so that under ``-n 2 --dist loadgroup`` the
+    ROS tests run one at a time in one worker while the other runs the rest."""
+    for item in items:
+        if ROS_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.ros)
+        if item.get_closest_marker("ros"):
+            item.add_marker(pytest.mark.xdist_group("ros"))
+
+
+@pytest.fixture(autouse=True)
+def _no_dds_outside_ros_tests(request, monkeypatch):
+    """A test not marked ``ros`` gets a domain id no participant can join: one that starts
+    DDS anyway (in this process or a child) fails instead of joining another test's domain."""
+    if request.node.get_closest_marker("ros") is None:
+        monkeypatch.setenv("ROS_DOMAIN_ID", NO_DOMAIN_ID)
+
+
+_DOMAINS_USED = [0]
+
+
 def _ros_domain_env(patch):
+    """A domain id no other test of this session has: under pytest-xdist each worker
+    (PYTEST_XDIST_WORKER=gwN, PYTEST_XDIST_WORKER_COUNT) takes ids of its own slice, one
+    after the other; alone, the slice is the whole span, from a start drawn from the pid
+    and the clock (another pytest on this machine is unlikely to share it)."""
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    worker = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").lstrip("gw") or 0)
+    width = ROS_DOMAIN_SPAN // workers
+    start = 0 if workers > 1 else os.getpid() + int(time.time() * 1000)
+    _DOMAINS_USED[0] += 1
     patch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    patch.setenv("ROS_DOMAIN_ID", str(ROS_DOMAIN_BASE + (os.getpid() + int(time.time() * 1000)) % ROS_DOMAIN_SPAN))
+    patch.setenv("ROS_DOMAIN_ID", str(ROS_DOMAIN_BASE + worker * width + (start + _DOMAINS_USED[0]) % width))
 
 
 @pytest.fixture

@@ -80,19 +80,18 @@ def test_bad_bags_give_one_line_and_exit_2(tmp_path, make):
 @pytest.mark.parametrize("stop", ["SIGINT", "SIGTERM"])
 def test_record_then_play_round_trip(tmp_path, ros_domain, stop):
     """bag play republishes a bag; bag record records it again and, stopped by SIGINT
-    or SIGTERM, loses nothing."""
+    or SIGTERM, loses nothing: the player waits for subscribers, and leaves only when they
+    acknowledged every message."""
     import signal
     import time
     write_bag(tmp_path / "src", n=200)
     recorder = subprocess.Popen([sys.executable, "-m", "hm440.cli", "bag", "record", "/speeds",
                                  "-o", str(tmp_path / "copy")], stderr=subprocess.PIPE, text=True)
     try:
-        time.sleep(3.0)                              # the recorder is up and subscribed
         out = hm440("bag", "play", str(tmp_path / "src"), "--rate", "2", "--clock", "100",
                     "--wait-subscribers", "20")
         assert out.returncode == 0, out.stderr
         assert "played 200 messages" in out.stdout
-        time.sleep(1.0)
         recorder.send_signal(getattr(signal, stop))  # finishes the bag cleanly
         recorder.wait(timeout=20)
     finally:

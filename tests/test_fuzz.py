@@ -118,7 +118,7 @@ stamps = st.tuples(st.integers(0, 2 ** 31 - 1), st.integers(0, 999_999_999))
 
 
 @pytest.fixture(scope="module")
-def nodes():
+def nodes(module_ros_domain):
     import rclpy
     from rclpy.parameter import Parameter
 

@@ -79,7 +79,7 @@ def test_the_command_line_sets_truth_and_belief(tmp_path):
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "friction.mu_x" in bad.stderr
 
 
-def test_nodes_build_their_models_from_their_own_trees():
+def test_nodes_build_their_models_from_their_own_trees(ros_domain):
     """The plant node on its overrides, the TCU and observer nodes on theirs."""
     import rclpy
     from rclpy.parameter import Parameter

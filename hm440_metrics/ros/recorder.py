@@ -35,6 +35,7 @@ import struct
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -350,3 +351,10 @@ class BagPlayer(Node):
                 if spin_once:
                     spin_once()
             self.done = not self.loop
+
+    def wait_until_delivered(self, seconds: float) -> list[str]:
+        """Wait until every subscriber acknowledged every message (reliable QoS): a player
+        that left before would take its last samples with it. The topics not acknowledged."""
+        deadline = time.monotonic() + seconds
+        return [topic for topic, pub in self.outputs.items()
+                if not pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))]
