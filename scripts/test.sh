@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Install what the tests need, then run them (in $HM440_TEST_WORKERS processes, default 2).
-# Exit code: pytest's, with "no tests
-# collected" (5) reported as a failure so a broken collection never passes.
+# Exit code: pytest's, with "no tests collected" (5) reported as a failure so a broken
+# collection never passes.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh || exit 1
