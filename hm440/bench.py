@@ -1,4 +1,8 @@
-"""Benchmark of the plant library: real-time factor of a scenario and where the time goes.
+"""``hm440 bench``: the stack's benchmarks, each measured side by side in one run.
+
+The plant's part (this module): the real-time factor of a scenario and where the
+time goes; the closed loops, the DDS floor (hm440.bench_dds), the user's loop
+(hm440.bench_loop) and the tune are timed beside it (``hm440 bench --help``).
 
 All numbers come from one process and one run of each configuration, measured
 side by side, so their ratios are meaningful on this machine:

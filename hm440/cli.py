@@ -1,5 +1,6 @@
 """``hm440`` command line: ratios, sim, launch, bench, bag (record, play, info, resim,
-reindex), report, reliability, scenarios (README, "Command line")."""
+reindex), report, compare, reliability, study, tune, warmup, scenarios (README,
+"Command line")."""
 from __future__ import annotations
 
 import argparse

@@ -40,7 +40,8 @@ from hm440_sim.scenario import ACTUATOR_RELEASED, Scenario
 from hm440_sim.sensors import SpeedSensors
 from hm440_sim.simulate import SimResult, make_result
 from hm440_sim.topics import GEAR_CODES, SPEED_IN_ROW, stamp_ns_of, stamp_time, valid_speeds
-from hm440_tcu.controllers import DEFAULT_TORQUE_FEEDBACK, Controller, Measurements, make_controller
+from hm440_tcu.controllers import DEFAULT_TORQUE_FEEDBACK, Controller, Measurements, ShiftingController, \
+    make_controller
 from hm440_tcu.interface import TORQUE_ESTIMATE, TORQUE_TRUTH
 
 
@@ -55,8 +56,8 @@ class ClosedLoopResult(SimResult):
     commands: np.ndarray = None          # steps x 6, the command answering the state at control_t
     estimates: np.ndarray | None = None  # steps x 6, N*m (None: no estimator)
     gear: np.ndarray = None              # steps, GEAR_CODES of the controller's gear after its step
-    target_gear: np.ndarray = None
-    phase: list = field(default_factory=list)
+    target_gear: np.ndarray = None       # (gear, target_gear, phase: None for a controller that
+    phase: list = field(default_factory=list)   # decides no gear, hm440_tcu.interface.ShiftingController)
     events: list = field(default_factory=list)
     shifts: list = field(default_factory=list)
     tcu: object = None                   # the controller
@@ -75,13 +76,12 @@ class ClosedLoopResult(SimResult):
 
 
 class RecordedCommands(Controller):
-    """A controller that answers each state with a recorded command (``commands[stamp_ns]``)."""
+    """A controller that answers each state with a recorded command (``commands[stamp_ns]``);
+    it decides no gear (the run's gear, target and phase are None)."""
 
-    def __init__(self, commands: dict, gear: str = "N"):
+    def __init__(self, commands: dict):
         super().__init__()
         self.commands = commands
-        self.gear = self.target_gear = gear
-        self.phase = "idle"
 
     def step(self, m: Measurements) -> np.ndarray:
         return np.asarray(self.commands[stamp_ns_of(m.t)], dtype=float)
@@ -128,7 +128,7 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     if TORQUE_ESTIMATE in tcu.measures and estimator is None:
         raise ValueError(f"controller {controller!r} measures torque estimates: name an estimator")
     observer: TorqueEstimator | None = make_estimator(estimator, belief, scenario.variants) if estimator else None
-    why_not = fusable(tcu, observer, sensors, faults, speed_filter, driver_at, scenario) if fused is not False else "off"
+    why_not = fusable(tcu, observer, sensors, faults, speed_filter, driver_at) if fused is not False else "off"
     if fused and why_not:
         raise ValueError(f"the fused loop cannot run this: {why_not}")
     driver_at = driver_at or scenario.driver_at
@@ -146,6 +146,7 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     last_estimate = np.zeros(len(ELEMENTS))
     row = plant.observe(state, driver_at(state.t).tolist(), previous)
     oracle = TORQUE_TRUTH in tcu.measures
+    shifting = isinstance(tcu, ShiftingController)
     wall_plant = wall_tcu = 0.0
     if not why_not:
         phase, wall_plant = run_fused(plant, state, tcu, scenario, substeps, steps, row, previous, raw, commands,
@@ -172,7 +173,8 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
         control_t[k] = t
         control_speeds[k] = speeds
         commands[k] = cmd
-        gear[k], target[k], phase[k] = GEAR_CODES[tcu.gear], GEAR_CODES[tcu.target_gear], tcu.phase
+        if shifting:
+            gear[k], target[k], phase[k] = GEAR_CODES[tcu.gear], GEAR_CODES[tcu.target_gear], tcu.phase
         c0 = time.perf_counter()
         out = raw[k * substeps:(k + 1) * substeps]
         plant.step(state, substeps, drv.tolist(), faults.applied(state.t, cmd), out)
@@ -187,5 +189,6 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
                  fused_loop=not why_not)
     return ClosedLoopResult(base.scenario, base.columns, base.data, stats, base.wall_integration_s, base.params_file,
                             base.params_overrides, control_t=control_t, control_speeds=control_speeds, commands=commands, estimates=estimates,
-                            gear=gear, target_gear=target, phase=phase, events=list(tcu.events),
-                            shifts=list(tcu.shifts), tcu=tcu, observer=observer)
+                            gear=gear if shifting else None, target_gear=target if shifting else None,
+                            phase=phase if shifting else None, events=list(tcu.events) if shifting else [],
+                            shifts=list(tcu.shifts) if shifting else [], tcu=tcu, observer=observer)

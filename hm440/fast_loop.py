@@ -44,7 +44,7 @@ FAMILY_CODES = {"open": FAMILY_OPEN, "pid": FAMILY_PID}
 EVENT_HEADROOM = 16
 
 
-def fusable(tcu, observer, sensors, faults, speed_filter, driver_at, scenario) -> str:
+def fusable(tcu, observer, sensors, faults, speed_filter, driver_at) -> str:
     """'' if the run can go through the fused loop, else why not."""
     if not isinstance(tcu, TransmissionControlUnit) or not getattr(tcu.family, "compiled", False):
         return "the controller is not compiled"

@@ -81,8 +81,8 @@ WORK = {"stack": _stack, "fused": _fused}
 
 
 def cache_dir() -> str:
-    import hm440_sim  # noqa: F401 -- sets NUMBA_CACHE_DIR from the sources' hash
-    return os.environ["NUMBA_CACHE_DIR"]
+    from hm440_sim.jit import cache_dir
+    return cache_dir()
 
 
 def _stamp() -> dict:

@@ -1,17 +1,55 @@
-"""One switch for numba: ``HM440_NO_JIT=1`` runs the physics as plain Python.
+"""numba, set up once: ``njit`` with the cache on, and ``HM440_NO_JIT=1`` to run the
+physics as plain Python (slow, but a debugger steps through it).
 
-The plant's hot loop is compiled (cache=True keeps the machine code between
-processes); with the switch the same functions run interpreted, which is slow
-but lets a debugger step through the physics.
+numba caches compiled code on disk but only notices edits to the file that
+defines a function, not to the files it calls into (hm440.fast_loop compiles the
+plant's and the TCU's functions into one loop). So the cache lives in a folder
+named after a hash of every source numba compiles or reads constants from: the
+packages with compiled code (COMPILED_PACKAGES, their ROS adapters left out) and the
+fused loop. An edit there starts a clean cache (``hm440 warmup`` fills it, once,
+before the next run); an edit anywhere else (a node, the command line, a figure)
+keeps it. The hash is computed once, here, before numba is imported, and handed to
+every child process in NUMBA_CACHE_DIR; set that yourself to override.
 """
 from __future__ import annotations
 
+import hashlib
 import os
 import time
 
 import numpy as np
 
 NO_JIT = bool(os.environ.get("HM440_NO_JIT"))
+COMPILED_PACKAGES = ("hm440_sim", "hm440_tcu", "hm440_observer")    # njit code, and what it reads
+COMPILED_FILES = (os.path.join("hm440", "fast_loop.py"),)          # the application's one compiled module
+ADAPTERS = "ros"                                                    # no compiled code in a package's ros/
+
+
+def source_hash() -> str:
+    """The compiled sources' hash (module docstring), 16 hex digits."""
+    top = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    paths = list(COMPILED_FILES)
+    for package in COMPILED_PACKAGES:
+        for folder, subfolders, files in os.walk(os.path.join(top, package)):
+            subfolders[:] = sorted(d for d in subfolders if d != ADAPTERS)
+            paths += [os.path.relpath(os.path.join(folder, f), top) for f in files if f.endswith(".py")]
+    digest = hashlib.sha256()
+    for rel in sorted(paths):
+        try:
+            with open(os.path.join(top, rel), "rb") as handle:
+                digest.update(rel.encode() + b"\0" + handle.read())
+        except OSError:             # an installed copy without the application: hash what is there
+            continue
+    return digest.hexdigest()[:16]
+
+
+def cache_dir() -> str:
+    """The numba cache's folder: NUMBA_CACHE_DIR, set from source_hash() on first use."""
+    if "NUMBA_CACHE_DIR" not in os.environ:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        os.environ["NUMBA_CACHE_DIR"] = os.path.join(base, "hm440-numba", source_hash())
+    return os.environ["NUMBA_CACHE_DIR"]
+
 
 if NO_JIT:
     def njit(*args, **kwargs):
@@ -22,6 +60,7 @@ if NO_JIT:
     def wall_seconds() -> float:
         return time.perf_counter()
 else:
+    cache_dir()                     # before numba reads its configuration
     from numba import njit as _njit
 
     def njit(*args, **kwargs):

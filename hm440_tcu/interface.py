@@ -11,9 +11,9 @@ Two levels, as ros2_control separates a controller from the manager that wires i
   shift-by-shift strategy is a :class:`~hm440_tcu.tcu.TransmissionControlUnit`
   (schedule, sequencer, holding pressures) running a :class:`ShiftLaw`.
 * :class:`ShiftLaw` -- how one shift's controlled elements are commanded, from
-  the command to lock-up; :class:`ShiftLawFamily` makes one per shift. ``open``
-  and ``pid`` are families; a new controller is a new family in a module of its
-  own plus a line in the registry (``hm440_tcu.controllers``).
+  the command to lock-up; :class:`ShiftLawFamily` makes one per shift. ``open``,
+  ``pid`` and ``smc`` are families; a new controller is a new family in a module of
+  its own plus a line in the registry (``hm440_tcu.controllers``).
 """
 from __future__ import annotations
 
@@ -60,18 +60,29 @@ class Controller(ABC):
     """A TCU strategy: one command per element per control step (module docstring)."""
 
     measures: frozenset = frozenset({SPEEDS})
-    gear: str
-    target_gear: str
-    phase: str
 
     def __init__(self):
-        self.events: list = []          # ShiftEvent, in order
-        self.shifts: list = []          # ShiftRecord, in order
         self.warnings: list = []        # what the adapter should report (/diagnostics), oldest first
 
     @abstractmethod
     def step(self, m: Measurements) -> np.ndarray:
         """Commands for the state ``m`` describes: ELEMENTS order, in the actuator's unit."""
+
+
+class ShiftingController(Controller):
+    """A controller that decides the gear: the gear it is in, the one it shifts to and the
+    shift's phase after each step (the /hm440/gear topic), and its shifts' events and
+    records. A controller that only answers with pressures (a recorded command) is a
+    plain :class:`Controller`; its runs have no gear of their own."""
+
+    gear: str
+    target_gear: str
+    phase: str
+
+    def __init__(self):
+        super().__init__()
+        self.events: list = []          # ShiftEvent, in order
+        self.shifts: list = []          # ShiftRecord, in order
 
 
 class ShiftLaw(ABC):

@@ -74,7 +74,7 @@ from hm440_sim.jit import njit
 from hm440_sim.kinematics import Kinematics
 from hm440_sim.topics import SPEED_NAMES
 
-from .interface import DRIVER, SPEEDS, Controller, Measurements, ShiftLaw, ShiftLawFamily, ramp_fraction
+from .interface import DRIVER, SPEEDS, Measurements, ShiftingController, ShiftLaw, ShiftLawFamily, ramp_fraction
 from .model import EIDX
 from .layout import (EV_FROM, EV_KIND, EV_NOTE, EV_PHASE, EV_T, EV_TO, EV_VALUE, EV_WIDTH, EVENT_CAPACITY,
                      FIRST_FORWARD, GEAR_INDEX, K_ENGAGE, K_EVENT, K_FINISH, K_PHASE, K_RECORD, LAST_FORWARD,
@@ -148,7 +148,7 @@ class TcuArrays:
     queue: np.ndarray
 
 
-class TransmissionControlUnit(Controller):
+class TransmissionControlUnit(ShiftingController):
     """Shift schedule, sequencer and holding pressures of the HM440 around a family of
     shift laws (no ROS; the step's logic compiled on ``arrays``)."""
 

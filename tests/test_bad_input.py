@@ -2,18 +2,35 @@
 (issue 13, item 8: scenario and parameter files)."""
 from __future__ import annotations
 
-import time
+import contextlib
+import tracemalloc
 
 import pytest
 import yaml
 from conftest import hm440
 
-from hm440_sim.config import ConfigError, load_params, load_yaml
+from hm440_sim.config import MAX_YAML_BYTES, ConfigError, load_params, load_yaml
 from hm440_sim.scenario import load_scenario, resolve
 
 ALIAS_BOMB = "\n".join(["a0: &a0 [lol, lol, lol, lol, lol, lol, lol, lol, lol]"]
                        + [f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]" for i in range(1, 9)]
                        + ["name: *a8"]) + "\n"
+# what parsing a hostile file may allocate at its peak: memory, not wall time, is what a
+# bomb expands (a real parameter file of ~40 kB peaks at a few MB)
+PARSE_MEMORY_BYTES = 64 * 1024 * 1024
+
+
+@contextlib.contextmanager
+def allocated():
+    """``peak()``: the most memory Python held at once inside the block (tracemalloc)."""
+    tracemalloc.start()
+    tracemalloc.reset_peak()
+    peaks = []
+    try:
+        yield lambda: peaks[0]
+    finally:
+        peaks.append(tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
 
 
 def scenario_with(tmp_path, **changes):
@@ -32,10 +49,9 @@ def scenario_with(tmp_path, **changes):
 def test_hostile_yaml_is_refused_quickly(tmp_path, text, message):
     path = tmp_path / "f.yaml"
     path.write_text(text)
-    start = time.monotonic()
-    with pytest.raises(ConfigError, match=message):
+    with allocated() as peak, pytest.raises(ConfigError, match=message):
         load_yaml(str(path))
-    assert time.monotonic() - start < 5.0          # the bomb took 63 s and 5.9 GB before
+    assert peak() < PARSE_MEMORY_BYTES              # the bomb took 63 s and 5.9 GB before
 
 
 @pytest.mark.parametrize("shifts,field,message", [
@@ -66,7 +82,6 @@ def test_a_hostile_parameter_file_is_refused(tmp_path):
 
 def test_an_endless_device_is_refused_without_reading_it_all():
     """/dev/zero has no size to check first: the read stops past the limit."""
-    start = time.monotonic()
-    with pytest.raises(ConfigError, match="larger than"):
+    with allocated() as peak, pytest.raises(ConfigError, match="larger than"):
         load_yaml("/dev/zero")
-    assert time.monotonic() - start < 5.0
+    assert peak() < 2 * MAX_YAML_BYTES                # one read of the limit and a byte, no more

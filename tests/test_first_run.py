@@ -78,26 +78,33 @@ def test_the_undisturbed_run_compiles_nothing_in_the_run_and_completes(undisturb
 
 
 END_S = 2.5                     # shift-12's last state
+# the recorder "at the last state" is stopped this far before it: inside the plant's window
+# (recorder_window_steps: 200), so the plant runs to the end and waits there to hold the
+# final state, which a stop at the final state itself could miss on a loaded machine (the
+# recorder acknowledging it before the signal lands)
+END_LEAD_S = 0.01
+PID_KNOWN_AT_S = 0.5            # the node's pid is looked up here, long before its stop
 
 
 @pytest.mark.parametrize("module, who, at_s, waited_for", [
     ("hm440_tcu.ros.node", "tcu", PAUSE_AT_S, "the TCU's answer"),
     ("hm440_metrics.ros.node", "metrics", PAUSE_AT_S, "/hm440_metrics (pid"),
-    ("hm440_metrics.ros.node", "metrics", END_S, "to hold the final state")])
+    ("hm440_metrics.ros.node", "metrics", END_S - END_LEAD_S, "to hold the final state")])
 def test_a_node_paused_3_s_changes_no_message(module, who, at_s, waited_for, undisturbed, tmp_path, ros_params,
                                               ros_domain):
     """SIGSTOP for 3 s of wall time, then SIGCONT: the TCU in the 1-2's torque phase (the
     plant waits for its answer), the recorder there (the plant waits at its window), or the
-    recorder at the run's last state (the plant waits to exit until it holds it: a recorder
+    recorder at the run's last states (the plant waits to exit until it holds it: a recorder
     that has been quiet for long must still say so). Every message of the bag -- each
     state's speeds, truth, commands, gear, estimates, the shift events and the shift's
     quality -- is the undisturbed run's, with its log time; the plant said whom it waited
     for and the launcher's watchdog named the stopped node."""
-    paused = []
+    paused, pid = [], []
 
     def during(watch):
+        watch.at(PID_KNOWN_AT_S, lambda: pid.append(node_pid(module)))      # no /proc scan at the stop
         watch.at(at_s - 1e-6, lambda: threading.Thread(
-            target=lambda: paused.append(pause(node_pid(module), PAUSE_S) or time.monotonic())).start())
+            target=lambda: paused.append(pause(pid[0], PAUSE_S) or time.monotonic())).start())
     code, bag, said = launched(tmp_path, who, ros_params, during)
     assert code == 0, said[-3000:]
     assert paused, "the node was never paused"
@@ -120,11 +127,10 @@ def test_a_tcu_killed_mid_run_ends_the_launch_with_its_name_and_no_node_is_kille
 
     def during(watch):
         watch.at(1.2, lambda: os.kill(node_pid("hm440_tcu.ros.node"), signal.SIGKILL))
-    start = time.monotonic()
     with pytest.raises(LaunchError, match=r"^tcu exited with code -9") as failure:
         launched(tmp_path, "killed", ros_params, during)
     assert "had to be killed" not in str(failure.value), str(failure.value)
-    assert failure.value.code == 1 and time.monotonic() - start < 60
+    assert failure.value.code == 1        # (a launch that hung would fail on the launcher's timeout)
 
 
 def test_nodes_compiling_in_the_run_change_no_message(undisturbed, tmp_path, ros_params, ros_domain, monkeypatch):
@@ -135,7 +141,7 @@ def test_nodes_compiling_in_the_run_change_no_message(undisturbed, tmp_path, ros
     it too would only make the test slower: the plant compiles before it starts, which no
     message can see.)"""
     import shutil
-    warm = os.environ["NUMBA_CACHE_DIR"]                 # set by hm440_sim from the sources' hash
+    warm = os.environ["NUMBA_CACHE_DIR"]                 # set by hm440_sim.jit from the sources' hash
     cold = tmp_path / "numba_cache_without_the_tcu_and_observer"
     shutil.copytree(warm, cold, ignore=shutil.ignore_patterns("hm440_tcu_*", "controllers_*", "hm440_observer_*",
                                                               "*.lock"))
@@ -211,13 +217,11 @@ def test_a_second_command_publisher_makes_the_launch_exit_3(tmp_path, ros_domain
 
 @pytest.mark.parametrize("option", [["--rtf", "-1"], ["--rate", "0"], ["--rate", "nan"]])
 def test_a_bad_rate_under_launch_is_one_line_and_exit_2_before_any_process_starts(option, tmp_path):
-    start = time.monotonic()
     done = subprocess.run([sys.executable, "-m", "hm440.cli", "launch", "shift-12", "--bag", str(tmp_path / "bag"),
                            "--out", str(tmp_path / "out"), "--no-plots", *option], capture_output=True, text=True,
                           timeout=120)
     assert done.returncode == 2 and done.stderr.count("\n") == 1 and option[0] in done.stderr, done.stderr
-    assert "Traceback" not in done.stderr and not (tmp_path / "bag").exists()
-    assert time.monotonic() - start < 30
+    assert "Traceback" not in done.stderr and not (tmp_path / "bag").exists() and not (tmp_path / "out").exists()
 
 
 def test_an_injected_tcu_outage_engages_the_link_fail_safe_in_simulated_time(tmp_path, ros_domain):

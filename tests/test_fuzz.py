@@ -4,8 +4,10 @@ a bad input is one ConfigError or BagError, a bad message a rejection."""
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import os
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -192,11 +194,35 @@ def test_damaged_bag_bytes_are_read_or_refused(tmp_path_factory, edits, cut):
     if cut is not None:
         del data[int(cut * len(data)):]
     f.write_bytes(bytes(data))
-    for read in (read_bag, scan_bag, bag_info):
-        try:
-            read(str(bag))
-        except BagError:
-            pass
+    whole = recording()
+    try:        # a bag read whole is the recording: every damage is caught (CRCs), never read as data
+        assert Counter(map(message_key, read_bag(str(bag)))) == whole
+    except BagError as exc:
+        assert str(bag) in str(exc), exc                         # the error names the bag
+    try:        # a scan keeps messages of the recording only, and says if it lost any
+        scan = scan_bag(str(bag))
+        kept = Counter(map(message_key, scan.messages))
+        assert not kept - whole
+        assert kept == whole or scan.corrupt_chunks or not scan.complete
+    except BagError as exc:
+        assert str(bag) in str(exc), exc
+    try:        # the counts never exceed the recording's, and one short of it says why
+        info = bag_info(str(bag))
+        assert info["message_count"] <= sum(whole.values())
+        assert info["message_count"] == sum(whole.values()) or not info["intact"] or info["truncated_bytes"]
+    except BagError as exc:
+        assert str(bag) in str(exc), exc
+
+
+def message_key(m):
+    return m.topic, m.t_ns, bytes(m.data)
+
+
+@functools.lru_cache(maxsize=1)
+def recording():
+    """The reference bag's messages, as a multiset of (topic, log time, bytes)."""
+    from hm440_metrics.bag import read_bag
+    return Counter(map(message_key, read_bag(REFERENCE)))
 
 
 # --------------------------------------------------------------------------- drives

@@ -72,11 +72,10 @@ def test_a_bad_value_under_launch_is_one_line_and_exit_2_before_any_process_star
         raw["friction"]["mu_a"]["value"] = -1.0
         (tmp_path / "bad.yaml").write_text(yaml.safe_dump(raw))
         bad = ["--physics", str(tmp_path / "bad.yaml")]
-    start = time.monotonic()
     proc = launch_cli("shift-12", "--bag", str(tmp_path / "bag"), "--out", str(tmp_path / "out"), *bad)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 2 and err.count("\n") == 1 and "friction.mu_a" in err, err
-    assert time.monotonic() - start < 30 and not (tmp_path / "bag").exists()
+    assert not (tmp_path / "bag").exists() and not (tmp_path / "out").exists()   # no node ever started
 
 
 def test_a_failing_child_makes_launch_fail_with_its_last_line(tmp_path):

@@ -158,16 +158,27 @@ def test_a_run_that_raises_or_never_shifts_is_recorded():
     ({"parameters": {"driveline.road_grade": {"distribution": "uniform", "low": 0.9, "high": 1.1,
                                               "relative": True}}}, "parameters.driveline.road_grade.relative"),
 ])
-def test_a_bad_study_file_is_one_line_naming_the_field_and_exit_2(tmp_path, change, field):
+def test_a_bad_study_file_is_one_line_naming_the_field_and_exit_2(tmp_path, capsys, change, field):
+    """The command line's answer, in this process (a fresh interpreter's, for two of them:
+    CLI_CHECKED; the rest would only repeat its start-up)."""
+    from hm440.cli import main
     path = study_file(tmp_path, **change)
     with pytest.raises(ConfigError) as info:
         load_study(path)
     assert info.value.field == field
-    out = subprocess.run([sys.executable, "-m", "hm440.cli", "study", path, "--out", str(tmp_path / "o"), "--quiet"],
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 2
-    lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1 and field in lines[0] and "Traceback" not in out.stderr
+    argv = ["study", path, "--out", str(tmp_path / "o"), "--quiet"]
+    if field in CLI_CHECKED:
+        out = subprocess.run([sys.executable, "-m", "hm440.cli", *argv], capture_output=True, text=True, timeout=120)
+        code, err = out.returncode, out.stderr
+    else:
+        code, err = main(argv), capsys.readouterr().err
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0] and "Traceback" not in err
+    assert not os.path.exists(tmp_path / "o")                # refused before anything ran
+
+
+CLI_CHECKED = ("parameters.friction.nope", "controllers[0]")
 
 
 def _start(path, out, workers):

@@ -16,10 +16,10 @@ from hm440_sim.scenario import Scenario
 
 from ..tcu import TransmissionControlUnit
 from . import open_loop, pid, smc
-from ..interface import INPUTS, TORQUE_FEEDBACK, Controller, Measurements, ShiftLaw, ShiftLawFamily
+from ..interface import INPUTS, TORQUE_FEEDBACK, Controller, Measurements, ShiftingController, ShiftLaw, ShiftLawFamily
 from .profile import ProfileReplay
 
-__all__ = ["REGISTRY", "make_controller", "controller_names", "check_controller", "controller_measures", "Controller", "Measurements",
+__all__ = ["REGISTRY", "make_controller", "controller_names", "check_controller", "controller_measures", "Controller", "ShiftingController", "Measurements",
            "ShiftLaw", "ShiftLawFamily", "INPUTS", "TORQUE_FEEDBACK",
            "check_torque_feedback", "uses_torques", "DEFAULT_TORQUE_FEEDBACK"]
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 from hm440_sim.scenario import Scenario
 
 from ..sequencer import IDLE
-from ..interface import Controller, Measurements
+from ..interface import Measurements, ShiftingController
 
 
-class ProfileReplay(Controller):
+class ProfileReplay(ShiftingController):
     """Commands = the scenario's actuator profiles at the state's time, by the plant's
     own interpolation (Scenario.commands_at)."""
 

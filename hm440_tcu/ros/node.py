@@ -38,7 +38,7 @@ from hm440_sim.scenario import DRIVER_LIMITS, load_scenario
 
 from ..controllers import DEFAULT_TORQUE_FEEDBACK, INPUTS, TORQUE_FEEDBACK, Measurements, check_controller, \
     controller_names, make_controller
-from ..interface import DRIVER, SPEEDS, TORQUE_ESTIMATE, TORQUE_TRUTH
+from ..interface import DRIVER, SPEEDS, TORQUE_ESTIMATE, TORQUE_TRUTH, ShiftingController
 from ..sequencer import PHASE_CODES
 
 ANSWER_POLL_S = 0.05
@@ -244,6 +244,9 @@ class TcuNode(Node):
                 self.say(self.logic.warnings.pop(0))
         header_stamp = stamp_from_ns(stamp)
         self.pub_command.publish(joint_state(header_stamp, ELEMENTS, position=command))
+        self.answered += 1
+        if not isinstance(self.logic, ShiftingController):     # it decides no gear: nothing to say of one
+            return
         self.pub_gear.publish(joint_state(header_stamp, topics.GEAR_NAMES, position=[
             topics.GEAR_CODES[self.logic.gear], topics.GEAR_CODES[self.logic.target_gear],
             PHASE_CODES.get(self.logic.phase, -1)]))
@@ -253,7 +256,6 @@ class TcuNode(Node):
             self.pub_event.publish(String(data=json.dumps(
                 {"t": round(topics.seconds_of(stamp), 9), "gear": state[0], "target_gear": state[1],
                  "phase": state[2]})))
-        self.answered += 1
 
     def say(self, warning: str, **values):
         """A WARN that is always logged and published at once (Health.problem would fold it
