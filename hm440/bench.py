@@ -47,12 +47,14 @@ RK4_STAGES = 4                  # derivatives per RK4 step (hybrid._advance)
 
 
 def step_breakdown(plant, scenario, samples: int = BREAKDOWN_SAMPLES, repeats: int = BREAKDOWN_REPEATS) -> dict:
-    """Where a step's microseconds go: each compiled part timed alone (Powertrain.part_costs)
+    """Where a step's microseconds go: each compiled part timed alone (bench_parts.part_costs)
     at ``samples`` states spread over the run, averaged; then a nominal 1 ms step's
     composition (one mode decision, four RK4 derivatives, the grid hook, and for a traced
     step one more derivative and the row). Events (a cut step) add mode decisions and
     derivatives on top."""
     import numpy as np
+
+    from hm440.bench_parts import part_costs
     n_steps = int(round(scenario.duration / plant.time_step))
     profiles = make_profiles(scenario.channels())
     state = plant.initial_state(scenario.initial)
@@ -60,7 +62,7 @@ def step_breakdown(plant, scenario, samples: int = BREAKDOWN_SAMPLES, repeats: i
     chunk = max(n_steps // samples, 1)
     for _ in range(samples):
         plant.advance(state, chunk, profiles, None)
-        per_part.append(plant.part_costs(state, profiles, repeats))
+        per_part.append(part_costs(plant, state, profiles, repeats))
     mean = {name: float(np.mean([p[name] for p in per_part])) for name in per_part[0]}
     prologue = mean["inputs"] + mean["forces"] + mean["limits"]
     untraced = mean["mode_decision"] + RK4_STAGES * mean["derivative"] + mean["grid_hook"] + mean["inputs"]

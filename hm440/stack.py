@@ -30,7 +30,10 @@ from hm440_tcu.interface import TORQUE_ESTIMATE, TORQUE_TRUTH
 NODES = ("metrics", "observer", "tcu", "plant")
 MODULES = {"plant": "hm440_sim.ros.plant_node", "tcu": "hm440_tcu.ros.node", "observer": "hm440_observer.ros.node",
            "metrics": "hm440_metrics.ros.node"}
-STOP_GRACE_S = 10.0
+# how long a node told to stop may take before it is SIGKILLed: the plant writes its outputs
+# and waits for its recorders to hold its last state, which took over 10 s on two loaded
+# cores (two test workers' stacks at once)
+STOP_GRACE_S = 30.0
 NO_PROGRESS_S = 10.0            # a node whose loop has not turned for this long is named (and again as often)
 SPEED_READERS = ("tcu", "observer", "metrics")  # the plant starts once all of them hear it
 COMMAND_READERS = ("plant", "observer")          # the TCU answers once they (and the recorder) hear it

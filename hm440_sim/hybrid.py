@@ -53,7 +53,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from .jit import njit, wall_seconds
+from .jit import njit
 
 MODE_OPEN, MODE_IN_MOTION, MODE_CAPTURED_ACCELERATING, MODE_CAPTURED_STATIC = 0, 1, 2, 3
 
@@ -624,88 +624,9 @@ def _observe(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, 
     record(sysp, t, x, u, ws, slip, lo, hi, torque, vdot, state, stats, row)
 
 
-PART_NAMES = ("inputs", "forces", "limits", "mode_decision", "derivative", "derivs", "record", "grid_hook")
-TIMING_PERTURBATION = 1e-12     # _time_parts: call i sees the state and time moved by i times this
-
-
-def _time_parts(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, repeats, row, seconds):
-    """Wall seconds of ``repeats`` calls of each part of a step at (t, x), into ``seconds``
-    (PART_NAMES order): the profiles' interpolation, the system's forces and torque boxes,
-    the mode decision (_classify: a prologue and the box LCP), one RK4 derivative
-    (_evaluate: a prologue, the captured rows' solve and derivs), derivs alone, a trace
-    row, the grid hook. Works on copies: the state is left as it was."""
-    xc, modes_c, flags_c, ws_c, stats_c = x.copy(), modes.copy(), flags.copy(), ws.copy(), stats.copy()
-    u, f, g, vdot, slip, lo, hi, a, lam, torque, rhs, sol, state, side, cand, sidx, L, dx, spare = \
-        _scratch(mech.J.shape[0], mech.J.shape[1], x.shape[0], prof_n.shape[0])
-    ns = _classify(sysp, mech, t, xc, u, ws_c, prof_t, prof_v, prof_n, flags_c, modes_c, side, sidx, L, f, g,
-                   slip, lo, hi, a, cand, state, lam, rhs, sol, stats_c)
-    _evaluate(sysp, mech, t, xc, u, ws_c, prof_t, prof_v, prof_n, modes_c, side, sidx, ns, L, f, g, slip, lo,
-              hi, torque, vdot, rhs, sol, spare, dx)
-    # every call sees a slightly different state (TIMING_PERTURBATION apart), so the compiler cannot
-    # hoist a call with loop-invariant inputs out of its loop; what the perturbation
-    # itself costs is measured alone and taken off
-    xb = xc.copy()
-    start = wall_seconds()
-    for i in range(repeats):
-        _perturb(xc, xb, i)
-    base = wall_seconds() - start
-    start = wall_seconds()
-    for i in range(repeats):
-        _perturb(xc, xb, i)
-        eval_inputs(prof_t, prof_v, prof_n, t + TIMING_PERTURBATION * i, u)
-    seconds[0] = wall_seconds() - start
-    start = wall_seconds()
-    for i in range(repeats):
-        _perturb(xc, xb, i)
-        forces(sysp, t, xc, u, ws_c, f)
-    seconds[1] = wall_seconds() - start
-    start = wall_seconds()
-    for i in range(repeats):
-        _perturb(xc, xb, i)
-        limits(sysp, t, xc, u, ws_c, slip, lo, hi)
-    seconds[2] = wall_seconds() - start
-    start = wall_seconds()
-    for i in range(repeats):
-        _perturb(xc, xb, i)
-        modes_c[:] = modes
-        flags_c[:] = flags
-        ns = _classify(sysp, mech, t, xc, u, ws_c, prof_t, prof_v, prof_n, flags_c, modes_c, side, sidx, L, f, g,
-                       slip, lo, hi, a, cand, state, lam, rhs, sol, stats_c)
-    seconds[3] = wall_seconds() - start
-    start = wall_seconds()
-    for i in range(repeats):
-        _perturb(xc, xb, i)
-        _evaluate(sysp, mech, t, xc, u, ws_c, prof_t, prof_v, prof_n, modes_c, side, sidx, ns, L, f, g, slip, lo,
-                  hi, torque, vdot, rhs, sol, spare, dx)
-    seconds[4] = wall_seconds() - start
-    start = wall_seconds()
-    for i in range(repeats):
-        _perturb(xc, xb, i)
-        derivs(sysp, t, xc, u, ws_c, slip, torque, vdot, dx)
-    seconds[5] = wall_seconds() - start
-    start = wall_seconds()
-    for i in range(repeats):
-        _perturb(xc, xb, i)
-        record(sysp, t, xc, u, ws_c, slip, lo, hi, torque, vdot, state, stats_c, row)
-    seconds[6] = wall_seconds() - start
-    start = wall_seconds()
-    for i in range(repeats):
-        _perturb(xc, xb, i)
-        grid_hook(sysp, t, xc, u, ws_c)
-    seconds[7] = wall_seconds() - start
-    for k in range(seconds.shape[0]):
-        seconds[k] = max(seconds[k] - base, 0.0)
-
-
-@njit
-def _perturb(x, base, i):
-    for j in range(x.shape[0]):
-        x[j] = base[j] + TIMING_PERTURBATION * i
-
-
 @njit
 def _scratch(m, nv, nx, n_inputs):
-    """Work arrays of one mode decision and derivative (_observe, _time_parts): inputs u;
+    """Work arrays of one mode decision and derivative (_observe; hm440.bench_parts): inputs u;
     f, g, vdot (velocities); slip, lo, hi, a, lam, torque, rhs, sol (rows); state, side,
     cand, sidx (row indices; side starts at 1); L (rows x rows); dx (state); break-away's spare."""
     return (np.zeros(n_inputs), np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(m), np.zeros(m),
@@ -717,7 +638,7 @@ def _scratch(m, nv, nx, n_inputs):
 # --------------------------------------------------------------------------- per-system steppers
 
 _SYSTEM_FUNCTIONS = ("forces", "limits", "derivs", "grid_hook", "record")
-_STEPPER_FUNCTIONS = ("_prologue", "_evaluate", "_classify", "_advance_with", "_advance", "_observe", "_time_parts")
+_STEPPER_FUNCTIONS = ("_prologue", "_evaluate", "_classify", "_advance_with", "_advance", "_observe")
 # inlined into its callers at numba's IR level (a call boundary costs each array argument
 # a reference count increment and decrement, and stops the compiler seeing through)
 _INLINED = ("_prologue",)
@@ -747,41 +668,39 @@ def make_stepper(forces, limits, derivs, grid_hook, record, allocation_free: boo
     observe(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, row) records the
     present state into ``row``.
     """
-    scope = _system_scope(forces, limits, derivs, grid_hook, record, allocation_free)
+    scope = system_scope(forces, limits, derivs, grid_hook, record, allocation_free)
     return scope["_advance"], scope["_observe"]
 
 
 def make_advance_with(forces, limits, derivs, grid_hook, record, allocation_free: bool = False):
     """The same system's advance in caller-kept work arrays (advance_scratch), for a loop that
     steps the plant once per control step: advance_with(..., out_first_row, work) -> rows."""
-    return _system_scope(forces, limits, derivs, grid_hook, record, allocation_free)["_advance_with"]
-
-
-def make_part_timer(forces, limits, derivs, grid_hook, record, allocation_free: bool = False):
-    """_time_parts compiled for one system's five functions (as make_stepper), for benchmarks:
-    time_parts(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, repeats, row,
-    seconds) (compiled at its first call only)."""
-    return _system_scope(forces, limits, derivs, grid_hook, record, allocation_free)["_time_parts"]
+    return system_scope(forces, limits, derivs, grid_hook, record, allocation_free)["_advance_with"]
 
 
 _SCOPES: dict = {}
 
 
-def _system_scope(forces, limits, derivs, grid_hook, record, allocation_free) -> dict:
+def system_scope(forces, limits, derivs, grid_hook, record, allocation_free: bool = False) -> dict:
     """The stepper's functions, each compiled (lazily) with the system's five as globals;
-    one scope per system, so the part timer calls the stepper's own compiled functions."""
+    one scope per system, so a tool compiled in it (hm440.bench_parts, compile_in_scope)
+    calls the stepper's own compiled functions."""
     key = (forces, limits, derivs, grid_hook, record, bool(allocation_free))
     if key not in _SCOPES:
         _SCOPES[key] = _new_scope(*key)
     return _SCOPES[key]
 
 
+def in_scope(py, scope: dict):
+    """The Python function ``py`` with ``scope`` as its globals (to be compiled there)."""
+    return types.FunctionType(py.__code__, scope, py.__name__, py.__defaults__, py.__closure__)
+
+
 def _new_scope(forces, limits, derivs, grid_hook, record, allocation_free) -> dict:
     scope = dict(globals())
     scope.update(zip(_SYSTEM_FUNCTIONS, (forces, limits, derivs, grid_hook, record)))
     for name in _STEPPER_FUNCTIONS:
-        py = globals()[name]
-        fn = types.FunctionType(py.__code__, scope, name, py.__defaults__, py.__closure__)
+        fn = in_scope(globals()[name], scope)
         if name in _INLINED:
             scope[name] = njit(inline="always")(fn)
         elif allocation_free and name in _UNCOUNTED:

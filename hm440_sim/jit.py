@@ -21,7 +21,7 @@ import numpy as np
 
 NO_JIT = bool(os.environ.get("HM440_NO_JIT"))
 COMPILED_PACKAGES = ("hm440_sim", "hm440_tcu", "hm440_observer")    # njit code, and what it reads
-COMPILED_FILES = (os.path.join("hm440", "fast_loop.py"),)          # the application's one compiled module
+COMPILED_FILES = (os.path.join("hm440", "fast_loop.py"), os.path.join("hm440", "bench_parts.py"))  # the application's compiled modules
 ADAPTERS = "ros"                                                    # no compiled code in a package's ros/
 
 

@@ -30,8 +30,8 @@ from .config import ConfigError, ParamTree, load_params
 from .delay import history_advance, history_read, history_store, make_history
 from .friction import (ELEMENTS, FRICTION_MODELS, MODEL_WOODS, FrictionLaw, clamp_force_for_capacity,
                        elements_from_config, friction_coefficient, torque_box)
-from .hybrid import N_STATS, PART_NAMES, STAT_RESET_ENERGY, Mechanism, advance_scratch, make_advance_with, \
-    make_mechanism, make_part_timer, make_stepper
+from .hybrid import N_STATS, STAT_RESET_ENERGY, Mechanism, advance_scratch, make_advance_with, make_mechanism, \
+    make_stepper
 from .columns import C_CAPACITY, C_MODE, C_PRESSURE, C_SLIP, C_TORQUE, COL, COLUMNS  # noqa: F401 (re-exported)
 from .identity_cache import IdentityCache
 from .jit import make_record, njit
@@ -218,10 +218,10 @@ def _record(sp, t, x, u, ws, slip, lo, hi, torque, vdot, modes, stats, row):
 
 
 # the five create no arrays: the stepper compiles without reference counting (hybrid.make_stepper)
-_SYSTEM = (_forces, _limits, _derivs, _grid_hook, _record)
-_advance, _observe = make_stepper(*_SYSTEM, allocation_free=True)
-_advance_with = make_advance_with(*_SYSTEM, allocation_free=True)
-_time_parts = make_part_timer(*_SYSTEM, allocation_free=True)     # benchmarks only
+PLANT_FUNCTIONS = (_forces, _limits, _derivs, _grid_hook, _record)
+ALLOCATION_FREE = True
+_advance, _observe = make_stepper(*PLANT_FUNCTIONS, allocation_free=ALLOCATION_FREE)
+_advance_with = make_advance_with(*PLANT_FUNCTIONS, allocation_free=ALLOCATION_FREE)
 
 
 def plant_arrays(system: PlantSystem) -> PlantArrays:
@@ -254,12 +254,6 @@ def advance_arrays_with(sa, mech, x, modes, flags, ws, stats, t0, dt, n_steps, p
 def _observe_arrays(sa, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, row):
     sp = PlantSystem(sa.ep[0], sa.cp[0], sa.hp[0], sa.dp[0], sa.elems, sa.misc[0], sa.rows_sun, sa.mass, sa.wear)
     _observe(sp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, row)
-
-
-@njit
-def _time_parts_arrays(sa, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, repeats, row, seconds):
-    sp = PlantSystem(sa.ep[0], sa.cp[0], sa.hp[0], sa.dp[0], sa.elems, sa.misc[0], sa.rows_sun, sa.mass, sa.wear)
-    _time_parts(sp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, repeats, row, seconds)
 
 
 # --------------------------------------------------------------------------- Python side
@@ -425,16 +419,6 @@ class Powertrain:
         """Work arrays for advance_arrays_with (hybrid.advance_scratch)."""
         m, nv = self.mech.J.shape
         return advance_scratch(m, nv, NX, n_inputs)
-
-    def part_costs(self, state: PlantState, profiles, repeats: int = 200) -> dict:
-        """Microseconds per call of each part of a step at ``state`` (hybrid.PART_NAMES:
-        the inputs' interpolation, forces, torque boxes, the mode decision, one RK4
-        derivative, derivs alone, a trace row, the grid hook); the state is not changed."""
-        seconds = np.zeros(len(PART_NAMES))
-        prof_t, prof_v, prof_n = profiles
-        _time_parts_arrays(self.system_arrays, self.mech, state.x, state.modes, state.flags, state.ws, state.stats,
-                           state.t, prof_t, prof_v, prof_n, int(repeats), np.zeros(len(COLUMNS)), seconds)
-        return {name: 1e6 * s / repeats for name, s in zip(PART_NAMES, seconds)}
 
     def advance(self, state: PlantState, n_steps: int, profiles, out: np.ndarray | None = None,
                 out_every: int | None = None) -> int:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Callable, ClassVar, NamedTuple
 
 import numpy as np
 
@@ -138,3 +138,28 @@ class ShiftLawFamily(ABC):
     @abstractmethod
     def start(self, from_gear: str, to_gear: str, power_on: bool) -> ShiftLaw:
         """The law of a shift commanded now."""
+
+    def compiled_law(self) -> "CompiledLaw | None":
+        """The family's compiled kernels (:class:`CompiledLaw`), which let its runs go
+        through the compiled loop (hm440.fast_loop); None: its laws run in Python only."""
+        return None
+
+
+class CompiledLaw(NamedTuple):
+    """What a shift-law family gives the compiled loop: its laws' arithmetic as two
+    @njit kernels on its own records, the same arithmetic its Python laws run.
+
+    tables: a namedtuple of arrays, read-only, of a class of the family's own (the
+    compiled loop is compiled, and cached, once per tables class);
+    new_state(): a namedtuple of arrays, one shift's state, changed in place;
+    start(tables, state, shift, power_on): a shift commanded now (``shift``: its index
+    in the family's ``shift_index``, {(from gear, to gear): index}, which a compiled
+    family keeps; ``power_on``: a bool);
+    pressures(tables, state, tau, speeds, w_out, progress, out): the controlled
+    elements' pressures ``tau`` s after the command into ``out`` (ELEMENTS order, Pa;
+    the others NaN), as :meth:`ShiftLaw.pressures` (speeds: SPEED_NAMES order)."""
+
+    tables: tuple
+    new_state: Callable
+    start: Callable
+    pressures: Callable

@@ -204,10 +204,11 @@ def test_a_grade_adds_g_sin_theta_to_the_coasting_deceleration():
 
 
 def test_timing_a_steps_parts_leaves_the_run_as_it_was():
-    """Powertrain.part_costs (hm440 bench's breakdown of a step) works on copies: the state
+    """hm440.bench_parts.part_costs (hm440 bench's breakdown of a step) works on copies: the state
     after it, and the trace the run goes on to write, are bit for bit those of a run never
     timed; every part's cost is a finite, non-negative number of microseconds."""
-    from hm440_sim.hybrid import PART_NAMES, make_profiles
+    from hm440.bench_parts import PART_NAMES, part_costs
+    from hm440_sim.hybrid import make_profiles
     from hm440_sim.powertrain import COLUMNS
     from hm440_sim.scenario import load_scenario
     scenario = load_scenario("shift-12")
@@ -220,7 +221,7 @@ def test_timing_a_steps_parts_leaves_the_run_as_it_was():
         plant.advance(state, 1100, profiles, None)      # into the 1-2 shift's torque phase
         if name == "timed":
             before = state.copy()
-            costs = plant.part_costs(state, profiles, repeats=20)
+            costs = part_costs(plant, state, profiles, repeats=20)
             for field in ("x", "modes", "flags", "ws", "stats"):
                 np.testing.assert_array_equal(getattr(state, field), getattr(before, field))
             assert state.t == before.t

@@ -106,8 +106,13 @@ def _shifts(out_dir: str) -> list:
 
 @pytest.mark.usefixtures("ros_domain")
 def test_a_rogue_estimate_publisher_never_reaches_a_command(tmp_path):
-    """Beside the observer, a node publishes NaN estimates stamped like every state: the TCU
-    acts on no estimate of those states, the shift runs on the PID, /diagnostics says so."""
+    """Beside the observer, a node publishes NaN estimates stamped like every state, each
+    racing the observer's: a state whose NaN comes first goes on without element torques
+    (the sliding-mode law then hands the shift to the PID), one whose good estimate comes
+    first was answered with it. Whichever wins, no NaN reaches a command, the shift
+    completes and /diagnostics names the bad estimates. (Which states the rogue wins
+    depends on the machine's load; the hand-over itself is checked without the race by
+    test_torques_going_bad_mid_shift_hand_it_to_the_pid and the killed observer.)"""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
@@ -143,8 +148,18 @@ def test_a_rogue_estimate_publisher_never_reaches_a_command(tmp_path):
     (q,) = [q for q in _shifts(out) if q["from_gear"] == "1"]
     assert q["complete"] and q["peak_jerk"] < 20.0
     said = _diagnostics(bag, "hm440_tcu")
-    assert any("fallback to pid: torque_estimate missing" in m for m in said), said
-    assert any("bad /hm440/torque_estimate" in m for m in said)
+    assert any("bad /hm440/torque_estimate" in m for m in said), said
+    commands = _commands(bag)
+    assert len(commands) > 1000 and np.all(np.isfinite(commands))
+
+
+def _commands(bag: str) -> np.ndarray:
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    from hm440_metrics.bag import read_bag
+    return np.array([deserialize_message(m.data, JointState).position
+                     for m in read_bag(bag, topics=[topics.PRESSURE_COMMAND])])
 
 
 @pytest.mark.usefixtures("ros_domain")

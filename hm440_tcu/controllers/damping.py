@@ -38,6 +38,7 @@ class ShiftControlSettings:
 
 
 SHAFT_PREVIOUS, SHAFT_RATE, SHAFT_STARTED = range(3)     # ShaftDamping.state
+SHAFT_STATE_SIZE = 3
 
 
 class ShaftDamping:
@@ -50,7 +51,7 @@ class ShaftDamping:
 
     def __init__(self, damping: float, lead: float, rate_filter: float, dt: float, final_drive_ratio: float):
         self.settings = np.array([damping, lead, rate_filter, dt, final_drive_ratio], dtype=float)
-        self.state = np.zeros(3)
+        self.state = np.zeros(SHAFT_STATE_SIZE)
 
     def output_torque(self, speeds) -> float:
         """Update with the state's measured speeds; the damping torque on the output

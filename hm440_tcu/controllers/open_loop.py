@@ -3,6 +3,7 @@ relative to the command, calibrated on the shift-xy scenarios."""
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 
@@ -11,7 +12,7 @@ from hm440_sim.friction import ELEMENTS
 from hm440_sim.jit import njit
 
 from ..params import SHIFT_KEYS, line_pressure, profile, shift_pair, tcu_section
-from ..interface import Measurements, ShiftLaw, ShiftLawFamily
+from ..interface import CompiledLaw, Measurements, ShiftLaw, ShiftLawFamily
 from ..model import EIDX
 
 
@@ -49,6 +50,27 @@ def open_loop_pressures(profile_t, profile_v, profile_n, shift, tau, out):
             out[e] = np.interp(tau, profile_t[shift, e, :n], profile_v[shift, e, :n])
 
 
+# the compiled law's records (interface.CompiledLaw): the packed profiles, the shift in progress
+OpenLoopTables = namedtuple("OpenLoopTables", "profile_t profile_v profile_n")
+OpenLoopState = namedtuple("OpenLoopState", "shift")
+
+
+@njit
+def open_kernel_start(tables, state, shift, power_on):
+    """CompiledLaw.start: the shift whose profiles run."""
+    state.shift[0] = shift
+
+
+@njit
+def open_kernel_pressures(tables, state, tau, speeds, w_out, progress, out):
+    """CompiledLaw.pressures: open_loop_pressures of the shift in progress."""
+    open_loop_pressures(tables.profile_t, tables.profile_v, tables.profile_n, state.shift[0], tau, out)
+
+
+def new_open_loop_state() -> OpenLoopState:
+    return OpenLoopState(np.zeros(1, dtype=np.int64))
+
+
 def load_open_loop(params: ParamTree) -> dict:
     """``tcu.open_loop``: {(from, to): (from, to, {element: (times, pressures)})} for the six shifts."""
     sec = tcu_section(params).sub("open_loop")
@@ -70,7 +92,6 @@ class OpenLoopFamily(ShiftLawFamily):
     element the shift does not profile; ``ends``: each shift's last breakpoint, s)."""
 
     name = "open"
-    compiled = True
 
     def __init__(self, params: ParamTree, kinematics=None, dt: float = 0.0):
         self.profiles = load_open_loop(params)
@@ -92,3 +113,7 @@ class OpenLoopFamily(ShiftLawFamily):
 
     def start(self, from_gear: str, to_gear: str, power_on: bool) -> OpenLoopProfile:
         return OpenLoopProfile(self, from_gear, to_gear)
+
+    def compiled_law(self) -> CompiledLaw:
+        return CompiledLaw(OpenLoopTables(self.profile_t, self.profile_v, self.profile_n), new_open_loop_state,
+                           open_kernel_start, open_kernel_pressures)

@@ -11,6 +11,7 @@ fused plant-and-TCU loop (hm440.fast_loop) run the same code.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,12 +22,12 @@ from hm440_sim.friction import ELEMENTS, MEMBERS
 from hm440_sim.jit import njit
 from hm440_sim.kinematics import Kinematics, ShiftModel
 
-from ..interface import Measurements, ShiftLaw, ShiftLawFamily
+from ..interface import CompiledLaw, Measurements, ShiftLaw, ShiftLawFamily
 from ..layout import N_ELEMENTS
 from ..model import EIDX, ElementModel, TurbineTorqueEstimator, element_pressure_for, element_torque_per_pressure
 from ..params import I_ENGINE, I_TURBINE, SHIFT_KEYS, ElementSlip, element_slip, line_pressure, shift_pair, \
     tcu_section
-from .damping import ShaftDamping, ShiftControlSettings, shaft_damping_torque
+from .damping import SHAFT_STATE_SIZE, ShaftDamping, ShiftControlSettings, shaft_damping_torque
 
 ROLES = ("apply", "release")
 
@@ -448,13 +449,35 @@ def pid_law_pressures(design, channels, settings, geometry, mu, converter_record
     law[L_PLAN_LAG] += dt * (1.0 - law[L_PLAN_RATE])
 
 
+# the compiled law's records (interface.CompiledLaw): the family's tables, one shift's state
+PidTables = namedtuple("PidTables", "design channels settings geometry mu converter shaft_settings")
+PidState = namedtuple("PidState", "pids law shaft")
+
+
+@njit
+def pid_kernel_start(tables, state, shift, power_on):
+    """CompiledLaw.start: pid_law_start, and the shaft damping at rest."""
+    pid_law_start(tables.design, tables.channels, tables.settings, shift, power_on, state.pids, state.law)
+    state.shaft[:] = 0.0
+
+
+@njit
+def pid_kernel_pressures(tables, state, tau, speeds, w_out, progress, out):
+    """CompiledLaw.pressures: pid_law_pressures on the records."""
+    pid_law_pressures(tables.design, tables.channels, tables.settings, tables.geometry, tables.mu, tables.converter,
+                      state.pids, state.law, tables.shaft_settings, state.shaft, tau, speeds, w_out, progress, out)
+
+
+def new_pid_state() -> PidState:
+    return PidState(np.zeros((N_ELEMENTS, PR_SIZE)), np.zeros(L_SIZE), np.zeros(SHAFT_STATE_SIZE))
+
+
 class PidFamily(ShiftLawFamily):
     """The Table 6.1 PID laws of the six shifts, on the TCU's believed models; their
     tables (``design_table``, ``channel_table``, ``settings_row``) are what the compiled
     law reads."""
 
     name = "pid"
-    compiled = True
 
     def __init__(self, params: ParamTree, kinematics: Kinematics, dt: float):
         self.kinematics = kinematics
@@ -507,3 +530,8 @@ class PidFamily(ShiftLawFamily):
 
     def start(self, from_gear: str, to_gear: str, power_on: bool) -> PidShiftLaw:
         return PidShiftLaw(self, from_gear, to_gear, power_on)
+
+    def compiled_law(self) -> CompiledLaw:
+        tables = PidTables(self.design_table, self.channel_table, self.settings_row, self.element_model.geometry,
+                           self.element_model.mu, self.torque_estimator.records, self.new_shaft_damping().settings)
+        return CompiledLaw(tables, new_pid_state, pid_kernel_start, pid_kernel_pressures)
