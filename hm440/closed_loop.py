@@ -55,9 +55,11 @@ class ClosedLoopResult(SimResult):
     control_speeds: np.ndarray = None    # steps x 7: the speeds it measured (SPEED_NAMES)
     commands: np.ndarray = None          # steps x 6, the command answering the state at control_t
     estimates: np.ndarray | None = None  # steps x 6, N*m (None: no estimator)
-    gear: np.ndarray = None              # steps, GEAR_CODES of the controller's gear after its step
-    target_gear: np.ndarray = None       # (gear, target_gear, phase: None for a controller that
-    phase: list = field(default_factory=list)   # decides no gear, hm440_tcu.interface.ShiftingController)
+    # steps: GEAR_CODES of the controller's gear and target after its step, its phase; all
+    # three None for a controller that decides no gear (not a ShiftingController)
+    gear: np.ndarray | None = None
+    target_gear: np.ndarray | None = None
+    phase: list | None = field(default_factory=list)
     events: list = field(default_factory=list)
     shifts: list = field(default_factory=list)
     tcu: object = None                   # the controller

@@ -6,7 +6,8 @@ defines a function, not to the files it calls into (hm440.fast_loop compiles the
 plant's and the TCU's functions into one loop). So the cache lives in a folder
 named after a hash of every source numba compiles or reads constants from: the
 packages with compiled code (COMPILED_PACKAGES, their ROS adapters left out) and the
-fused loop. An edit there starts a clean cache (``hm440 warmup`` fills it, once,
+application's compiled modules (COMPILED_FILES: the compiled loop, the bench's part
+timer). An edit there starts a clean cache (``hm440 warmup`` fills it, once,
 before the next run); an edit anywhere else (a node, the command line, a figure)
 keeps it. The hash is computed once, here, before numba is imported, and handed to
 every child process in NUMBA_CACHE_DIR; set that yourself to override.

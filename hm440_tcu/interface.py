@@ -150,7 +150,8 @@ class CompiledLaw(NamedTuple):
     @njit kernels on its own records, the same arithmetic its Python laws run.
 
     tables: a namedtuple of arrays, read-only, of a class of the family's own (the
-    compiled loop is compiled, and cached, once per tables class);
+    compiled loop is compiled once per pair of kernels; on disk it is keyed by these
+    records' classes, hm440.fast_loop.compiled_loop);
     new_state(): a namedtuple of arrays, one shift's state, changed in place;
     start(tables, state, shift, power_on): a shift commanded now (``shift``: its index
     in the family's ``shift_index``, {(from gear, to gear): index}, which a compiled
