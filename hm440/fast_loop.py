@@ -121,26 +121,43 @@ def compiled_loop(law: CompiledLaw):
     and are never run from a stale copy."""
     key = (law.start, law.pressures)
     if key not in _LOOPS:
-        scope = dict(globals(), law_start=law.start, law_pressures=law.pressures)
+        scope = dict(globals(), law_start=_inlined(law.start), law_pressures=_inlined(law.pressures))
         cached = all(kernel.__module__.split(".")[0] in COMPILED_PACKAGES for kernel in key)
         _LOOPS[key] = njit(cache=cached)(in_scope(_fused, scope))
     return _LOOPS[key]
 
 
+def _inlined(kernel):
+    """The kernel compiled to be inlined into the loop at numba's IR level: called across a
+    boundary, each array of its records would be reference-counted at every step (8-17 %
+    of the loop's time, measured side by side)."""
+    return njit(inline="always")(kernel.py_func) if hasattr(kernel, "py_func") else kernel
+
+
 def _fused(plant, tcu, inputs, outputs, work, starts, law_tables, law_state, k, steps, t_state):
     """Steps ``k`` .. ``steps`` - 1 of hm440.closed_loop's loop from the trace row
     ``work.row`` of the present state; returns (next step, plant time) when done or when
-    the TCU's event log must be emptied. (Compiled by compiled_loop, per law.)"""
+    the TCU's event log must be emptied. (Compiled by compiled_loop, per law.) Every
+    record's arrays are taken out once, here: read inside the loop, each read would count
+    a reference up and down at every step (~10 % of the loop's time)."""
     tp, tq, ts, ti, ev, queue = tcu.tp, tcu.tq, tcu.ts, tcu.ti, tcu.ev, tcu.queue
-    speeds, row, previous, law_out = work.speeds, work.row, work.previous, work.law_out
-    substeps = plant.substeps
-    n_inputs = work.inputs.shape[0]
+    speeds, row, previous, law_out, driver = work.speeds, work.row, work.previous, work.law_out, work.inputs
+    no_elements, no_decay = work.no_elements, work.no_decay
+    scen_t, scen_v, scen_n = inputs.scen_t, inputs.scen_v, inputs.scen_n
+    held_t, held_v, held_n = inputs.held_t, inputs.held_v, inputs.held_n
+    raw, commands, control_t, control_speeds = outputs.raw, outputs.commands, outputs.control_t, outputs.control_speeds
+    gear, target, phase = outputs.gear, outputs.target, outputs.phase
+    shift_of, start_controlled, start_ramp, start_end, start_decay = \
+        starts.shift_of, starts.controlled, starts.ramp, starts.end, starts.decay
+    sa, mech, x, modes, flags, ws, stats = plant.sa, plant.mech, plant.x, plant.modes, plant.flags, plant.ws, plant.stats
+    dt, substeps, plant_work = plant.dt, plant.substeps, plant.work
+    n_inputs = driver.shape[0]
     while k < steps:
         if ti[TI_N_EVENTS] > ev.shape[0] - EVENT_HEADROOM:
             break
         t = stamp_seconds(t_state)
-        eval_inputs(inputs.scen_t, inputs.scen_v, inputs.scen_n, t_state, work.inputs)
-        throttle = work.inputs[0]
+        eval_inputs(scen_t, scen_v, scen_n, t_state, driver)
+        throttle = driver[0]
         good = True
         for i in range(speeds.shape[0]):
             speeds[i] = row[SPEED_IN_ROW[i]]
@@ -153,14 +170,14 @@ def _fused(plant, tcu, inputs, outputs, work, starts, law_tables, law_state, k, 
                 if want >= 0:
                     power_on = tcu_power_on(tp, speeds, throttle)
                     p = 1 if power_on else 0
-                    s = starts.shift_of[ti[TI_GEAR], want]
+                    s = shift_of[ti[TI_GEAR], want]
                     if s >= 0:
                         law_start(law_tables, law_state, s, power_on)
-                        tcu_start(tp, tq, ts, ti, ev, t, want, power_on, 0, True, starts.controlled[p, s],
-                                  starts.ramp[p, s], starts.end[p, s], starts.decay[p, s])
+                        tcu_start(tp, tq, ts, ti, ev, t, want, power_on, 0, True, start_controlled[p, s],
+                                  start_ramp[p, s], start_end[p, s], start_decay[p, s])
                     else:
-                        tcu_start(tp, tq, ts, ti, ev, t, want, power_on, 0, False, work.no_elements, 0.0, math.nan,
-                                  work.no_decay)
+                        tcu_start(tp, tq, ts, ti, ev, t, want, power_on, 0, False, no_elements, 0.0, math.nan,
+                                  no_decay)
             if ti[TI_ACTIVE] != 0:
                 todo = tcu_update(tp, tq, ts, ti, ev, t, speeds)
                 if todo != STEP_FINISHED:
@@ -171,28 +188,25 @@ def _fused(plant, tcu, inputs, outputs, work, starts, law_tables, law_state, k, 
                     tcu_commands(tp, ts, ti, t, law_out)
             for e in range(previous.shape[0]):
                 previous[e] = ts[TS_CMD + e]
-        outputs.control_t[k] = t
+        control_t[k] = t
         for i in range(speeds.shape[0]):
-            outputs.control_speeds[k, i] = speeds[i]
+            control_speeds[k, i] = speeds[i]
         for e in range(previous.shape[0]):
-            outputs.commands[k, e] = previous[e]
-        outputs.gear[k] = GEAR_CODE_OF_INDEX[ti[TI_GEAR]]
-        outputs.target[k] = GEAR_CODE_OF_INDEX[ti[TI_TARGET]]
-        outputs.phase[k] = ti[TI_PHASE]
+            commands[k, e] = previous[e]
+        gear[k], target[k], phase[k] = GEAR_CODE_OF_INDEX[ti[TI_GEAR]], GEAR_CODE_OF_INDEX[ti[TI_TARGET]], ti[TI_PHASE]
         # the plant over the step, the driver inputs and the command held
-        for c in range(inputs.held_t.shape[0]):
-            inputs.held_t[c, 0] = t_state
+        for c in range(held_t.shape[0]):
+            held_t[c, 0] = t_state
         for c in range(N_DRIVER):
-            inputs.held_v[c, 0] = work.inputs[c]
+            held_v[c, 0] = driver[c]
         for c in range(N_DRIVER, n_inputs):
-            inputs.held_v[c, 0] = previous[c - N_DRIVER]
-        advance_arrays_with(plant.sa, plant.mech, plant.x, plant.modes, plant.flags, plant.ws, plant.stats, t_state,
-                            plant.dt, substeps, inputs.held_t, inputs.held_v, inputs.held_n,
-                            outputs.raw[k * substeps:(k + 1) * substeps], 1, 0, plant.work)
-        t_state = t_state + substeps * plant.dt
+            held_v[c, 0] = previous[c - N_DRIVER]
+        advance_arrays_with(sa, mech, x, modes, flags, ws, stats, t_state, dt, substeps, held_t, held_v, held_n,
+                            raw[k * substeps:(k + 1) * substeps], 1, 0, plant_work)
+        t_state = t_state + substeps * dt
         last = (k + 1) * substeps - 1
         for i in range(row.shape[0]):
-            row[i] = outputs.raw[last, i]
+            row[i] = raw[last, i]
         k += 1
     return k, t_state
 
