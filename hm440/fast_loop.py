@@ -121,17 +121,10 @@ def compiled_loop(law: CompiledLaw):
     and are never run from a stale copy."""
     key = (law.start, law.pressures)
     if key not in _LOOPS:
-        scope = dict(globals(), law_start=_inlined(law.start), law_pressures=_inlined(law.pressures))
+        scope = dict(globals(), law_start=law.start, law_pressures=law.pressures)
         cached = all(kernel.__module__.split(".")[0] in COMPILED_PACKAGES for kernel in key)
         _LOOPS[key] = njit(cache=cached)(in_scope(_fused, scope))
     return _LOOPS[key]
-
-
-def _inlined(kernel):
-    """The kernel compiled to be inlined into the loop at numba's IR level: called across a
-    boundary, each array of its records would be reference-counted at every step (8-17 %
-    of the loop's time, measured side by side)."""
-    return njit(inline="always")(kernel.py_func) if hasattr(kernel, "py_func") else kernel
 
 
 def _fused(plant, tcu, inputs, outputs, work, starts, law_tables, law_state, k, steps, t_state):
