@@ -78,7 +78,8 @@ def test_unknown_scenario_gives_exit_2(tmp_path, target):
 
 
 def test_bench_json_reports_the_realtime_factor():
-    out = hm440("bench", "--json", "--plant-only")
+    """The report's keys, on shift-12 (2.5 s; the default seed-5.3 is 20 s: hm440 bench's)."""
+    out = hm440("bench", "--json", "--plant-only", "--scenario", "shift-12")
     assert out.returncode == 0, out.stderr
     report = json.loads(out.stdout)
     assert report["realtime_factor"] > 0
