@@ -14,7 +14,9 @@ fi
 want="$(sha256sum pyproject.toml | cut -d' ' -f1)"
 if [ "$(cat "$STAMP" 2>/dev/null)" != "$want" ] || ! .venv/bin/python -c "import hm440.cli" 2>/dev/null; then
   .venv/bin/python -m pip install --quiet --upgrade pip
-  .venv/bin/python -m pip install --quiet -e ".[test]"
+  # --no-compile: Python writes each module's bytecode when it is first imported instead
+  # of pip compiling every installed file (a fresh install: 50 s -> 23 s here)
+  .venv/bin/python -m pip install --quiet --no-compile -e ".[test]"
   echo "$want" > "$STAMP"
 fi
 .venv/bin/python -m hm440.cli warmup
