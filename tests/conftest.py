@@ -69,6 +69,24 @@ def hm440(*args, timeout: float = 300):
                           timeout=timeout)
 
 
+def cli(*args):
+    """The hm440 command line in this process (hm440.cli.main): a CompletedProcess of its
+    exit code and what it printed -- for commands that start no node, where a fresh
+    interpreter (hm440()) would only add its start-up; each test keeps one of its cases
+    in hm440(), so a line printed at import or a traceback there is still seen."""
+    import contextlib
+    import io
+
+    from hm440.cli import main
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(list(args))
+        except SystemExit as exc:          # argparse's refusals
+            code = exc.code if isinstance(exc.code, int) else 1
+    return subprocess.CompletedProcess(["hm440", *args], code, out.getvalue(), err.getvalue())
+
+
 @pytest.fixture(scope="session")
 def seed53_cli_run(tmp_path_factory):
     """``hm440 sim seed-5.3 --plant-only --no-plots`` once per session: (process, output folder)."""

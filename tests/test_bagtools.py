@@ -6,6 +6,7 @@ import sys
 
 import pytest
 
+from conftest import cli
 from conftest import hm440 as run_cli
 
 from hm440_metrics.bag import BagWriter, read_bag, read_metadata
@@ -71,8 +72,9 @@ def test_bad_bags_give_one_line_and_exit_2(tmp_path, make):
         write_bag(target)
         data = (target / "x_0.mcap").read_bytes()
         (target / "x_0.mcap").write_bytes(data[:5])
+    run = hm440 if make == "missing" else cli          # one case in a fresh interpreter
     for command in ("info", "reindex"):
-        out = hm440("bag", command, str(target))
+        out = run("bag", command, str(target))
         assert out.returncode == 2, (command, out.stdout, out.stderr)
         assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr
 

@@ -8,7 +8,7 @@ import random
 import shutil
 
 import pytest
-from conftest import hm440
+from conftest import cli, hm440
 
 from hm440_metrics.bag import BagError, bag_file_name, read_bag, scan_bag
 from hm440_metrics.bagtools import bag_info
@@ -95,7 +95,10 @@ def test_the_command_line_says_one_line_on_a_damaged_bag(tmp_path, command, dama
         bag = damaged_copy(tmp_path, garble)
     else:
         bag = damaged_copy(tmp_path, lambda data: data.__delitem__(slice(len(data) // 2, None)))
-    done = hm440(*[bag if arg == "BAG" else arg for arg in command], timeout=120)
+    argv = [bag if arg == "BAG" else arg for arg in command]
+    # the commands that start no node run in this process but for one damage each
+    done = hm440(*argv, timeout=120) if damage == "metadata" or command[:2] in (["bag", "play"], ["bag", "resim"]) \
+        else cli(*argv)
     assert "Traceback" not in done.stderr, done.stderr[-2000:]
     assert done.returncode in (0, 2), done.stderr
     if done.returncode == 2:

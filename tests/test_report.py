@@ -3,7 +3,7 @@ import json
 import os
 
 import pytest
-from conftest import closed_loop, hm440
+from conftest import cli, closed_loop, hm440
 
 BAG = os.path.join(os.path.dirname(__file__), "..", "bags", "shift-12-pid")
 
@@ -17,7 +17,7 @@ def seed_folder(seed53_cli_run):
 
 
 def test_report_json_of_a_bag_has_the_stable_keys():
-    out = hm440("report", BAG, "--json")
+    out = cli("report", BAG, "--json")
     assert out.returncode == 0, out.stderr
     shifts = json.loads(out.stdout)["shift-12-pid"]
     assert len(shifts) == 1
@@ -33,13 +33,13 @@ def test_report_json_of_a_bag_has_the_stable_keys():
 
 
 def test_report_of_a_sim_folder_finds_the_three_upshifts(seed_folder):
-    shifts = json.loads(hm440("report", seed_folder, "--json").stdout)[os.path.basename(seed_folder)]
+    shifts = json.loads(cli("report", seed_folder, "--json").stdout)[os.path.basename(seed_folder)]
     assert [(s["from_gear"], s["to_gear"]) for s in shifts] == [("1", "2"), ("2", "3"), ("3", "4")]
     assert all(s["complete"] for s in shifts)
 
 
 def test_two_runs_give_open_closed_reduction_tables(seed_folder, tmp_path):
-    out = hm440("report", seed_folder, BAG, "--figures", str(tmp_path))
+    out = cli("report", seed_folder, BAG, "--figures", str(tmp_path))
     assert out.returncode == 0, out.stderr
     assert "reduction %" in out.stdout and "1-2 shift" in out.stdout
     assert os.path.exists(tmp_path / "shift-12-pid" / "shift_1-2.png")
@@ -101,7 +101,7 @@ def test_a_bag_is_scored_with_the_gearing_its_recorder_noted(tmp_path):
     assert read_metadata(bag)["custom_data"][PARAMS_FILE_KEY] == other
 
     def shift(*extra):
-        out = hm440("report", str(bag), "--json", *extra)
+        out = cli("report", str(bag), "--json", *extra)
         assert out.returncode == 0, out.stderr
         [q] = json.loads(out.stdout)["shift-12-pid"]
         return q
@@ -110,10 +110,10 @@ def test_a_bag_is_scored_with_the_gearing_its_recorder_noted(tmp_path):
     from hm440_sim.config import DEFAULT_PARAMS
     right = shift("--params", DEFAULT_PARAMS)
     assert right["complete"] and right["duration_s"] == pytest.approx(live["duration_s"], rel=1e-9)
-    missing = hm440("report", str(bag), "--params", str(tmp_path / "none.yaml"))
+    missing = cli("report", str(bag), "--params", str(tmp_path / "none.yaml"))
     assert missing.returncode != 0 and "none.yaml" in missing.stderr and "Traceback" not in missing.stderr
     os.remove(other)                    # the run's own file is not on this machine
-    gone = hm440("report", str(bag))
+    gone = cli("report", str(bag))
     assert gone.returncode != 0 and "Traceback" not in gone.stderr
     assert other in gone.stderr and "custom_data" in gone.stderr and "--params" in gone.stderr
 
@@ -149,10 +149,10 @@ def test_any_number_of_runs_side_by_side(tmp_path):
     folders = []
     for controller in ("open", "pid", "smc"):
         folder = str(tmp_path / controller)
-        out = hm440("sim", "shift-32", "--plant-only", "--controller", controller, "--out", folder, "--no-plots")
+        out = cli("sim", "shift-32", "--plant-only", "--controller", controller, "--out", folder, "--no-plots")
         assert out.returncode == 0, out.stderr
         folders.append(folder)
-    out = hm440("report", *folders)
+    out = cli("report", *folders)
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     assert lines[0] == "3-2 shift" and lines[1].split() == ["open", "pid", "smc"]
