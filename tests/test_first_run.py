@@ -35,9 +35,15 @@ def ros_params(tmp_path_factory):
     return str(path)
 
 
+# the runs' control rate: what these tests check (no message changed by a stop, a kill
+# named, nothing compiled in the run) holds at any rate; 250 Hz is a quarter of 1 kHz's
+# DDS traffic, the most of a lockstep run's CPU
+RATE_HZ = 250.0
+
+
 def launched(tmp_path, tag, ros_params, during=None, **options):
-    """hm440.stack.launch of shift-12 (PID) in this process; ``during(clock_watch)`` sets up
-    what happens in the run. Returns (exit code, bag folder, what the launcher printed)."""
+    """hm440.stack.launch of shift-12 (PID) at RATE_HZ in this process; ``during(clock_watch)``
+    sets up what happens in the run. Returns (exit code, bag folder, what the launcher printed)."""
     from hm440.stack import StackOptions, launch
     bag, out = str(tmp_path / f"{tag}_bag"), str(tmp_path / f"{tag}_out")
     stream = io.StringIO()
@@ -46,7 +52,8 @@ def launched(tmp_path, tag, ros_params, during=None, **options):
         if during:
             during(watch)
         code = launch(StackOptions(scenario="shift-12", out_dir=out, bag_dir=bag, params_file=ros_params,
-                                   watchdog_s=WATCHDOG_S, **options), timeout_s=TIMEOUT_S, stream=stream)
+                                   watchdog_s=WATCHDOG_S, rate_hz=RATE_HZ, **options), timeout_s=TIMEOUT_S,
+                      stream=stream)
     finally:
         if watch:
             watch.close()
@@ -78,8 +85,8 @@ def test_the_undisturbed_run_compiles_nothing_in_the_run_and_completes(undisturb
 
 
 END_S = 2.5                     # shift-12's last state
-# the recorder "at the last state" is stopped this far before it: inside the plant's window
-# (recorder_window_steps: 200), so the plant runs to the end and waits there to hold the
+# the recorder "at the last state" is stopped this far (a few steps) before it: inside the
+# plant's window (recorder_window_steps: 200), so the plant runs to the end and waits there to hold the
 # final state, which a stop at the final state itself could miss on a loaded machine (the
 # recorder acknowledging it before the signal lands)
 END_LEAD_S = 0.01
