@@ -18,9 +18,9 @@ TIMING_PERTURBATION = 1e-12     # _time_parts: call i sees the state and time mo
 
 
 def _time_parts(sysp, mech, x, modes, flags, ws, stats, t, prof_t, prof_v, prof_n, repeats, row, seconds):
-    """(Compiled in the plant's stepper scope, see _timer.) Wall seconds of ``repeats`` calls of each part of a step at (t, x), into ``seconds``
-    (PART_NAMES order): the profiles' interpolation, the system's forces and torque boxes,
-    the mode decision (_classify: a prologue and the box LCP), one RK4 derivative
+    """Wall seconds of ``repeats`` calls of each part of a step at (t, x), into ``seconds``
+    (compiled in the plant's stepper scope, _timer; PART_NAMES order): the profiles'
+    interpolation, the system's forces and torque boxes, the mode decision (_classify: a prologue and the box LCP), one RK4 derivative
     (_evaluate: a prologue, the captured rows' solve and derivs), derivs alone, a trace
     row, the grid hook. Works on copies: the state is left as it was."""
     xc, modes_c, flags_c, ws_c, stats_c = x.copy(), modes.copy(), flags.copy(), ws.copy(), stats.copy()

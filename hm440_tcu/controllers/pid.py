@@ -4,9 +4,10 @@ damping of the drive shaft. Design and reasons: docs/model.md ("The PID shift la
 
 u = clamp(ff + K_P e + K_I int e dt + K_D de/dt, 0, line pressure) per element, the
 desired pressure for the fast actuator (6.2); the plan's clock waits while an applied
-element lags it (plan_rate), so a clutch short of capacity is never asked to catch up. The arithmetic is compiled (numba) on the
-family's packed tables and each law's state arrays, so the TCU's Python step and the
-fused plant-and-TCU loop (hm440.fast_loop) run the same code.
+element lags it (plan_rate), so a clutch short of capacity is never asked to catch up.
+The arithmetic is compiled (numba) on the family's packed tables and each law's state
+arrays, so the TCU's Python step and the compiled loop (hm440.fast_loop, through the
+family's CompiledLaw kernels) run the same code.
 """
 from __future__ import annotations
 
