@@ -31,6 +31,7 @@ import numpy as np
 from hm440_sim.hybrid import eval_inputs, in_scope
 from hm440_sim.identity_cache import IdentityCache
 from hm440_sim.jit import COMPILED_PACKAGES, njit
+from hm440_sim.columns import C_TORQUE
 from hm440_sim.powertrain import advance_arrays_with
 from hm440_sim.scenario import N_DRIVER
 from hm440_sim.topics import GEAR_CODES, SPEED_IN_ROW, SPEED_LIMIT, stamp_seconds
@@ -40,7 +41,7 @@ from hm440_tcu.layout import TI_ACTIVE, TI_GEAR, TI_N_EVENTS, TI_PHASE, TI_TARGE
 from hm440_tcu.params import ALL_GEARS, GEARS
 from hm440_tcu.sequencer import PHASES
 from hm440_tcu.tcu import STEP_FINISHED, STEP_LAW, TransmissionControlUnit, law_start, tcu_commands, \
-    tcu_filter, tcu_power_on, tcu_queue, tcu_start, tcu_update
+    tcu_filter, tcu_law_note, tcu_power_on, tcu_queue, tcu_start, tcu_update
 
 # the loop hands back to Python before a step could overflow the TCU's event log
 EVENT_HEADROOM = 16
@@ -51,7 +52,7 @@ LoopPlant = namedtuple("LoopPlant", "sa mech x modes flags ws stats dt substeps 
 LoopTcu = namedtuple("LoopTcu", "tp tq ts ti ev queue")
 LoopInputs = namedtuple("LoopInputs", "scen_t scen_v scen_n held_t held_v held_n")
 LoopOutputs = namedtuple("LoopOutputs", "raw commands control_t control_speeds gear target phase")
-LoopWork = namedtuple("LoopWork", "law_out inputs speeds row previous no_elements no_decay")
+LoopWork = namedtuple("LoopWork", "law_out inputs speeds torques row previous no_elements no_decay")
 # each shift's start as tcu_start takes it, per power-on (0/1) and shift index
 LawStarts = namedtuple("LawStarts", "shift_of controlled ramp end decay")
 
@@ -60,6 +61,8 @@ def fusable(tcu, observer, sensors, faults, speed_filter, driver_at) -> str:
     """'' if the run can go through the compiled loop, else why not."""
     if not isinstance(tcu, TransmissionControlUnit):
         return "the controller is not a shift-by-shift TCU"
+    if type(tcu).step is not TransmissionControlUnit.step or "step" in vars(tcu):
+        return "the TCU's step is replaced (its Python runs)"
     if tcu.family.compiled_law() is None:
         return f"the {tcu.family.name!r} shift laws are not compiled (no ShiftLawFamily.compiled_law kernels)"
     if tcu.tracker is not None:
@@ -135,6 +138,7 @@ def _fused(plant, tcu, inputs, outputs, work, starts, law_tables, law_state, k, 
     a reference up and down at every step (~10 % of the loop's time)."""
     tp, tq, ts, ti, ev, queue = tcu.tp, tcu.tq, tcu.ts, tcu.ti, tcu.ev, tcu.queue
     speeds, row, previous, law_out, driver = work.speeds, work.row, work.previous, work.law_out, work.inputs
+    torques = work.torques
     no_elements, no_decay = work.no_elements, work.no_decay
     scen_t, scen_v, scen_n = inputs.scen_t, inputs.scen_v, inputs.scen_n
     held_t, held_v, held_n = inputs.held_t, inputs.held_v, inputs.held_n
@@ -176,8 +180,11 @@ def _fused(plant, tcu, inputs, outputs, work, starts, law_tables, law_state, k, 
                 if todo != STEP_FINISHED:
                     law_out[:] = math.nan
                     if todo == STEP_LAW:
-                        law_pressures(law_tables, law_state, t - ts[TS_T_CMD], speeds, ts[TS_OUTPUT_SPEED],
-                                      ts[TS_PROGRESS], law_out)
+                        for e in range(torques.shape[0]):      # the plant's element torques (an oracle)
+                            torques[e] = row[C_TORQUE + e]
+                        note = law_pressures(law_tables, law_state, t - ts[TS_T_CMD], speeds, torques,
+                                             ts[TS_OUTPUT_SPEED], ts[TS_PROGRESS], law_out)
+                        tcu_law_note(ti, ev, t, note)
                     tcu_commands(tp, ts, ti, t, law_out)
             for e in range(previous.shape[0]):
                 previous[e] = ts[TS_CMD + e]
@@ -221,7 +228,8 @@ def run_fused(plant, state, tcu: TransmissionControlUnit, scenario, substeps: in
     inputs = LoopInputs(scen_t, scen_v, scen_n, np.empty((n_channels, 1)), np.empty((n_channels, 1)),
                         np.ones(n_channels, dtype=np.int64))
     outputs = LoopOutputs(raw, commands, control_t, control_speeds, gear, target, phase)
-    work = LoopWork(np.zeros(N_ELEMENTS), np.zeros(n_channels), np.zeros(len(SPEED_IN_ROW)), row.copy(), previous,
+    work = LoopWork(np.zeros(N_ELEMENTS), np.zeros(n_channels), np.zeros(len(SPEED_IN_ROW)), np.zeros(N_ELEMENTS),
+                    row.copy(), previous,
                     np.zeros(N_ELEMENTS, dtype=np.int64), np.zeros(N_ELEMENTS))
     law_state = fused.law.new_state()
 

@@ -90,10 +90,23 @@ def record_rows(rows: np.ndarray) -> np.ndarray:
     return rows.view(np.recarray) if NO_JIT else rows
 
 
+def float_record_dtype(names) -> np.dtype:
+    """The aligned dtype of a record of float64 fields ``names`` (make_record, make_records)."""
+    return np.dtype([(name, np.float64) for name in names], align=True)
+
+
+def make_records(names, rows) -> np.ndarray:
+    """A structured array of float64 fields ``names``, one row per tuple of ``rows`` (in
+    ``names`` order), whose rows read as ``row.name`` in jit code (record_rows)."""
+    out = np.zeros(len(rows), dtype=float_record_dtype(names))
+    for i, row in enumerate(rows):
+        out[i] = tuple(float(v) for v in row)
+    return record_rows(out)
+
+
 def make_record(fields: list[tuple[str, float]]) -> np.record:
     """A numpy record (one struct) with float64 fields, readable as ``rec.name`` in jit code."""
-    dtype = np.dtype([(name, np.float64) for name, _ in fields], align=True)
-    arr = np.zeros(1, dtype=dtype)
+    arr = np.zeros(1, dtype=float_record_dtype([name for name, _ in fields]))
     for name, value in fields:
         arr[0][name] = value
     return arr.view(np.recarray)[0]

@@ -130,6 +130,9 @@ class ShiftLawFamily(ABC):
 
     name: ClassVar[str]
     measures: frozenset = frozenset()       # beyond the speeds and driver inputs every TCU reads
+    # the notes its laws make of themselves (ShiftLaw.note), the code CompiledLaw.pressures
+    # returns indexing them; the first is "" (nothing said)
+    law_notes: tuple = ("",)
 
     @abstractmethod
     def covers(self, from_gear: str, to_gear: str) -> bool:
@@ -156,9 +159,12 @@ class CompiledLaw(NamedTuple):
     start(tables, state, shift, power_on): a shift commanded now (``shift``: its index
     in the family's ``shift_index``, {(from gear, to gear): index}, which a compiled
     family keeps; ``power_on``: a bool);
-    pressures(tables, state, tau, speeds, w_out, progress, out): the controlled
+    pressures(tables, state, tau, speeds, torques, w_out, progress, out): the controlled
     elements' pressures ``tau`` s after the command into ``out`` (ELEMENTS order, Pa;
-    the others NaN), as :meth:`ShiftLaw.pressures` (speeds: SPEED_NAMES order)."""
+    the others NaN), as :meth:`ShiftLaw.pressures` (speeds: SPEED_NAMES order;
+    torques: the element torques the family measures, ELEMENTS order, N*m, whatever
+    else); returns the law's note now, as a code into the family's ``law_notes`` (0:
+    none)."""
 
     tables: tuple
     new_state: Callable

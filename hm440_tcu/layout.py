@@ -70,13 +70,14 @@ _TS, TS_SIZE = _block([
 _TI, TI_SIZE = _block([
     ("gear", 1), ("target", 1), ("active", 1), ("from_gear", 1), ("queue_next", 1), ("power_on", 1),
     ("filtered", 1), ("lock_set", 1), ("bad_inputs", 1), ("refused", 1), ("n_events", 1), ("lost_events", 1),
-    ("refused_from", 1), ("refused_to", 1),
+    ("refused_from", 1), ("refused_to", 1), ("law_note", 1),
     ("controlled", N_ELEMENTS), ("hold", N_ELEMENTS), ("aux_release", N_ELEMENTS), ("aux_apply", N_ELEMENTS),
     ("release_elems", N_ELEMENTS),
     # the sequencer's
     ("phase", 1), ("freewheel", 1), ("seq_note", 1), ("slip_a", 1), ("slip_b", 1)])
 (TI_GEAR, TI_TARGET, TI_ACTIVE, TI_FROM_GEAR, TI_QUEUE_NEXT, TI_POWER_ON, TI_FILTERED, TI_LOCK_SET, TI_BAD_INPUTS,
- TI_REFUSED, TI_N_EVENTS, TI_LOST_EVENTS, TI_REFUSED_FROM, TI_REFUSED_TO, TI_CONTROLLED, TI_HOLD, TI_AUX_RELEASE,
+ TI_REFUSED, TI_N_EVENTS, TI_LOST_EVENTS, TI_REFUSED_FROM, TI_REFUSED_TO, TI_LAW_NOTE, TI_CONTROLLED, TI_HOLD,
+ TI_AUX_RELEASE,
  TI_AUX_APPLY, TI_RELEASE_ELEMS, TI_PHASE, TI_FREEWHEEL, TI_SEQ_NOTE, TI_SLIP_A, TI_SLIP_B) = _TI.values()
 
 # ---------------------------------------------------------------- the event log
@@ -84,8 +85,10 @@ EV_KIND, EV_T, EV_FROM, EV_TO, EV_PHASE, EV_NOTE, EV_VALUE = range(7)
 EV_WIDTH = 7
 EVENT_CAPACITY = 64           # rows; the Python side drains after every step (the fused loop when full)
 # kinds: a ShiftEvent; a new ShiftRecord (value: source, note: power-on flag); a sequencer phase
-# change (event + record times and note); the end of a shift (record); a garage engagement (record)
-K_EVENT, K_RECORD, K_PHASE, K_FINISH, K_ENGAGE = range(5)
+# change (event + record times and note); the end of a shift (record); a garage engagement (record);
+# a note the shift's law made of itself (event + record note + warning; note: the family's
+# ShiftLawFamily.law_notes code)
+K_EVENT, K_RECORD, K_PHASE, K_FINISH, K_ENGAGE, K_LAW_NOTE = range(6)
 # notes
 (NOTE_NONE, NOTE_POWER_ON, NOTE_POWER_OFF, NOTE_POWER_OFF_FREEWHEEL, NOTE_ENGAGE, NOTE_REFUSED, NOTE_SKIPPED,
  NOTE_FLARE, NOTE_TIMEOUT, NOTE_FREEWHEEL) = range(10)

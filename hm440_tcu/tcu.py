@@ -77,11 +77,11 @@ from hm440_sim.topics import SPEED_NAMES
 from .interface import DRIVER, SPEEDS, Measurements, ShiftingController, ShiftLaw, ShiftLawFamily, ramp_fraction
 from .model import EIDX
 from .layout import (EV_FROM, EV_KIND, EV_NOTE, EV_PHASE, EV_T, EV_TO, EV_VALUE, EV_WIDTH, EVENT_CAPACITY,
-                     FIRST_FORWARD, GEAR_INDEX, K_ENGAGE, K_EVENT, K_FINISH, K_PHASE, K_RECORD, LAST_FORWARD,
+                     FIRST_FORWARD, GEAR_INDEX, K_ENGAGE, K_EVENT, K_FINISH, K_LAW_NOTE, K_PHASE, K_RECORD, LAST_FORWARD,
                      N_ELEMENTS, N_GEARS, NOTE_ENGAGE, NOTE_FREEWHEEL, NOTE_NONE, NOTE_POWER_OFF, NOTE_POWER_OFF_FREEWHEEL,
                      NOTE_POWER_ON, NOTE_REFUSED, NOTE_SKIPPED, NOTE_TEXT, NOTE_TIMEOUT, SOURCE_COMMANDED,
                      SOURCE_SCHEDULE, SOURCES, TI_ACTIVE, TI_AUX_APPLY, TI_AUX_RELEASE, TI_CONTROLLED,
-                     TI_FILTERED, TI_FROM_GEAR, TI_GEAR, TI_HOLD, TI_LOCK_SET, TI_LOST_EVENTS, TI_N_EVENTS,
+                     TI_FILTERED, TI_FROM_GEAR, TI_GEAR, TI_HOLD, TI_LAW_NOTE, TI_LOCK_SET, TI_LOST_EVENTS, TI_N_EVENTS,
                      TI_PHASE, TI_POWER_ON, TI_QUEUE_NEXT, TI_REFUSED, TI_REFUSED_FROM, TI_REFUSED_TO,
                      TI_RELEASE_ELEMS, TI_SEQ_NOTE, TI_SIZE, TI_TARGET, TP_DT, TP_FINAL_DRIVE_RATIO, TP_HOLDING,
                      TP_INERTIA_TIMEOUT, TP_MAX_TURBINE_AFTER_DOWNSHIFT, TP_OUTPUT_FILTER, TP_P_LINE,
@@ -205,7 +205,8 @@ class TransmissionControlUnit(ShiftingController):
         a.ti[TI_REFUSED_FROM] = a.ti[TI_REFUSED_TO] = -1
         tcu_apply_holding(a.tp, a.tq, a.ts, a.ti)
         self._law = None
-        self._law_note = ""
+        # what the laws say of themselves, by the code the event log keeps (the family's first)
+        self.law_notes = list(family.law_notes)
         self._speeds = np.zeros(N_SPEEDS)
         self._law_out = np.zeros(N_ELEMENTS)
         self.bad_inputs = 0
@@ -283,6 +284,12 @@ class TransmissionControlUnit(ShiftingController):
                 self.shifts.append(ShiftRecord(a_gear, b_gear, t, bool(note), SOURCES[int(row[EV_VALUE])]))
                 continue
             rec = self.shifts[-1] if self.shifts else None
+            if kind == K_LAW_NOTE:
+                text = self.law_notes[note]
+                rec.add_note(text)
+                self.events.append(ShiftEvent(t, rec.from_gear, rec.to_gear, phase, text))
+                self.warnings.append(f"{rec.from_gear}-{rec.to_gear} shift at t = {t:.3f} s: {text}")
+                continue
             text = self._note_text(note, float(row[EV_VALUE]), b_gear)
             if kind in (K_EVENT, K_PHASE):
                 self.events.append(ShiftEvent(t, a_gear, b_gear, phase, text))
@@ -326,10 +333,17 @@ class TransmissionControlUnit(ShiftingController):
         self._law = law = None
         if a_gear in GEARS and b_gear in GEARS and self.family.covers(a_gear, b_gear):
             self._law = law = self.family.start(a_gear, b_gear, power_on)
-            self._law_note = law.note
         controlled, decay, ramp, end = law_start(law)
         tcu_start(a.tp, a.tq, a.ts, a.ti, a.ev, t, to_gear, power_on, source, law is not None, controlled, ramp,
                   end, decay)
+        if law is not None:
+            a.ti[TI_LAW_NOTE] = self._law_note_code(law.note)
+
+    def _law_note_code(self, note: str) -> int:
+        """The event log's code of a law's note (law_notes: the family's, then any other a law made)."""
+        if note not in self.law_notes:
+            self.law_notes.append(note)
+        return self.law_notes.index(note)
 
     def _update_shift(self, t: float, m: Measurements, speeds: np.ndarray):
         a = self.arrays
@@ -345,16 +359,7 @@ class TransmissionControlUnit(ShiftingController):
             law = self._law
             tau = t - float(a.ts[TS_T_CMD])
             pressures = law.pressures(tau, m, float(a.ts[TS_OUTPUT_SPEED]), float(a.ts[TS_PROGRESS]))
-            phase = self.phase
-            if law.note != self._law_note and phase in (TORQUE, INERTIA):
-                # the law changed itself (a fallback): say so, after what the step logged
-                self.drain()
-                self._law_note = law.note
-                rec = self.shifts[-1]
-                rec.add_note(law.note)
-                self.events.append(ShiftEvent(t, rec.from_gear, rec.to_gear, phase, law.note))
-                a.ti[TI_REFUSED_FROM] = a.ti[TI_REFUSED_TO] = -1
-                self.warnings.append(f"{rec.from_gear}-{rec.to_gear} shift at t = {t:.3f} s: {law.note}")
+            tcu_law_note(a.ti, a.ev, t, self._law_note_code(law.note))
             for e, p in pressures.items():
                 out[EIDX[e]] = p
         tcu_commands(a.tp, a.ts, a.ti, t, out)
@@ -430,6 +435,19 @@ def tcu_log(ti, ev, kind, t, from_gear, to_gear, phase, note, value):
 
 
 @njit
+def tcu_law_note(ti, ev, t, note):
+    """After a law's step: a change of its note (a fallback; ``note``: its code in the family's
+    law_notes) is logged in the torque and inertia phases (K_LAW_NOTE), after what the step
+    logged; elsewhere it waits for them."""
+    phase = ti[TI_PHASE]
+    if note == ti[TI_LAW_NOTE] or not (phase == PH_TORQUE or phase == PH_INERTIA):
+        return
+    ti[TI_LAW_NOTE] = note
+    tcu_log(ti, ev, K_LAW_NOTE, t, ti[TI_FROM_GEAR], ti[TI_TARGET], phase, note, 0.0)
+    ti[TI_REFUSED_FROM] = ti[TI_REFUSED_TO] = -1
+
+
+@njit
 def tcu_apply_holding(tp, tq, ts, ti):
     """The present gear's apply set at holding pressure, every other element at 0."""
     g = ti[TI_GEAR]
@@ -502,6 +520,7 @@ def tcu_start(tp, tq, ts, ti, ev, t, to_gear, power_on, source, covered, control
     a, b = ti[TI_GEAR], to_gear
     tcu_log(ti, ev, K_RECORD, t, a, b, PH_IDLE, 1 if power_on else 0, source)
     ts[TS_T_CMD] = t
+    ti[TI_LAW_NOTE] = 0
     ti[TI_ACTIVE], ti[TI_FROM_GEAR], ti[TI_TARGET] = 1, a, b
     if not covered:
         # garage shift (N -> 1 etc.): the target gear's elements at once

@@ -31,7 +31,7 @@ def assert_same_run(a, b):
 
 
 @pytest.mark.parametrize("shift", ["12", "23", "34", "43", "32", "21"])
-@pytest.mark.parametrize("controller", ["pid", "open"])
+@pytest.mark.parametrize("controller", ["pid", "open", "smc"])
 def test_fused_loop_is_the_python_loop(shift, controller):
     """Every trace value, command, phase, event and shift record bit for bit."""
     scenario = load_scenario(f"shift-{shift}")
@@ -58,8 +58,13 @@ def test_fused_loop_empties_a_full_event_log():
 def test_fused_loop_runs_only_what_it_can():
     scenario = load_scenario("shift-12")
     assert run_closed_loop(scenario, controller="pid", stop_after=5).stats["fused_loop"]
-    with pytest.raises(ValueError, match="not compiled"):
-        run_closed_loop(scenario, controller="smc", stop_after=5, fused=True)
+    with pytest.raises(ValueError, match="not a shift-by-shift TCU"):
+        run_closed_loop(scenario, controller="profile", stop_after=5, fused=True)
+    with pytest.raises(ValueError, match="estimator"):
+        run_closed_loop(scenario, controller="smc", estimator="kalman", torques="estimate", stop_after=5, fused=True)
+    tcu = make_controller("smc", load_params(), scenario, 1e-3)
+    tcu.step = tcu.step                 # a step replaced on the instance (a test's fault injection) runs in Python
+    assert not run_closed_loop(scenario, tcu=tcu, stop_after=5).stats["fused_loop"]
     with pytest.raises(ValueError, match="speed filter"):
         run_closed_loop(scenario, controller="pid", stop_after=5, fused=True, speed_filter=lambda t, y: y)
     assert not run_closed_loop(scenario, controller="pid", stop_after=5, speed_filter=lambda t, y: y).stats["fused_loop"]

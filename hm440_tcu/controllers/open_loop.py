@@ -62,9 +62,10 @@ def open_kernel_start(tables, state, shift, power_on):
 
 
 @njit
-def open_kernel_pressures(tables, state, tau, speeds, w_out, progress, out):
-    """CompiledLaw.pressures: open_loop_pressures of the shift in progress."""
+def open_kernel_pressures(tables, state, tau, speeds, torques, w_out, progress, out):
+    """CompiledLaw.pressures: open_loop_pressures of the shift in progress (no note)."""
     open_loop_pressures(tables.profile_t, tables.profile_v, tables.profile_n, state.shift[0], tau, out)
+    return 0
 
 
 def new_open_loop_state() -> OpenLoopState:

@@ -257,6 +257,11 @@ L_FF, L_LAST, L_TAKE_OVER_P, L_OFFSET = 0, N_ELEMENTS, 2 * N_ELEMENTS, 3 * N_ELE
 L_SIZE = 4 * N_ELEMENTS + 9
 
 
+# the compiled law's records (interface.CompiledLaw): the family's tables, one shift's state
+PidTables = namedtuple("PidTables", "design channels settings geometry mu converter shaft_settings")
+PidState = namedtuple("PidState", "pids law shaft")
+
+
 class PidShiftLaw(ShiftLaw):
     """The Table 6.1 controllers of one shift in progress (docs/model.md): the compiled
     pid_law_pressures on this law's state (``pids``, ``state``) and its family's tables."""
@@ -267,38 +272,33 @@ class PidShiftLaw(ShiftLaw):
         self.controlled = tuple(c.element for c in self.design.channels)
         self.lockup_ramp = self.design.lockup_ramp
         self.power_on = power_on
-        self.pids = np.zeros((N_ELEMENTS, PR_SIZE))
-        self.state = np.zeros(L_SIZE)
-        self.shaft = family.new_shaft_damping()
-        pid_law_start(family.design_table, family.channel_table, family.settings_row, family.shift_index[(from_gear, to_gear)],
-                      power_on, self.pids, self.state)
+        self.state = new_pid_state()
+        pid_kernel_start(family.tables, self.state, family.shift_index[(from_gear, to_gear)], power_on)
         self._out = np.zeros(N_ELEMENTS)
 
     @property
     def synced(self) -> bool:
-        return bool(self.state[L_SYNCED])
+        return bool(self.state.law[L_SYNCED])
 
     def pressures(self, tau: float, m: Measurements, w_out: float, progress: float) -> dict:
         """The channels' pressures ``tau`` s after the command: feed-forward, shaft damping,
         then each PID about the plan, with the sync latch."""
-        f = self.family
-        pid_law_pressures(f.design_table, f.channel_table, f.settings_row, f.element_model.geometry, f.element_model.mu,
-                          f.torque_estimator.records, self.pids, self.state, self.shaft.settings, self.shaft.state,
-                          float(tau), np.asarray(m.speeds, dtype=float), float(w_out), float(progress), self._out)
+        pid_law_pressures(self.family.tables, self.state, float(tau), np.asarray(m.speeds, dtype=float),
+                          float(w_out), float(progress), self._out)
         return {e: float(self._out[EIDX[e]]) for e in self.controlled}
 
-    def take_over(self, current: dict, shaft: ShaftDamping | None = None):
-        """Start this law in the middle of its shift from the pressures ``current`` another law
-        left (a fallback), bumplessly: at its next step the carried-torque filter starts at
-        its input and each applied element's PID integral is set so that its output is the
-        current pressure (within the integral's limits; a released element starts from its
-        feed-forward, as at a normal start); ``shaft``, the other law's shaft damping, carries
-        its state over."""
-        self.state[L_TAKE_OVER] = 1.0
-        for k, e in enumerate(ELEMENTS):
-            self.state[L_TAKE_OVER_P + k] = current.get(e, 0.0)
-        if shaft is not None:
-            self.shaft = shaft
+
+@njit
+def pid_law_take_over(law, current):
+    """Start a law in the middle of its shift from the pressures ``current`` (ELEMENTS order)
+    another law left (a fallback), bumplessly: at its next step the carried-torque filter
+    starts at its input and each applied element's PID integral is set so that its output is
+    the current pressure (within the integral's limits; a released element starts from its
+    feed-forward, as at a normal start). The other law's shaft damping state carries over
+    (the caller passes it to pid_law_pressures)."""
+    law[L_TAKE_OVER] = 1.0
+    for k in range(N_ELEMENTS):
+        law[L_TAKE_OVER_P + k] = current[k]
 
 
 @njit
@@ -332,15 +332,17 @@ def _channel_error(c, w_t, w_out, p_ref):
 
 
 @njit
-def pid_law_pressures(design, channels, settings, geometry, mu, converter_records, pids, law, shaft_settings,
-                      shaft_state, tau, speeds, w_out, progress, out):
+def pid_law_pressures(tables, state, tau, speeds, w_out, progress, out):
     """Each channel's pressure ``tau`` s after the command into ``out`` (element order; the
     others NaN): Q = T_t - J_in dw_t,ref/dt for the planned turbine acceleration
     (kinematics.ShiftModel); the feed-forward (the oncoming element takes h Q / alpha as h
     ramps in, by progress in a power-on downshift; the off-going one keeps what the oncoming
     one carries through the actuator's lag); the shaft damping (damping.py) on the
     slipping element until sync; each PID on its error about the plan, over its
-    feed-forward; the sync latch (an oncoming element at sync never loses pressure)."""
+    feed-forward; the sync latch (an oncoming element at sync never loses pressure).
+    (tables: PidTables, state: PidState.)"""
+    design, channels, settings, geometry, mu = tables.design, tables.channels, tables.settings, tables.geometry, tables.mu
+    pids, law = state.pids, state.law
     shift = int(law[L_SHIFT])
     d = design[shift]
     n = int(d[D_CHANNELS])
@@ -358,7 +360,7 @@ def pid_law_pressures(design, channels, settings, geometry, mu, converter_record
         p_dot = 0.5 * math.pi / duration * math.sin(math.pi * x / duration) * law[L_PLAN_RATE]
     else:
         p_dot = 0.0
-    t_turbine = converter_torques(converter_records[0], speeds[I_ENGINE], w_t)[1]
+    t_turbine = converter_torques(tables.converter[0], speeds[I_ENGINE], w_t)[1]
     q = t_turbine - d[D_INERTIA] * (d[D_R_TO] - d[D_R_FROM]) * p_dot * w_out
     # the feed-forward
     h = fill_fraction(tau, d[D_FILL_DELAY], d[D_FILL_TIME])
@@ -403,7 +405,7 @@ def pid_law_pressures(design, channels, settings, geometry, mu, converter_record
     # the shaft damping: extra pressure on the slipping element, 0 once it has synchronised
     damp_k = int(law[L_DAMP_K])
     if damp_k >= 0:
-        damping = shaft_damping_torque(shaft_settings, shaft_state, speeds)
+        damping = shaft_damping_torque(tables.shaft_settings, state.shaft, speeds)
         c = channels[shift, damp_k]
         slip = c[C_ALPHA] * w_t + c[C_BETA] * w_out
         law[L_DAMP] = 0.0
@@ -450,11 +452,6 @@ def pid_law_pressures(design, channels, settings, geometry, mu, converter_record
     law[L_PLAN_LAG] += dt * (1.0 - law[L_PLAN_RATE])
 
 
-# the compiled law's records (interface.CompiledLaw): the family's tables, one shift's state
-PidTables = namedtuple("PidTables", "design channels settings geometry mu converter shaft_settings")
-PidState = namedtuple("PidState", "pids law shaft")
-
-
 @njit
 def pid_kernel_start(tables, state, shift, power_on):
     """CompiledLaw.start: pid_law_start, and the shaft damping at rest."""
@@ -463,13 +460,14 @@ def pid_kernel_start(tables, state, shift, power_on):
 
 
 @njit
-def pid_kernel_pressures(tables, state, tau, speeds, w_out, progress, out):
-    """CompiledLaw.pressures: pid_law_pressures on the records."""
-    pid_law_pressures(tables.design, tables.channels, tables.settings, tables.geometry, tables.mu, tables.converter,
-                      state.pids, state.law, tables.shaft_settings, state.shaft, tau, speeds, w_out, progress, out)
+def pid_kernel_pressures(tables, state, tau, speeds, torques, w_out, progress, out):
+    """CompiledLaw.pressures: pid_law_pressures (no torques read, no note)."""
+    pid_law_pressures(tables, state, tau, speeds, w_out, progress, out)
+    return 0
 
 
 def new_pid_state() -> PidState:
+    """A law's PIDs (PR_* rows), its state (L_*) and its shaft damping's, at rest."""
     return PidState(np.zeros((N_ELEMENTS, PR_SIZE)), np.zeros(L_SIZE), np.zeros(SHAFT_STATE_SIZE))
 
 
@@ -498,6 +496,9 @@ class PidFamily(ShiftLawFamily):
         self.settings_row = np.array([st.derivative_filter, st.sync_slip, st.shaft_damping, st.actuator_lag,
                                       st.sync_progress, self.p_line, dt, st.takeover_bleed])
         self._shaft_filter = ShiftControlSettings.from_params(params).shaft_damping_filter
+        self.tables = PidTables(self.design_table, self.channel_table, self.settings_row, self.element_model.geometry,
+                                self.element_model.mu, self.torque_estimator.records,
+                                self.new_shaft_damping().settings)
 
     def _pack(self, s: int, design: PidDesign, model: ShiftModel):
         kin = self.kinematics
@@ -533,6 +534,4 @@ class PidFamily(ShiftLawFamily):
         return PidShiftLaw(self, from_gear, to_gear, power_on)
 
     def compiled_law(self) -> CompiledLaw:
-        tables = PidTables(self.design_table, self.channel_table, self.settings_row, self.element_model.geometry,
-                           self.element_model.mu, self.torque_estimator.records, self.new_shaft_damping().settings)
-        return CompiledLaw(tables, new_pid_state, pid_kernel_start, pid_kernel_pressures)
+        return CompiledLaw(self.tables, new_pid_state, pid_kernel_start, pid_kernel_pressures)

@@ -32,19 +32,25 @@ along f = (1 - exp(-sigma x)) / (1 - exp(-sigma lockup_ramp)), sigma = ``release
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass
 
+import numpy as np
+
 from hm440_sim.config import ConfigError, ParamTree
+from hm440_sim.converter import converter_torques
 from hm440_sim.friction import ELEMENTS
 from hm440_sim.gearset import GEAR_ELEMENTS
+from hm440_sim.jit import float_record_dtype, make_records, njit, record_rows
 from hm440_sim.kinematics import Kinematics, ShiftModel
 
-from ..interface import TORQUE_FEEDBACK, TORQUE_TRUTH, Measurements, ShiftLaw, ShiftLawFamily
-from ..model import EIDX, ElementModel, TurbineTorqueEstimator
-from ..params import I_ENGINE, I_TURBINE, SHIFT_KEYS, ElementSlip, element_list, line_pressure, shift_pair, \
-    tcu_section
-from .damping import ShaftDamping, ShiftControlSettings
-from .pid import PidFamily, fill_fraction
+from ..interface import TORQUE_FEEDBACK, TORQUE_TRUTH, CompiledLaw, Measurements, ShiftLaw, ShiftLawFamily
+from ..layout import N_ELEMENTS
+from ..model import EIDX, ElementModel, TurbineTorqueEstimator, element_pressure_for
+from ..params import I_ENGINE, I_TURBINE, SHIFT_KEYS, ElementSlip, element_list, element_slip, line_pressure, \
+    shift_pair, tcu_section
+from .damping import ShiftControlSettings, shaft_damping_torque
+from .pid import PidFamily, fill_fraction, new_pid_state, pid_kernel_start, pid_law_pressures, pid_law_take_over
 
 
 @dataclass(frozen=True)
@@ -127,7 +133,8 @@ def controlled_elements(apply_sets: dict, a: str, b: str) -> tuple[str | None, s
     return (on[0] if on else None), (off[0] if off else None)
 
 
-def slip_plan(tau: float, delay: float, duration: float, edge: float) -> tuple[float, float]:
+@njit
+def slip_plan(tau, delay, duration, edge):
     """Planned shift progress p_ref in [0, 1] and its rate, 1/s: 0 until ``delay``, then a
     constant rate reached and left through half-cosine blends of ``edge`` s (edge =
     duration / 2: the cycloidal plan), so the planned turbine acceleration -- the inertia
@@ -138,192 +145,236 @@ def slip_plan(tau: float, delay: float, duration: float, edge: float) -> tuple[f
     if x >= duration:
         return 1.0, 0.0
     rate = 1.0 / (duration - edge)
-
-    def blend(y):           # progress and rate y s into the blend-in
-        return rate * (0.5 * y - edge / (2.0 * math.pi) * math.sin(math.pi * y / edge)), \
-            rate * 0.5 * (1.0 - math.cos(math.pi * y / edge))
-
     if x < edge:
-        return blend(x)
+        return _plan_blend(rate, edge, x)
     if x > duration - edge:
-        p, dp = blend(duration - x)
+        p, dp = _plan_blend(rate, edge, duration - x)
         return 1.0 - p, dp
     return rate * (x - 0.5 * edge), rate
 
 
-class _Surface:
-    """One element's sliding surface (6.12) on its slip, about the shift's plan."""
+@njit
+def _plan_blend(rate, edge, y):
+    """The plan's progress and rate ``y`` s into its blend-in."""
+    return rate * (0.5 * y - edge / (2.0 * math.pi) * math.sin(math.pi * y / edge)), \
+        rate * 0.5 * (1.0 - math.cos(math.pi * y / edge))
 
-    __slots__ = ("element", "alpha", "beta", "d_from", "d_to", "measured_slip", "integral", "r")
 
-    def __init__(self, element: str, kin: Kinematics, model: ShiftModel):
-        self.element = element
-        self.alpha, self.beta = model.alpha[element], model.beta[element]
-        self.d_from, self.d_to = kin.slip(model.from_gear, element), kin.slip(model.to_gear, element)
-        self.measured_slip = ElementSlip(kin, element)          # from the speed sensors
-        self.integral = 0.0
-        self.r = 0.0
+# the compiled law's records (interface.CompiledLaw). Per shift (the family's shift_index):
+# the design's fields the law reads, the shift model's inertia and coupling, its controlled
+# elements (index, -1: none) and direction; per shift and element the model's alpha and beta
+# and the element's slip per output speed in the source and the target gear.
+SMC_DESIGN_FIELDS = ("surface_slope", "reaching_rate", "delay", "duration", "power_off_duration", "plan_edge",
+                     "fill_time", "fill_delay", "handover_progress", "inertia", "coupling", "oncoming", "offgoing",
+                     "upshift")
+SMC_SETTINGS_FIELDS = ("switching_gain", "boundary_layer", "acceleration_filter", "sync_slip", "sync_progress",
+                       "p_line", "dt")
+# one shift's scalars (NaN plan_start: the plan waits for the off-going element to let go;
+# note: 0, or the NOTE_* the law reports)
+SMC_LAW_FIELDS = ("shift", "power_on", "upshift", "oncoming", "offgoing", "ratio", "handover", "duration",
+                  "w_out_previous", "w_out_started", "dw_out", "synced", "commanded", "plan_start", "note")
+# SmcFamily.law_notes: what the law says of itself, by code
+NOTE_NOT_FINITE, NOTE_MISSING = 1, 2
+# the PID family's tables (PidTables) for the fallback, and the shaft damping's settings
+SmcTables = namedtuple("SmcTables", "design alpha beta d_from d_to slip_a slip_b settings geometry mu converter pid")
+# per element (ELEMENTS order): the surface's integral and r, the integral's blocked
+# direction (anti-windup), the last pressure and the torque asked; the PID fallback's
+# state (PidState), whose shaft damping both laws use
+SmcState = namedtuple("SmcState", "law integral r saturated last demand pid")
 
-    def turbine_acceleration(self, w_t: float, w_out: float, dw_out: float, p_ref: float, dp_ref: float,
-                             lam: float, kappa: float, st: SmcSettings, dt: float, blocked: float) -> float:
-        """dw_t/dt that makes dr/dt = -kappa r - eta sat(r/phi) (6.21)-(6.24). ``blocked``: the
-        sign of a change of the integral that would push the element's pressure further into
-        the limit it met at the last step (0: none); such a change is not made (anti-windup)."""
-        span = self.d_to - self.d_from
-        s = self.alpha * w_t + self.beta * w_out             # the slip below the drive-shaft mode
-        s_ref = w_out * (self.d_from + span * p_ref)
-        ds_ref = dw_out * (self.d_from + span * p_ref) + w_out * span * dp_ref
-        err = s - s_ref
-        if not (blocked != 0.0 and err * blocked > 0.0):
-            self.integral += err * dt
-        self.r = r = err + lam * self.integral
-        sat = max(-1.0, min(1.0, r / st.boundary_layer))
-        ds_des = ds_ref - lam * err - kappa * r - st.switching_gain * sat
-        return (ds_des - self.beta * dw_out) / self.alpha
+
+@njit
+def smc_kernel_start(tables, state, shift, power_on):
+    """CompiledLaw.start: a shift commanded now -- its surfaces at rest, the element that
+    carries the ratio and the handover element (module docstring), the plan's start, and
+    the PID fallback started as the PID family starts it."""
+    d = tables.design[shift]
+    law = state.law[0]
+    for a in (state.integral, state.r, state.saturated, state.last, state.demand):
+        a[:] = 0.0
+    on, off = int(d.oncoming), int(d.offgoing)
+    upshift = d.upshift != 0.0
+    law.shift, law.power_on, law.upshift = shift, 1.0 if power_on else 0.0, d.upshift
+    law.oncoming, law.offgoing = on, off
+    ratio = on if ((upshift or not power_on) and on >= 0) else off
+    if ratio < 0:
+        ratio = on
+    law.ratio = ratio
+    law.handover = off if ratio == on else on
+    law.duration = d.duration if power_on else d.power_off_duration
+    law.w_out_previous = law.w_out_started = law.dw_out = 0.0
+    law.synced = law.commanded = law.note = 0.0
+    # a power-off downshift with a controlled off-going element: the plan waits (smc_kernel_pressures)
+    law.plan_start = math.nan if (not power_on and not upshift and off >= 0 and ratio == on) else 0.0
+    pid_kernel_start(tables.pid, state.pid, shift, power_on)
+
+
+@njit
+def _surface_turbine_acceleration(tables, state, shift, k, w_t, w_out, dw_out, p_ref, dp_ref):
+    """dw_t/dt that makes element ``k``'s surface obey dr/dt = -kappa r - eta sat(r/phi)
+    (6.12), (6.21)-(6.24). A change of the integral that would push the element's pressure
+    further into the limit it met at the last step (state.saturated) is not made (anti-windup)."""
+    d, st = tables.design[shift], tables.settings[0]
+    alpha, beta = tables.alpha[shift, k], tables.beta[shift, k]
+    d_from = tables.d_from[shift, k]
+    span = tables.d_to[shift, k] - d_from
+    lam = d.surface_slope
+    s = alpha * w_t + beta * w_out             # the slip below the drive-shaft mode
+    s_ref = w_out * (d_from + span * p_ref)
+    ds_ref = dw_out * (d_from + span * p_ref) + w_out * span * dp_ref
+    err = s - s_ref
+    blocked = state.saturated[k]
+    if not (blocked != 0.0 and err * blocked > 0.0):
+        state.integral[k] += err * st.dt
+    r = err + lam * state.integral[k]
+    state.r[k] = r
+    sat = max(-1.0, min(1.0, r / st.boundary_layer))
+    ds_des = ds_ref - lam * err - d.reaching_rate * r - st.switching_gain * sat
+    return (ds_des - beta * dw_out) / alpha
+
+
+@njit
+def _element_pressure(tables, law, k, torque, slip):
+    """(6.26), (6.57)-(6.58): (pressure, limited) at which element ``k`` carries ``torque`` at
+    its slip with the believed mu, clamped to [0, line pressure] -- 0 for a torque against its
+    slip (it cannot make one), except for a power-on downshift's oncoming element, made ready
+    to hold at sync -- and whether it met a limit (more torque in its own sign would only push
+    it further in: to line pressure, or deeper against the slip)."""
+    st = tables.settings[0]
+    ready = k == int(law.oncoming) and k == int(law.handover) and law.power_on != 0.0
+    if torque * slip < 0.0 and abs(slip) > st.sync_slip and not ready:
+        return 0.0, True
+    p = element_pressure_for(tables.geometry, tables.mu, k, torque, slip)
+    return (st.p_line, True) if p >= st.p_line else (p, False)
+
+
+@njit
+def smc_kernel_pressures(tables, state, tau, speeds, torques, w_out, progress, out):
+    """CompiledLaw.pressures: the controlled elements' pressures ``tau`` s after the command
+    (module docstring); without six finite ``torques`` the PID law finishes the shift, taking
+    over from this law's last pressures if it had commanded. Returns the law's note (0, or
+    NOTE_NOT_FINITE once it has fallen back)."""
+    law = state.law[0]
+    shift = int(law.shift)
+    d, st = tables.design[shift], tables.settings[0]
+    finite = torques.shape[0] == N_ELEMENTS
+    for k in range(torques.shape[0]):
+        if not math.isfinite(torques[k]):
+            finite = False
+    if law.note != 0.0 or not finite:
+        if law.note == 0.0:
+            law.note = NOTE_NOT_FINITE
+            if law.commanded != 0.0:         # else the PID starts the shift as it always does
+                pid_law_take_over(state.pid.law, state.last)
+        pid_law_pressures(tables.pid, state.pid, tau, speeds, w_out, progress, out)
+        return int(law.note)
+    out[:] = math.nan
+    on, off, c, h = int(law.oncoming), int(law.offgoing), int(law.ratio), int(law.handover)
+    w_t = speeds[I_TURBINE]
+    # dw_out/dt of the low-passed output speed, through acceleration_filter
+    if law.w_out_started == 0.0:
+        law.w_out_previous, law.w_out_started = w_out, 1.0
+    raw = (w_out - law.w_out_previous) / st.dt
+    law.w_out_previous = w_out
+    law.dw_out += (raw - law.dw_out) * (st.dt / (st.acceleration_filter + st.dt))
+    dw_out = law.dw_out
+    if math.isnan(law.plan_start):
+        # a power-off downshift: the plan waits until the off-going element, ramped out by
+        # the TCU, has let go (its slip leaves zero), so no surface error builds against it
+        if abs(element_slip(speeds, tables.slip_a[off], tables.slip_b[off])) > st.sync_slip:
+            law.plan_start = tau
+    start = tau if math.isnan(law.plan_start) else law.plan_start
+    p_ref, dp_ref = slip_plan(tau - start, d.delay, law.duration, d.plan_edge * law.duration)
+    t_turbine = converter_torques(tables.converter[0], speeds[I_ENGINE], w_t)[1] - d.coupling * dw_out
+    carried = 0.0           # what the uncontrolled elements carry (sprags, drag), alpha-weighted
+    for k in range(N_ELEMENTS):
+        if k != on and k != off and tables.alpha[shift, k] != 0.0:
+            carried += tables.alpha[shift, k] * torques[k]
+    # Q_k of each surface (6.22), (6.45), (6.52)
+    demand_c = t_turbine - d.inertia * _surface_turbine_acceleration(tables, state, shift, c, w_t, w_out, dw_out,
+                                                                      p_ref, dp_ref)
+    q_c = demand_c - carried
+    if h >= 0:
+        demand_h = t_turbine - d.inertia * _surface_turbine_acceleration(tables, state, shift, h, w_t, w_out, dw_out,
+                                                                          p_ref, dp_ref)
+        alpha_h = tables.alpha[shift, h]
+        q_c -= alpha_h * torques[h]
+        # the handover element's share of its demand: an upshift's off-going element lets go
+        # over the torque phase; a power-on downshift's oncoming element takes over as sync
+        # approaches (by measured progress). (A power-off downshift's off-going element gets 0
+        # at once: the TCU ramps it out over tcu.release_ramp whatever the law says.)
+        if h == off:
+            share = 1.0 - fill_fraction(tau, d.fill_delay, d.fill_time)
+        else:
+            share = min(1.0, max(0.0, (progress - d.handover_progress) / (1.0 - d.handover_progress)))
+        state.demand[h] = share * (demand_h - carried) / alpha_h
+    if c == on and law.upshift != 0.0:
+        # an upshift's torque phase: the oncoming element takes up its planned share whatever
+        # the others still carry (a holding sprag's reaction would otherwise cancel it); in a
+        # downshift it takes only what the torque feedback leaves it
+        floor = fill_fraction(tau, d.fill_delay, d.fill_time) * demand_c
+        q_c = max(q_c, floor) if floor >= 0.0 else min(q_c, floor)
+    state.demand[c] = q_c / tables.alpha[shift, c]
+    damping = shaft_damping_torque(tables.pid.shaft_settings, state.pid.shaft, speeds)
+    alpha_c, beta_c = tables.alpha[shift, c], tables.beta[shift, c]
+    if beta_c != 0.0 and law.synced == 0.0 and abs(alpha_c * w_t + beta_c * w_out) > st.sync_slip:
+        state.demand[c] += damping / beta_c      # the slipping element damps the shaft (damping.py)
+    for k in (on, off):
+        if k < 0:
+            continue
+        slip = tables.alpha[shift, k] * w_t + tables.beta[shift, k] * w_out
+        if k == on and abs(element_slip(speeds, tables.slip_a[k], tables.slip_b[k])) < st.sync_slip and \
+                progress > st.sync_progress:
+            law.synced = 1.0
+        torque = state.demand[k]
+        u, limited = _element_pressure(tables, law, k, torque, slip)
+        if law.synced != 0.0 and k == on and u < state.last[k]:
+            u = state.last[k]        # the oncoming element has reached sync: never let go before lock-up
+        # the integral's direction that pushes a limited pressure further in: the demand
+        # grows with the integral (dT/de_int = J_in kappa lambda / alpha^2 > 0), so T's sign
+        state.saturated[k] = (1.0 if torque >= 0.0 else -1.0) if limited else 0.0
+        state.last[k] = u
+        out[k] = u
+    law.commanded = 1.0
+    return 0
+
+
+def new_smc_state() -> SmcState:
+    return SmcState(record_rows(np.zeros(1, dtype=float_record_dtype(SMC_LAW_FIELDS))),
+                    *[np.zeros(N_ELEMENTS) for _ in range(5)], new_pid_state())
 
 
 class SmcShiftLaw(ShiftLaw):
-    """The sliding-mode law of one shift in progress (module docstring)."""
+    """The sliding-mode law of one shift in progress (module docstring): the compiled
+    smc_kernel_pressures on this law's state and its family's tables."""
 
-    def __init__(self, design: SmcDesign, settings: SmcSettings, kin: Kinematics, model: ShiftModel,
-                 elements: ElementModel, turbine_torque: TurbineTorqueEstimator, p_line: float, dt: float,
-                 actuator_lag: float, feedback: str, oncoming: str | None, offgoing: str | None, power_on: bool,
-                 fallback: ShiftLaw):
-        self.design, self.settings, self.model = design, settings, model
-        self.elements, self.turbine_torque = elements, turbine_torque
-        self.p_line, self.dt, self.feedback = p_line, dt, feedback
-        self.fallback = fallback        # the law that finishes the shift without torques (pressures())
-        self.shaft = ShaftDamping(settings.shared.shaft_damping, actuator_lag, settings.shared.shaft_damping_filter, dt,
-                                  kin.final_drive_ratio)
+    def __init__(self, family: "SmcFamily", from_gear: str, to_gear: str, power_on: bool):
+        self.family = family
+        self.design = family.designs[(from_gear, to_gear)]
+        self.oncoming, self.offgoing = controlled_elements(family.apply_sets, from_gear, to_gear)
+        self.controlled = tuple(e for e in (self.oncoming, self.offgoing) if e is not None)
+        self.fallback_controlled = tuple(c.element for c in family.pid.designs[(from_gear, to_gear)].channels)
+        self.lockup_ramp = self.design.lockup_ramp
         self.power_on = power_on
-        self.duration = design.duration if power_on else design.power_off_duration
-        upshift = int(model.to_gear) > int(model.from_gear)
-        self.upshift = upshift
-        # the element that carries the ratio through the inertia phase (module docstring)
-        ratio_on = upshift or not power_on
-        self.ratio = oncoming if (ratio_on and oncoming) else offgoing
-        if self.ratio is None:
-            self.ratio = oncoming
-        self.handover = offgoing if self.ratio == oncoming else oncoming
-        self.oncoming, self.offgoing = oncoming, offgoing
-        self.controlled = tuple(e for e in (oncoming, offgoing) if e is not None)
-        self.lockup_ramp = design.lockup_ramp
-        self.surfaces = {e: _Surface(e, kin, model) for e in self.controlled}
-        self._others = [(EIDX[e], model.alpha[e]) for e in ELEMENTS
-                        if e not in self.controlled and model.alpha[e] != 0.0]
-        self._w_out_prev = None
-        self._dw_out = 0.0
-        self._saturated = {e: 0.0 for e in self.controlled}   # the integral's direction that is blocked (0: none)
-        self._last = {e: 0.0 for e in self.controlled}
-        self.synced = False
-        self._commanded = False
-        # when the plan's time starts: at the command, except in a power-off downshift with a
-        # controlled off-going element (pressures())
-        self._plan_start = None if (not power_on and not upshift and offgoing and self.ratio == oncoming) else 0.0
-        self.torque_demand = {e: 0.0 for e in self.controlled}  # N*m, what each element was asked for
+        self.state = new_smc_state()
+        smc_kernel_start(family.tables, self.state, family.shift_index[(from_gear, to_gear)], power_on)
+        self._out = np.zeros(N_ELEMENTS)
+        self._no_torques = np.full(N_ELEMENTS, math.nan)
 
-    # ------------------------------------------------------------------ pieces
-    def _output_acceleration(self, w_out: float) -> float:
-        """dw_out/dt of the low-passed output speed, through ``acceleration_filter``."""
-        if self._w_out_prev is None:
-            self._w_out_prev = w_out
-        raw = (w_out - self._w_out_prev) / self.dt
-        self._w_out_prev = w_out
-        tf = self.settings.acceleration_filter
-        self._dw_out += (raw - self._dw_out) * (self.dt / (tf + self.dt))
-        return self._dw_out
-
-    def _share(self, tau: float, progress: float) -> float:
-        """The handover element's share of its demand: an upshift's off-going element lets
-        go over the torque phase; a power-on downshift's oncoming element takes over as
-        sync approaches (by measured progress). (A power-off downshift's off-going element
-        gets 0 at once: the TCU ramps it out over tcu.release_ramp whatever the law says.)"""
-        d = self.design
-        if self.handover == self.offgoing:
-            return 1.0 - fill_fraction(tau, d.fill_delay, d.fill_time)
-        return min(1.0, max(0.0, (progress - d.handover_progress) / (1.0 - d.handover_progress)))
-
-    def _pressure(self, element: str, torque: float, slip: float) -> tuple[float, bool]:
-        """(6.26), (6.57)-(6.58): the pressure at which the element carries ``torque`` at its
-        slip with the believed mu, clamped to [0, line pressure] -- 0 for a torque against its
-        slip (it cannot make one), except for a power-on downshift's oncoming element, made
-        ready to hold at sync -- and whether it met a limit (more torque in its own sign
-        would only push it further in: to line pressure, or deeper against the slip)."""
-        ready = element == self.oncoming and element == self.handover and self.power_on
-        if torque * slip < 0.0 and abs(slip) > self.settings.shared.sync_slip and not ready:
-            return 0.0, True
-        p = self.elements.pressure_for(element, torque, slip)
-        return (self.p_line, True) if p >= self.p_line else (p, False)
-
-    # ------------------------------------------------------------------ the law
-    def usable(self, torques) -> bool:
-        """Element torques the law can act on: six finite values."""
-        if torques is None or len(torques) != len(ELEMENTS):
-            return False
-        return all(math.isfinite(x) for x in torques)
+    @property
+    def synced(self) -> bool:
+        return bool(self.state.law[0].synced)
 
     def pressures(self, tau: float, m: Measurements, w_out: float, progress: float) -> dict:
-        torques = m.torque_truth if self.feedback == TORQUE_TRUTH else m.torque_estimate
-        if self.note or not self.usable(torques):
-            if not self.note:
-                # no element torques to act on: the PID law finishes the shift, from where this one left it
-                self.note = f"fallback to pid: {self.feedback} {'missing' if torques is None else 'not finite'}"
-                if self._commanded:         # else the PID starts the shift as it always does
-                    self.fallback.take_over(self._last, self.shaft)
-            return self.fallback.pressures(tau, m, w_out, progress)
-        d, st, model = self.design, self.settings, self.model
-        speeds = m.speeds
-        w_t = speeds[I_TURBINE]
-        dw_out = self._output_acceleration(w_out)
-        if self._plan_start is None:
-            # a power-off downshift: the plan waits until the off-going element, ramped out by
-            # the TCU, has let go (its slip leaves zero), so no surface error builds against it
-            if abs(self.surfaces[self.offgoing].measured_slip(speeds)) > st.shared.sync_slip:
-                self._plan_start = tau
-        p_ref, dp_ref = slip_plan(tau - (self._plan_start if self._plan_start is not None else tau), d.delay,
-                                  self.duration, d.plan_edge * self.duration)
-        t_turbine = self.turbine_torque(speeds[I_ENGINE], w_t) - model.coupling * dw_out
-        carried = 0.0           # what the uncontrolled elements carry (sprags, drag), alpha-weighted
-        for k, alpha in self._others:
-            carried += alpha * torques[k]
-        demand = {}             # Q_k of each surface
-        for e, srf in self.surfaces.items():
-            dw_des = srf.turbine_acceleration(w_t, w_out, dw_out, p_ref, dp_ref, d.surface_slope, d.reaching_rate,
-                                              st, self.dt, self._saturated[e])
-            demand[e] = t_turbine - model.inertia * dw_des
-        c, h = self.ratio, self.handover
-        q_c = demand[c] - carried
-        if h is not None:
-            q_c -= model.alpha[h] * torques[EIDX[h]]
-            self.torque_demand[h] = self._share(tau, progress) * (demand[h] - carried) / model.alpha[h]
-        if c == self.oncoming and self.upshift:
-            # an upshift's torque phase: the oncoming element takes up its planned share whatever
-            # the others still carry (a holding sprag's reaction would otherwise cancel it); in a
-            # downshift it takes only what the torque feedback leaves it
-            q_c = self._at_least(q_c, fill_fraction(tau, d.fill_delay, d.fill_time) * demand[c])
-        self.torque_demand[c] = q_c / model.alpha[c]
-        damping = self.shaft.output_torque(speeds)
-        src = self.surfaces[c]
-        if src.beta != 0.0 and not self.synced and abs(src.alpha * w_t + src.beta * w_out) > st.shared.sync_slip:
-            self.torque_demand[c] += damping / src.beta      # the slipping element damps the shaft (damping.py)
-        out = {}
-        for e in self.controlled:
-            srf = self.surfaces[e]
-            slip = srf.alpha * w_t + srf.beta * w_out
-            if e == self.oncoming and abs(srf.measured_slip(speeds)) < st.shared.sync_slip and \
-                    progress > st.shared.sync_progress:
-                self.synced = True
-            torque = self.torque_demand[e]
-            u, limited = self._pressure(e, torque, slip)
-            if self.synced and e == self.oncoming and u < self._last[e]:
-                u = self._last[e]        # the oncoming element has reached sync: never let go before lock-up
-            # the integral's direction that pushes a limited pressure further in: the demand
-            # grows with the integral (dT/de_int = J_in kappa lambda / alpha^2 > 0), so T's sign
-            self._saturated[e] = (1.0 if torque >= 0.0 else -1.0) if limited else 0.0
-            self._last[e] = u
-            out[e] = u
-        self._commanded = True
-        return out
+        f = self.family
+        torques = m.torque_truth if f.feedback == TORQUE_TRUTH else m.torque_estimate
+        missing = torques is None or len(torques) != N_ELEMENTS
+        note = smc_kernel_pressures(f.tables, self.state, float(tau), np.asarray(m.speeds, dtype=float),
+                                    self._no_torques if missing else np.asarray(torques, dtype=float), float(w_out),
+                                    float(progress), self._out)
+        if note and not self.note:
+            self.note = f.law_notes[NOTE_MISSING if missing else note]
+        return {e: float(self._out[EIDX[e]]) for e in (self.fallback_controlled if note else self.controlled)}
 
     def lockup_decay(self, element: str) -> float:
         """sigma = release_decay for the off-going element of a power-on downshift: it lets go at
@@ -331,13 +382,6 @@ class SmcShiftLaw(ShiftLaw):
         what lock-up left (docs/smc.md); else 0 (linear)."""
         sigma = self.design.release_decay
         return sigma if (element == self.offgoing and self.power_on and sigma > 0.0) else 0.0
-
-    @staticmethod
-    def _at_least(q: float, floor: float) -> float:
-        """q, or ``floor`` where ``floor`` asks more in its own direction (the torque phase's planned take-up)."""
-        if floor >= 0.0:
-            return max(q, floor)
-        return min(q, floor)
 
 
 class SmcFamily(ShiftLawFamily):
@@ -357,18 +401,44 @@ class SmcFamily(ShiftLawFamily):
         self.element_model = ElementModel(params)
         self.turbine_torque = TurbineTorqueEstimator(params)
         self.p_line = line_pressure(params)
-        self.lag = params.section("hydraulics").number("fast_time_constant", positive=True)
         gsec = tcu_section(params).sub("gear_elements")
         self.apply_sets = {g: element_list(gsec, g) for g in ("1", "2", "3", "4")}
         self.dt = dt
         self.pid = PidFamily(params, kinematics, dt)      # the fallback without torques
 
+        self.shift_index = {shift_pair(key): s for s, key in enumerate(SHIFT_KEYS)}
+        self.law_notes = ("", f"fallback to pid: {self.feedback} not finite", f"fallback to pid: {self.feedback} missing")
+        self.tables = self._tables(kinematics)
+
+    def _tables(self, kin: Kinematics) -> SmcTables:
+        """The compiled law's tables (SmcTables) of the six shifts."""
+        n = len(SHIFT_KEYS)
+        alpha, beta, d_from, d_to = (np.zeros((n, N_ELEMENTS)) for _ in range(4))
+        rows = [None] * n
+        for (a, b), s in self.shift_index.items():
+            d, model = self.designs[(a, b)], self.models[(a, b)]
+            on, off = controlled_elements(self.apply_sets, a, b)
+            rows[s] = (d.surface_slope, d.reaching_rate, d.delay, d.duration, d.power_off_duration, d.plan_edge,
+                       d.fill_time, d.fill_delay, d.handover_progress, model.inertia, model.coupling,
+                       EIDX[on] if on else -1, EIDX[off] if off else -1, 1.0 if int(b) > int(a) else 0.0)
+            for k, e in enumerate(ELEMENTS):
+                alpha[s, k], beta[s, k] = model.alpha[e], model.beta[e]
+                d_from[s, k], d_to[s, k] = kin.slip(a, e), kin.slip(b, e)
+        slips = [ElementSlip(kin, e) for e in ELEMENTS]
+        st = self.settings
+        settings = make_records(SMC_SETTINGS_FIELDS, [(st.switching_gain, st.boundary_layer, st.acceleration_filter,
+                                                       st.shared.sync_slip, st.shared.sync_progress, self.p_line,
+                                                       self.dt)])
+        return SmcTables(make_records(SMC_DESIGN_FIELDS, rows), alpha, beta, d_from, d_to,
+                         np.array([x.i_a for x in slips], dtype=np.int64),
+                         np.array([x.i_b for x in slips], dtype=np.int64), settings, self.element_model.geometry,
+                         self.element_model.mu, self.turbine_torque.records, self.pid.tables)
+
+    def compiled_law(self) -> CompiledLaw:
+        return CompiledLaw(self.tables, new_smc_state, smc_kernel_start, smc_kernel_pressures)
+
     def covers(self, from_gear: str, to_gear: str) -> bool:
         return (from_gear, to_gear) in self.designs
 
     def start(self, from_gear: str, to_gear: str, power_on: bool) -> SmcShiftLaw:
-        key = (from_gear, to_gear)
-        on, off = controlled_elements(self.apply_sets, from_gear, to_gear)
-        return SmcShiftLaw(self.designs[key], self.settings, self.kinematics, self.models[key], self.element_model,
-                           self.turbine_torque, self.p_line, self.dt, self.lag, self.feedback, on, off, power_on,
-                           self.pid.start(from_gear, to_gear, power_on))
+        return SmcShiftLaw(self, from_gear, to_gear, power_on)
