@@ -13,9 +13,9 @@ here, the loop compiled once per family's kernels with them as its globals (as
 hm440_sim.hybrid compiles the stepper once per system), and cached on disk.
 
 It runs when nothing in the run needs Python per step (:func:`fusable` says why
-not): a TCU whose family has compiled kernels, without the shift schedule, ideal
-speed sensors, no scenario faults, no estimator, no speed filter and the
-scenario's own driver inputs. Anything else runs the Python loop.
+not): a TCU whose family has compiled kernels (its shift schedule, hm440_tcu.schedule,
+is compiled too), ideal speed sensors, no scenario faults, no estimator, no speed
+filter and the scenario's own driver inputs. Anything else runs the Python loop.
 
 The loop returns to Python only to empty the TCU's event log (when it fills) and at
 the end; the events and shift records come out as the Python TCU makes them.
@@ -36,12 +36,14 @@ from hm440_sim.powertrain import advance_arrays_with
 from hm440_sim.scenario import N_DRIVER
 from hm440_sim.topics import GEAR_CODES, SPEED_IN_ROW, SPEED_LIMIT, stamp_seconds
 from hm440_tcu.interface import CompiledLaw
-from hm440_tcu.layout import TI_ACTIVE, TI_GEAR, TI_N_EVENTS, TI_PHASE, TI_TARGET, TS_CMD, \
-    TS_OUTPUT_SPEED, TS_PROGRESS, TS_T_CMD, N_ELEMENTS, N_GEARS, GEAR_INDEX
+from hm440_tcu.layout import FIRST_FORWARD, LAST_FORWARD, SOURCE_COMMANDED, SOURCE_SCHEDULE, TI_ACTIVE, \
+    TI_GEAR, TI_N_EVENTS, TI_PHASE, TI_TARGET, TS_CMD, TS_OUTPUT_SPEED, TS_PROGRESS, TS_T_CMD, TS_VEHICLE_SPEED, \
+    N_ELEMENTS, N_GEARS, GEAR_INDEX
 from hm440_tcu.params import ALL_GEARS, GEARS
+from hm440_tcu.schedule import ScheduleTracker, schedule_reset, schedule_update
 from hm440_tcu.sequencer import PHASES
 from hm440_tcu.tcu import STEP_FINISHED, STEP_LAW, TransmissionControlUnit, law_start, tcu_commands, \
-    tcu_filter, tcu_law_note, tcu_power_on, tcu_queue, tcu_start, tcu_update
+    tcu_filter, tcu_law_note, tcu_power_on, tcu_queue, tcu_refused, tcu_start, tcu_update
 
 # the loop hands back to Python before a step could overflow the TCU's event log
 EVENT_HEADROOM = 16
@@ -50,6 +52,8 @@ GEAR_CODE_OF_INDEX = np.array([GEAR_CODES[g] for g in ALL_GEARS], dtype=np.int64
 # the loop's records: what it steps, what it reads, what it writes, its scratch
 LoopPlant = namedtuple("LoopPlant", "sa mech x modes flags ws stats dt substeps work")
 LoopTcu = namedtuple("LoopTcu", "tp tq ts ti ev queue")
+# the shift schedule's tables and tracker state (hm440_tcu.schedule), and whether it runs (1) or not (0)
+LoopSchedule = namedtuple("LoopSchedule", "tables state on")
 LoopInputs = namedtuple("LoopInputs", "scen_t scen_v scen_n held_t held_v held_n")
 LoopOutputs = namedtuple("LoopOutputs", "raw commands control_t control_speeds gear target phase")
 LoopWork = namedtuple("LoopWork", "law_out inputs speeds torques row previous no_elements no_decay")
@@ -65,8 +69,6 @@ def fusable(tcu, observer, sensors, faults, speed_filter, driver_at) -> str:
         return "the TCU's step is replaced (its Python runs)"
     if tcu.family.compiled_law() is None:
         return f"the {tcu.family.name!r} shift laws are not compiled (no ShiftLawFamily.compiled_law kernels)"
-    if tcu.tracker is not None:
-        return "the shift schedule runs in Python"
     if observer is not None:
         return "an estimator runs"
     if not sensors.ideal or faults.faults:
@@ -130,13 +132,14 @@ def compiled_loop(law: CompiledLaw):
     return _LOOPS[key]
 
 
-def _fused(plant, tcu, inputs, outputs, work, starts, law_tables, law_state, k, steps, t_state):
+def _fused(plant, tcu, schedule, inputs, outputs, work, starts, law_tables, law_state, k, steps, t_state):
     """Steps ``k`` .. ``steps`` - 1 of hm440.closed_loop's loop from the trace row
     ``work.row`` of the present state; returns (next step, plant time) when done or when
     the TCU's event log must be emptied. (Compiled by compiled_loop, per law.) Every
     record's arrays are taken out once, here: read inside the loop, each read would count
     a reference up and down at every step (~10 % of the loop's time)."""
     tp, tq, ts, ti, ev, queue = tcu.tp, tcu.tq, tcu.ts, tcu.ti, tcu.ev, tcu.queue
+    schedule_tables, schedule_state, schedule_on = schedule.tables, schedule.state, schedule.on[0] != 0
     speeds, row, previous, law_out, driver = work.speeds, work.row, work.previous, work.law_out, work.inputs
     torques = work.torques
     no_elements, no_decay = work.no_elements, work.no_decay
@@ -162,22 +165,36 @@ def _fused(plant, tcu, inputs, outputs, work, starts, law_tables, law_state, k, 
                 good = False
         if good:
             tcu_filter(tp, ts, ti, speeds)
-            if ti[TI_ACTIVE] == 0:
-                want = tcu_queue(tp, ts, ti, ev, queue, t)
+            # a commanded shift due now; then, not shifting in a forward gear, the schedule's
+            for source in (SOURCE_COMMANDED, SOURCE_SCHEDULE):
+                if ti[TI_ACTIVE] != 0:
+                    break
+                want = -1
+                if source == SOURCE_COMMANDED:
+                    want = tcu_queue(tp, ts, ti, ev, queue, t)
+                elif schedule_on and FIRST_FORWARD <= ti[TI_GEAR] <= LAST_FORWARD:
+                    want = schedule_update(schedule_tables, schedule_state, t, ti[TI_GEAR], throttle,
+                                           ts[TS_VEHICLE_SPEED])
+                    if want >= 0 and tcu_refused(tp, ts, ti, ev, t, want):
+                        schedule_reset(schedule_state)
+                        want = -1
                 if want >= 0:
                     power_on = tcu_power_on(tp, speeds, throttle)
+                    schedule_reset(schedule_state)
                     p = 1 if power_on else 0
                     s = shift_of[ti[TI_GEAR], want]
                     if s >= 0:
                         law_start(law_tables, law_state, s, power_on)
-                        tcu_start(tp, tq, ts, ti, ev, t, want, power_on, 0, True, start_controlled[p, s],
+                        tcu_start(tp, tq, ts, ti, ev, t, want, power_on, source, True, start_controlled[p, s],
                                   start_ramp[p, s], start_end[p, s], start_decay[p, s])
                     else:
-                        tcu_start(tp, tq, ts, ti, ev, t, want, power_on, 0, False, no_elements, 0.0, math.nan,
-                                  no_decay)
+                        tcu_start(tp, tq, ts, ti, ev, t, want, power_on, source, False, no_elements, 0.0,
+                                  math.nan, no_decay)
             if ti[TI_ACTIVE] != 0:
                 todo = tcu_update(tp, tq, ts, ti, ev, t, speeds)
-                if todo != STEP_FINISHED:
+                if todo == STEP_FINISHED:
+                    schedule_reset(schedule_state)
+                else:
                     law_out[:] = math.nan
                     if todo == STEP_LAW:
                         for e in range(torques.shape[0]):      # the plant's element torques (an oracle)
@@ -232,10 +249,12 @@ def run_fused(plant, state, tcu: TransmissionControlUnit, scenario, substeps: in
                     row.copy(), previous,
                     np.zeros(N_ELEMENTS, dtype=np.int64), np.zeros(N_ELEMENTS))
     law_state = fused.law.new_state()
+    tracker = tcu.tracker or ScheduleTracker(tcu.schedule)
+    schedule = LoopSchedule(tcu.schedule.tables, tracker.state, np.array([tcu.tracker is not None], dtype=np.int64))
 
     def call(k: int, t_state: float):
-        return fused.loop(loop_plant, loop_tcu, inputs, outputs, work, fused.starts, fused.law.tables, law_state, k,
-                          steps, t_state)
+        return fused.loop(loop_plant, loop_tcu, schedule, inputs, outputs, work, fused.starts, fused.law.tables,
+                          law_state, k, steps, t_state)
 
     call(steps, state.t)            # no step: numba loads the compiled loop here, not in the timing
     k, t_state, wall = 0, state.t, 0.0

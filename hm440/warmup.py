@@ -72,7 +72,7 @@ def _fused():
     from hm440.closed_loop import run_closed_loop
     from hm440_sim.scenario import load_scenario
     for name in SHIFTS:
-        for controller in ("pid", "open"):
+        for controller in ("pid", "open", "smc"):
             run_closed_loop(load_scenario(name), controller=controller, fused=True,
                             stop_after=int(round(SHIFT_RUN_S * 1000)))
 

@@ -20,16 +20,28 @@ throttle launch from the chapter-5 start shifts near the seed's 2.5, 6 and 14 s
 """
 from __future__ import annotations
 
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
 
 from hm440_sim.config import ConfigError, ParamTree
+from hm440_sim.jit import float_record_dtype, make_records, njit, record_rows
 
-from .params import GEARS, number_list, tcu_section
+from .layout import FIRST_FORWARD, GEAR_INDEX, LAST_FORWARD
+from .params import ALL_GEARS, GEARS, number_list, tcu_section
 
 UP_LINES = (("1", "2"), ("2", "3"), ("3", "4"))
 DOWN_LINES = (("2", "1"), ("3", "2"), ("4", "3"))
+# a request has held its debounce time when it has held it to within this (s): control
+# times are sums of float steps, so 0.2 s of 1 ms steps may come out a few ulp short
+DEBOUNCE_TOLERANCE = 1e-12
+
+# the compiled schedule's records: the throttle breakpoints (deg), the up lines' and the
+# down lines' speeds at them (m/s; UP_LINES, DOWN_LINES order) and the debounce (s) ...
+ScheduleTables = namedtuple("ScheduleTables", "throttle up down settings")
+# ... and a tracker's state: the gear requested (GEAR_INDEX; -1: none) and since when (s)
+SCHEDULE_STATE_FIELDS = ("pending", "since")
 
 
 def _key(pair: tuple[str, str], kind: str) -> str:
@@ -62,45 +74,32 @@ class ShiftSchedule:
                                  f"below the {lo}-{hi} upshift line at every throttle")
         if self.debounce < 0.0:
             raise ValueError("debounce must be >= 0")
-        # plain tuples for speed in the 1 kHz loop
-        object.__setattr__(self, "_th", tuple(float(x) for x in th))
+        # what the compiled schedule reads (schedule_desired, schedule_update)
+        object.__setattr__(self, "tables", ScheduleTables(
+            th, np.array([self.up[p] for p in UP_LINES], dtype=float),
+            np.array([self.down[p] for p in DOWN_LINES], dtype=float),
+            make_records(("debounce",), [(self.debounce,)])))
 
     # ---------------------------------------------------------------- lines
-    def _interp(self, speeds, throttle: float) -> float:
-        th = self._th
-        if throttle <= th[0]:
-            return float(speeds[0])
-        if throttle >= th[-1]:
-            return float(speeds[-1])
-        for i in range(1, len(th)):
-            if throttle < th[i]:
-                a = (throttle - th[i - 1]) / (th[i] - th[i - 1])
-                return float(speeds[i - 1] + a * (speeds[i] - speeds[i - 1]))
-        return float(speeds[-1])
-
     def upshift_speed(self, gear: str, throttle: float) -> float:
         """Speed above which ``gear`` asks for the next gear up (inf in top gear)."""
-        nxt = str(int(gear) + 1)
-        if (gear, nxt) not in self.up:
+        n = GEAR_INDEX[gear] - FIRST_FORWARD
+        if not 0 <= n < len(UP_LINES):
             return float("inf")
-        return self._interp(self.up[(gear, nxt)], throttle)
+        return float(line_speed(self.tables.throttle, self.tables.up[n], float(throttle)))
 
     def downshift_speed(self, gear: str, throttle: float) -> float:
         """Speed below which ``gear`` asks for the next gear down (-inf in 1st)."""
-        prv = str(int(gear) - 1)
-        if (gear, prv) not in self.down:
+        n = GEAR_INDEX[gear] - FIRST_FORWARD - 1
+        if not 0 <= n < len(DOWN_LINES):
             return float("-inf")
-        return self._interp(self.down[(gear, prv)], throttle)
+        return float(line_speed(self.tables.throttle, self.tables.down[n], float(throttle)))
 
     def desired(self, gear: str, throttle: float, speed: float) -> str:
         """The gear the lines call for right now (no debounce), one step from ``gear``."""
         if gear not in GEARS:
             return gear
-        if speed > self.upshift_speed(gear, throttle):
-            return str(int(gear) + 1)
-        if speed < self.downshift_speed(gear, throttle):
-            return str(int(gear) - 1)
-        return gear
+        return ALL_GEARS[schedule_desired(self.tables, GEAR_INDEX[gear], float(throttle), float(speed))]
 
     @classmethod
     def from_params(cls, params: ParamTree) -> "ShiftSchedule":
@@ -125,29 +124,81 @@ class ScheduleTracker:
     :meth:`reset` (called when a shift starts or ends).
     """
 
-    __slots__ = ("schedule", "_pending", "_since")
+    __slots__ = ("schedule", "state")
 
     def __init__(self, schedule: ShiftSchedule):
         self.schedule = schedule
-        self._pending = None
-        self._since = 0.0
+        self.state = new_schedule_state()
 
     def reset(self):
-        self._pending = None
+        schedule_reset(self.state)
 
     @property
     def pending(self):
-        """(gear requested, time since) or None."""
-        return self._pending
+        """The gear requested, or None."""
+        g = int(self.state["pending"][0])
+        return None if g < 0 else ALL_GEARS[g]
 
     def update(self, t: float, gear: str, throttle: float, speed: float):
-        want = self.schedule.desired(gear, throttle, speed)
-        if want == gear:
-            self._pending = None
-            return None
-        if self._pending != want:
-            self._pending = want
-            self._since = t
-        if t - self._since >= self.schedule.debounce - 1e-12:
-            return want
-        return None
+        want = schedule_update(self.schedule.tables, self.state, float(t), GEAR_INDEX[gear], float(throttle),
+                               float(speed))
+        return None if want < 0 else ALL_GEARS[want]
+
+
+def new_schedule_state() -> np.ndarray:
+    """A tracker's state (SCHEDULE_STATE_FIELDS), nothing requested."""
+    state = record_rows(np.zeros(1, dtype=float_record_dtype(SCHEDULE_STATE_FIELDS)))
+    schedule_reset(state)
+    return state
+
+
+@njit
+def line_speed(throttle_breakpoints, speeds, throttle):
+    """A shift line's speed (m/s) at ``throttle``: linear between breakpoints, held outside."""
+    n = throttle_breakpoints.shape[0]
+    if throttle <= throttle_breakpoints[0]:
+        return speeds[0]
+    if throttle >= throttle_breakpoints[n - 1]:
+        return speeds[n - 1]
+    for i in range(1, n):
+        if throttle < throttle_breakpoints[i]:
+            a = (throttle - throttle_breakpoints[i - 1]) / (throttle_breakpoints[i] - throttle_breakpoints[i - 1])
+            return speeds[i - 1] + a * (speeds[i] - speeds[i - 1])
+    return speeds[n - 1]
+
+
+@njit
+def schedule_desired(tables, gear, throttle, speed):
+    """ShiftSchedule.desired on GEAR_INDEX gears: above the gear's upshift line the next gear
+    up, below its downshift line the next one down, else the gear (and any gear not forward)."""
+    if not FIRST_FORWARD <= gear <= LAST_FORWARD:
+        return gear
+    n = gear - FIRST_FORWARD
+    if n < tables.up.shape[0] and speed > line_speed(tables.throttle, tables.up[n], throttle):
+        return gear + 1
+    if n >= 1 and speed < line_speed(tables.throttle, tables.down[n - 1], throttle):
+        return gear - 1
+    return gear
+
+
+@njit
+def schedule_reset(state):
+    """ScheduleTracker.reset: nothing requested."""
+    state[0].pending = -1.0
+
+
+@njit
+def schedule_update(tables, state, t, gear, throttle, speed):
+    """ScheduleTracker.update: the gear to shift to (GEAR_INDEX) once the same request has
+    held ``debounce`` s, else -1."""
+    st = state[0]
+    want = schedule_desired(tables, gear, throttle, speed)
+    if want == gear:
+        st.pending = -1.0
+        return -1
+    if st.pending != want:
+        st.pending = want
+        st.since = t
+    if t - st.since >= tables.settings[0].debounce - DEBOUNCE_TOLERANCE:
+        return want
+    return -1

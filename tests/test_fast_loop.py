@@ -42,6 +42,17 @@ def test_fused_loop_is_the_python_loop(shift, controller):
     assert_same_run(python, fused)
 
 
+@pytest.mark.parametrize("name", ["drive-wot", "coastdown"])
+def test_fused_loop_runs_the_shift_schedule(name):
+    """The schedule's shifts (three upshifts at full throttle, three coasting downshifts)
+    come at the same step, with the same events and records, in both loops."""
+    scenario = load_scenario(name)
+    python = run_closed_loop(scenario, fused=False)
+    fused = run_closed_loop(scenario, fused=True)
+    assert [s.source for s in fused.shifts].count("schedule") == 3
+    assert_same_run(python, fused)
+
+
 def test_fused_loop_empties_a_full_event_log():
     """A log with room for one step's events only: the loop hands back to Python each time
     it fills, and nothing is lost or reordered."""

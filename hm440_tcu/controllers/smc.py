@@ -363,7 +363,7 @@ class SmcShiftLaw(ShiftLaw):
 
     @property
     def synced(self) -> bool:
-        return bool(self.state.law[0].synced)
+        return bool(self.state.law["synced"][0])
 
     def pressures(self, tau: float, m: Measurements, w_out: float, progress: float) -> dict:
         f = self.family
