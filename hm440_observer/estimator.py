@@ -10,11 +10,29 @@ N*m. Adding one: a module with a TorqueEstimator subclass, and a line in REGISTR
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections import namedtuple
+from typing import Callable, NamedTuple
 
 import numpy as np
 
 from hm440_sim.config import ConfigError, ParamTree
+from hm440_sim.jit import njit
 from hm440_sim.powertrain import Variants
+
+
+class CompiledEstimator(NamedTuple):
+    """What an estimator gives the compiled loop (hm440.fast_loop): its update as an @njit
+    kernel on records of its own, the arithmetic its Python ``update`` runs.
+
+    tables: a namedtuple of arrays, read-only (the loop is compiled once per kernel);
+    state: the estimator's own state records (a namedtuple of arrays), stepped in place,
+    so the estimator object holds the run's final state afterwards;
+    update(tables, state, t, speeds, command, torques): TorqueEstimator.update of the
+    state at ``t`` into ``torques`` (ELEMENTS order, N*m)."""
+
+    tables: tuple
+    state: tuple
+    update: Callable
 
 
 class TorqueEstimator(ABC):
@@ -23,6 +41,22 @@ class TorqueEstimator(ABC):
     @abstractmethod
     def update(self, t: float, speeds: np.ndarray, command: np.ndarray) -> np.ndarray:
         """Estimated torques of the state at ``t`` (ELEMENTS order, N*m)."""
+
+    def compiled(self) -> CompiledEstimator | None:
+        """The estimator's compiled kernel, which lets its runs go through the compiled
+        loop; None: it runs in Python only."""
+        return None
+
+
+NoEstimate = namedtuple("NoEstimate", "none")
+
+
+@njit
+def no_estimate(tables, state, t, speeds, command, torques):
+    """The compiled loop's estimator when none runs: nothing."""
+
+
+NO_ESTIMATOR = CompiledEstimator(NoEstimate(np.zeros(1)), NoEstimate(np.zeros(1)), no_estimate)
 
 
 def _thau(params: ParamTree, variants: Variants) -> TorqueEstimator:

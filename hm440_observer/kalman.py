@@ -43,6 +43,7 @@ is not finite starts the filter afresh. The estimate is never NaN.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -51,12 +52,12 @@ from hm440_sim import converter, driveline, hydraulics
 from hm440_sim.config import ConfigError, ParamTree, load_params
 from hm440_sim.friction import ELEMENTS, FrictionLaw, clamp_force_for_capacity, elements_from_config, torque_box
 from hm440_sim.hybrid import cholesky_solve
-from hm440_sim.jit import make_record, njit
+from hm440_sim.jit import float_record_dtype, make_record, make_records, njit, record_rows
 from hm440_sim.kinematics import N_VELOCITIES, Kinematics
 from hm440_sim.powertrain import Variants
 from hm440_sim.topics import SPEED_LIMIT, SPEED_NAMES
 
-from .estimator import TorqueEstimator
+from .estimator import CompiledEstimator, TorqueEstimator
 
 N_ELEMENTS = len(ELEMENTS)
 N_TRANSMISSION = N_VELOCITIES - 1            # element torques act on (w_t, w_C2R1, w_C1R2) only
@@ -206,11 +207,13 @@ def _restart_state(P, x, i, value, sd):
 
 
 @njit
-def _modes(x, P, modes, signs, overrun, force, force_prev, v_read, dt, Jr, row_of, unit, s_lo, s_hi, cfg,
-           g_now, g_avg):
+def _modes(tables, filt, force, v_read, dt, g_now, g_avg):
     """Every row's mode from its slip and capacity, its state re-parameterised when the
     mode changes (a linear map: the covariance follows); g_now and g_avg get each row's
-    torque per unit state at t_k and over the step. Returns the number of unpinned rows."""
+    torque per unit state at t_k and over the step. Returns the number of unpinned rows.
+    (tables: KalmanTables; filt: FilterState.)"""
+    x, P, modes, signs, overrun, force_prev = filt.x, filt.P, filt.modes, filt.signs, filt.overrun, filt.force_prev
+    Jr, row_of, unit, s_lo, s_hi, cfg = tables.Jr, tables.row_of, tables.unit, tables.s_lo, tables.s_hi, tables.cfg[0]
     nv = Jr.shape[1]
     n_active = 0
     for r in range(Jr.shape[0]):
@@ -297,8 +300,11 @@ def _mat_mul_bt(A, B, out):
 
 
 @njit
-def _predict(x, P, modes, speeds, dt, Minv, Jr, H, g_avg, stiff, cp, dp, cfg, frozen, xn):
+def _predict(tables, filt, speeds, dt, g_avg, frozen, xn):
     """x_k- = F x + Gamma b into xn, P = F P F^T + G Q G^T (in place)."""
+    x, P, modes = filt.x, filt.P, filt.modes
+    Minv, Jr, H, cp, dp, cfg = tables.Minv, tables.Jr, tables.H, tables.cp[0], tables.dp[0], tables.cfg[0]
+    stiff = tables.variant[1]
     nv = Minv.shape[0]
     nr = Jr.shape[0]
     n = x.shape[0]
@@ -462,10 +468,12 @@ def _correct(x, P, xn, y, H, lagged, sd):
 
 
 @njit
-def _kf_step(x, P, act, force_prev, modes, signs, overrun, speeds, command, dt, Minv, Jr, H, Hp, row_of, unit,
-             s_lo, s_hi, elems, cp_a, dp_a, hp_a, actuator, stiff, cfg_a, mu0, torques, stats):
+def _kf_step(tables, filt, speeds, command, dt, torques, stats):
     """One filter step from t_(k-1) to t_k with the readings of t_k and the command over the step."""
-    cp, dp, hp, cfg = cp_a[0], dp_a[0], hp_a[0], cfg_a[0]
+    x, P, act, force_prev, modes, signs = filt.x, filt.P, filt.act, filt.force_prev, filt.modes, filt.signs
+    Minv, Jr, H, Hp, row_of, unit = tables.Minv, tables.Jr, tables.H, tables.Hp, tables.row_of, tables.unit
+    s_lo, s_hi, elems, hp, cfg = tables.s_lo, tables.s_hi, tables.elems, tables.hp[0], tables.cfg[0]
+    actuator, mu0 = tables.variant[0], tables.settings[0].mu0
     nv = Minv.shape[0]
     nr = Jr.shape[0]
     nm = H.shape[0]
@@ -483,13 +491,12 @@ def _kf_step(x, P, act, force_prev, modes, signs, overrun, speeds, command, dt, 
         v_read[j] = s
     g_now = np.zeros(nr)
     g_avg = np.zeros(nr)
-    n_active = _modes(x, P, modes, signs, overrun, force, force_prev, v_read, dt, Jr, row_of, unit, s_lo, s_hi,
-                      cfg, g_now, g_avg)
+    n_active = _modes(tables, filt, force, v_read, dt, g_now, g_avg)
     frozen = n_active > N_TRANSMISSION
     if frozen:
         stats[0] += 1
     xn = np.zeros(x.shape[0])
-    _predict(x, P, modes, speeds, dt, Minv, Jr, H, g_avg, stiff, cp, dp, cfg, frozen, xn)
+    _predict(tables, filt, speeds, dt, g_avg, frozen, xn)
     _correct(x, P, xn, y, H, x.shape[0] > ROW0 + nr, cfg.speed_noise_sd)
     # the believed bounds, then the estimate
     for r in range(nr):
@@ -521,43 +528,112 @@ def _all_finite(a):
 
 
 @njit
-def _kf_update(state, work, speeds, command, dt, Minv, Jr, H, Hp, row_of, unit, s_lo, s_hi, elems, cp_a, dp_a, hp_a,
-               actuator, stiff, cfg_a, mu0, speed_limit, torques, stats):
-    """One step on a copy of the state (x, P, act, force_prev, modes, signs, overrun), committed
-    only if every input and result is finite. Returns OK, BAD_INPUT or LOST (nothing changed)."""
-    x, P, act, force_prev, modes, signs, overrun = state
-    if speeds.shape[0] != H.shape[0] + 1 or command.shape[0] != act.shape[0] or not math.isfinite(dt):
+def _kf_update(tables, filt, work, speeds, command, dt, torques, stats):
+    """One step on a copy of the filter's state (``work``), committed only if every input and
+    result is finite. Returns OK, BAD_INPUT or LOST (nothing changed)."""
+    if speeds.shape[0] != tables.H.shape[0] + 1 or command.shape[0] != filt.act.shape[0] or not math.isfinite(dt):
         return BAD_INPUT
     for v in speeds:
-        if not math.isfinite(v) or abs(v) > speed_limit:
+        if not math.isfinite(v) or abs(v) > tables.settings[0].speed_limit:
             return BAD_INPUT
     if not _all_finite(command):
         return BAD_INPUT
-    wx, wP, wact, wfp, wmodes, wsigns, woverrun = work
-    wx[:] = x
-    wP[:, :] = P
-    wact[:] = act
-    wfp[:] = force_prev
-    wmodes[:] = modes
-    wsigns[:] = signs
-    woverrun[:] = overrun
+    for a, b in ((work.x, filt.x), (work.act, filt.act), (work.force_prev, filt.force_prev),
+                 (work.overrun, filt.overrun)):
+        a[:] = b
+    work.P[:, :] = filt.P
+    work.modes[:] = filt.modes
+    work.signs[:] = filt.signs
     out = np.zeros(torques.shape[0])
-    _kf_step(wx, wP, wact, wfp, wmodes, wsigns, woverrun, speeds, command, dt, Minv, Jr, H, Hp, row_of, unit, s_lo,
-             s_hi, elems, cp_a, dp_a, hp_a, actuator, stiff, cfg_a, mu0, out, stats)
-    if not (_all_finite(wx) and _all_finite(wP) and _all_finite(wact) and _all_finite(out)):
+    _kf_step(tables, work, speeds, command, dt, out, stats)
+    if not (_all_finite(work.x) and _all_finite(work.P) and _all_finite(work.act) and _all_finite(out)):
         return LOST
-    x[:] = wx
-    P[:, :] = wP
-    act[:] = wact
-    force_prev[:] = wfp
-    modes[:] = wmodes
-    signs[:] = wsigns
-    overrun[:] = woverrun
+    for a, b in ((filt.x, work.x), (filt.act, work.act), (filt.force_prev, work.force_prev),
+                 (filt.overrun, work.overrun)):
+        a[:] = b
+    filt.P[:, :] = work.P
+    filt.modes[:] = work.modes
+    filt.signs[:] = work.signs
     torques[:] = out
     return OK
 
 
-# --------------------------------------------------------------------------- the estimator
+@njit
+def _good(tables, t, speeds, command):
+    """Inputs a start can take: a finite time, seven finite speeds within range, six finite commands."""
+    if not math.isfinite(t) or speeds.shape[0] != tables.H.shape[0] + 1 or command.shape[0] != N_ELEMENTS:
+        return False
+    for v in speeds:
+        if not math.isfinite(v) or not abs(v) <= tables.settings[0].speed_limit:
+            return False
+    return _all_finite(command)
+
+
+@njit
+def _start(tables, est, t, speeds, command):
+    """The filter started afresh on the state at ``t``: the velocities the speeds give, the
+    shaft torque of cruising, every row locked on zero torque, the lagged readings as read,
+    the actuators settled at ``command`` (the valve's command is an opening, not a state:
+    its pistons start empty)."""
+    filt, st, dp, hp = est.filter, tables.settings[0], tables.dp[0], tables.hp[0]
+    x, P, act = filt.x, filt.P, filt.act
+    x[:] = 0.0
+    P[:, :] = 0.0
+    nv = tables.Minv.shape[0]
+    x[:nv] = np.dot(tables.Hp, speeds[1:].copy())      # numpy's `Hp @ y` to the bit (the same BLAS gemv)
+    for j in range(nv):
+        P[j, j] = st.speed_variance
+    x[I_SHAFT] = driveline.road_torque(dp, speeds[SPEED_WHEEL]) + dp.rolling_torque    # cruising
+    P[I_SHAFT, I_SHAFT] = st.shaft_variance
+    for r in range(tables.Jr.shape[0]):
+        P[ROW0 + r, ROW0 + r] = st.torque_variance
+    n_base = ROW0 + tables.Jr.shape[0]
+    for m in range(x.shape[0] - n_base):           # the lagged readings: as read
+        x[n_base + m] = speeds[1 + m]
+        P[n_base + m, n_base + m] = st.speed_variance
+    filt.modes[:] = LOCKED
+    filt.signs[:] = 1
+    filt.overrun[:] = 0.0
+    actuator = tables.variant[0]
+    for k in range(act.shape[0]):
+        if actuator == hydraulics.ACTUATOR_VALVE:
+            act[k] = 0.0
+        elif actuator == hydraulics.ACTUATOR_FAST:
+            act[k] = min(max(command[k], 0.0), hp.line_pressure)
+        else:
+            act[k] = max(command[k], 0.0)
+    _forces(hp, actuator, tables.elems, act, st.mu0, filt.force_prev)
+    est.clock[0].t = t
+
+
+@njit
+def kalman_update(tables, est, t, speeds, command, torques):
+    """KalmanEstimator.update on the records (EstimatorState) into ``torques``: the first
+    good state, or one after a gap of more than max_step, starts the filter (the estimate:
+    zeros); a bad input keeps the last estimate; a step numerically lost starts it afresh."""
+    last = est.clock[0].t                          # NaN: not started
+    if math.isnan(last) or (math.isfinite(t) and t - last > tables.cfg[0].max_step):
+        if _good(tables, t, speeds, command):
+            _start(tables, est, t, speeds, command)
+    elif t > last:
+        status = _kf_update(tables, est.filter, est.work, speeds, command, t - last, est.torques, est.stats)
+        if status == OK:
+            est.clock[0].t = t
+        elif status == LOST:
+            _start(tables, est, t, speeds, command)
+    torques[:] = est.torques
+
+
+# the compiled estimator's records: the model and the settings (read-only) ...
+KalmanTables = namedtuple("KalmanTables", "Minv Jr H Hp row_of unit s_lo s_hi elems cp dp hp cfg variant settings")
+KALMAN_SETTINGS_FIELDS = ("mu0", "speed_limit", "speed_variance", "shaft_variance", "torque_variance")
+# ... the filter's state (x, P, the actuator states, the clamp forces at t_(k-1), each row's mode,
+# sign and over-run time) ...
+FilterState = namedtuple("FilterState", "x P act force_prev modes signs overrun")
+# ... and the estimator's: the filter, a copy it steps, the time of its state (NaN: not
+# started), the over-determined steps, the last estimate
+EstimatorState = namedtuple("EstimatorState", "filter work clock stats torques")
+
 
 class KalmanEstimator(TorqueEstimator):
     """Augmented-state Kalman filter on the rigid-body model (module docstring)."""
@@ -603,104 +679,68 @@ class KalmanEstimator(TorqueEstimator):
         self.n_base = ROW0 + n_rows
         # a believed sensor lag makes the six lagged readings states (hm440_sim.sensors' lag)
         self.n = self.n_base + (len(MEASURED) if c.speed_lag > 0.0 else 0)
+        self.tables = KalmanTables(self.Minv, self.Jr, self.H, self.Hp, self.row_of, self.unit, self.s_lo, self.s_hi,
+                                   self.elems, self.cp, self.dp, self.hp, self.cfg,
+                                   np.array([self.actuator, self.stiff], dtype=np.int64),
+                                   make_records(KALMAN_SETTINGS_FIELDS, [(
+                                       self.mu0, SPEED_LIMIT, c.speed_noise_sd ** 2, c.initial_shaft_sd ** 2,
+                                       c.initial_torque_sd ** 2)]))
+        self.state = self.new_state()
+        self._compile()
 
-        def state():
-            return (np.zeros(self.n), np.zeros((self.n, self.n)), np.zeros(N_ELEMENTS), np.zeros(N_ELEMENTS),
-                    np.zeros(n_rows, dtype=np.int64), np.zeros(n_rows, dtype=np.int64), np.zeros(n_rows))
-        self.state = state()           # x, P, actuator states, clamp forces at t_(k-1), modes, signs, over-run time
-        self._work = state()
-        self.stats = np.zeros(1, dtype=np.int64)
-        self.torques = np.zeros(N_ELEMENTS)
-        self.t = None
-        self._compile(state)
+    def new_state(self) -> EstimatorState:
+        """The estimator's state (EstimatorState), not started."""
+        n, n_rows = self.n, self.Jr.shape[0]
 
-    def _compile(self, state):
+        def filter_state():
+            return FilterState(np.zeros(n), np.zeros((n, n)), np.zeros(N_ELEMENTS), np.zeros(N_ELEMENTS),
+                               np.zeros(n_rows, dtype=np.int64), np.zeros(n_rows, dtype=np.int64), np.zeros(n_rows))
+        clock = record_rows(np.zeros(1, dtype=float_record_dtype(("t",))))
+        clock["t"] = math.nan
+        return EstimatorState(filter_state(), filter_state(), clock, np.zeros(1, dtype=np.int64), np.zeros(N_ELEMENTS))
+
+    def _compile(self):
         """Run the filter's step once on scratch state: numba compiles it at its first call
         (seconds on a cold cache), which must not fall on a run's first states -- a TCU
         waits for the estimates only torque_timeout_s."""
-        keep = self.state, self._work, self.stats, self.torques
-        self.state, self._work, self.stats, self.torques = state(), state(), np.zeros(1, dtype=np.int64), \
-            np.zeros(N_ELEMENTS)
+        keep, self.state = self.state, self.new_state()
         speeds, command = np.zeros(len(MEASURED) + 1), np.zeros(N_ELEMENTS)
         self.update(0.0, speeds, command)
         self.update(self.config.max_step / 2.0, speeds, command)
-        self.state, self._work, self.stats, self.torques = keep
-        self.t = None
+        self.state = keep
+
+    def compiled(self) -> CompiledEstimator:
+        return CompiledEstimator(self.tables, self.state, kalman_update)
 
     @property
     def x(self) -> np.ndarray:
-        return self.state[0]
+        return self.state.filter.x
 
     @property
     def modes(self) -> np.ndarray:
         """Each merged row's mode (PINNED, LOCKED, SLIPPING); ``row_of`` maps elements to rows."""
-        return self.state[4]
+        return self.state.filter.modes
 
     @property
     def overdetermined_steps(self) -> int:
         """Steps with more than three unpinned rows (their slipping scales frozen)."""
-        return int(self.stats[0])
+        return int(self.state.stats[0])
 
     @property
     def shaft_torque(self) -> float:
         """The estimated drive-shaft torque T_D, N*m."""
-        return float(self.state[0][I_SHAFT])
-
-    def _start(self, t, speeds, command):
-        c = self.config
-        x, P, act, force_prev, modes, signs, overrun = self.state
-        x[:] = 0.0
-        P[:] = 0.0
-        x[:N_VELOCITIES] = self.Hp @ speeds[1:]
-        for j in range(N_VELOCITIES):
-            P[j, j] = c.speed_noise_sd ** 2
-        dp = self.dp[0]
-        x[I_SHAFT] = driveline.road_torque(dp, speeds[SPEED_WHEEL]) + dp.rolling_torque    # cruising
-        P[I_SHAFT, I_SHAFT] = c.initial_shaft_sd ** 2
-        for r in range(self.Jr.shape[0]):
-            P[ROW0 + r, ROW0 + r] = c.initial_torque_sd ** 2
-        for m in range(self.n - self.n_base):        # the lagged readings: as read
-            x[self.n_base + m] = speeds[1 + m]
-            P[self.n_base + m, self.n_base + m] = c.speed_noise_sd ** 2
-        modes[:] = LOCKED
-        signs[:] = 1
-        overrun[:] = 0.0
-        # the actuators settled at the first command (the run's initial actuator states); the
-        # valve's command is an opening, not a state: its pistons start empty
-        if self.actuator == hydraulics.ACTUATOR_VALVE:
-            act[:] = 0.0
-        elif self.actuator == hydraulics.ACTUATOR_FAST:
-            act[:] = np.clip(command, 0.0, self.hp[0].line_pressure)
-        else:
-            act[:] = np.clip(command, 0.0, None)
-        _forces(self.hp[0], self.actuator, self.elems, act, self.mu0, force_prev)
-        self.t = t
-
-    def _good(self, t, y, u) -> bool:
-        return (math.isfinite(t) and y.shape[0] == len(SPEED_NAMES) and u.shape[0] == N_ELEMENTS
-                and bool(np.all(np.isfinite(y))) and bool(np.all(np.isfinite(u)))
-                and bool(np.all(np.abs(y) <= SPEED_LIMIT)))
+        return float(self.state.filter.x[I_SHAFT])
 
     def update(self, t: float, speeds: np.ndarray, command: np.ndarray) -> np.ndarray:
         """Torques of the state at ``t`` (ELEMENTS order, N*m). The first good state starts
         the filter (its estimate: zeros); a bad input returns the last estimate."""
+        out = np.zeros(N_ELEMENTS)
         try:
             t = float(t)
             y = np.ascontiguousarray(speeds, dtype=np.float64).reshape(-1)
             u = np.ascontiguousarray(command, dtype=np.float64).reshape(-1)
         except (TypeError, ValueError):
-            return self.torques.copy()
-        if self.t is None or (math.isfinite(t) and t - self.t > self.config.max_step):
-            if self._good(t, y, u):                 # the first state, or after a gap: start afresh
-                self._start(t, y, u)
-            return self.torques.copy()
-        if not t > self.t:                          # not finite, or not later
-            return self.torques.copy()
-        status = _kf_update(self.state, self._work, y, u, t - self.t, self.Minv, self.Jr, self.H, self.Hp,
-                            self.row_of, self.unit, self.s_lo, self.s_hi, self.elems, self.cp, self.dp, self.hp,
-                            self.actuator, self.stiff, self.cfg, self.mu0, SPEED_LIMIT, self.torques, self.stats)
-        if status == OK:
-            self.t = t
-        elif status == LOST:                        # numerically lost: start again from this state
-            self._start(t, y, u)
-        return self.torques.copy()
+            out[:] = self.state.torques
+            return out
+        kalman_update(self.tables, self.state, t, y, u, out)
+        return out
