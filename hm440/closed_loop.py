@@ -151,8 +151,10 @@ def run_closed_loop(scenario: Scenario, params: ParamTree | None = None, control
     shifting = isinstance(tcu, ShiftingController)
     wall_plant = wall_tcu = 0.0
     if not why_not:
-        phase, wall_plant = run_fused(plant, state, tcu, scenario, substeps, steps, row, previous, raw, commands,
-                                      control_t, control_speeds, gear, target)
+        phase, wall_plant = run_fused(plant, state, tcu, observer, sensors, scenario, substeps, steps, row, previous,
+                                      dict(raw=raw, commands=commands, control_t=control_t,
+                                           control_speeds=control_speeds, gear=gear, target=target,
+                                           estimates=estimates))
     for k in range(steps if why_not else 0):
         t = stamp_time(state.t)
         drv = driver_at(state.t)

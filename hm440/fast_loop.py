@@ -31,11 +31,13 @@ import numpy as np
 from hm440_sim.hybrid import eval_inputs, in_scope
 from hm440_sim.identity_cache import IdentityCache
 from hm440_sim.jit import COMPILED_PACKAGES, njit
+from hm440_observer.estimator import NO_ESTIMATOR, CompiledEstimator
 from hm440_sim.columns import C_TORQUE
 from hm440_sim.powertrain import advance_arrays_with
 from hm440_sim.scenario import N_DRIVER
+from hm440_sim.sensors import SpeedSensors, sensor_read
 from hm440_sim.topics import GEAR_CODES, SPEED_IN_ROW, SPEED_LIMIT, stamp_seconds
-from hm440_tcu.interface import CompiledLaw
+from hm440_tcu.interface import TORQUE_ESTIMATE, CompiledLaw
 from hm440_tcu.layout import FIRST_FORWARD, LAST_FORWARD, SOURCE_COMMANDED, SOURCE_SCHEDULE, TI_ACTIVE, \
     TI_GEAR, TI_N_EVENTS, TI_PHASE, TI_TARGET, TS_CMD, TS_OUTPUT_SPEED, TS_PROGRESS, TS_T_CMD, TS_VEHICLE_SPEED, \
     N_ELEMENTS, N_GEARS, GEAR_INDEX
@@ -56,9 +58,19 @@ LoopTcu = namedtuple("LoopTcu", "tp tq ts ti ev queue")
 LoopSchedule = namedtuple("LoopSchedule", "tables state on")
 LoopInputs = namedtuple("LoopInputs", "scen_t scen_v scen_n held_t held_v held_n")
 LoopOutputs = namedtuple("LoopOutputs", "raw commands control_t control_speeds gear target phase")
-LoopWork = namedtuple("LoopWork", "law_out inputs speeds torques row previous no_elements no_decay")
+LoopWork = namedtuple("LoopWork", "law_out inputs speeds true_speeds torques row previous no_elements no_decay")
 # each shift's start as tcu_start takes it, per power-on (0/1) and shift index
 LawStarts = namedtuple("LawStarts", "shift_of controlled ramp end decay")
+# the law's starts, tables and state, and where its torques come from (TORQUES_*)
+LoopLaw = namedtuple("LoopLaw", "starts tables state torque_source")
+TORQUES_TRUTH, TORQUES_ESTIMATE = 0, 1
+# the speed sensors (hm440_sim.sensors: settings, state)
+LoopSensors = namedtuple("LoopSensors", "settings state")
+# the estimator's tables and state (CompiledEstimator), whether it runs (1) or not (0), its
+# estimate of each step (steps x 6; 1 x 6 when none runs) and the last one
+LoopEstimator = namedtuple("LoopEstimator", "tables state on estimates last")
+# control steps between two returns to Python that draw the sensor noise ahead
+NOISE_CHUNK = 4096
 
 
 def fusable(tcu, observer, sensors, faults, speed_filter, driver_at) -> str:
@@ -69,10 +81,12 @@ def fusable(tcu, observer, sensors, faults, speed_filter, driver_at) -> str:
         return "the TCU's step is replaced (its Python runs)"
     if tcu.family.compiled_law() is None:
         return f"the {tcu.family.name!r} shift laws are not compiled (no ShiftLawFamily.compiled_law kernels)"
-    if observer is not None:
-        return "an estimator runs"
-    if not sensors.ideal or faults.faults:
-        return "the speed sensors or the scenario's faults are not ideal"
+    if observer is not None and observer.compiled() is None:
+        return f"the estimator {type(observer).__name__} is not compiled (no TorqueEstimator.compiled kernel)"
+    if TORQUE_ESTIMATE in tcu.measures and observer is None:
+        return "the controller measures torque estimates and no estimator runs"
+    if faults.faults:
+        return "the scenario's faults run in Python"
     if speed_filter is not None or driver_at is not None:
         return "a speed filter or driver inputs from outside"
     if tcu.events or tcu.shifts or tcu.arrays.ti[TI_N_EVENTS]:
@@ -100,7 +114,6 @@ class FusedFamily:
                 controlled[power_on, s], decay[power_on, s], ramp[power_on, s], end[power_on, s] = \
                     law_start(family.start(a, b, bool(power_on)))
         self.starts = LawStarts(shift_of, controlled, ramp, end, decay)
-        self.loop = compiled_loop(self.law)
 
 
 _FAMILIES = IdentityCache(8)        # a family's starts and loop are made once
@@ -114,9 +127,10 @@ def fused_family(family) -> FusedFamily:
 _LOOPS: dict = {}
 
 
-def compiled_loop(law: CompiledLaw):
+def compiled_loop(law: CompiledLaw, estimator: CompiledEstimator = NO_ESTIMATOR):
     """_fused compiled with ``law``'s kernels as its globals ``law_start`` and
-    ``law_pressures``, once per pair of kernels in a process.
+    ``law_pressures`` and ``estimator``'s as ``estimator_update``, once per set of kernels
+    in a process.
 
     On disk numba keys a cached loop by its argument types only (the tables' and state's
     record classes, the family's own), not by the kernels it was compiled with: so a
@@ -124,24 +138,30 @@ def compiled_loop(law: CompiledLaw):
     (hm440_sim.jit.COMPILED_PACKAGES: an edit there starts a new cache). Kernels of any
     other module (a controller of your own) compile the loop in each process instead,
     and are never run from a stale copy."""
-    key = (law.start, law.pressures)
+    key = (law.start, law.pressures, estimator.update)
     if key not in _LOOPS:
-        scope = dict(globals(), law_start=law.start, law_pressures=law.pressures)
+        scope = dict(globals(), law_start=law.start, law_pressures=law.pressures, estimator_update=estimator.update)
         cached = all(kernel.__module__.split(".")[0] in COMPILED_PACKAGES for kernel in key)
         _LOOPS[key] = njit(cache=cached)(in_scope(_fused, scope))
     return _LOOPS[key]
 
 
-def _fused(plant, tcu, schedule, inputs, outputs, work, starts, law_tables, law_state, k, steps, t_state):
+def _fused(plant, tcu, schedule, sensors, estimator, law, inputs, outputs, work, k, steps, t_state):
     """Steps ``k`` .. ``steps`` - 1 of hm440.closed_loop's loop from the trace row
     ``work.row`` of the present state; returns (next step, plant time) when done or when
-    the TCU's event log must be emptied. (Compiled by compiled_loop, per law.) Every
+    the TCU's event log must be emptied or the sensor noise drawn. (Compiled by
+    compiled_loop, per law and estimator.) Every
     record's arrays are taken out once, here: read inside the loop, each read would count
     a reference up and down at every step (~10 % of the loop's time)."""
     tp, tq, ts, ti, ev, queue = tcu.tp, tcu.tq, tcu.ts, tcu.ti, tcu.ev, tcu.queue
     schedule_tables, schedule_state, schedule_on = schedule.tables, schedule.state, schedule.on[0] != 0
     speeds, row, previous, law_out, driver = work.speeds, work.row, work.previous, work.law_out, work.inputs
-    torques = work.torques
+    torques, true_speeds = work.torques, work.true_speeds
+    starts, law_tables, law_state, estimate_torques = law.starts, law.tables, law.state, law.torque_source[0] != 0
+    sensor_settings, sensor_state = sensors.settings, sensors.state
+    noise_left = sensor_settings[0].noise_sd > 0.0
+    estimator_tables, estimator_state = estimator.tables, estimator.state
+    estimator_on, estimates, last_estimate = estimator.on[0] != 0, estimator.estimates, estimator.last
     no_elements, no_decay = work.no_elements, work.no_decay
     scen_t, scen_v, scen_n = inputs.scen_t, inputs.scen_v, inputs.scen_n
     held_t, held_v, held_n = inputs.held_t, inputs.held_v, inputs.held_n
@@ -155,14 +175,23 @@ def _fused(plant, tcu, schedule, inputs, outputs, work, starts, law_tables, law_
     while k < steps:
         if ti[TI_N_EVENTS] > ev.shape[0] - EVENT_HEADROOM:
             break
+        if noise_left and sensor_state.clock[0].noise_row >= sensor_state.noise.shape[0]:
+            break
         t = stamp_seconds(t_state)
         eval_inputs(scen_t, scen_v, scen_n, t_state, driver)
         throttle = driver[0]
+        for i in range(speeds.shape[0]):
+            true_speeds[i] = row[SPEED_IN_ROW[i]]
+        sensor_read(sensor_settings, sensor_state, true_speeds, speeds)
         good = True
         for i in range(speeds.shape[0]):
-            speeds[i] = row[SPEED_IN_ROW[i]]
             if not abs(speeds[i]) <= SPEED_LIMIT:
                 good = False
+        if estimator_on:
+            if good:
+                estimator_update(estimator_tables, estimator_state, t, speeds, previous, last_estimate)
+            for e in range(last_estimate.shape[0]):
+                estimates[k, e] = last_estimate[e]
         if good:
             tcu_filter(tp, ts, ti, speeds)
             # a commanded shift due now; then, not shifting in a forward gear, the schedule's
@@ -197,8 +226,8 @@ def _fused(plant, tcu, schedule, inputs, outputs, work, starts, law_tables, law_
                 else:
                     law_out[:] = math.nan
                     if todo == STEP_LAW:
-                        for e in range(torques.shape[0]):      # the plant's element torques (an oracle)
-                            torques[e] = row[C_TORQUE + e]
+                        for e in range(torques.shape[0]):      # the estimate, or the plant's (an oracle)
+                            torques[e] = last_estimate[e] if estimate_torques else row[C_TORQUE + e]
                         note = law_pressures(law_tables, law_state, t - ts[TS_T_CMD], speeds, torques,
                                              ts[TS_OUTPUT_SPEED], ts[TS_PROGRESS], law_out)
                         tcu_law_note(ti, ev, t, note)
@@ -228,13 +257,16 @@ def _fused(plant, tcu, schedule, inputs, outputs, work, starts, law_tables, law_
     return k, t_state
 
 
-def run_fused(plant, state, tcu: TransmissionControlUnit, scenario, substeps: int, steps: int, row: np.ndarray,
-              previous: np.ndarray, raw: np.ndarray, commands: np.ndarray, control_t: np.ndarray,
-              control_speeds: np.ndarray, gear: np.ndarray, target: np.ndarray) -> tuple[list, float]:
-    """hm440.closed_loop's loop through the compiled loop, filling its arrays (and ``state``,
-    ``previous``, the TCU) in place; returns the phase of every step and the loop's wall
-    time (s; the loading of the compiled loop, a call of no step first, not counted)."""
+def run_fused(plant, state, tcu: TransmissionControlUnit, observer, sensors: SpeedSensors, scenario, substeps: int,
+              steps: int, row: np.ndarray, previous: np.ndarray, out: dict) -> tuple[list, float]:
+    """hm440.closed_loop's loop through the compiled loop, filling its arrays ``out`` (raw,
+    commands, control_t, control_speeds, gear, target, estimates: None without an
+    estimator) and ``state``, ``previous``, the TCU, the estimator and the sensors in place;
+    returns the phase of every step and the loop's wall time (s; the loading of the
+    compiled loop, a call of no step first, not counted)."""
     fused = fused_family(tcu.family)
+    compiled_estimator = observer.compiled() if observer is not None else NO_ESTIMATOR
+    loop = compiled_loop(fused.law, compiled_estimator)
     a = tcu.arrays
     scen_t, scen_v, scen_n = scenario.input_profiles()
     n_channels = scen_n.shape[0]
@@ -244,21 +276,30 @@ def run_fused(plant, state, tcu: TransmissionControlUnit, scenario, substeps: in
     loop_tcu = LoopTcu(a.tp, a.tq, a.ts, a.ti, a.ev, a.queue)
     inputs = LoopInputs(scen_t, scen_v, scen_n, np.empty((n_channels, 1)), np.empty((n_channels, 1)),
                         np.ones(n_channels, dtype=np.int64))
-    outputs = LoopOutputs(raw, commands, control_t, control_speeds, gear, target, phase)
-    work = LoopWork(np.zeros(N_ELEMENTS), np.zeros(n_channels), np.zeros(len(SPEED_IN_ROW)), np.zeros(N_ELEMENTS),
-                    row.copy(), previous,
+    outputs = LoopOutputs(out["raw"], out["commands"], out["control_t"], out["control_speeds"], out["gear"],
+                          out["target"], phase)
+    work = LoopWork(np.zeros(N_ELEMENTS), np.zeros(n_channels), np.zeros(len(SPEED_IN_ROW)),
+                    np.zeros(len(SPEED_IN_ROW)), np.zeros(N_ELEMENTS), row.copy(), previous,
                     np.zeros(N_ELEMENTS, dtype=np.int64), np.zeros(N_ELEMENTS))
-    law_state = fused.law.new_state()
+    law = LoopLaw(fused.starts, fused.law.tables, fused.law.new_state(),
+                  np.array([TORQUES_ESTIMATE if TORQUE_ESTIMATE in tcu.measures else TORQUES_TRUTH], dtype=np.int64))
     tracker = tcu.tracker or ScheduleTracker(tcu.schedule)
     schedule = LoopSchedule(tcu.schedule.tables, tracker.state, np.array([tcu.tracker is not None], dtype=np.int64))
+    estimates = out["estimates"]
+    estimator = LoopEstimator(compiled_estimator.tables, compiled_estimator.state,
+                              np.array([observer is not None], dtype=np.int64),
+                              estimates if estimates is not None else np.zeros((1, N_ELEMENTS)), np.zeros(N_ELEMENTS))
 
     def call(k: int, t_state: float):
-        return fused.loop(loop_plant, loop_tcu, schedule, inputs, outputs, work, fused.starts, fused.law.tables,
-                          law_state, k, steps, t_state)
+        return loop(loop_plant, loop_tcu, schedule, LoopSensors(sensors.settings_record, sensors.state), estimator,
+                    law, inputs, outputs, work, k, steps, t_state)
 
+    sensors.draw_noise(0)
     call(steps, state.t)            # no step: numba loads the compiled loop here, not in the timing
     k, t_state, wall = 0, state.t, 0.0
     while k < steps:
+        if sensors.state.clock["noise_row"][0] >= sensors.state.noise.shape[0]:
+            sensors.draw_noise(min(NOISE_CHUNK, steps - k))
         start = time.perf_counter()
         k, t_state = call(k, t_state)
         wall += time.perf_counter() - start

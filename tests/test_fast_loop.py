@@ -53,6 +53,24 @@ def test_fused_loop_runs_the_shift_schedule(name):
     assert_same_run(python, fused)
 
 
+@pytest.mark.parametrize("sensors", [{"sensors.speed_noise_sd": 0.05},
+                                     {"sensors.speed_noise_sd": 0.02, "sensors.speed_resolution": 0.01,
+                                      "sensors.speed_lag": 0.002}])
+@pytest.mark.parametrize("shift", ["12", "32"])
+def test_fused_loop_runs_the_estimator_on_what_the_sensors_read(shift, sensors):
+    """SMC on the Kalman filter's estimates of noisy, lagged, quantised speeds: every
+    reading, estimate and command bit for bit, and the estimator's final state."""
+    scenario = load_scenario(f"shift-{shift}")
+    truth = load_params().with_overrides(sensors)
+    runs = {fused: run_closed_loop(scenario, truth, controller="smc", estimator="kalman", torques="estimate",
+                                   fused=fused) for fused in (False, True)}
+    assert runs[True].stats["fused_loop"] and not runs[False].stats["fused_loop"]
+    assert_same_run(runs[False], runs[True])
+    assert np.array_equal(runs[False].estimates, runs[True].estimates)
+    assert np.array_equal(runs[False].observer.x, runs[True].observer.x)
+    assert np.ptp(runs[True].estimates) > 0.0 and math.isfinite(runs[True].shifts[0].t_complete)
+
+
 def test_fused_loop_empties_a_full_event_log():
     """A log with room for one step's events only: the loop hands back to Python each time
     it fills, and nothing is lost or reordered."""
@@ -71,8 +89,8 @@ def test_fused_loop_runs_only_what_it_can():
     assert run_closed_loop(scenario, controller="pid", stop_after=5).stats["fused_loop"]
     with pytest.raises(ValueError, match="not a shift-by-shift TCU"):
         run_closed_loop(scenario, controller="profile", stop_after=5, fused=True)
-    with pytest.raises(ValueError, match="estimator"):
-        run_closed_loop(scenario, controller="smc", estimator="kalman", torques="estimate", stop_after=5, fused=True)
+    with pytest.raises(ValueError, match="ThauObserver is not compiled"):
+        run_closed_loop(scenario, controller="pid", estimator="thau", stop_after=5, fused=True)
     tcu = make_controller("smc", load_params(), scenario, 1e-3)
     tcu.step = tcu.step                 # a step replaced on the instance (a test's fault injection) runs in Python
     assert not run_closed_loop(scenario, tcu=tcu, stop_after=5).stats["fused_loop"]
