@@ -196,6 +196,54 @@ def format_closed_loop(c: dict) -> str:
         f"(target p99 < {c['target_controller_step_us_p99']:.0f} us)"])
 
 
+# the closed loops the compiled loop must carry at COMPILED_LOOP_TARGET: (label, scenario,
+# controller, estimator, torque feedback, truth-tree overrides)
+LOOP_CASES = (
+    ("smc on the plant's torques", "shift-12", "smc", None, "truth", {}),
+    ("smc on kalman, noisy speeds", "shift-12", "smc", "kalman", "estimate", {"sensors.speed_noise_sd": 0.05}),
+    ("drive-wot, its schedule", "drive-wot", None, None, "truth", {}),
+)
+COMPILED_LOOP_TARGET = 150.0
+
+
+def bench_loops(cases=LOOP_CASES, repeats: int = 3) -> list:
+    """Each case's whole run_closed_loop (setup included, the best of ``repeats``) through
+    the compiled loop and through the Python loop, side by side, as real-time factors."""
+    from hm440_sim.config import load_params
+
+    from .closed_loop import run_closed_loop
+    out = []
+    for label, name, controller, estimator, torques, overrides in cases:
+        scenario = load_scenario(name)
+        truth = load_params().with_overrides(overrides) if overrides else load_params()
+        walls = {True: [], False: []}
+        used = None
+        for k in range(repeats + 1):            # the first of each: numba loads the compiled code
+            for fused in (True, False):
+                start = time.perf_counter()
+                r = run_closed_loop(scenario, truth, controller=controller, estimator=estimator, torques=torques,
+                                    fused=None if fused else False)
+                if k:
+                    walls[fused].append(time.perf_counter() - start)
+                if fused:
+                    used = r.stats["fused_loop"]
+        out.append({"case": label, "scenario": name, "controller": controller or scenario.tcu.controller,
+                    "estimator": estimator, "overrides": overrides, "simulated_s": scenario.duration,
+                    "fused": used, "compiled_realtime_factor": scenario.duration / min(walls[True]),
+                    "python_realtime_factor": scenario.duration / min(walls[False]),
+                    "target_realtime_factor": COMPILED_LOOP_TARGET})
+    return out
+
+
+def format_loops(cases: list) -> str:
+    lines = [f"hm440 bench: closed loops, compiled and Python side by side (target >= "
+             f"{COMPILED_LOOP_TARGET:.0f}x compiled)"]
+    for c in cases:
+        compiled = f"{c['compiled_realtime_factor']:7.1f}x compiled" if c["fused"] else "  not compiled"
+        lines.append(f"  {c['case']:<30} {c['scenario']:<10} {compiled}   {c['python_realtime_factor']:6.1f}x Python")
+    return "\n".join(lines)
+
+
 ROS_SECONDS = 3.0
 REALTIME_RATES_HZ = (500.0, 1000.0)
 
@@ -427,8 +475,10 @@ def format_executors(r: dict) -> str:
 
 def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = "shift-12",
          ros: bool = True, study: bool = False, study_runs: int | None = None, loop_of: tuple = (),
-         loop: bool = True, tune: bool = False, tune_trials: int | None = None) -> int:
+         loop: bool = True, tune: bool = False, tune_trials: int | None = None, loops: bool = True) -> int:
     report = {"plant": bench_plant(scenario), "closed_loop": bench_closed_loop()}
+    if loops:
+        report["loops"] = bench_loops()
     report["realtime_factor"] = report["plant"]["realtime_factor"]
     report["closed_loop_realtime_factor"] = report["closed_loop"]["closed_loop_realtime_factor"]
     if ros:
@@ -469,6 +519,8 @@ def main(as_json: bool = False, scenario: str = "seed-5.3", ros_scenario: str = 
     else:
         print(format_report(report["plant"]))
         print(format_closed_loop(report["closed_loop"]))
+        if loops:
+            print(format_loops(report["loops"]))
         if ros:
             from .bench_dds import format_floor, format_realtime_floor
             print(format_ros_report(report["ros"]))

@@ -178,7 +178,7 @@ def _cmd_bench(args) -> int:
     from hm440.bench import main
     return main(as_json=args.json, scenario=args.scenario, ros_scenario=args.ros_scenario, ros=not args.plant_only,
                 study=args.study, study_runs=args.study_runs, loop_of=tuple(args.loop_of or ()), loop=not args.no_loop,
-                tune=args.tune, tune_trials=args.tune_trials)
+                tune=args.tune, tune_trials=args.tune_trials, loops=not args.no_loops)
 
 
 def _cmd_bag(args) -> int:
@@ -462,6 +462,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--loop-of", action="append", metavar="DIR",
                    help="also time the user's loop of the checkout in DIR (with its own .venv), side by side")
     p.add_argument("--no-loop", action="store_true", help="skip the user's loop (setup, sim, launch, main job)")
+    p.add_argument("--no-loops", action="store_true",
+                   help="skip the closed loops timed compiled and in Python (SMC, SMC on kalman, drive-wot)")
     p.set_defaults(func=_cmd_bench)
     p = sub.add_parser("bag", help="inspect and repair rosbag2 MCAP bags")
     bag_sub = p.add_subparsers(dest="bag_command", required=True)

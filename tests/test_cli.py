@@ -79,11 +79,21 @@ def test_unknown_scenario_gives_exit_2(tmp_path, target):
 
 def test_bench_json_reports_the_realtime_factor():
     """The report's keys, on shift-12 (2.5 s; the default seed-5.3 is 20 s: hm440 bench's)."""
-    out = hm440("bench", "--json", "--plant-only", "--scenario", "shift-12")
+    out = hm440("bench", "--json", "--plant-only", "--no-loops", "--scenario", "shift-12")
     assert out.returncode == 0, out.stderr
     report = json.loads(out.stdout)
     assert report["realtime_factor"] > 0
     assert set(report["plant"]["seconds"]) >= {"integration_with_trace", "startup_and_jit_load", "file_output"}
+    assert "loops" not in report
+
+
+def test_bench_times_each_loop_compiled_and_in_python():
+    from hm440.bench import bench_loops, format_loops
+    cases = bench_loops((("smc, noisy", "shift-12", "smc", "kalman", "estimate", {"sensors.speed_noise_sd": 0.05}),
+                         ("thau", "shift-12", "pid", "thau", "truth", {})), repeats=1)
+    assert [c["fused"] for c in cases] == [True, False]
+    assert all(c["compiled_realtime_factor"] > 0 and c["python_realtime_factor"] > 0 for c in cases)
+    assert "not compiled" in format_loops(cases).splitlines()[2]
 
 
 def test_every_node_of_the_stack_reads_the_same_physics_file():
