@@ -278,28 +278,6 @@ def _modes(tables, filt, force, v_read, dt, g_now, g_avg):
 
 
 @njit
-def _mat_mul(A, B, out):
-    """out = A B, each sum in index order (the same bits every run, unlike a BLAS call)."""
-    for i in range(A.shape[0]):
-        for j in range(B.shape[1]):
-            s = 0.0
-            for l in range(A.shape[1]):
-                s += A[i, l] * B[l, j]
-            out[i, j] = s
-
-
-@njit
-def _mat_mul_bt(A, B, out):
-    """out = A B^T."""
-    for i in range(A.shape[0]):
-        for j in range(B.shape[0]):
-            s = 0.0
-            for l in range(A.shape[1]):
-                s += A[i, l] * B[j, l]
-            out[i, j] = s
-
-
-@njit
 def _predict(tables, filt, speeds, dt, g_avg, frozen, xn):
     """x_k- = F x + Gamma b into xn, P = F P F^T + G Q G^T (in place)."""
     x, P, modes = filt.x, filt.P, filt.modes
@@ -339,15 +317,18 @@ def _predict(tables, filt, speeds, dt, g_avg, frozen, xn):
     if stiff == 0:
         A[I_SHAFT, 1] = dp.shaft_stiffness / dp.final_drive_ratio
         A[I_SHAFT, nv - 1] = -dp.shaft_stiffness
-    # base: F = I + A h + (A h)^2 / 2, Gamma = h (I + A h / 2)
+    # base: F = I + A h + (A h)^2 / 2, Gamma = h (I + A h / 2). A's rows past the shaft's
+    # (the row states: random walks) are zero, so F's are the identity's, and only A's first
+    # ROW0 rows enter A^2 (the terms left out are exact zeros: the sums are the same bits)
     h = dt
     F = np.zeros((n, n))
     for i in range(nb):
-        for j in range(nb):
-            s = 0.0
-            for l in range(nb):
-                s += A[i, l] * A[l, j]
-            F[i, j] = A[i, j] * h + 0.5 * s * h * h
+        if i < ROW0:
+            for j in range(nb):
+                s = 0.0
+                for l in range(ROW0):
+                    s += A[i, l] * A[l, j]
+                F[i, j] = A[i, j] * h + 0.5 * s * h * h
         F[i, i] += 1.0
     for i in range(nb):
         s = 0.0
@@ -367,13 +348,26 @@ def _predict(tables, filt, speeds, dt, g_avg, frozen, xn):
                 s += H[m, j] * F[j, c]
             F[nb + m, c] = g_lag * s
         F[nb + m, nb + m] = 1.0 - g_lag
+    # P = F P F^T, where F's row-state rows are the identity's (their products copy)
     FP = np.zeros((n, n))
-    _mat_mul(F, P, FP)
+    for i in range(n):
+        if ROW0 <= i < nb:
+            for j in range(n):
+                FP[i, j] = P[i, j]
+        else:
+            for j in range(n):
+                s = 0.0
+                for l in range(n):
+                    s += F[i, l] * P[l, j]
+                FP[i, j] = s
     for i in range(n):
         for j in range(i, n):
-            s = 0.0
-            for l in range(n):
-                s += FP[i, l] * F[j, l]
+            if ROW0 <= j < nb:
+                s = FP[i, j]
+            else:
+                s = 0.0
+                for l in range(n):
+                    s += FP[i, l] * F[j, l]
             P[i, j] = s
             P[j, i] = s
     # process noise on the base states; G = [I; g H] carries it into the readings
@@ -394,6 +388,13 @@ def _predict(tables, filt, speeds, dt, g_avg, frozen, xn):
             Q[i, i] = cfg.locked_torque_noise * cfg.locked_torque_noise * h
         elif modes[r] == SLIPPING and not frozen:
             Q[i, i] = cfg.slip_scale_noise * cfg.slip_scale_noise * h
+    if nz == 0:                    # G = I: G Q G^T is Q
+        for i in range(n):
+            for j in range(i, n):
+                P[i, j] += Q[i, j]
+                if j != i:
+                    P[j, i] += Q[i, j]
+        return
     G = np.zeros((n, nb))
     for i in range(nb):
         G[i, i] = 1.0
@@ -425,10 +426,23 @@ def _correct(x, P, xn, y, H, lagged, sd):
         else:
             for j in range(nv):
                 Hm[m, j] = H[m, j]
+    # Hm's columns past the velocities are zero unless the readings are lagged states: the
+    # products skip them (exact zeros: the same bits)
+    cols = n if lagged else nv
     PHt = np.zeros((n, nm))
-    _mat_mul_bt(P, Hm, PHt)
+    for i in range(n):
+        for m in range(nm):
+            s = 0.0
+            for l in range(cols):
+                s += P[i, l] * Hm[m, l]
+            PHt[i, m] = s
     S = np.zeros((nm, nm))
-    _mat_mul(Hm, PHt, S)
+    for a in range(nm):
+        for b in range(nm):
+            s = 0.0
+            for l in range(cols):
+                s += Hm[a, l] * PHt[l, b]
+            S[a, b] = s
     for a in range(nm):
         S[a, a] += sd * sd
     L = np.zeros((nm, nm))         # S = L L^T
@@ -444,7 +458,7 @@ def _correct(x, P, xn, y, H, lagged, sd):
     nu = np.zeros(nm)
     for m in range(nm):
         s = y[m]
-        for j in range(n):
+        for j in range(cols):
             s -= Hm[m, j] * xn[j]
         nu[m] = s
     # K = P H^T S^-1: solve S K^T = (P H^T)^T, one row of K at a time
