@@ -278,6 +278,29 @@ def _modes(tables, filt, force, v_read, dt, g_now, g_avg):
 
 
 @njit
+def _mat_mul(A, B, out, inner):
+    """out = A B over the first ``inner`` columns of A (the rest zero), each sum in index
+    order (the same bits every run, unlike a BLAS call)."""
+    for i in range(A.shape[0]):
+        for j in range(B.shape[1]):
+            s = 0.0
+            for l in range(inner):
+                s += A[i, l] * B[l, j]
+            out[i, j] = s
+
+
+@njit
+def _mat_mul_bt(A, B, out, inner):
+    """out = A B^T over the first ``inner`` columns of both."""
+    for i in range(A.shape[0]):
+        for j in range(B.shape[0]):
+            s = 0.0
+            for l in range(inner):
+                s += A[i, l] * B[j, l]
+            out[i, j] = s
+
+
+@njit
 def _predict(tables, filt, speeds, dt, g_avg, frozen, xn):
     """x_k- = F x + Gamma b into xn, P = F P F^T + G Q G^T (in place)."""
     x, P, modes = filt.x, filt.P, filt.modes
@@ -430,19 +453,9 @@ def _correct(x, P, xn, y, H, lagged, sd):
     # products skip them (exact zeros: the same bits)
     cols = n if lagged else nv
     PHt = np.zeros((n, nm))
-    for i in range(n):
-        for m in range(nm):
-            s = 0.0
-            for l in range(cols):
-                s += P[i, l] * Hm[m, l]
-            PHt[i, m] = s
+    _mat_mul_bt(P, Hm, PHt, cols)
     S = np.zeros((nm, nm))
-    for a in range(nm):
-        for b in range(nm):
-            s = 0.0
-            for l in range(cols):
-                s += Hm[a, l] * PHt[l, b]
-            S[a, b] = s
+    _mat_mul(Hm, PHt, S, cols)
     for a in range(nm):
         S[a, a] += sd * sd
     L = np.zeros((nm, nm))         # S = L L^T
