@@ -12,13 +12,17 @@ The loop names no controller: a shift-law family that gives
 here, the loop compiled once per family's kernels with them as its globals (as
 hm440_sim.hybrid compiles the stepper once per system), and cached on disk.
 
-It runs when nothing in the run needs Python per step (:func:`fusable` says why
-not): a TCU whose family has compiled kernels (its shift schedule, hm440_tcu.schedule,
-is compiled too), ideal speed sensors, no scenario faults, no estimator, no speed
-filter and the scenario's own driver inputs. Anything else runs the Python loop.
+Besides the law it runs the TCU's shift schedule (hm440_tcu.schedule), the speed
+sensors (hm440_sim.sensors: lag, noise, resolution) and an estimator that gives a
+:class:`~hm440_observer.estimator.CompiledEstimator` (``estimator.compiled()``), all
+through the kernels their Python objects call. It runs when nothing in the run needs
+Python per step (:func:`fusable` says why not): no estimator without kernels, no
+scenario faults, no speed filter, the scenario's own driver inputs and the TCU's own
+step. Anything else runs the Python loop.
 
-The loop returns to Python only to empty the TCU's event log (when it fills) and at
-the end; the events and shift records come out as the Python TCU makes them.
+The loop returns to Python only to empty the TCU's event log (when it fills), to draw
+the next chunk of sensor noise, and at the end; the events and shift records come out
+as the Python TCU makes them.
 """
 from __future__ import annotations
 
@@ -44,7 +48,7 @@ from hm440_tcu.layout import FIRST_FORWARD, LAST_FORWARD, SOURCE_COMMANDED, SOUR
 from hm440_tcu.params import ALL_GEARS, GEARS
 from hm440_tcu.schedule import ScheduleTracker, schedule_reset, schedule_update
 from hm440_tcu.sequencer import PHASES
-from hm440_tcu.tcu import STEP_FINISHED, STEP_LAW, TransmissionControlUnit, law_start, tcu_commands, \
+from hm440_tcu.tcu import STEP_FINISHED, STEP_LAW, ShiftStart, TransmissionControlUnit, shift_start, tcu_commands, \
     tcu_filter, tcu_law_note, tcu_power_on, tcu_queue, tcu_refused, tcu_start, tcu_update
 
 # the loop hands back to Python before a step could overflow the TCU's event log
@@ -111,8 +115,9 @@ class FusedFamily:
                 continue
             shift_of[GEAR_INDEX[a], GEAR_INDEX[b]] = s
             for power_on in (0, 1):
-                controlled[power_on, s], decay[power_on, s], ramp[power_on, s], end[power_on, s] = \
-                    law_start(family.start(a, b, bool(power_on)))
+                start = shift_start(family.start(a, b, bool(power_on)))
+                controlled[power_on, s], decay[power_on, s] = start.controlled, start.lock_decay
+                ramp[power_on, s], end[power_on, s] = start.lockup_ramp, start.law_end
         self.starts = LawStarts(shift_of, controlled, ramp, end, decay)
 
 
@@ -150,7 +155,8 @@ def _fused(plant, tcu, schedule, sensors, estimator, law, inputs, outputs, work,
     """Steps ``k`` .. ``steps`` - 1 of hm440.closed_loop's loop from the trace row
     ``work.row`` of the present state; returns (next step, plant time) when done or when
     the TCU's event log must be emptied or the sensor noise drawn. (Compiled by
-    compiled_loop, per law and estimator.) Every
+    compiled_loop, per law and estimator: ``law_start``, ``law_pressures`` and
+    ``estimator_update`` are the globals it gives.) Every
     record's arrays are taken out once, here: read inside the loop, each read would count
     a reference up and down at every step (~10 % of the loop's time)."""
     tp, tq, ts, ti, ev, queue = tcu.tp, tcu.tq, tcu.ts, tcu.ti, tcu.ev, tcu.queue
@@ -214,11 +220,12 @@ def _fused(plant, tcu, schedule, sensors, estimator, law, inputs, outputs, work,
                     s = shift_of[ti[TI_GEAR], want]
                     if s >= 0:
                         law_start(law_tables, law_state, s, power_on)
-                        tcu_start(tp, tq, ts, ti, ev, t, want, power_on, source, True, start_controlled[p, s],
-                                  start_ramp[p, s], start_end[p, s], start_decay[p, s])
+                        tcu_start(tp, tq, ts, ti, ev, t, want, power_on, source,
+                                  ShiftStart(True, start_controlled[p, s], start_ramp[p, s], start_end[p, s],
+                                             start_decay[p, s]))
                     else:
-                        tcu_start(tp, tq, ts, ti, ev, t, want, power_on, source, False, no_elements, 0.0,
-                                  math.nan, no_decay)
+                        tcu_start(tp, tq, ts, ti, ev, t, want, power_on, source,
+                                  ShiftStart(False, no_elements, 0.0, math.nan, no_decay))
             if ti[TI_ACTIVE] != 0:
                 todo = tcu_update(tp, tq, ts, ti, ev, t, speeds)
                 if todo == STEP_FINISHED:

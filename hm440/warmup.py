@@ -67,14 +67,20 @@ def _stack():
                             stop_after=steps)
 
 
+# the compiled loop is compiled once per law and estimator kernel (~20 s each on a cold
+# cache): the laws alone and the SMC on the Kalman filter's estimates, the pairs the
+# studies, the tests and the main job run; another pair compiles at its first run
+FUSED_LOOPS = tuple((law, None, "truth") for law in ("pid", "open", "smc")) + (("smc", "kalman", "estimate"),)
+
+
 def _fused():
     """The studies' and ``sim --plant-only``'s compiled loop (hm440.fast_loop)."""
     from hm440.closed_loop import run_closed_loop
     from hm440_sim.scenario import load_scenario
     for name in SHIFTS:
-        for controller in ("pid", "open", "smc"):
-            run_closed_loop(load_scenario(name), controller=controller, fused=True,
-                            stop_after=int(round(SHIFT_RUN_S * 1000)))
+        for controller, estimator, torques in FUSED_LOOPS:
+            run_closed_loop(load_scenario(name), controller=controller, estimator=estimator, torques=torques,
+                            fused=True, stop_after=int(round(SHIFT_RUN_S * 1000)))
 
 
 WORK = {"stack": _stack, "fused": _fused}

@@ -63,6 +63,7 @@ chapter-5 "immediate engagement of 1st").
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
@@ -93,7 +94,7 @@ from .params import ALL_GEARS, GEARS, I_ENGINE, I_OUTPUT, I_TURBINE, ElementSlip
     tcu_section
 from .schedule import ScheduleTracker, ShiftSchedule
 from .sequencer import (INERTIA, LOCKUP, PH_COMPLETE, PH_IDLE, PH_INERTIA, PH_LOCKUP, PH_TORQUE,
-                        PHASES, TORQUE, SequencerSettings, sequencer_begin, sequencer_enter, sequencer_update)
+                        PHASES, SequencerSettings, sequencer_begin, sequencer_enter, sequencer_update)
 
 N_SPEEDS = len(SPEED_NAMES)
 # what tcu_update leaves to its caller
@@ -333,9 +334,7 @@ class TransmissionControlUnit(ShiftingController):
         self._law = law = None
         if a_gear in GEARS and b_gear in GEARS and self.family.covers(a_gear, b_gear):
             self._law = law = self.family.start(a_gear, b_gear, power_on)
-        controlled, decay, ramp, end = law_start(law)
-        tcu_start(a.tp, a.tq, a.ts, a.ti, a.ev, t, to_gear, power_on, source, law is not None, controlled, ramp,
-                  end, decay)
+        tcu_start(a.tp, a.tq, a.ts, a.ti, a.ev, t, to_gear, power_on, source, shift_start(law))
         if law is not None:
             a.ti[TI_LAW_NOTE] = self._law_note_code(law.note)
 
@@ -400,19 +399,23 @@ class TransmissionControlUnit(ShiftingController):
         return self.command
 
 
-def law_start(law: ShiftLaw | None) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """What tcu_start takes of a shift's law (None: a garage shift, engaged at once): each
-    element's controlled flag (0/1) and lock-up decay (ShiftLaw.lockup_decay), the lock-up
-    ramp (s; inf: the law commands through lock-up) and the law's end (s after the command;
-    NaN: at lock-up)."""
+# what tcu_start takes of a shift's law: whether a law covers the shift (else a garage
+# shift, engaged at once), each element's controlled flag (0/1), the lock-up ramp (s; inf:
+# the law commands through lock-up), the law's end (s after the command; NaN: at lock-up)
+# and each element's lock-up decay (ShiftLaw.lockup_decay)
+ShiftStart = namedtuple("ShiftStart", "covered controlled lockup_ramp law_end lock_decay")
+
+
+def shift_start(law: ShiftLaw | None) -> ShiftStart:
+    """The ShiftStart of a shift's law (None: a garage shift)."""
     controlled = np.zeros(N_ELEMENTS, dtype=np.int64)
     decay = np.zeros(N_ELEMENTS)
     if law is None:
-        return controlled, decay, 0.0, math.nan
+        return ShiftStart(False, controlled, 0.0, math.nan, decay)
     for e in law.controlled:
         controlled[EIDX[e]] = 1
         decay[EIDX[e]] = law.lockup_decay(e)
-    return controlled, decay, law.lockup_ramp, math.nan if law.end is None else law.end
+    return ShiftStart(True, controlled, law.lockup_ramp, math.nan if law.end is None else law.end, decay)
 
 
 # --------------------------------------------------------------------------- the compiled step
@@ -512,17 +515,18 @@ def tcu_power_on(tp, speeds, throttle):
 
 
 @njit
-def tcu_start(tp, tq, ts, ti, ev, t, to_gear, power_on, source, covered, controlled, lockup_ramp, law_end,
-              lock_decay):
-    """Start the shift to ``to_gear``: a garage shift (not ``covered`` by a law) engages at
-    once; else the element sets (module docstring) from the law's ``controlled`` elements,
-    and the sequencer; ``law_end`` (NaN: none), ``lock_decay`` the law's (ramp_fraction)."""
+def tcu_start(tp, tq, ts, ti, ev, t, to_gear, power_on, source, start):
+    """Start the shift to ``to_gear``: a garage shift (not ``start.covered`` by a law) engages
+    at once; else the element sets (module docstring) from the law's controlled elements,
+    and the sequencer (``start``: ShiftStart; its lock_decay as ramp_fraction takes it)."""
+    controlled, lockup_ramp, law_end, lock_decay = start.controlled, start.lockup_ramp, start.law_end, \
+        start.lock_decay
     a, b = ti[TI_GEAR], to_gear
     tcu_log(ti, ev, K_RECORD, t, a, b, PH_IDLE, 1 if power_on else 0, source)
     ts[TS_T_CMD] = t
     ti[TI_LAW_NOTE] = 0
     ti[TI_ACTIVE], ti[TI_FROM_GEAR], ti[TI_TARGET] = 1, a, b
-    if not covered:
+    if not start.covered:
         # garage shift (N -> 1 etc.): the target gear's elements at once
         tcu_log(ti, ev, K_EVENT, t, a, b, PH_COMPLETE, NOTE_ENGAGE, 0.0)
         tcu_log(ti, ev, K_ENGAGE, t, a, b, PH_COMPLETE, NOTE_NONE, 0.0)

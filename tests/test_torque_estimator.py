@@ -34,6 +34,10 @@ SHIFTS = {"shift-12": ("c2", "c1"), "shift-23": ("c3", "b12"), "shift-34": ("c4"
           "shift-43": ("c3", "c4"), "shift-32": ("b12", "c3"), "shift-21": ("c1", "c2")}
 
 _RUNS = {}
+# the Python loop: these tests check the estimator's accuracy, and tests/test_fast_loop.py
+# holds the compiled loop to the Python loop; the PID's and the open loop's compiled loops
+# with the estimator are not among those the warm-up compiles (hm440.warmup.FUSED_LOOPS)
+FUSED = False
 
 
 def run(scenario: str, mu_scale: float = 1.0, noise: float = NOISE, estimator: str = "kalman", cache=True,
@@ -51,7 +55,7 @@ def run(scenario: str, mu_scale: float = 1.0, noise: float = NOISE, estimator: s
     truth = load_params(None, overrides)
     result = run_closed_loop(load_scenario(scenario), params=truth, controller=controller,
                              belief=load_params(None, dict(belief)), estimator=estimator,
-                             torques="estimate" if controller == "smc" else "truth")
+                             torques="estimate" if controller == "smc" else "truth", fused=FUSED)
     if cache:
         _RUNS[key] = result
     return result
@@ -107,7 +111,7 @@ def test_independent_of_the_controller(scenario):
     from hm440.closed_loop import run_closed_loop
     truth = load_params(None, {"sensors.speed_noise_sd": NOISE})
     r = run_closed_loop(load_scenario(scenario), params=truth, controller="open", belief=load_params(),
-                        estimator="kalman")
+                        estimator="kalman", fused=FUSED)
     scores = score_shift(r)
     for element in SHIFTS[scenario]:
         assert scores[element].rms_percent < TARGET, (scenario, scores[element])

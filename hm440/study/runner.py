@@ -119,13 +119,19 @@ def simulate(task: RunTask, stop_after: int | None = None):
                            torques=feedback, stop_after=stop_after), truth
 
 
-def warm_up(task: RunTask) -> None:
-    """Load the compiled plant in this process before workers fork from it (else every
-    worker loads it again)."""
-    try:
-        simulate(task, stop_after=1)
-    except Exception:                   # noqa: BLE001 -- the run itself will say what is wrong
-        pass
+def warm_up(tasks: list[RunTask]) -> None:
+    """Load the compiled plant and each controller's compiled loop in this process before
+    workers fork from it (else every worker loads them again): one step of the first run
+    of each scenario and controller."""
+    seen = set()
+    for task in tasks:
+        if (task.scenario, task.controller) in seen:
+            continue
+        seen.add((task.scenario, task.controller))
+        try:
+            simulate(task, stop_after=1)
+        except Exception:               # noqa: BLE001 -- the run itself will say what is wrong
+            pass
 
 
 def evaluate(task: RunTask) -> dict:
@@ -183,8 +189,7 @@ def local_pool(tasks: list[RunTask], workers: int):
     alone: list[RunTask] = []           # suspects: each runs with nothing else in flight
     attempts = {t.run: 0 for t in tasks}
     context = multiprocessing.get_context("fork")      # the parent's compiled numba code is reused
-    if tasks:
-        warm_up(tasks[0])
+    warm_up(tasks)
     while queue or alone:
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=die_with_parent,
                                    initargs=(signal.SIGKILL, os.getpid()))

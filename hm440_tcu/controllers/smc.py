@@ -24,10 +24,12 @@ surface's demand less what the uncontrolled elements carry, alpha_h T_h = share 
 sum_(j uncontrolled) alpha_j T_j) (by time in an upshift, by progress in a power-on
 downshift, as the PID's feed-forward). Torques become pressures through the believed
 capacity law (6.26), (6.57)-(6.58) (model.ElementModel). Without six finite torques the
-shift in progress goes on under the PID law (``fallback``). After lock-up the TCU takes the
+shift in progress goes on under the PID law (pid_law_take_over). After lock-up the TCU takes the
 elements to holding / zero over ``lockup_ramp``; a power-on downshift's off-going element
 along f = (1 - exp(-sigma x)) / (1 - exp(-sigma lockup_ramp)), sigma = ``release_decay``
 (``lockup_fraction``), so the shaft ringing of its release cancels that of lock-up.
+The arithmetic is compiled (numba) on the family's SmcTables and each law's SmcState, so
+the TCU's Python step and the compiled loop (hm440.fast_loop) run the same kernels.
 """
 from __future__ import annotations
 
