@@ -4,11 +4,12 @@
     .venv/bin/python scripts/identity_runs.py compare BEFORE.pkl AFTER.pkl
 
 Six shifts x open/pid/smc, smc@kalman and pid@thau, the scenarios' own controllers
-(coastdown, drive-wot, flare-2-3, tieup-2-3, seed-5.1/2/3), two mid-shift fallbacks of
-the SMC to the PID, and smc@kalman / pid / drive-wot with noisy speeds and with noisy,
-lagged, quantised speeds: every trace value, command, measured speed, gear, phase,
-event, shift record, estimate and controller warning. ``compare`` prints each
-difference and which runs went through the compiled loop before and after.
+(coastdown, drive-wot, flare-2-3, tieup-2-3, seed-5.1/2/3), the SMC on coastdown and
+drive-wot, two mid-shift fallbacks of the SMC to the PID, and smc@kalman / pid /
+drive-wot with noisy speeds and with noisy, lagged, quantised speeds: every trace value,
+command, measured speed, gear, phase, event, shift record, estimate and controller
+warning. ``compare`` prints each difference and which runs went through the compiled
+loop before and after.
 """
 import pickle
 import sys
@@ -44,6 +45,8 @@ def dump(path):
         out[(name, "pid@thau")] = pack(run_closed_loop(load_scenario(name), controller="pid", estimator="thau"))
     for name in ["coastdown", "drive-wot", "flare-2-3", "tieup-2-3", "seed-5.1", "seed-5.2", "seed-5.3"]:
         out[(name, "own")] = pack(run_closed_loop(load_scenario(name)))
+    for name in ["coastdown", "drive-wot"]:          # the SMC's power-off downshifts and upshifts, scheduled
+        out[(name, "smc")] = pack(run_closed_loop(load_scenario(name), controller="smc"))
     # the SMC's mid-shift fallback (tests/test_torque_feedback.py)
     sc = load_scenario("shift-12")
     for after in (0.05, 0.2):
