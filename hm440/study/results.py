@@ -27,6 +27,7 @@ METRIC_LABELS = {
 MU_SLIP_MAX = 100.0             # rad/s: the slip range of Fig. 6.44
 MU_CURVES_MAX = 300             # curves drawn in Fig. 6.44
 PANELS_PER_ROW = 4
+FIGURE_DPI = 110                # the study figures' resolution (dots per inch)
 
 
 def slug(text: str) -> str:
@@ -228,16 +229,27 @@ def figures(study: Study, rows: list[dict], samples: np.ndarray, out_dir: str) -
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from hm440.figures import FigureWriter
     fig_dir = os.path.join(out_dir, "figures")
     os.makedirs(fig_dir, exist_ok=True)
     written = []
+    with FigureWriter() as writer:      # each PNG encoded on the writer's thread while the next is drawn
+        _draw_figures(study, rows, samples, out_dir, plt, lambda fig, name: _save(writer, plt, fig_dir, fig, name,
+                                                                                  written))
+    return written
 
-    def save(fig, name):
-        path = os.path.join(fig_dir, name)
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+
+def _save(writer, plt, fig_dir: str, fig, name: str, written: list) -> None:
+    path = os.path.join(fig_dir, name)
+    fig.set_dpi(FIGURE_DPI)
+    fig.tight_layout()
+    writer.write(fig, path)
+    plt.close(fig)
+    written.append(path)
+
+
+def _draw_figures(study: Study, rows: list[dict], samples: np.ndarray, out_dir: str, plt, save) -> None:
+    """figures' drawing: each figure given to ``save(fig, file name)``."""
 
     def grid(n):
         cols = min(n, PANELS_PER_ROW)
@@ -322,7 +334,6 @@ def figures(study: Study, rows: list[dict], samples: np.ndarray, out_dir: str) -
             ax.set_ylabel(METRIC_LABELS.get(metric, metric))
             ax.set_title(f"{study.name}: {metric} by controller")
             save(fig, f"compare_{slug(metric)}.png")
-    return written
 
 
 def write_outputs(study: Study, rows: list[dict], samples: np.ndarray, out_dir: str, plots: bool = True,
