@@ -159,7 +159,7 @@ def ensure_warm(groups=GROUPS, stream=sys.stderr, force: bool = False) -> float:
         missing = [g for g in groups if force or not is_warm(g)]
         if missing:
             print(f"hm440: compiling the numba kernels once for this version of the sources "
-                  f"({', '.join(missing)}; about a minute on 2 cores) into {cache_dir()}", file=stream, flush=True)
+                  f"({', '.join(missing)}; about 2-3 minutes on 2 cores) into {cache_dir()}", file=stream, flush=True)
             env = dict(os.environ, **{PARENT_ENV: str(os.getpid())})     # they die with us
             procs = {g: subprocess.Popen([sys.executable, "-m", "hm440.warmup", "--group", g], env=env,
                                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
