@@ -36,7 +36,9 @@ SHIFT_RUN_S = 2.0
 DRIVE_RUN_S = 3.2
 PROFILE_RUN_S = 3.0
 SHIFTS = ("shift-12", "shift-23", "shift-34", "shift-43", "shift-32", "shift-21")
-GROUPS = ("stack", "fused")
+GROUPS = ("stack", "fused")             # what `hm440 warmup` and every run compile first
+ALL_GROUPS = GROUPS + ("tools",)       # with what the bench and the validation compile (the tests)
+TOOLS_RUN_S = 0.5                      # the validation examples' first half second
 STACK = ("stack",)                     # what the nodes need (hm440 launch, hm440 sim)
 SKIP_ENV = "HM440_WARMUP"              # "0": do not compile before a run (the nodes then compile in it)
 MARKER = "hm440-warm-{group}.json"
@@ -83,7 +85,22 @@ def _fused():
                             fused=True, stop_after=int(round(SHIFT_RUN_S * 1000)))
 
 
-WORK = {"stack": _stack, "fused": _fused}
+def _tools():
+    """What ``hm440 bench`` and the physics validation compile on their own: the bench's
+    part timers (hm440.bench_parts) and the seed's two- and three-shaft examples
+    (hm440_sim.woods_validation, a system of their own). Not warmed by default (a user's
+    runs never need them); the test command warms them beside the other groups."""
+    from hm440.bench import step_breakdown
+    from hm440_sim.scenario import load_scenario
+    from hm440_sim.simulate import build_plant
+    from hm440_sim.woods_validation import run_three_shaft, run_two_shaft
+    scenario = load_scenario(SHIFTS[0])
+    step_breakdown(build_plant(scenario), scenario, samples=1, repeats=1)
+    run_two_shaft(duration=TOOLS_RUN_S)
+    run_three_shaft(duration=TOOLS_RUN_S)
+
+
+WORK = {"stack": _stack, "fused": _fused, "tools": _tools}
 
 
 def cache_dir() -> str:
@@ -180,8 +197,8 @@ def main(argv=None) -> int:
     from hm440_ros.lifetime import die_with_parent
     die_with_parent()
     parser = argparse.ArgumentParser(prog="python -m hm440.warmup")
-    parser.add_argument("--group", choices=GROUPS)
-    parser.add_argument("--verify", nargs="+", choices=GROUPS)
+    parser.add_argument("--group", choices=ALL_GROUPS)
+    parser.add_argument("--verify", nargs="+", choices=ALL_GROUPS)
     args = parser.parse_args(argv)
     if args.group:
         compile_group(args.group)

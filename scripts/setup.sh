@@ -19,4 +19,5 @@ if [ "$(cat "$STAMP" 2>/dev/null)" != "$want" ] || ! .venv/bin/python -c "import
   .venv/bin/python -m pip install --quiet --no-compile -e ".[test]"
   echo "$want" > "$STAMP"
 fi
-.venv/bin/python -m hm440.cli warmup
+# "$@": hm440 warmup's options (scripts/test.sh adds the tools group)
+.venv/bin/python -m hm440.cli warmup "$@"

@@ -4,7 +4,9 @@
 # collection never passes.
 set -uo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh || exit 1
+# the tests also run hm440 bench's part timers and the validation examples: compiled
+# beside the other groups (three processes on the cores), not in the tests
+bash scripts/setup.sh --group stack --group fused --group tools || exit 1
 # two worker processes (pytest-xdist): the multi-process ROS tests wait on DDS much of
 # their time, and each takes a ROS domain of its own (tests/conftest.py)
 workers="${HM440_TEST_WORKERS:-2}"
