@@ -559,7 +559,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_tune)
     p = sub.add_parser("warmup", help="compile the numba kernels this version of the sources lacks (setup does)")
-    p.add_argument("--group", action="append", choices=("stack", "fused", "tools"),
+    from hm440.warmup import ALL_GROUPS
+    p.add_argument("--group", action="append", choices=ALL_GROUPS,
                    help="only this group (stack: what the nodes run; fused: the compiled loop; tools: what "
                         "hm440 bench and the physics validation compile, not warmed by default)")
     p.add_argument("--force", action="store_true", help="compile again even if the cache has them")

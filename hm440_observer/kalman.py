@@ -558,36 +558,32 @@ def _all_finite(a):
 def _kf_update(tables, filt, work, speeds, command, dt, torques, stats):
     """One step on a copy of the filter's state (``work``), committed only if every input and
     result is finite. Returns OK, BAD_INPUT or LOST (nothing changed)."""
-    if speeds.shape[0] != tables.H.shape[0] + 1 or command.shape[0] != filt.act.shape[0] or not math.isfinite(dt):
+    if not _good(tables, dt, speeds, command):
         return BAD_INPUT
-    for v in speeds:
-        if not math.isfinite(v) or abs(v) > tables.settings[0].speed_limit:
-            return BAD_INPUT
-    if not _all_finite(command):
-        return BAD_INPUT
-    for a, b in ((work.x, filt.x), (work.act, filt.act), (work.force_prev, filt.force_prev),
-                 (work.overrun, filt.overrun)):
-        a[:] = b
-    work.P[:, :] = filt.P
-    work.modes[:] = filt.modes
-    work.signs[:] = filt.signs
+    _copy_filter(work, filt)
     out = np.zeros(torques.shape[0])
     _kf_step(tables, work, speeds, command, dt, out, stats)
     if not (_all_finite(work.x) and _all_finite(work.P) and _all_finite(work.act) and _all_finite(out)):
         return LOST
-    for a, b in ((filt.x, work.x), (filt.act, work.act), (filt.force_prev, work.force_prev),
-                 (filt.overrun, work.overrun)):
-        a[:] = b
-    filt.P[:, :] = work.P
-    filt.modes[:] = work.modes
-    filt.signs[:] = work.signs
+    _copy_filter(filt, work)
     torques[:] = out
     return OK
 
 
 @njit
+def _copy_filter(dst, src):
+    """Every array of the FilterState ``src`` into ``dst``'s."""
+    for a, b in ((dst.x, src.x), (dst.act, src.act), (dst.force_prev, src.force_prev), (dst.overrun, src.overrun)):
+        a[:] = b
+    dst.P[:, :] = src.P
+    dst.modes[:] = src.modes
+    dst.signs[:] = src.signs
+
+
+@njit
 def _good(tables, t, speeds, command):
-    """Inputs a start can take: a finite time, seven finite speeds within range, six finite commands."""
+    """Inputs a step or a start can take: a finite time (or time step), seven finite speeds
+    within range, six finite commands."""
     if not math.isfinite(t) or speeds.shape[0] != tables.H.shape[0] + 1 or command.shape[0] != N_ELEMENTS:
         return False
     for v in speeds:

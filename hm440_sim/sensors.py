@@ -126,7 +126,8 @@ class SpeedSensors:
     def _read(self, speeds) -> np.ndarray:
         if self.ideal:
             return speeds
-        self.draw_noise(1)
+        if self.settings.speed_noise_sd > 0:
+            self.draw_noise(1)
         out = np.zeros(N_SPEEDS)
         sensor_read(self.settings_record, self.state, np.asarray(speeds, dtype=float), out)
         return out

@@ -234,18 +234,15 @@ def figures(study: Study, rows: list[dict], samples: np.ndarray, out_dir: str) -
     os.makedirs(fig_dir, exist_ok=True)
     written = []
     with FigureWriter() as writer:      # each PNG encoded on the writer's thread while the next is drawn
-        _draw_figures(study, rows, samples, out_dir, plt, lambda fig, name: _save(writer, plt, fig_dir, fig, name,
-                                                                                  written))
+        def save(fig, name):
+            path = os.path.join(fig_dir, name)
+            fig.set_dpi(FIGURE_DPI)
+            fig.tight_layout()
+            writer.write(fig, path)
+            plt.close(fig)
+            written.append(path)
+        _draw_figures(study, rows, samples, out_dir, plt, save)
     return written
-
-
-def _save(writer, plt, fig_dir: str, fig, name: str, written: list) -> None:
-    path = os.path.join(fig_dir, name)
-    fig.set_dpi(FIGURE_DPI)
-    fig.tight_layout()
-    writer.write(fig, path)
-    plt.close(fig)
-    written.append(path)
 
 
 def _draw_figures(study: Study, rows: list[dict], samples: np.ndarray, out_dir: str, plt, save) -> None:

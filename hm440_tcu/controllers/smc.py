@@ -396,7 +396,6 @@ class SmcFamily(ShiftLawFamily):
     def __init__(self, params: ParamTree, kinematics: Kinematics, dt: float, feedback: str = "truth"):
         self.feedback = TORQUE_FEEDBACK[feedback]
         self.measures = frozenset({self.feedback})
-        self.kinematics = kinematics
         self.designs = load_smc_designs(params)
         self.settings = SmcSettings.from_params(params)
         self.models = {k: ShiftModel.build(kinematics, *k) for k in self.designs}
